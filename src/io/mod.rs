@@ -1,0 +1,1 @@
+//! File formats: MOTChallenge, KITTI tracking, OTB, JSON Lines, and atomic output files.

@@ -1,0 +1,1 @@
+//! Synthetic scenes with ground truth: textured background, moving and occluding objects, MOTChallenge output.

@@ -1,0 +1,1 @@
+//! Trackers by detection. Each tracker is one file that reads like its paper.

@@ -1,0 +1,1 @@
+//! Visualisation: plots, annotated frames and video, HTML reports.
