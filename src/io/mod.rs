@@ -1,1 +1,25 @@
 //! File formats: MOTChallenge, KITTI tracking, OTB, JSON Lines, and atomic output files.
+//!
+//! | module | files |
+//! |---|---|
+//! | [`mot`] | MOTChallenge `det.txt`, `gt.txt` and tracker results (6 to 10 columns, 1-based frames) |
+//! | [`seqinfo`] | MOTChallenge `seqinfo.ini` |
+//! | [`layout`] | a MOTChallenge split folder `<root>/<SEQ>/{det,gt,img1,seqinfo.ini}` and TrackEval seqmaps |
+//! | [`frames`] | folders of images |
+//! | [`kitti`] | KITTI tracking labels / results (17 or 18 columns, 0-based frames), PointRCNN detections, seqmaps |
+//! | [`otb`] | OTB `groundtruth_rect.txt` |
+//! | [`jsonl`] | one JSON object per frame, streamed |
+//! | [`atomic`] | every output file: written to a temporary file beside it, renamed on success |
+//!
+//! Readers never panic and never drop a row silently: a malformed row is an [`Error`](crate::Error)
+//! naming the file, the 1-based line, the column and what was expected. The formats, their conventions
+//! and their errors are described in `docs/formats.md`.
+
+pub mod atomic;
+pub mod frames;
+pub mod layout;
+pub mod mot;
+pub mod seqinfo;
+mod text;
+
+pub use atomic::write_atomic;

@@ -1,0 +1,190 @@
+//! Atomic output files: a reader of the destination sees either the old file or the complete new one,
+//! never a partial one, and a failed write leaves nothing behind.
+//!
+//! The data goes to a temporary file in the destination's own directory (so the final `rename` stays on
+//! one file system and is atomic), which is renamed over the destination only once everything was
+//! written and flushed. On any error — or a panic — the temporary file is removed.
+//!
+//! ```
+//! use std::io::Write;
+//! let dir = std::env::temp_dir().join(format!("kestrel-atomic-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir).unwrap();
+//! let path = dir.join("out.txt");
+//! kestrel::io::write_atomic(&path, |w| {
+//!     writeln!(w, "1,1,10,20,30,40,1,-1,-1,-1").map_err(|e| kestrel::Error::io(&path, e))
+//! })
+//! .unwrap();
+//! assert_eq!(std::fs::read_to_string(&path).unwrap(), "1,1,10,20,30,40,1,-1,-1,-1\n");
+//!
+//! // A failing writer leaves neither the destination nor a temporary file.
+//! let bad = dir.join("bad.txt");
+//! let r = kestrel::io::write_atomic(&bad, |_| Err(kestrel::Error::config("stop")));
+//! assert!(r.is_err() && !bad.exists());
+//! assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+//! # std::fs::remove_dir_all(&dir).unwrap();
+//! ```
+
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Writes `path` atomically: `f` writes the whole content into a buffered temporary file beside `path`,
+/// which then replaces `path`. If `f` (or the flush, or the rename) fails, the temporary file is removed
+/// and `path` is left as it was.
+pub fn write_atomic(path: &Path, f: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+    let mut file = AtomicFile::create(path)?;
+    f(&mut file)?;
+    file.commit()
+}
+
+/// Writes `bytes` to `path` atomically (see [`write_atomic`]).
+pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic(path, |w| w.write_all(bytes).map_err(|e| Error::io(path, e)))
+}
+
+/// Distinguishes temporary files of concurrent writers in one process.
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// An output file being written atomically, for writers that stream (for example [JSON
+/// Lines](crate::io::jsonl)): write to it, then [`commit`](AtomicFile::commit). Dropped without a
+/// commit (an error, a panic), it removes its temporary file and the destination is untouched.
+#[derive(Debug)]
+pub struct AtomicFile {
+    dest: PathBuf,
+    temp: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file for `dest` in `dest`'s directory (which must exist).
+    pub fn create(dest: &Path) -> Result<AtomicFile> {
+        let name = dest
+            .file_name()
+            .ok_or_else(|| Error::config(format!("{}: not a file path", dest.display())))?;
+        let dir = match dest.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(Error::io(
+                dest,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    format!("the output directory {} does not exist", dir.display()),
+                ),
+            ));
+        }
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let mut temp_name = std::ffi::OsString::from(".");
+        temp_name.push(name);
+        temp_name.push(format!(".{}.{}.tmp", std::process::id(), n));
+        let temp = dir.join(temp_name);
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&temp)
+            .map_err(|e| Error::io(dest, e))?;
+        Ok(AtomicFile {
+            dest: dest.to_path_buf(),
+            temp,
+            writer: Some(BufWriter::with_capacity(1 << 16, file)),
+        })
+    }
+
+    /// The destination path.
+    pub fn path(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Flushes and renames the temporary file over the destination.
+    pub fn commit(mut self) -> Result<()> {
+        let writer = self.writer.take().expect("writer present until commit");
+        let file = writer
+            .into_inner()
+            .map_err(|e| Error::io(&self.dest, e.into_error()))?;
+        drop(file);
+        std::fs::rename(&self.temp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+        // Renamed: nothing left to clean up.
+        self.temp = PathBuf::new();
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.writer.as_mut().expect("not committed").write(buf)
+    }
+
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.writer.as_mut().expect("not committed").write_all(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.writer.as_mut().expect("not committed").flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        // Close the file before removing it (needed on Windows).
+        drop(self.writer.take());
+        if !self.temp.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.temp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("kestrel-atomic-{}-{}", name, std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn replaces_existing_file_only_on_success() {
+        let d = tmp("replace");
+        let p = d.join("a.txt");
+        std::fs::write(&p, "old").unwrap();
+        let r = write_atomic(&p, |w| {
+            w.write_all(b"partial").unwrap();
+            Err(Error::config("failed midway"))
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+        write_atomic_bytes(&p, b"new").unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn panic_in_writer_leaves_nothing() {
+        let d = tmp("panic");
+        let p = d.join("b.txt");
+        let r = std::panic::catch_unwind(|| {
+            let _ = write_atomic(&p, |w| {
+                w.write_all(b"x").unwrap();
+                panic!("boom")
+            });
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn missing_directory_is_an_error_naming_the_path() {
+        let p = Path::new("/nonexistent-kestrel-dir/x.txt");
+        let e = write_atomic_bytes(p, b"x").unwrap_err().to_string();
+        assert!(e.starts_with("/nonexistent-kestrel-dir/x.txt: "), "{e}");
+        assert!(e.contains("does not exist"), "{e}");
+    }
+}
