@@ -1,0 +1,259 @@
+//! Rectangular linear sum assignment with exactly the results of `scipy.optimize.linear_sum_assignment`.
+//!
+//! TrackEval calls scipy's solver for every frame (preprocessing, CLEAR, HOTA) and once per sequence
+//! (Identity). When several assignments are optimal (ties are common: zero scores, identical boxes), *which*
+//! one scipy returns changes TrackEval's counts, so kestrel cannot use just any optimal solver: this is the
+//! same shortest-augmenting-path algorithm (Crouse 2016, as implemented in scipy's `rectangular_lsap.cpp`)
+//! with the same column scan order, the same tie rule and the same floating-point operations, so it picks
+//! the same assignment bit for bit. (`crate::assignment` solves a different problem — lapjv with a cost
+//! limit, as SORT and ByteTrack use it — and breaks ties differently.)
+//!
+//! ```
+//! use kestrel::eval::lsap::Lsap;
+//! let mut lsap = Lsap::new();
+//! // Minimise; rows 0 and 1, columns 0..3.
+//! let cost = [4.0, 1.0, 3.0,
+//!             2.0, 0.0, 5.0];
+//! let pairs = lsap.solve(2, 3, &cost).unwrap();
+//! assert_eq!(pairs, &[(0, 1), (1, 0)]);
+//! ```
+
+/// Reusable buffers of the solver (the evaluation solves one problem per frame).
+#[derive(Debug, Default, Clone)]
+pub struct Lsap {
+    cost: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    shortest: Vec<f64>,
+    path: Vec<usize>,
+    col4row: Vec<usize>,
+    row4col: Vec<usize>,
+    sr: Vec<bool>,
+    sc: Vec<bool>,
+    remaining: Vec<usize>,
+    order: Vec<usize>,
+    out: Vec<(usize, usize)>,
+}
+
+const NONE: usize = usize::MAX;
+
+impl Lsap {
+    /// An empty solver.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Minimises the sum of `cost` (row-major, `rows x cols`) over assignments of `min(rows, cols)` pairs.
+    ///
+    /// Returns the `(row, col)` pairs sorted by row, as scipy does, or `None` when the matrix holds NaN or
+    /// -inf or no finite assignment exists (scipy raises `ValueError` there).
+    pub fn solve(&mut self, rows: usize, cols: usize, cost: &[f64]) -> Option<&[(usize, usize)]> {
+        assert_eq!(cost.len(), rows * cols, "cost matrix size");
+        self.out.clear();
+        if rows == 0 || cols == 0 {
+            return Some(&self.out);
+        }
+        // A tall matrix is transposed so that every row is assigned.
+        let transpose = cols < rows;
+        let (nr, nc) = if transpose {
+            (cols, rows)
+        } else {
+            (rows, cols)
+        };
+        self.cost.clear();
+        if transpose {
+            self.cost.resize(nr * nc, 0.0);
+            for i in 0..rows {
+                for j in 0..cols {
+                    self.cost[j * rows + i] = cost[i * cols + j];
+                }
+            }
+        } else {
+            self.cost.extend_from_slice(cost);
+        }
+        if self
+            .cost
+            .iter()
+            .any(|&c| c.is_nan() || c == f64::NEG_INFINITY)
+        {
+            return None;
+        }
+        self.u.clear();
+        self.u.resize(nr, 0.0);
+        self.v.clear();
+        self.v.resize(nc, 0.0);
+        self.shortest.clear();
+        self.shortest.resize(nc, f64::INFINITY);
+        self.path.clear();
+        self.path.resize(nc, NONE);
+        self.col4row.clear();
+        self.col4row.resize(nr, NONE);
+        self.row4col.clear();
+        self.row4col.resize(nc, NONE);
+        self.sr.clear();
+        self.sr.resize(nr, false);
+        self.sc.clear();
+        self.sc.resize(nc, false);
+
+        for cur_row in 0..nr {
+            let (sink, min_val) = self.augmenting_path(nc, cur_row)?;
+            // Dual update, in scipy's order of operations.
+            self.u[cur_row] += min_val;
+            for i in 0..nr {
+                if self.sr[i] && i != cur_row {
+                    self.u[i] += min_val - self.shortest[self.col4row[i]];
+                }
+            }
+            for j in 0..nc {
+                if self.sc[j] {
+                    self.v[j] -= min_val - self.shortest[j];
+                }
+            }
+            // Augment along the path.
+            let mut j = sink;
+            loop {
+                let i = self.path[j];
+                self.row4col[j] = i;
+                std::mem::swap(&mut self.col4row[i], &mut j);
+                if i == cur_row {
+                    break;
+                }
+            }
+        }
+
+        if transpose {
+            // Original rows are our columns: report sorted by original row (std::sort on distinct keys).
+            self.order.clear();
+            self.order.extend(0..nr);
+            let col4row = &self.col4row;
+            self.order.sort_unstable_by_key(|&k| col4row[k]);
+            for &k in &self.order {
+                self.out.push((self.col4row[k], k));
+            }
+        } else {
+            for i in 0..nr {
+                self.out.push((i, self.col4row[i]));
+            }
+        }
+        Some(&self.out)
+    }
+
+    fn augmenting_path(&mut self, nc: usize, start_row: usize) -> Option<(usize, f64)> {
+        let mut min_val = 0.0f64;
+        // Filled in reverse so that a constant matrix gives the identity (scipy #11602).
+        self.remaining.clear();
+        self.remaining.extend((0..nc).rev());
+        self.sr.fill(false);
+        self.sc.fill(false);
+        self.shortest.fill(f64::INFINITY);
+        let mut i = start_row;
+        loop {
+            let mut index = NONE;
+            let mut lowest = f64::INFINITY;
+            self.sr[i] = true;
+            let row = &self.cost[i * nc..(i + 1) * nc];
+            let ui = self.u[i];
+            for (it, &j) in self.remaining.iter().enumerate() {
+                let r = min_val + row[j] - ui - self.v[j];
+                if r < self.shortest[j] {
+                    self.path[j] = i;
+                    self.shortest[j] = r;
+                }
+                let s = self.shortest[j];
+                if s < lowest || (s == lowest && self.row4col[j] == NONE) {
+                    lowest = s;
+                    index = it;
+                }
+            }
+            min_val = lowest;
+            if min_val == f64::INFINITY {
+                return None;
+            }
+            let j = self.remaining[index];
+            self.sc[j] = true;
+            self.remaining.swap_remove(index);
+            if self.row4col[j] == NONE {
+                return Some((j, min_val));
+            }
+            i = self.row4col[j];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(rows: usize, cols: usize, cost: &[f64]) -> f64 {
+        // Minimum over all injective maps of the smaller side.
+        fn rec(
+            r: usize,
+            rows: usize,
+            cols: usize,
+            used: &mut Vec<bool>,
+            cost: &[f64],
+            t: bool,
+        ) -> f64 {
+            let (n, m) = if t { (cols, rows) } else { (rows, cols) };
+            if r == n {
+                return 0.0;
+            }
+            let mut best = f64::INFINITY;
+            for c in 0..m {
+                if !used[c] {
+                    used[c] = true;
+                    let v = if t {
+                        cost[c * cols + r]
+                    } else {
+                        cost[r * cols + c]
+                    };
+                    best = best.min(v + rec(r + 1, rows, cols, used, cost, t));
+                    used[c] = false;
+                }
+            }
+            best
+        }
+        let t = cols < rows;
+        let m = if t { rows } else { cols };
+        rec(0, rows, cols, &mut vec![false; m], cost, t)
+    }
+
+    #[test]
+    fn optimal_on_small_random_matrices() {
+        let mut lsap = Lsap::new();
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as f64 / (1u64 << 31) as f64
+        };
+        for _ in 0..300 {
+            let rows = 1 + (next() * 5.0) as usize;
+            let cols = 1 + (next() * 5.0) as usize;
+            let cost: Vec<f64> = (0..rows * cols).map(|_| (next() * 4.0).floor()).collect();
+            let pairs = lsap.solve(rows, cols, &cost).unwrap().to_vec();
+            assert_eq!(pairs.len(), rows.min(cols));
+            let total: f64 = pairs.iter().map(|&(r, c)| cost[r * cols + c]).sum();
+            assert_eq!(total, brute(rows, cols, &cost));
+            assert!(pairs.windows(2).all(|w| w[0].0 < w[1].0));
+        }
+    }
+
+    #[test]
+    fn scipy_tie_breaking() {
+        // Values printed by scipy 1.17.1 `linear_sum_assignment`.
+        let mut lsap = Lsap::new();
+        // Constant matrix -> identity.
+        assert_eq!(
+            lsap.solve(3, 3, &[0.0; 9]).unwrap(),
+            &[(0, 0), (1, 1), (2, 2)]
+        );
+        // Wide constant matrix.
+        assert_eq!(lsap.solve(2, 4, &[1.0; 8]).unwrap(), &[(0, 0), (1, 1)]);
+        // Tall constant matrix (transposed internally).
+        assert_eq!(lsap.solve(4, 2, &[1.0; 8]).unwrap(), &[(0, 0), (1, 1)]);
+        assert!(lsap.solve(1, 2, &[f64::NAN, 0.0]).is_none());
+        assert!(lsap.solve(1, 1, &[f64::INFINITY]).is_none());
+    }
+}
