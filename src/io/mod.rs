@@ -17,8 +17,11 @@
 
 pub mod atomic;
 pub mod frames;
+pub mod jsonl;
+pub mod kitti;
 pub mod layout;
 pub mod mot;
+pub mod otb;
 pub mod seqinfo;
 mod text;
 

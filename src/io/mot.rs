@@ -205,6 +205,49 @@ pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
     parse_rows(&text, path)
 }
 
+/// Reads a tracker result file and checks what TrackEval requires besides the format: ids >= 0 and
+/// unique within each frame (a repeated id is an error naming the line of its second occurrence).
+/// Rows are returned in file order.
+pub fn read_results(path: &Path) -> Result<Vec<MotRow>> {
+    let text = read_text(path)?;
+    parse_results(&text, path)
+}
+
+/// Parses tracker results from text (see [`read_results`]).
+pub fn parse_results(text: &str, path_for_errors: &Path) -> Result<Vec<MotRow>> {
+    let path = path_for_errors;
+    let mut rows = Vec::with_capacity(text.len() / 40 + 1);
+    let mut keys: Vec<(u32, i64, usize)> = Vec::with_capacity(text.len() / 40 + 1);
+    parse_into(text, path, true, |line, r| {
+        if r.id < 0 {
+            return Err(Error::parse(
+                path,
+                line,
+                "id",
+                "a track id >= 0 in a result file",
+                r.id.to_string(),
+            ));
+        }
+        keys.push((r.frame, r.id, line));
+        rows.push(r);
+        Ok(())
+    })?;
+    keys.sort_unstable();
+    if let Some(w) = keys
+        .windows(2)
+        .find(|w| w[0].0 == w[1].0 && w[0].1 == w[1].1)
+    {
+        return Err(Error::invalid(
+            Location::line(path, w[1].2),
+            format!(
+                "id {} appears twice in frame {} (first on line {}); ids must be unique within a frame",
+                w[0].1, w[0].0, w[0].2
+            ),
+        ));
+    }
+    Ok(rows)
+}
+
 /// How [`read_detections`] treats unusable detections.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct DetOptions {
@@ -243,6 +286,12 @@ pub struct FrameDets {
 }
 
 impl FrameDets {
+    /// Groups `(frame, detection)` pairs by frame, keeping the given order within a frame (for
+    /// detections from another source: a detector, a simulator, KITTI files). Frames may start at 0.
+    pub fn from_detections(rows: Vec<(u32, Detection)>) -> Result<FrameDets> {
+        group_by_frame(rows, 0, 0, Path::new("<detections>"))
+    }
+
     /// The detections of `frame` (empty outside the file's frame range).
     #[inline]
     pub fn get(&self, frame: u32) -> &[Detection] {
@@ -422,9 +471,12 @@ pub fn read_detections(path: &Path, opts: &DetOptions) -> Result<FrameDets> {
 /// How numbers are printed by the writers.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct WriteOptions {
-    /// Fixed decimals for boxes and confidences (`Some(2)` prints like the reference trackers' `%.2f`);
+    /// Fixed decimals for box coordinates (`Some(2)` prints like the reference trackers' `%.2f`);
     /// `None` prints the shortest text that reads back to the identical `f64`.
     pub decimals: Option<usize>,
+    /// Fixed decimals for the confidence column (ByteTrack's reference writes scores `%.2f`, SORT's
+    /// writes `1`); `None`: shortest round-trip text.
+    pub conf_decimals: Option<usize>,
 }
 
 /// Writes `v` with `decimals`, or shortest round-trip.
@@ -517,7 +569,7 @@ fn write_rows10(w: &mut dyn Write, rows: &[MotRow], opts: &WriteOptions) -> std:
             put(w, v, opts.decimals)?;
             w.write_all(b",")?;
         }
-        put(w, r.conf, opts.decimals)?;
+        put(w, r.conf, opts.conf_decimals)?;
         w.write_all(b",-1,-1,-1\n")?;
     }
     Ok(())
@@ -549,7 +601,7 @@ pub fn write_gt(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> Result<()>
                     put(w, v, opts.decimals)?;
                     w.write_all(b",")?;
                 }
-                put(w, r.conf, opts.decimals)?;
+                put(w, r.conf, opts.conf_decimals)?;
                 write!(w, ",{},", r.class)?;
                 put(w, r.visibility, None)?;
                 w.write_all(b"\n")?;
@@ -705,7 +757,11 @@ mod tests {
             MotRow::result(2, 1, BBox::from_tlwh(0.125, 1.0 / 3.0, 3.0, 4.0), 0.987654),
             MotRow::result(1, 9, b, 1.0),
         ];
-        write_results_with(&out, &rows, &WriteOptions { decimals: Some(2) }).unwrap();
+        let opts = WriteOptions {
+            decimals: Some(2),
+            conf_decimals: Some(2),
+        };
+        write_results_with(&out, &rows, &opts).unwrap();
         assert_eq!(
             std::fs::read_to_string(&out).unwrap(),
             "1,9,1.00,2.00,3.00,4.00,1.00,-1,-1,-1\n2,1,0.12,0.33,3.00,4.00,0.99,-1,-1,-1\n"
