@@ -161,5 +161,8 @@ fn gray_conversion_vs_opencv_decoder() {
         within1 * 100.0,
         abs_sum as f64 / total as f64
     );
-    assert!(within1 > 0.9, "grayscale agreement within 1 level only {within1}");
+    assert!(
+        within1 > 0.9,
+        "grayscale agreement within 1 level only {within1}"
+    );
 }

@@ -7,10 +7,10 @@
 //! [`estimate_motion`], and warp every track's predicted state with [`warp_xyah_state`] (or [`warp_box`])
 //! before association. [`estimate_camera_motion`] does the first three steps on two pyramids.
 
+use super::Point2;
 use super::corners::{CornerParams, CornerWorkspace, corners_masked};
 use super::lk::{LkParams, LkResult, LkWorkspace, track_points};
 use super::pyramid::Pyramid;
-use super::Point2;
 use crate::geometry::BBox;
 use nalgebra::{SMatrix, SVector};
 
@@ -323,7 +323,13 @@ pub fn estimate_motion_into(
     Some(t)
 }
 
-fn score(t: &Transform, src: &[Point2], dst: &[Point2], thr2: f64, out: &mut [bool]) -> (usize, f64) {
+fn score(
+    t: &Transform,
+    src: &[Point2],
+    dst: &[Point2],
+    thr2: f64,
+    out: &mut [bool],
+) -> (usize, f64) {
     let mut count = 0;
     let mut cost = 0.0;
     for ((s, d), o) in src.iter().zip(dst).zip(out.iter_mut()) {
@@ -353,7 +359,12 @@ impl Sel<'_> {
         match self {
             Sel::Indices(ix) => {
                 for &i in ix.iter() {
-                    f(src[i].x as f64, src[i].y as f64, dst[i].x as f64, dst[i].y as f64);
+                    f(
+                        src[i].x as f64,
+                        src[i].y as f64,
+                        dst[i].x as f64,
+                        dst[i].y as f64,
+                    );
                 }
             }
             Sel::Mask(mask) => {
@@ -427,7 +438,13 @@ impl Norm {
 }
 
 /// Least-squares fit of `model` to the selected correspondences (exact for a minimal sample).
-fn fit(src: &[Point2], dst: &[Point2], model: MotionModel, sel: Sel, refine: bool) -> Option<Transform> {
+fn fit(
+    src: &[Point2],
+    dst: &[Point2],
+    model: MotionModel,
+    sel: Sel,
+    refine: bool,
+) -> Option<Transform> {
     if model == MotionModel::Translation {
         let (mut dx, mut dy, mut n) = (0.0, 0.0, 0.0);
         sel.for_each(src, dst, |x, y, u, v| {
@@ -488,10 +505,26 @@ fn fit(src: &[Point2], dst: &[Point2], model: MotionModel, sel: Sel, refine: boo
                 let (x, y) = ns.apply(x, y);
                 let (u, v) = nd.apply(u, v);
                 let r1 = SVector::<f64, 9>::from_column_slice(&[
-                    -x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u,
+                    -x,
+                    -y,
+                    -1.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    u * x,
+                    u * y,
+                    u,
                 ]);
                 let r2 = SVector::<f64, 9>::from_column_slice(&[
-                    0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v,
+                    0.0,
+                    0.0,
+                    0.0,
+                    -x,
+                    -y,
+                    -1.0,
+                    v * x,
+                    v * y,
+                    v,
                 ]);
                 ata += r1 * r1.transpose() + r2 * r2.transpose();
             });
@@ -795,7 +828,13 @@ pub fn estimate_camera_motion(
             }
         }
     }
-    corners_masked(img, &params.corners, Some(&ws.mask), &mut ws.corners, &mut ws.src);
+    corners_masked(
+        img,
+        &params.corners,
+        Some(&ws.mask),
+        &mut ws.corners,
+        &mut ws.src,
+    );
     track_points(prev, next, &ws.src, &params.lk, &mut ws.lk, &mut ws.results);
     ws.dst.clear();
     let mut k = 0;

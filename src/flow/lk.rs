@@ -17,8 +17,8 @@
 //! parameters the results agree with OpenCV's to float rounding (the sums here are exact integers where
 //! OpenCV accumulates in `f32`); `tests/flow_opencv.rs` checks it against OpenCV 5.1 output.
 
-use super::pyramid::{Level, Pyramid};
 use super::Point2;
+use super::pyramid::{Level, Pyramid};
 
 /// Lucas-Kanade parameters. `Default` is OpenCV's: 21x21 window, 3 levels above the base, 30 iterations,
 /// epsilon 0.01, minimum eigenvalue 1e-4, no forward-backward check.
@@ -207,7 +207,14 @@ fn window_ok(lv: &Level, ix: isize, iy: isize, win: usize) -> bool {
         lv.border as isize,
         win as isize,
     );
-    ix >= -win_i && ix < w && iy >= -win_i && iy < h && ix >= -b && iy >= -b && ix + win_i < w + b && iy + win_i < h + b
+    ix >= -win_i
+        && ix < w
+        && iy >= -win_i
+        && iy < h
+        && ix >= -b
+        && iy >= -b
+        && ix + win_i < w + b
+        && iy + win_i < h + b
 }
 
 #[inline]
@@ -316,8 +323,7 @@ fn track_one(
         let det = a11 * a22 - a12 * a12;
         let min_eig_val =
             (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * area);
-        // `!(x >= t)` also rejects NaN.
-        if !(min_eig_val >= min_eig) || det < f32::EPSILON {
+        if min_eig_val.is_nan() || min_eig_val < min_eig || det < f32::EPSILON {
             if level == 0 {
                 status = false;
             }
@@ -393,7 +399,10 @@ fn track_one(
 /// Interpolated next-frame intensity (5 fractional bits) at window pixel (x, y) given the two source rows.
 #[inline(always)]
 fn interp(j0: &[u8], j1: &[u8], x: usize, w: (i32, i32, i32, i32)) -> i32 {
-    (j0[x] as i32 * w.0 + j0[x + 1] as i32 * w.1 + j1[x] as i32 * w.2 + j1[x + 1] as i32 * w.3
+    (j0[x] as i32 * w.0
+        + j0[x + 1] as i32 * w.1
+        + j1[x] as i32 * w.2
+        + j1[x + 1] as i32 * w.3
         + (1 << (W_BITS - 5 - 1)))
         >> (W_BITS - 5)
 }
@@ -443,8 +452,8 @@ fn abs_diff_sum(
         let j0 = &lj.img[o..o + win + 1];
         let j1 = &lj.img[o + lj.stride..o + lj.stride + win + 1];
         let irow = &ws.iwin[y * wstride..y * wstride + win];
-        for x in 0..win {
-            sum += (interp(j0, j1, x, w) - irow[x] as i32).unsigned_abs() as i64;
+        for (x, &iv) in irow.iter().enumerate() {
+            sum += (interp(j0, j1, x, w) - iv as i32).unsigned_abs() as i64;
         }
     }
     sum

@@ -210,7 +210,11 @@ impl Pyramid {
 
     /// Level `l` (0 = base); panics when `l >= levels()`.
     pub fn level(&self, l: usize) -> &Level {
-        assert!(l < self.count, "pyramid has {} levels, asked for {l}", self.count);
+        assert!(
+            l < self.count,
+            "pyramid has {} levels, asked for {l}",
+            self.count
+        );
         &self.levels[l]
     }
 }
@@ -276,10 +280,7 @@ fn pyr_down_raw(
         let r3 = &src[rows[3] * ss..rows[3] * ss + sw];
         let r4 = &src[rows[4] * ss..rows[4] * ss + sw];
         for (i, c) in col[2..sw + 2].iter_mut().enumerate() {
-            *c = r0[i] as u16
-                + r4[i] as u16
-                + 4 * (r1[i] as u16 + r3[i] as u16)
-                + 6 * r2[i] as u16;
+            *c = r0[i] as u16 + r4[i] as u16 + 4 * (r1[i] as u16 + r3[i] as u16) + 6 * r2[i] as u16;
         }
         for k in 1..=2isize {
             col[(2 - k) as usize] = col[reflect101(-k, sw) + 2];
