@@ -1,19 +1,689 @@
-//! `kestrel eval`.
+//! `kestrel eval` (MOTChallenge / KITTI with TrackEval's numbers, `otb`, `det`) and `kestrel bench eval`.
+
+use anyhow::{Context, bail};
+use clap::Subcommand;
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::eval::det::{DetEvalOptions, GtObject, Prediction, evaluate_detections};
+use kestrel::eval::kitti::{KittiClass, KittiSequenceInput, evaluate_kitti_sequence};
+use kestrel::eval::otb::{best_iou_box, evaluate_otb};
+use kestrel::eval::{
+    Benchmark, MetricSet, MotFiles, MotJob, MotMetrics, combine, evaluate_mot_files, results_json,
+    table,
+};
+use kestrel::io::atomic::write_atomic;
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// Flags of `kestrel eval`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Args {
+    #[command(subcommand)]
+    what: Option<What>,
+    // Boxed: the CLI's enum of subcommands stays small.
+    #[command(flatten)]
+    mot: Box<MotArgs>,
+}
+
+#[derive(Debug, Subcommand)]
+enum What {
+    /// Single-object OTB metrics: IoU TP rate, NCD TP rate, mean IoU, success AUC, precision at 20 px.
+    Otb(OtbArgs),
+    /// Detection metrics: TP, FP, FN, precision, recall, F1, mean IoU, AP@0.5, COCO AP@[.5:.95].
+    Det(DetArgs),
+}
+
+/// Flags of the MOTChallenge / KITTI evaluation.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MotArgs {
+    /// Benchmark rules: MOT15 (no preprocessing), MOT16, MOT17, MOT20 (distractor removal) or KITTI.
+    #[arg(long, value_name = "NAME")]
+    benchmark: Option<String>,
+    /// Ground truth: a MOTChallenge split folder (<SEQ>/gt/gt.txt, <SEQ>/seqinfo.ini) or, for KITTI, the
+    /// folder holding label_02/<SEQ>.txt.
+    #[arg(long, value_name = "DIR")]
+    gt: Option<PathBuf>,
+    /// Tracker results: a folder of <SEQ>.txt files.
+    #[arg(long, value_name = "DIR")]
+    results: Option<PathBuf>,
+    /// Sequences to evaluate from a seqmap (TrackEval's: header `name`, one sequence per line; KITTI:
+    /// `<seq> empty <first> <frames>`, required for KITTI).
+    #[arg(long, value_name = "FILE")]
+    seqmap: Option<PathBuf>,
+    /// Sequences to evaluate, comma-separated (default: every sequence folder of --gt, or with
+    /// --from-results every <SEQ>.txt in --results).
+    #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
+    seqs: Vec<String>,
+    /// Evaluate the sequences named by the .txt files in --results instead of those of --gt.
+    #[arg(long)]
+    from_results: bool,
+    /// Metric families, comma-separated (Count is always computed).
+    #[arg(long, value_name = "LIST", default_value = "hota,clear,identity,count")]
+    metrics: String,
+    /// KITTI classes to evaluate, comma-separated.
+    #[arg(long, value_name = "LIST", default_value = "car,pedestrian")]
+    classes: String,
+    /// Write every value at full precision (TrackEval's field names, fractions) to this JSON file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Worker threads (0 = all cores).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    threads: usize,
+    /// Only print the COMBINED rows.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Flags of `kestrel eval otb`.
+#[derive(Debug, clap::Args)]
+struct OtbArgs {
+    /// Ground truth `groundtruth_rect.txt` (x,y,w,h per line).
+    #[arg(long, value_name = "FILE")]
+    gt: PathBuf,
+    /// Tracker result: one x,y,w,h per frame (OTB format), or MOTChallenge rows (several boxes per frame are
+    /// reduced to the one with the highest IoU with the ground truth; frames without rows have no box).
+    #[arg(long, value_name = "FILE")]
+    result: PathBuf,
+    /// NCD threshold for the NCD TP rate.
+    #[arg(long, value_name = "X", default_value_t = 0.5)]
+    ncd_threshold: f64,
+    /// Write the metrics as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+/// Flags of `kestrel eval det`.
+#[derive(Debug, clap::Args)]
+struct DetArgs {
+    /// Ground truth: MOTChallenge gt rows (rows with flag 0 are dropped; with --gt-class only that class).
+    #[arg(long, value_name = "FILE")]
+    gt: PathBuf,
+    /// Detections: MOTChallenge rows (frame, -1, box, score[, class]).
+    #[arg(long, value_name = "FILE")]
+    dets: PathBuf,
+    /// Keep only ground truth of this class (column 8), e.g. 1 for MOT pedestrians; -1 keeps every row.
+    #[arg(
+        long,
+        value_name = "C",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
+    gt_class: i32,
+    /// Evaluate per class using column 8 of both files (default: one class, every detection a candidate).
+    #[arg(long)]
+    per_class: bool,
+    /// Score threshold of the TP / FP / FN counts.
+    #[arg(long, value_name = "S", default_value_t = 0.25)]
+    score_threshold: f64,
+    /// IoU threshold of a TP (counts and AP@0.5).
+    #[arg(long, value_name = "IOU", default_value_t = 0.5)]
+    iou_threshold: f64,
+    /// Write the metrics as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
 
 /// Runs `kestrel eval`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel eval` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.what {
+        Some(What::Otb(a)) => run_otb(a),
+        Some(What::Det(a)) => run_det(a),
+        None => {
+            let a = args.mot;
+            let pool = thread_pool(a.threads)?;
+            let out = pool.install(|| run_mot(&a, true))?;
+            if let Some(path) = &a.json {
+                write_json(path, &out.json)?;
+            }
+            print!("{}", out.table);
+            Ok(())
+        }
+    }
+}
+
+fn thread_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?)
+}
+
+fn write_json(path: &Path, v: &Value) -> anyhow::Result<()> {
+    write_atomic(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, v)
+            .map_err(|e| kestrel::Error::Other(e.to_string()))?;
+        w.write_all(b"\n").map_err(|e| kestrel::Error::io(path, e))
+    })?;
+    Ok(())
+}
+
+struct MotOutput {
+    json: Value,
+    table: String,
+}
+
+/// The folder of a sequence's ground truth; a MOT17 `-DPM` / `-SDP` name whose folder is missing uses the
+/// `-FRCNN` one (MOT17 ships the same gt three times).
+fn mot_gt_dir(gt: &Path, seq: &str) -> PathBuf {
+    let d = gt.join(seq);
+    if !d.is_dir() {
+        for det in ["-DPM", "-SDP"] {
+            if let Some(base) = seq.strip_suffix(det) {
+                let alt = gt.join(format!("{base}-FRCNN"));
+                if alt.is_dir() {
+                    return alt;
+                }
+            }
+        }
+    }
+    d
+}
+
+fn results_seqs(results: &Path) -> anyhow::Result<Vec<String>> {
+    let mut v: Vec<String> = std::fs::read_dir(results)
+        .with_context(|| format!("{}: cannot list the results folder", results.display()))?
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            e.file_name()
+                .to_str()
+                .and_then(|n| n.strip_suffix(".txt"))
+                .map(str::to_string)
+        })
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+fn progress(n: usize, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(n as u64);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{spinner} evaluating {pos}/{len} sequences [{elapsed_precise}]",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
+    let bench_name = a
+        .benchmark
+        .as_deref()
+        .context("--benchmark is required (MOT15, MOT16, MOT17, MOT20, KITTI)")?;
+    let gt = a.gt.as_deref().context("--gt DIR is required")?;
+    let results = a.results.as_deref().context("--results DIR is required")?;
+    let metrics = MetricSet::parse(&a.metrics)?;
+    if bench_name.eq_ignore_ascii_case("KITTI") {
+        return run_kitti(a, gt, results, metrics, show_progress);
+    }
+    let Some(benchmark) = Benchmark::parse(bench_name) else {
+        bail!("unknown --benchmark `{bench_name}`: expected MOT15, MOT16, MOT17, MOT20 or KITTI");
+    };
+    let seqs: Vec<String> = if !a.seqs.is_empty() {
+        a.seqs.clone()
+    } else if let Some(map) = &a.seqmap {
+        kestrel::io::layout::read_seqmap(map)?
+    } else if a.from_results {
+        results_seqs(results)?
+    } else {
+        kestrel::io::layout::read_split(gt)?
+            .into_iter()
+            .map(|s| s.name)
+            .collect()
+    };
+    if seqs.is_empty() {
+        bail!(
+            "No sequences are selected to be evaluated (in {})",
+            gt.display()
+        );
+    }
+    let mut jobs = Vec::with_capacity(seqs.len());
+    for s in &seqs {
+        let dir = mot_gt_dir(gt, s);
+        let ini = dir.join("seqinfo.ini");
+        if !ini.is_file() {
+            bail!(
+                "{}: ini file does not exist for sequence {s}",
+                ini.display()
+            );
+        }
+        let gt_file = dir.join("gt/gt.txt");
+        if !gt_file.is_file() {
+            bail!("{}: GT file not found for sequence {s}", gt_file.display());
+        }
+        let tracker = results.join(format!("{s}.txt"));
+        if !tracker.is_file() {
+            bail!(
+                "{}: Tracker file not found for sequence {s}",
+                tracker.display()
+            );
+        }
+        let info = kestrel::io::seqinfo::SeqInfo::read(&ini)?;
+        jobs.push(MotJob {
+            files: MotFiles {
+                name: s.clone(),
+                gt: gt_file,
+                tracker,
+            },
+            seq_length: info.seq_length,
+        });
+    }
+    let pb = progress(jobs.len(), show_progress);
+    let res: Vec<kestrel::Result<MotMetrics>> = jobs
+        .par_iter()
+        .map(|j| {
+            let r = evaluate_mot_files(&j.files, j.seq_length, benchmark, metrics);
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut per_seq = Vec::with_capacity(jobs.len());
+    for (j, r) in jobs.iter().zip(res) {
+        per_seq.push((j.files.name.clone(), r?));
+    }
+    let all: Vec<MotMetrics> = per_seq.iter().map(|(_, m)| m.clone()).collect();
+    let combined = combine(&all);
+    let mut json = results_json(&per_seq, &combined);
+    json["benchmark"] = json!(benchmark.name());
+    let shown: &[(String, MotMetrics)] = if a.quiet { &[] } else { &per_seq };
+    let title = format!(
+        "{}-pedestrian",
+        results
+            .file_name()
+            .map_or("tracker".into(), |n| n.to_string_lossy())
+    );
+    Ok(MotOutput {
+        json,
+        table: table(&title, shown, &combined, metrics),
+    })
+}
+
+fn run_kitti(
+    a: &MotArgs,
+    gt: &Path,
+    results: &Path,
+    metrics: MetricSet,
+    show_progress: bool,
+) -> anyhow::Result<MotOutput> {
+    let map = a
+        .seqmap
+        .as_deref()
+        .context("KITTI needs --seqmap FILE (e.g. evaluate_tracking.seqmap.val)")?;
+    let mut entries: Vec<(String, u32)> = kestrel::io::kitti::read_kitti_seqmap(map)?
+        .into_iter()
+        .map(|e| (e.name, e.last_frame))
+        .collect();
+    if !a.seqs.is_empty() {
+        entries.retain(|(n, _)| a.seqs.contains(n));
+    }
+    let mut classes = Vec::new();
+    for c in a
+        .classes
+        .split(',')
+        .map(str::trim)
+        .filter(|c| !c.is_empty())
+    {
+        classes.push(
+            KittiClass::parse(c)
+                .with_context(|| format!("unknown KITTI class `{c}` (car, pedestrian)"))?,
+        );
+    }
+    let pb = progress(entries.len(), show_progress);
+    let per_seq: Vec<anyhow::Result<Vec<MotMetrics>>> = entries
+        .par_iter()
+        .map(|(name, len)| {
+            let files = MotFiles {
+                name: name.clone(),
+                gt: gt.join("label_02").join(format!("{name}.txt")),
+                tracker: results.join(format!("{name}.txt")),
+            };
+            let g = kestrel::io::kitti::read_kitti(&files.gt)?;
+            let t = kestrel::io::kitti::read_kitti(&files.tracker)?;
+            let input = KittiSequenceInput {
+                gt: &g,
+                tracker: &t,
+                seq_length: *len,
+            };
+            let r = classes
+                .iter()
+                .map(|&c| {
+                    evaluate_kitti_sequence(&input, c, metrics, Some(&files))
+                        .map_err(anyhow::Error::from)
+                })
+                .collect();
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut per_seq_ok = Vec::new();
+    for r in per_seq {
+        per_seq_ok.push(r?);
+    }
+    let mut json_classes = serde_json::Map::new();
+    let mut text = String::new();
+    for (k, c) in classes.iter().enumerate() {
+        let seqs: Vec<(String, MotMetrics)> = entries
+            .iter()
+            .zip(&per_seq_ok)
+            .map(|((n, _), r)| (n.clone(), r[k].clone()))
+            .collect();
+        let all: Vec<MotMetrics> = seqs.iter().map(|(_, m)| m.clone()).collect();
+        let combined = combine(&all);
+        json_classes.insert(c.name().into(), results_json(&seqs, &combined));
+        let shown: &[(String, MotMetrics)] = if a.quiet { &[] } else { &seqs };
+        let title = format!(
+            "{}-{}",
+            results
+                .file_name()
+                .map_or("tracker".into(), |n| n.to_string_lossy()),
+            c.name()
+        );
+        text.push_str(&table(&title, shown, &combined, metrics));
+    }
+    Ok(MotOutput {
+        json: json!({"benchmark": "KITTI", "classes": json_classes}),
+        table: text,
+    })
+}
+
+fn run_otb(a: OtbArgs) -> anyhow::Result<()> {
+    let gt = kestrel::io::otb::read_otb(&a.gt)?;
+    // OTB format first; MOTChallenge rows (6+ columns) otherwise.
+    let pred: Vec<Option<kestrel::BBox>> = match kestrel::io::otb::read_otb(&a.result) {
+        Ok(boxes) => boxes.into_iter().map(Some).collect(),
+        Err(otb_err) => {
+            let rows = kestrel::io::mot::read_rows(&a.result)
+                .map_err(|e| anyhow::anyhow!("{otb_err}\n(nor MOTChallenge rows: {e})"))?;
+            let mut per_frame: Vec<Vec<kestrel::BBox>> = vec![Vec::new(); gt.len()];
+            for r in &rows {
+                let k = r.frame as usize;
+                if k >= 1 && k <= gt.len() {
+                    per_frame[k - 1].push(r.bbox);
+                }
+            }
+            per_frame
+                .iter()
+                .zip(&gt)
+                .map(|(c, g)| best_iou_box(g, c))
+                .collect()
+        }
+    };
+    let m = evaluate_otb(&gt, &pred, a.ncd_threshold);
+    println!(
+        "{:<12}{:<12}{:<12}{:<12}{:<14}{:<12}",
+        "frames", "IoU TP %", "NCD TP %", "mean IoU %", "success AUC %", "prec@20 %"
+    );
+    println!(
+        "{:<12}{:<12.3}{:<12.3}{:<12.3}{:<14.3}{:<12.3}",
+        m.frames,
+        100.0 * m.iou_tp,
+        100.0 * m.ncd_tp,
+        100.0 * m.mean_iou,
+        100.0 * m.success_auc,
+        100.0 * m.precision_20
+    );
+    if let Some(p) = &a.json {
+        let mut v = serde_json::to_value(m)?;
+        v["ncd_threshold"] = json!(a.ncd_threshold);
+        write_json(p, &v)?;
+    }
+    Ok(())
+}
+
+fn run_det(a: DetArgs) -> anyhow::Result<()> {
+    let gt_rows = kestrel::io::mot::read_rows(&a.gt)?;
+    let det_rows = kestrel::io::mot::read_rows(&a.dets)?;
+    let class = |c: i32| if a.per_class { c } else { 0 };
+    let gt: Vec<GtObject> = gt_rows
+        .iter()
+        .filter(|r| r.conf as i64 != 0 && (a.gt_class == -1 || r.class == a.gt_class))
+        .map(|r| GtObject {
+            image: r.frame as u64,
+            class: class(r.class),
+            bbox: r.bbox,
+        })
+        .collect();
+    let preds: Vec<Prediction> = det_rows
+        .iter()
+        .map(|r| Prediction {
+            image: r.frame as u64,
+            class: class(r.class),
+            bbox: r.bbox,
+            score: r.conf,
+        })
+        .collect();
+    let m = evaluate_detections(
+        &gt,
+        &preds,
+        &DetEvalOptions {
+            score_threshold: a.score_threshold,
+            iou_threshold: a.iou_threshold,
+        },
+    );
+    println!(
+        "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11}{:<9}{:<9}{:<11}{:<9}{:<13}",
+        "class", "GT", "TP", "FP", "FN", "precision", "recall", "F1", "mean IoU", "AP50", "AP50:95"
+    );
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.3}", 100.0 * x));
+    for c in &m.classes {
+        println!(
+            "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11.3}{:<9.3}{:<9.3}{:<11.3}{:<9}{:<13}",
+            c.class,
+            c.gt,
+            c.tp,
+            c.fp,
+            c.fn_,
+            100.0 * c.precision,
+            100.0 * c.recall,
+            100.0 * c.f1,
+            100.0 * c.mean_iou,
+            opt(c.ap50),
+            opt(c.ap50_95)
+        );
+    }
+    let total_gt: usize = m.classes.iter().map(|c| c.gt).sum();
+    println!(
+        "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11.3}{:<9.3}{:<9.3}{:<11.3}{:<9.3}{:<13.3}",
+        "all",
+        total_gt,
+        m.tp,
+        m.fp,
+        m.fn_,
+        100.0 * m.precision,
+        100.0 * m.recall,
+        100.0 * m.f1,
+        100.0 * m.mean_iou,
+        100.0 * m.map50,
+        100.0 * m.map50_95
+    );
+    if let Some(p) = &a.json {
+        write_json(p, &serde_json::to_value(&m)?)?;
+    }
+    Ok(())
 }
 
 /// Flags of `kestrel bench eval`.
 #[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    // Boxed: `kestrel bench`'s enum of benchmarks stays small.
+    #[command(flatten)]
+    mot: Box<MotArgs>,
+    /// Timed repetitions of kestrel's evaluation (the minimum and median are reported).
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    repeat: usize,
+    /// Also time TrackEval on the same inputs with this Python (needs `trackeval` 1.3.0, numpy, scipy);
+    /// defaults to $KESTREL_PYTHON when set.
+    #[arg(long, value_name = "PYTHON")]
+    trackeval: Option<PathBuf>,
+    /// The TrackEval driver script.
+    #[arg(long, value_name = "FILE", default_value = "scripts/trackeval_run.py")]
+    trackeval_script: PathBuf,
+    /// Skip TrackEval even if $KESTREL_PYTHON is set.
+    #[arg(long)]
+    no_trackeval: bool,
+    /// Write the figures as JSON here.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+}
 
-/// Runs `kestrel bench eval`.
-pub fn run_bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel bench eval` is not implemented yet")
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs `kestrel bench eval`: times kestrel's evaluation (files read, preprocessing, the chosen metrics)
+/// with 1 thread and with --threads, then TrackEval on the same inputs, and prints the ratio.
+pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    let a = &args.mot;
+    let repeat = args.repeat.max(1);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if a.threads == 0 { cores } else { a.threads };
+    let mut figures = serde_json::Map::new();
+    let mut ours: Option<Value> = None;
+    for t in if threads > 1 {
+        vec![1, threads]
+    } else {
+        vec![1]
+    } {
+        let pool = thread_pool(t)?;
+        let mut times = Vec::with_capacity(repeat);
+        for _ in 0..repeat {
+            let t0 = Instant::now();
+            let out = pool.install(|| run_mot(a, false))?;
+            times.push(t0.elapsed().as_secs_f64());
+            ours = Some(out.json);
+        }
+        let min = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let med = median(&mut times);
+        println!(
+            "kestrel eval, {t} thread(s): min {min:.4} s, median {med:.4} s over {repeat} runs"
+        );
+        figures.insert(format!("kestrel_{t}_threads_min_s"), json!(min));
+        figures.insert(format!("kestrel_{t}_threads_median_s"), json!(med));
+    }
+    let python = if args.no_trackeval {
+        None
+    } else {
+        args.trackeval
+            .clone()
+            .or_else(|| std::env::var_os("KESTREL_PYTHON").map(PathBuf::from))
+    };
+    if let Some(py) = python {
+        let bench = a.benchmark.as_deref().unwrap_or("MOT17");
+        let kitti = bench.eq_ignore_ascii_case("KITTI");
+        let tmp = std::env::temp_dir().join(format!(
+            "kestrel_bench_trackeval_{}.json",
+            std::process::id()
+        ));
+        let mut cmd = std::process::Command::new(&py);
+        cmd.arg(&args.trackeval_script)
+            .arg(if kitti { "kitti" } else { "mot" });
+        cmd.arg("--gt").arg(a.gt.as_deref().context("--gt")?);
+        cmd.arg("--results")
+            .arg(a.results.as_deref().context("--results")?);
+        cmd.arg("--json").arg(&tmp);
+        cmd.arg("--metrics").arg(
+            a.metrics
+                .replace("count", "")
+                .replace(",,", ",")
+                .trim_matches(','),
+        );
+        if kitti {
+            cmd.arg("--seqmap")
+                .arg(a.seqmap.as_deref().context("--seqmap")?);
+            cmd.arg("--classes").arg(&a.classes);
+        } else {
+            cmd.arg("--benchmark").arg(bench.to_ascii_uppercase());
+            let seqs = match (&ours, a.seqs.is_empty()) {
+                (Some(o), true) => o["sequences"]
+                    .as_object()
+                    .map(|m| m.keys().cloned().collect::<Vec<_>>().join(",")),
+                _ => Some(a.seqs.join(",")),
+            };
+            if let Some(s) = seqs {
+                cmd.arg("--seqs").arg(s);
+            }
+        }
+        let t0 = Instant::now();
+        let out = cmd
+            .output()
+            .with_context(|| format!("running {}", py.display()))?;
+        let wall = t0.elapsed().as_secs_f64();
+        if !out.status.success() {
+            bail!(
+                "TrackEval failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let elapsed: f64 = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("elapsed_s="))
+            .context("TrackEval driver printed no elapsed_s")?
+            .trim()
+            .parse()?;
+        let k1 = figures["kestrel_1_threads_min_s"]
+            .as_f64()
+            .unwrap_or(f64::NAN);
+        let kn = figures
+            .get(&format!("kestrel_{threads}_threads_min_s"))
+            .and_then(Value::as_f64)
+            .unwrap_or(k1);
+        println!(
+            "TrackEval 1.3.0: {elapsed:.4} s in evaluate() ({wall:.4} s with interpreter start-up)"
+        );
+        println!(
+            "speed-up: {:.1}x with 1 thread, {:.1}x with {threads} threads (TrackEval's evaluate() / kestrel's min)",
+            elapsed / k1,
+            elapsed / kn
+        );
+        figures.insert("trackeval_evaluate_s".into(), json!(elapsed));
+        figures.insert("trackeval_process_s".into(), json!(wall));
+        figures.insert("speedup_1_thread".into(), json!(elapsed / k1));
+        figures.insert(format!("speedup_{threads}_threads"), json!(elapsed / kn));
+        // The two evaluations must agree; say so with the figures.
+        if let (Some(o), Ok(text)) = (&ours, std::fs::read_to_string(&tmp)) {
+            let te: Value = serde_json::from_str(&text)?;
+            let (n, worst) = max_diff(o, &te);
+            println!("values compared with TrackEval: {n}, largest difference {worst:e}");
+            figures.insert("values_compared".into(), json!(n));
+            figures.insert("max_abs_diff".into(), json!(worst));
+        }
+        let _ = std::fs::remove_file(&tmp);
+    } else {
+        println!("TrackEval not timed (pass --trackeval PYTHON or set KESTREL_PYTHON)");
+    }
+    figures.insert("threads".into(), json!(threads));
+    figures.insert("cores".into(), json!(cores));
+    figures.insert("repeat".into(), json!(repeat));
+    if let Some(p) = &args.out {
+        write_json(p, &Value::Object(figures))?;
+    }
+    Ok(())
+}
+
+/// Numbers present in both documents (matched by path) and their largest absolute difference.
+fn max_diff(a: &Value, b: &Value) -> (usize, f64) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => x
+            .iter()
+            .filter_map(|(k, v)| y.get(k).map(|w| max_diff(v, w)))
+            .fold((0, 0.0), |(n, m), (k, d)| (n + k, f64::max(m, d))),
+        (Value::Array(x), Value::Array(y)) => x
+            .iter()
+            .zip(y)
+            .map(|(v, w)| max_diff(v, w))
+            .fold((0, 0.0), |(n, m), (k, d)| (n + k, f64::max(m, d))),
+        (Value::Number(x), Value::Number(y)) => (
+            1,
+            (x.as_f64().unwrap_or(0.0) - y.as_f64().unwrap_or(0.0)).abs(),
+        ),
+        _ => (0, 0.0),
+    }
 }

@@ -94,7 +94,13 @@ struct Loaded {
     by: ByFrame,
 }
 
-fn load(side: Side, rows: &[KittiRow], n: usize, seq: &str, files: Option<&MotFiles>) -> Result<(Loaded, Vec<Vec<BBox>>)> {
+fn load(
+    side: Side,
+    rows: &[KittiRow],
+    n: usize,
+    seq: &str,
+    files: Option<&MotFiles>,
+) -> Result<(Loaded, Vec<Vec<BBox>>)> {
     let paths = files.map(|f| (f.gt.as_path(), f.tracker.as_path()));
     let mut kept = Vec::new();
     let mut ignore = vec![Vec::new(); n];
@@ -120,12 +126,22 @@ fn load(side: Side, rows: &[KittiRow], n: usize, seq: &str, files: Option<&MotFi
         };
         kept.push((i as u32, c));
     }
-    if let Some(&(bad, _)) = kept.iter().find(|(i, _)| rows[*i as usize].frame as usize >= n) {
-        let mut frames: Vec<u32> =
-            kept.iter().map(|(i, _)| rows[*i as usize].frame).filter(|&f| f as usize >= n).collect();
+    if let Some(&(bad, _)) = kept
+        .iter()
+        .find(|(i, _)| rows[*i as usize].frame as usize >= n)
+    {
+        let mut frames: Vec<u32> = kept
+            .iter()
+            .map(|(i, _)| rows[*i as usize].frame)
+            .filter(|&f| f as usize >= n)
+            .collect();
         frames.sort_unstable();
         frames.dedup();
-        let text = if side == Side::Gt { "Ground-truth" } else { "Tracking" };
+        let text = if side == Side::Gt {
+            "Ground-truth"
+        } else {
+            "Tracking"
+        };
         let shown: Vec<String> = frames.iter().take(10).map(|f| f.to_string()).collect();
         return Err(Error::invalid(
             row_location(side, bad as usize, paths),
@@ -151,7 +167,11 @@ pub fn evaluate_kitti_sequence(
 }
 
 /// TrackEval's `Kitti2DBox` loading and preprocessing of one sequence for one class.
-pub fn preprocess(seq: &KittiSequenceInput, class: KittiClass, files: Option<&MotFiles>) -> Result<EvalSeq> {
+pub fn preprocess(
+    seq: &KittiSequenceInput,
+    class: KittiClass,
+    files: Option<&MotFiles>,
+) -> Result<EvalSeq> {
     let name = files.map_or("<sequence>", |f| f.name.as_str());
     let paths = files.map(|f| (f.gt.as_path(), f.tracker.as_path()));
     let n = seq.seq_length as usize;
@@ -162,15 +182,43 @@ pub fn preprocess(seq: &KittiSequenceInput, class: KittiClass, files: Option<&Mo
 
     let mut out = EvalSeq::builder(n);
     let mut lsap = Lsap::new();
-    let (mut gsel, mut tsel, mut sim, mut cost, mut remove) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut matched, mut gt_ids, mut tr_ids, mut keep_g, mut kept_rows_g, mut kept_rows_t, mut buf) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut gsel, mut tsel, mut sim, mut cost, mut remove) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (
+        mut matched,
+        mut gt_ids,
+        mut tr_ids,
+        mut keep_g,
+        mut kept_rows_g,
+        mut kept_rows_t,
+        mut buf,
+    ) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
     for t in 0..n {
         // (row index, class) of the boxes taking part, in file order.
         gsel.clear();
-        gsel.extend(gl.by.rows(t).iter().map(|&k| gl.rows[k as usize]).filter(|&(_, c)| c == cls || c == distractor));
+        gsel.extend(
+            gl.by
+                .rows(t)
+                .iter()
+                .map(|&k| gl.rows[k as usize])
+                .filter(|&(_, c)| c == cls || c == distractor),
+        );
         tsel.clear();
-        tsel.extend(tl.by.rows(t).iter().map(|&k| tl.rows[k as usize]).filter(|&(_, c)| c == cls));
+        tsel.extend(
+            tl.by
+                .rows(t)
+                .iter()
+                .map(|&k| tl.rows[k as usize])
+                .filter(|&(_, c)| c == cls),
+        );
         let (ng, nt) = (gsel.len(), tsel.len());
         sim.clear();
         for &(g, _) in &gsel {
@@ -212,20 +260,34 @@ pub fn preprocess(seq: &KittiSequenceInput, class: KittiClass, files: Option<&Mo
             row.occluded <= 2 && (row.truncated as i64) <= 0 && c == cls
         }));
         kept_rows_g.clear();
-        kept_rows_g.extend(gsel.iter().zip(&keep_g).filter(|(_, k)| **k).map(|(&(g, _), _)| g));
+        kept_rows_g.extend(
+            gsel.iter()
+                .zip(&keep_g)
+                .filter(|(_, k)| **k)
+                .map(|(&(g, _), _)| g),
+        );
         kept_rows_t.clear();
-        kept_rows_t.extend(tsel.iter().zip(&remove).filter(|(_, r)| !**r).map(|(&(r, _), _)| r));
+        kept_rows_t.extend(
+            tsel.iter()
+                .zip(&remove)
+                .filter(|(_, r)| !**r)
+                .map(|(&(r, _), _)| r),
+        );
         // Unique ids after preprocessing (tracker first).
         if let Some((id, row)) = duplicate_in_frame(&kept_rows_t, |r| tr[r].id, &mut buf) {
             return Err(Error::invalid(
                 row_location(Side::Tracker, row, paths),
-                format!("Tracker predicts the same ID more than once in a single timestep (seq: {name}, frame: {t}, ids: {id})"),
+                format!(
+                    "Tracker predicts the same ID more than once in a single timestep (seq: {name}, frame: {t}, ids: {id})"
+                ),
             ));
         }
         if let Some((id, row)) = duplicate_in_frame(&kept_rows_g, |r| gt[r].id, &mut buf) {
             return Err(Error::invalid(
                 row_location(Side::Gt, row, paths),
-                format!("Ground-truth has the same ID more than once in a single timestep (seq: {name}, frame: {t}, ids: {id})"),
+                format!(
+                    "Ground-truth has the same ID more than once in a single timestep (seq: {name}, frame: {t}, ids: {id})"
+                ),
             ));
         }
         gt_ids.clear();
@@ -236,9 +298,11 @@ pub fn preprocess(seq: &KittiSequenceInput, class: KittiClass, files: Option<&Mo
         out.push_frame(
             &gt_ids,
             &tr_ids,
-            (0..ng)
-                .filter(|&i| keep_g[i])
-                .flat_map(move |i| (0..nt).filter(move |&j| !remove[j]).map(move |j| sim[i * nt + j])),
+            (0..ng).filter(|&i| keep_g[i]).flat_map(move |i| {
+                (0..nt)
+                    .filter(move |&j| !remove[j])
+                    .map(move |j| sim[i * nt + j])
+            }),
         );
     }
     Ok(out.finish())

@@ -29,7 +29,7 @@ pub mod count;
 pub mod det;
 pub mod hota;
 pub mod identity;
-// pub mod kitti; (needs io::kitti)
+pub mod kitti;
 pub mod lsap;
 pub mod mot;
 pub mod otb;
@@ -256,7 +256,6 @@ pub fn box_iou(a: &BBox, b: &BBox) -> f64 {
 }
 
 /// TrackEval's intersection over the area of `a` (`do_ioa=True`), used for KITTI's DontCare regions.
-#[allow(dead_code)] // used by `kitti` once io::kitti lands
 #[inline]
 pub(crate) fn box_ioa(a: &BBox, region: &BBox) -> f64 {
     let iw = a.x2.min(region.x2) - a.x1.max(region.x1);

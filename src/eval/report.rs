@@ -22,6 +22,9 @@ fn pct(v: f64) -> String {
 
 fn row(out: &mut String, first: &str, vals: &[String]) {
     let _ = write!(out, "{first:<35}");
+    if first.len() >= 35 {
+        out.push(' ');
+    }
     for v in vals {
         let _ = write!(out, "{v:<10}");
     }
