@@ -1,1 +1,532 @@
-//! Linear assignment: Jonker-Volgenant with a cost limit (the semantics of `lap.lapjv(extend_cost=True, cost_limit=..)`) and greedy matching.
+//! Linear assignment: Jonker-Volgenant with a cost limit (the semantics of
+//! `lap.lapjv(cost, extend_cost=True, cost_limit=..)`) and greedy matching.
+//!
+//! The reference trackers (SORT, ByteTrack) solve their matching with the `lap` package (0.5.13). Which pairs
+//! they match when several assignments cost exactly the same depends on the order in which `lap`'s
+//! Jonker-Volgenant implementation visits rows and columns, so [`LapSolver`] follows that implementation step
+//! for step (column reduction, two rounds of augmenting row reduction, then shortest augmenting paths), on the
+//! same extended matrix:
+//!
+//! * with a finite `cost_limit`, an `(R + C) x (R + C)` matrix: the costs top-left, `cost_limit / 2`
+//!   everywhere else except a zero bottom-right block, so leaving a row *and* a column unmatched costs
+//!   `cost_limit`, and a pair is matched only when that is at least as cheap (`cost <= cost_limit`; at
+//!   equality it depends on the rest of the matrix, as in `lap`);
+//! * without a limit (`f64::INFINITY`), the matrix padded with zeros to `max(R, C)` square, so every row (or
+//!   every column) is matched: SORT's `linear_assignment`.
+//!
+//! Non-finite costs (NaN, ±inf) mean "never match this pair": they are replaced by a finite cost above
+//! anything that could be chosen and the pair is never reported as a match.
+//!
+//! ```
+//! use kestrel::assignment::{Assignment, LapSolver};
+//! use kestrel::geometry::Matrix;
+//! // two tracks (rows) x three detections (columns), cost = 1 - IoU
+//! let cost = Matrix::from_vec(2, 3, vec![0.1, 0.9, 0.8,
+//!                                        0.7, 0.95, 0.2]);
+//! let mut solver = LapSolver::new();
+//! let mut out = Assignment::default();
+//! solver.solve(&cost, 0.8, &mut out);
+//! assert_eq!(out.matches, vec![(0, 0), (1, 2)]);
+//! assert_eq!(out.unmatched_rows, Vec::<usize>::new());
+//! assert_eq!(out.unmatched_cols, vec![1]);
+//! ```
+// Small fixed-size matrix algebra reads best as index loops that mirror the formulas.
+#![allow(clippy::needless_range_loop)]
+
+use crate::geometry::Matrix;
+
+/// `lap`'s "infinity" (`LARGE` in its C source): the initial column minimum and second-best row cost.
+const LARGE: f64 = 1_000_000.0;
+
+/// The result of an assignment: matched `(row, column)` pairs in increasing row order, and the rows and
+/// columns left unmatched, each in increasing order.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Assignment {
+    /// Matched `(row, column)` pairs, sorted by row.
+    pub matches: Vec<(usize, usize)>,
+    /// Rows without a match, increasing.
+    pub unmatched_rows: Vec<usize>,
+    /// Columns without a match, increasing.
+    pub unmatched_cols: Vec<usize>,
+}
+
+impl Assignment {
+    fn clear(&mut self) {
+        self.matches.clear();
+        self.unmatched_rows.clear();
+        self.unmatched_cols.clear();
+    }
+
+    /// Total cost of the matched pairs.
+    pub fn matched_cost(&self, cost: &Matrix) -> f64 {
+        self.matches.iter().map(|&(r, c)| cost.get(r, c)).sum()
+    }
+}
+
+/// Jonker-Volgenant solver with reusable buffers (no allocation once warmed up to the largest size seen).
+#[derive(Debug, Clone, Default)]
+pub struct LapSolver {
+    ext: Vec<f64>,
+    x: Vec<isize>,
+    y: Vec<isize>,
+    v: Vec<f64>,
+    free_rows: Vec<usize>,
+    unique: Vec<bool>,
+    cols: Vec<usize>,
+    d: Vec<f64>,
+    pred: Vec<usize>,
+    forbidden: Vec<bool>,
+}
+
+impl LapSolver {
+    /// A solver with empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Solves `cost` (rows x columns) like `lap.lapjv(cost, extend_cost=True, cost_limit=cost_limit)`.
+    ///
+    /// `cost_limit = f64::INFINITY` gives the plain rectangular problem (every row or every column matched,
+    /// pairs with non-finite costs excepted). An empty matrix leaves every row and column unmatched, as the
+    /// reference trackers' `linear_assignment` does.
+    pub fn solve(&mut self, cost: &Matrix, cost_limit: f64, out: &mut Assignment) {
+        out.clear();
+        let (nr, nc) = (cost.rows(), cost.cols());
+        if nr == 0 || nc == 0 {
+            out.unmatched_rows.extend(0..nr);
+            out.unmatched_cols.extend(0..nc);
+            return;
+        }
+        let limited = cost_limit < f64::INFINITY;
+        let n = if limited { nr + nc } else { nr.max(nc) };
+        self.build_extended(cost, cost_limit, limited, n);
+        self.run(n);
+        for r in 0..nr {
+            let c = self.x[r];
+            if c >= 0 && (c as usize) < nc && !self.forbidden[r * nc + c as usize] {
+                out.matches.push((r, c as usize));
+            } else {
+                out.unmatched_rows.push(r);
+            }
+        }
+        let mut matched_col = std::mem::take(&mut self.unique);
+        matched_col.clear();
+        matched_col.resize(nc, false);
+        for &(_, c) in &out.matches {
+            matched_col[c] = true;
+        }
+        out.unmatched_cols
+            .extend((0..nc).filter(|&c| !matched_col[c]));
+        self.unique = matched_col;
+    }
+
+    /// Solves a square `n x n` problem given row-major, exactly as `lap`'s `lapjv_internal`; returns `x`
+    /// (column of each row) and `y` (row of each column). Costs must be finite.
+    pub fn solve_square(&mut self, n: usize, cost: &[f64]) -> (&[isize], &[isize]) {
+        assert_eq!(cost.len(), n * n, "square cost matrix");
+        self.ext.clear();
+        self.ext.extend_from_slice(cost);
+        if n > 0 {
+            self.run(n);
+        } else {
+            self.x.clear();
+            self.y.clear();
+        }
+        (&self.x[..n], &self.y[..n])
+    }
+
+    fn build_extended(&mut self, cost: &Matrix, cost_limit: f64, limited: bool, n: usize) {
+        let (nr, nc) = (cost.rows(), cost.cols());
+        self.forbidden.clear();
+        self.forbidden
+            .extend(cost.as_slice().iter().map(|c| !c.is_finite()));
+        // A replacement for forbidden pairs that no optimal assignment uses: above the limit (the two
+        // unmatched halves are cheaper), or, without a limit, more than any full assignment of allowed pairs.
+        let forbid = if limited {
+            cost_limit + cost_limit.abs() + 1.0
+        } else {
+            let max_abs = cost
+                .as_slice()
+                .iter()
+                .filter(|c| c.is_finite())
+                .fold(0.0f64, |m, c| m.max(c.abs()));
+            (max_abs + 1.0) * (n as f64 + 1.0) * 2.0
+        };
+        let pad = if limited { cost_limit / 2.0 } else { 0.0 };
+        self.ext.clear();
+        self.ext.resize(n * n, pad);
+        for r in 0..nr {
+            let src = cost.row(r);
+            let dst = &mut self.ext[r * n..r * n + nc];
+            for (d, &s) in dst.iter_mut().zip(src) {
+                *d = if s.is_finite() { s } else { forbid };
+            }
+        }
+        if limited {
+            for r in nr..n {
+                self.ext[r * n + nc..(r + 1) * n].fill(0.0);
+            }
+        }
+    }
+
+    /// `lapjv_internal`: column reduction and reduction transfer, up to two rounds of augmenting row
+    /// reduction, then augmentation along shortest paths for the rows still free.
+    fn run(&mut self, n: usize) {
+        self.x.clear();
+        self.x.resize(n, -1);
+        self.y.clear();
+        self.y.resize(n, 0);
+        self.v.clear();
+        self.v.resize(n, LARGE);
+        self.free_rows.clear();
+        self.free_rows.resize(n, 0);
+        let mut n_free = self.column_reduction(n);
+        let mut rounds = 0;
+        while n_free > 0 && rounds < 2 {
+            n_free = self.augmenting_row_reduction(n, n_free);
+            rounds += 1;
+        }
+        if n_free > 0 {
+            self.augment(n, n_free);
+        }
+    }
+
+    /// `_ccrrt_dense`.
+    fn column_reduction(&mut self, n: usize) -> usize {
+        let cost = &self.ext;
+        let (x, y, v) = (&mut self.x, &mut self.y, &mut self.v);
+        for i in 0..n {
+            let row = &cost[i * n..(i + 1) * n];
+            for j in 0..n {
+                if row[j] < v[j] {
+                    v[j] = row[j];
+                    y[j] = i as isize;
+                }
+            }
+        }
+        self.unique.clear();
+        self.unique.resize(n, true);
+        for j in (0..n).rev() {
+            let i = y[j] as usize;
+            if x[i] < 0 {
+                x[i] = j as isize;
+            } else {
+                self.unique[i] = false;
+                y[j] = -1;
+            }
+        }
+        let mut n_free = 0;
+        for i in 0..n {
+            if x[i] < 0 {
+                self.free_rows[n_free] = i;
+                n_free += 1;
+            } else if self.unique[i] {
+                let j = x[i] as usize;
+                let row = &cost[i * n..(i + 1) * n];
+                let mut min = LARGE;
+                for j2 in 0..n {
+                    if j2 == j {
+                        continue;
+                    }
+                    let c = row[j2] - v[j2];
+                    if c < min {
+                        min = c;
+                    }
+                }
+                v[j] -= min;
+            }
+        }
+        n_free
+    }
+
+    /// `_carr_dense`.
+    fn augmenting_row_reduction(&mut self, n: usize, n_free: usize) -> usize {
+        let cost = &self.ext;
+        let (x, y, v, free_rows) = (&mut self.x, &mut self.y, &mut self.v, &mut self.free_rows);
+        let mut current = 0usize;
+        let mut new_free = 0usize;
+        let mut rr_cnt = 0usize;
+        while current < n_free {
+            rr_cnt += 1;
+            let free_i = free_rows[current];
+            current += 1;
+            let row = &cost[free_i * n..(free_i + 1) * n];
+            let mut j1 = 0usize;
+            let mut v1 = row[0] - v[0];
+            let mut j2: isize = -1;
+            let mut v2 = LARGE;
+            for j in 1..n {
+                let c = row[j] - v[j];
+                if c < v2 {
+                    if c >= v1 {
+                        v2 = c;
+                        j2 = j as isize;
+                    } else {
+                        v2 = v1;
+                        v1 = c;
+                        j2 = j1 as isize;
+                        j1 = j;
+                    }
+                }
+            }
+            let mut i0 = y[j1];
+            let v1_new = v[j1] - (v2 - v1);
+            let v1_lowers = v1_new < v[j1];
+            if rr_cnt < current * n {
+                if v1_lowers {
+                    v[j1] = v1_new;
+                } else if i0 >= 0 && j2 >= 0 {
+                    j1 = j2 as usize;
+                    i0 = y[j1];
+                }
+                if i0 >= 0 {
+                    if v1_lowers {
+                        current -= 1;
+                        free_rows[current] = i0 as usize;
+                    } else {
+                        free_rows[new_free] = i0 as usize;
+                        new_free += 1;
+                    }
+                }
+            } else if i0 >= 0 {
+                free_rows[new_free] = i0 as usize;
+                new_free += 1;
+            }
+            x[free_i] = j1 as isize;
+            y[j1] = free_i as isize;
+        }
+        new_free
+    }
+
+    /// `_ca_dense`: for each free row, find the shortest augmenting path and flip it.
+    fn augment(&mut self, n: usize, n_free: usize) {
+        self.cols.clear();
+        self.cols.resize(n, 0);
+        self.d.clear();
+        self.d.resize(n, 0.0);
+        self.pred.clear();
+        self.pred.resize(n, 0);
+        for f in 0..n_free {
+            let free_i = self.free_rows[f];
+            let mut j = self.find_path(n, free_i);
+            let mut i = usize::MAX;
+            let mut steps = 0;
+            while i != free_i {
+                i = self.pred[j];
+                self.y[j] = i as isize;
+                let prev = self.x[i];
+                self.x[i] = j as isize;
+                j = prev as usize;
+                steps += 1;
+                debug_assert!(steps <= n, "augmenting path longer than n");
+            }
+        }
+    }
+
+    /// `find_path_dense`: one Dijkstra-like search from `start_i`; returns the free column reached and
+    /// updates the column duals of the columns made ready.
+    // The C loops move `hi` inside `for (k = hi; k < n; k++)`; the range is meant to be fixed at entry.
+    #[allow(clippy::mut_range_bound)]
+    fn find_path(&mut self, n: usize, start_i: usize) -> usize {
+        let cost = &self.ext;
+        let (y, v) = (&self.y, &mut self.v);
+        let (cols, d, pred) = (&mut self.cols, &mut self.d, &mut self.pred);
+        let start_row = &cost[start_i * n..(start_i + 1) * n];
+        for k in 0..n {
+            cols[k] = k;
+            pred[k] = start_i;
+            d[k] = start_row[k] - v[k];
+        }
+        let (mut lo, mut hi) = (0usize, 0usize);
+        let mut n_ready = 0usize;
+        let mut final_j: Option<usize> = None;
+        while final_j.is_none() {
+            if lo == hi {
+                // No columns left on the SCAN list: move the columns at the minimum distance to it
+                // (`_find_dense`).
+                n_ready = lo;
+                hi = lo + 1;
+                let mut mind = d[cols[lo]];
+                for k in hi..n {
+                    let j = cols[k];
+                    if d[j] <= mind {
+                        if d[j] < mind {
+                            hi = lo;
+                            mind = d[j];
+                        }
+                        cols[k] = cols[hi];
+                        cols[hi] = j;
+                        hi += 1;
+                    }
+                }
+                for &j in &cols[lo..hi] {
+                    if y[j] < 0 {
+                        final_j = Some(j);
+                    }
+                }
+            }
+            if final_j.is_none() {
+                // `_scan_dense`: relax the TODO columns through the rows of the SCAN columns. It works on
+                // copies of lo/hi and writes them back only when it returns without a free column.
+                let (mut slo, mut shi) = (lo, hi);
+                'scan: while slo != shi {
+                    let j = cols[slo];
+                    slo += 1;
+                    let i = y[j] as usize;
+                    let mind = d[j];
+                    let row = &cost[i * n..(i + 1) * n];
+                    let h = row[j] - v[j] - mind;
+                    for k in shi..n {
+                        let j = cols[k];
+                        let cred = row[j] - v[j] - h;
+                        if cred < d[j] {
+                            d[j] = cred;
+                            pred[j] = i;
+                            if cred == mind {
+                                if y[j] < 0 {
+                                    final_j = Some(j);
+                                    break 'scan;
+                                }
+                                cols[k] = cols[shi];
+                                cols[shi] = j;
+                                shi += 1;
+                            }
+                        }
+                    }
+                }
+                if final_j.is_none() {
+                    lo = slo;
+                    hi = shi;
+                }
+            }
+        }
+        let mind = d[cols[lo]];
+        for &j in &cols[..n_ready] {
+            v[j] += d[j] - mind;
+        }
+        final_j.unwrap_or(0)
+    }
+}
+
+/// One-shot [`LapSolver::solve`] (allocates; trackers keep a solver instead).
+pub fn linear_assignment(cost: &Matrix, cost_limit: f64) -> Assignment {
+    let mut out = Assignment::default();
+    LapSolver::new().solve(cost, cost_limit, &mut out);
+    out
+}
+
+/// Greedy matching: repeatedly takes the cheapest remaining pair with `cost < cost_limit` (ties: the first
+/// in row-major order), until none is left. Non-finite costs are never matched. Matches are reported sorted
+/// by row, like [`LapSolver::solve`]. `order` is a reusable buffer.
+pub fn greedy_assignment(
+    cost: &Matrix,
+    cost_limit: f64,
+    order: &mut Vec<(f64, usize)>,
+    out: &mut Assignment,
+) {
+    out.clear();
+    let (nr, nc) = (cost.rows(), cost.cols());
+    order.clear();
+    order.extend(
+        cost.as_slice()
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.is_finite() && **c < cost_limit)
+            .map(|(k, &c)| (c, k)),
+    );
+    // Stable by index among equal costs: the sort key includes the index.
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut row_of_col = vec![usize::MAX; nc];
+    let mut col_of_row = vec![usize::MAX; nr];
+    for &(_, k) in order.iter() {
+        let (r, c) = (k / nc, k % nc);
+        if col_of_row[r] == usize::MAX && row_of_col[c] == usize::MAX {
+            col_of_row[r] = c;
+            row_of_col[c] = r;
+        }
+    }
+    for (r, &c) in col_of_row.iter().enumerate() {
+        if c == usize::MAX {
+            out.unmatched_rows.push(r);
+        } else {
+            out.matches.push((r, c));
+        }
+    }
+    out.unmatched_cols
+        .extend((0..nc).filter(|&c| row_of_col[c] == usize::MAX));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn solve(rows: usize, cols: usize, data: &[f64], limit: f64) -> Assignment {
+        linear_assignment(&Matrix::from_vec(rows, cols, data.to_vec()), limit)
+    }
+
+    #[test]
+    fn square_by_hand() {
+        // The optimum 1 + 2 + 1 = 4 uses (0,1), (1,0), (2,2).
+        let a = solve(
+            3,
+            3,
+            &[4.0, 1.0, 3.0, 2.0, 0.0, 5.0, 3.0, 2.0, 1.0],
+            f64::INFINITY,
+        );
+        assert_eq!(a.matches, vec![(0, 1), (1, 0), (2, 2)]);
+        assert!(a.unmatched_rows.is_empty() && a.unmatched_cols.is_empty());
+    }
+
+    #[test]
+    fn rectangular_without_limit_matches_every_row() {
+        let a = solve(2, 3, &[5.0, 1.0, 9.0, 1.0, 2.0, 9.0], f64::INFINITY);
+        assert_eq!(a.matches, vec![(0, 1), (1, 0)]);
+        assert_eq!(a.unmatched_cols, vec![2]);
+        let b = solve(3, 1, &[3.0, 1.0, 2.0], f64::INFINITY);
+        assert_eq!(b.matches, vec![(1, 0)]);
+        assert_eq!(b.unmatched_rows, vec![0, 2]);
+    }
+
+    #[test]
+    fn limit_leaves_expensive_pairs_unmatched() {
+        // 0.95 > 0.9: unmatched; 0.2 < 0.9 matched.
+        let a = solve(2, 2, &[0.95, 1.0, 1.0, 0.2], 0.9);
+        assert_eq!(a.matches, vec![(1, 1)]);
+        assert_eq!(a.unmatched_rows, vec![0]);
+        assert_eq!(a.unmatched_cols, vec![0]);
+        // The limit is on the total: (0,0) + (1,1) = 1.0 beats (0,1) + unmatched pair = 0.5 + 0.9.
+        let b = solve(2, 2, &[0.5, 0.5, 0.85, 0.5], 0.9);
+        assert_eq!(
+            b.matched_cost(&Matrix::from_vec(2, 2, vec![0.5, 0.5, 0.85, 0.5])),
+            1.0
+        );
+    }
+
+    #[test]
+    fn empty_and_forbidden() {
+        let a = solve(0, 3, &[], 0.5);
+        assert_eq!(a.unmatched_cols, vec![0, 1, 2]);
+        let b = solve(2, 0, &[], f64::INFINITY);
+        assert_eq!(b.unmatched_rows, vec![0, 1]);
+        let inf = f64::INFINITY;
+        let c = solve(2, 2, &[inf, 1.0, inf, inf], f64::INFINITY);
+        assert_eq!(c.matches, vec![(0, 1)]);
+        assert_eq!(c.unmatched_rows, vec![1]);
+        assert_eq!(c.unmatched_cols, vec![0]);
+        let d = solve(1, 1, &[f64::NAN], 10.0);
+        assert!(d.matches.is_empty());
+    }
+
+    #[test]
+    fn greedy_by_hand() {
+        // Greedy takes 0.1 at (0,0) first, then (1,1) = 0.5; the optimum would be (0,1)+(1,0) = 0.4.
+        let m = Matrix::from_vec(2, 2, vec![0.1, 0.2, 0.2, 0.5]);
+        let mut out = Assignment::default();
+        greedy_assignment(&m, 1.0, &mut Vec::new(), &mut out);
+        assert_eq!(out.matches, vec![(0, 0), (1, 1)]);
+        greedy_assignment(&m, 0.3, &mut Vec::new(), &mut out);
+        assert_eq!(out.matches, vec![(0, 0)]);
+        assert_eq!(out.unmatched_rows, vec![1]);
+        assert_eq!(out.unmatched_cols, vec![1]);
+    }
+}
