@@ -1,1 +1,198 @@
-//! Trackers by detection. Each tracker is one file that reads like its paper.
+//! Trackers by detection. Each tracker is one file whose `update` reads like its paper's algorithm box.
+//!
+//! - [`Sort`]: SORT (Bewley et al. 2016), the original `abewley/sort` behaviour.
+//! - [`ByteTrack`]: ByteTrack (Zhang et al. 2022), the original `ifzhang/ByteTrack` tracker.
+//!
+//! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
+//!
+//! ```
+//! use kestrel::trackers::{ByteTrack, ByteTrackParams, Tracker};
+//! use kestrel::{BBox, Detection};
+//!
+//! let mut tracker = ByteTrack::new(ByteTrackParams::default());
+//! for frame in 0..5 {
+//!     let x = 100.0 + 2.0 * frame as f64;
+//!     let detections = vec![Detection::new(BBox::from_tlwh(x, 50.0, 40.0, 100.0), 0.9)];
+//!     let tracks = tracker.update(&detections);
+//!     assert_eq!(tracks.len(), 1);
+//!     assert_eq!(tracks[0].id, 1);
+//! }
+//! ```
+//!
+//! Shared steps live here once: IoU cost matrices and thresholded matching ([`Matcher`]), and identity
+//! allocation ([`IdCounter`]). Parameters are defined in [`params`].
+
+pub mod bytetrack;
+pub mod params;
+pub mod sort;
+
+pub use bytetrack::ByteTrack;
+pub use params::{ByteTrackParams, Params, SortParams};
+pub use sort::Sort;
+
+use crate::assignment::{Assignment, LapSolver};
+use crate::error::Result;
+use crate::geometry::{BBox, Matrix, PixelConvention};
+use crate::types::{Detection, Track};
+use std::path::Path;
+
+/// A multi-object tracker fed one frame at a time.
+pub trait Tracker {
+    /// Advances one frame with that frame's detections and returns the tracks to report for it. The
+    /// slice is valid until the next call.
+    fn update(&mut self, detections: &[Detection]) -> &[Track];
+    /// Forgets every track and restarts identities and frame counting, as a fresh tracker.
+    fn reset(&mut self);
+}
+
+/// Hands out track identities 1, 2, 3, ... (per tracker instance).
+#[derive(Debug, Clone, Default)]
+pub struct IdCounter {
+    last: u64,
+}
+
+impl IdCounter {
+    /// The next identity.
+    #[inline]
+    pub fn next_id(&mut self) -> u64 {
+        self.last += 1;
+        self.last
+    }
+
+    /// Restarts at 1.
+    pub fn reset(&mut self) {
+        self.last = 0;
+    }
+}
+
+/// Reusable buffers for "IoU cost matrix, then assignment with a threshold", the step every tracker
+/// repeats in each association.
+#[derive(Debug, Clone, Default)]
+pub struct Matcher {
+    /// The last cost (or similarity) matrix computed.
+    pub cost: Matrix,
+    /// The last assignment.
+    pub result: Assignment,
+    solver: LapSolver,
+}
+
+impl Matcher {
+    /// An empty matcher.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Fills [`Matcher::cost`] with `1 - IoU(rows[i], cols[j])`.
+    pub fn iou_cost(&mut self, rows: &[BBox], cols: &[BBox], conv: PixelConvention) {
+        self.cost.reset(rows.len(), cols.len(), 0.0);
+        for (i, a) in rows.iter().enumerate() {
+            let row = self.cost.row_mut(i);
+            for (c, b) in row.iter_mut().zip(cols) {
+                *c = 1.0 - a.iou(b, conv);
+            }
+        }
+    }
+
+    /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
+    /// [`Matcher::result`].
+    pub fn assign(&mut self, limit: f64) -> &Assignment {
+        self.solver.solve(&self.cost, limit, &mut self.result);
+        &self.result
+    }
+}
+
+/// The trackers `kestrel track --tracker` knows. A new tracker adds a variant here and in
+/// [`TrackerConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrackerKind {
+    /// SORT (max_age, min_hits, iou_threshold).
+    Sort,
+    /// ByteTrack (track_thresh, match_thresh, track_buffer, ...).
+    #[value(name = "bytetrack")]
+    ByteTrack,
+}
+
+impl TrackerKind {
+    /// The name used on the command line and in config files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackerKind::Sort => SortParams::TRACKER,
+            TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
+        }
+    }
+}
+
+/// A tracker kind with its parameters: what the CLI builds from `--tracker`, `--config` and `--set`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackerConfig {
+    /// SORT.
+    Sort(SortParams),
+    /// ByteTrack.
+    ByteTrack(ByteTrackParams),
+}
+
+impl TrackerConfig {
+    /// The kind's defaults.
+    pub fn defaults(kind: TrackerKind) -> Self {
+        match kind {
+            TrackerKind::Sort => TrackerConfig::Sort(SortParams::default()),
+            TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
+        }
+    }
+
+    /// Which tracker.
+    pub fn kind(&self) -> TrackerKind {
+        match self {
+            TrackerConfig::Sort(_) => TrackerKind::Sort,
+            TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
+        }
+    }
+
+    /// `--set key=value`.
+    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match self {
+            TrackerConfig::Sort(p) => p.set(key, value),
+            TrackerConfig::ByteTrack(p) => p.set(key, value),
+        }
+    }
+
+    /// `--config FILE.toml`.
+    pub fn apply_toml_file(&mut self, path: &Path) -> Result<()> {
+        match self {
+            TrackerConfig::Sort(p) => p.apply_toml_file(path),
+            TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
+        }
+    }
+
+    /// The `--list-params` text.
+    pub fn describe(&self) -> String {
+        match self {
+            TrackerConfig::Sort(p) => params::describe(p),
+            TrackerConfig::ByteTrack(p) => params::describe(p),
+        }
+    }
+
+    /// Sets the video frame rate for trackers that use one (ByteTrack's lost-track buffer); others ignore it.
+    pub fn set_frame_rate(&mut self, fps: f64) {
+        if let TrackerConfig::ByteTrack(p) = self {
+            p.frame_rate = fps;
+        }
+    }
+
+    /// A fresh tracker.
+    pub fn build(&self) -> Box<dyn Tracker + Send> {
+        match self {
+            TrackerConfig::Sort(p) => Box::new(Sort::new(p.clone())),
+            TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
+        }
+    }
+
+    /// The confidence column a result row gets for a track: 1 for SORT (as its own output files), the
+    /// track's score for ByteTrack.
+    pub fn result_conf(&self, track: &Track) -> f64 {
+        match self {
+            TrackerConfig::Sort(_) => 1.0,
+            TrackerConfig::ByteTrack(_) => track.score,
+        }
+    }
+}

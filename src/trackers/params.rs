@@ -1,0 +1,372 @@
+//! Tracker parameters: one definition per parameter (name, type, default, documentation), used by the
+//! library's params structs, by `kestrel track --set key=value` / `--config FILE.toml`, and by
+//! `--list-params`.
+//!
+//! Names are the reference implementations' own (`max_age`, `track_thresh`, ...). Defaults are those of the
+//! reference code: SORT's `Sort.__init__`, ByteTrack's demo script.
+//!
+//! ```
+//! use kestrel::trackers::params::{ByteTrackParams, Params};
+//! let mut p = ByteTrackParams::default();
+//! p.set("track_thresh", "0.6").unwrap();
+//! assert_eq!(p.track_thresh, 0.6);
+//! assert!(p.set("track_treshold", "0.6").is_err());
+//! assert!(ByteTrackParams::DEFS.iter().any(|d| d.name == "match_thresh" && d.default == "0.8"));
+//! ```
+
+use crate::error::{Error, Location, Result};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The definition of one parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamDef {
+    /// Name, as in the reference implementation.
+    pub name: &'static str,
+    /// Value type (`float`, `integer`, `bool`).
+    pub kind: &'static str,
+    /// Default value, as written in the source.
+    pub default: &'static str,
+    /// What it does.
+    pub doc: &'static str,
+}
+
+/// A value type a parameter can have.
+pub trait ParamValue: Sized {
+    /// Type name shown in `--list-params` and errors.
+    const KIND: &'static str;
+    /// Parses a `--set` value.
+    fn parse_str(s: &str) -> std::result::Result<Self, String>;
+    /// Converts a TOML value.
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String>;
+}
+
+impl ParamValue for f64 {
+    const KIND: &'static str = "float";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("expected a finite number, found {s:?}")),
+        }
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Float(f) if f.is_finite() => Ok(*f),
+            toml::Value::Integer(i) => Ok(*i as f64),
+            other => Err(format!("expected a finite number, found {other}")),
+        }
+    }
+}
+
+impl ParamValue for u32 {
+    const KIND: &'static str = "integer";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        s.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("expected a non-negative integer, found {s:?}"))
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Integer(i) if *i >= 0 && *i <= u32::MAX as i64 => Ok(*i as u32),
+            other => Err(format!("expected a non-negative integer, found {other}")),
+        }
+    }
+}
+
+impl ParamValue for bool {
+    const KIND: &'static str = "bool";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim() {
+            "true" | "1" | "yes" => Ok(true),
+            "false" | "0" | "no" => Ok(false),
+            _ => Err(format!("expected true or false, found {s:?}")),
+        }
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Boolean(b) => Ok(*b),
+            other => Err(format!("expected true or false, found {other}")),
+        }
+    }
+}
+
+/// A tracker's parameter set.
+pub trait Params: Default + Clone {
+    /// The tracker's name on the command line (`sort`, `bytetrack`).
+    const TRACKER: &'static str;
+    /// Every parameter, in declaration order.
+    const DEFS: &'static [ParamDef];
+    /// Sets one parameter from text (`--set key=value`). Unknown keys and bad values are errors.
+    fn set(&mut self, key: &str, value: &str) -> Result<()>;
+    /// Sets one parameter from a TOML value; `Err` holds the reason (the caller adds the file).
+    fn set_toml(&mut self, key: &str, value: &toml::Value) -> std::result::Result<(), String>;
+    /// The current value of a parameter as text.
+    fn get(&self, key: &str) -> Option<String>;
+
+    /// Applies a TOML file of `key = value` lines (optionally under a `[<tracker>]` table). Unknown keys are
+    /// errors naming the key and the file.
+    fn apply_toml_file(&mut self, path: &Path) -> Result<()> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        self.apply_toml_str(&text, path)
+    }
+
+    /// [`Params::apply_toml_file`] on text; `path` is only used in errors.
+    fn apply_toml_str(&mut self, text: &str, path: &Path) -> Result<()> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            Error::invalid(
+                Location::file(path),
+                format!("not valid TOML: {}", e.message()),
+            )
+        })?;
+        self.apply_table(&table, path, None)
+    }
+
+    #[doc(hidden)]
+    fn apply_table(
+        &mut self,
+        table: &toml::Table,
+        path: &Path,
+        section: Option<&str>,
+    ) -> Result<()> {
+        for (key, value) in table {
+            if section.is_none() && key == Self::TRACKER {
+                if let toml::Value::Table(t) = value {
+                    self.apply_table(t, path, Some(key))?;
+                    continue;
+                }
+            }
+            let shown = match section {
+                Some(s) => format!("{s}.{key}"),
+                None => key.clone(),
+            };
+            if !Self::DEFS.iter().any(|d| d.name == key) {
+                return Err(Error::invalid(
+                    Location::file(path),
+                    format!(
+                        "unknown parameter `{shown}` for tracker {}; known: {}",
+                        Self::TRACKER,
+                        known_names(Self::DEFS)
+                    ),
+                ));
+            }
+            self.set_toml(key, value).map_err(|why| {
+                Error::invalid(Location::file(path), format!("parameter `{shown}`: {why}"))
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Comma-separated parameter names, for error messages.
+pub fn known_names(defs: &[ParamDef]) -> String {
+    defs.iter().map(|d| d.name).collect::<Vec<_>>().join(", ")
+}
+
+/// The `--list-params` table: name, type, default, current value (when it differs), documentation.
+pub fn describe<P: Params>(current: &P) -> String {
+    let mut s = format!("Parameters of tracker `{}`:\n", P::TRACKER);
+    let width = P::DEFS.iter().map(|d| d.name.len()).max().unwrap_or(0);
+    for d in P::DEFS {
+        let cur = current.get(d.name).unwrap_or_default();
+        let _ = write!(
+            s,
+            "  {:width$}  {:7}  default {}",
+            d.name, d.kind, d.default
+        );
+        if cur != d.default && cur.parse::<f64>().ok() != d.default.parse::<f64>().ok() {
+            let _ = write!(s, " (set: {cur})");
+        }
+        let _ = writeln!(s, "\n      {}", d.doc.trim());
+    }
+    s
+}
+
+/// Splits `key=value` (as given to `--set`).
+pub fn split_assignment(s: &str) -> Result<(&str, &str)> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim(), v.trim())),
+        _ => Err(Error::config(format!(
+            "--set expects key=value (for example track_thresh=0.6), found {s:?}"
+        ))),
+    }
+}
+
+/// Declares a params struct whose every field is defined once: doc, type, default. Generates the struct,
+/// `Default`, and [`Params`].
+macro_rules! tracker_params {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident for $tracker:literal {
+            $( $(#[doc = $doc:literal])+ $field:ident : $ty:ty = $default:literal, )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        pub struct $name {
+            $( $(#[doc = $doc])+ pub $field: $ty, )*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                $name { $( $field: $default, )* }
+            }
+        }
+
+        impl Params for $name {
+            const TRACKER: &'static str = $tracker;
+            const DEFS: &'static [ParamDef] = &[
+                $( ParamDef {
+                    name: stringify!($field),
+                    kind: <$ty as ParamValue>::KIND,
+                    default: stringify!($default),
+                    doc: concat!($($doc),+),
+                }, )*
+            ];
+
+            fn set(&mut self, key: &str, value: &str) -> Result<()> {
+                match key {
+                    $( stringify!($field) => {
+                        self.$field = <$ty as ParamValue>::parse_str(value).map_err(|why| {
+                            Error::config(format!("parameter `{}` of tracker {}: {}", key, $tracker, why))
+                        })?;
+                    } )*
+                    _ => {
+                        return Err(Error::config(format!(
+                            "unknown parameter `{}` for tracker {}; known: {}",
+                            key, $tracker, known_names(Self::DEFS)
+                        )))
+                    }
+                }
+                Ok(())
+            }
+
+            fn set_toml(&mut self, key: &str, value: &toml::Value) -> std::result::Result<(), String> {
+                match key {
+                    $( stringify!($field) => {
+                        self.$field = <$ty as ParamValue>::from_toml(value)?;
+                    } )*
+                    _ => return Err(format!("unknown parameter `{key}`")),
+                }
+                Ok(())
+            }
+
+            fn get(&self, key: &str) -> Option<String> {
+                match key {
+                    $( stringify!($field) => Some(self.$field.to_string()), )*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+tracker_params! {
+    /// SORT's parameters (Bewley et al. 2016; `abewley/sort` `Sort.__init__` defaults).
+    pub struct SortParams for "sort" {
+        /// Frames a track is kept without a matched detection before it is deleted.
+        max_age: u32 = 1,
+        /// Consecutive matched frames before a track is reported (tracks are also reported in the first
+        /// min_hits frames of a run).
+        min_hits: u32 = 3,
+        /// Minimum IoU (continuous pixels) between a detection and a predicted track for a match.
+        iou_threshold: f64 = 0.3,
+    }
+}
+
+tracker_params! {
+    /// ByteTrack's parameters (Zhang et al. 2022), defaults of its demo script (`tools/demo_track.py`).
+    /// Its MOT17 evaluation uses track_thresh 0.6, match_thresh 0.9, min_box_area 100.
+    pub struct ByteTrackParams for "bytetrack" {
+        /// Detections scoring above this enter the first association; those between 0.1 and this the
+        /// second; new tracks need track_thresh + 0.1.
+        track_thresh: f64 = 0.5,
+        /// Cost limit (1 - IoU, fused with the score unless mot20) of the first association.
+        match_thresh: f64 = 0.8,
+        /// Frames a lost track is kept (at 30 fps; scaled by frame_rate / 30).
+        track_buffer: u32 = 30,
+        /// Frame rate of the video; the lost-track buffer is int(frame_rate / 30 * track_buffer) frames.
+        frame_rate: f64 = 30.0,
+        /// Output filter: tracks with w * h <= min_box_area are not reported.
+        min_box_area: f64 = 10.0,
+        /// Output filter: tracks with w / h > aspect_ratio_thresh are not reported (MOT17 pedestrians).
+        aspect_ratio_thresh: f64 = 1.6,
+        /// MOT20 mode: no fusion of the IoU with the detection score.
+        mot20: bool = false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_references() {
+        let s = SortParams::default();
+        assert_eq!((s.max_age, s.min_hits, s.iou_threshold), (1, 3, 0.3));
+        let b = ByteTrackParams::default();
+        assert_eq!(
+            (
+                b.track_thresh,
+                b.match_thresh,
+                b.track_buffer,
+                b.min_box_area,
+                b.mot20
+            ),
+            (0.5, 0.8, 30, 10.0, false)
+        );
+        assert_eq!(SortParams::DEFS.len(), 3);
+        assert_eq!(ByteTrackParams::DEFS[6].name, "mot20");
+        assert_eq!(ByteTrackParams::DEFS[6].kind, "bool");
+        assert!(ByteTrackParams::DEFS[0].doc.contains("first association"));
+    }
+
+    #[test]
+    fn set_and_errors() {
+        let mut b = ByteTrackParams::default();
+        b.set("mot20", "true").unwrap();
+        b.set("track_buffer", "14").unwrap();
+        assert!(b.mot20);
+        assert_eq!(b.track_buffer, 14);
+        let e = b.set("track_buffer", "-1").unwrap_err().to_string();
+        assert!(
+            e.contains("track_buffer") && e.contains("non-negative integer"),
+            "{e}"
+        );
+        let e = b.set("nope", "1").unwrap_err().to_string();
+        assert!(e.contains("unknown parameter `nope`"), "{e}");
+        assert_eq!(split_assignment("a=1").unwrap(), ("a", "1"));
+        assert!(split_assignment("a").is_err());
+    }
+
+    #[test]
+    fn toml_config() {
+        let mut b = ByteTrackParams::default();
+        let p = Path::new("cfg.toml");
+        b.apply_toml_str(
+            "track_thresh = 0.6\nmatch_thresh = 0.9\nmin_box_area = 100\n",
+            p,
+        )
+        .unwrap();
+        assert_eq!(
+            (b.track_thresh, b.match_thresh, b.min_box_area),
+            (0.6, 0.9, 100.0)
+        );
+        b.apply_toml_str("[bytetrack]\ntrack_buffer = 25\n", p)
+            .unwrap();
+        assert_eq!(b.track_buffer, 25);
+        let e = b
+            .apply_toml_str("max_age = 3\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cfg.toml") && e.contains("`max_age`"), "{e}");
+        let e = b.apply_toml_str("mot20 = 1\n", p).unwrap_err().to_string();
+        assert!(e.contains("`mot20`") && e.contains("true or false"), "{e}");
+        let mut s = SortParams::default();
+        let e = s
+            .apply_toml_str("[sort]\nmax_agee = 3\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`sort.max_agee`"), "{e}");
+        assert!(describe(&s).contains("iou_threshold"));
+    }
+}
