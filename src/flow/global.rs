@@ -9,6 +9,7 @@
 
 use super::Point2;
 use super::corners::{CornerParams, CornerWorkspace, corners_masked};
+use super::gray::GrayImage;
 use super::lk::{LkParams, LkResult, LkWorkspace, track_points};
 use super::pyramid::Pyramid;
 use crate::geometry::BBox;
@@ -114,6 +115,33 @@ impl Transform {
                 ((a - c).powi(2) + (b - d).powi(2)).sqrt()
             })
             .fold(0.0, f64::max)
+    }
+}
+
+/// Warps `src` by `t` into `out` (same size): `out(p) = src(t^-1(p))`, bilinear, 0 outside `src`. For tests
+/// and synthetic data (a known camera motion applied to a real frame).
+pub fn warp_gray(src: &GrayImage, t: &Transform, out: &mut GrayImage) {
+    out.resize(src.width, src.height);
+    let Some(inv) = t.inverse() else {
+        out.data.fill(0);
+        return;
+    };
+    let (w, h) = (src.width, src.height);
+    for y in 0..h {
+        for x in 0..w {
+            let (sx, sy) = inv.apply(x as f64, y as f64);
+            let v = if sx >= 0.0 && sy >= 0.0 && sx <= (w - 1) as f64 && sy <= (h - 1) as f64 {
+                let (x0, y0) = (sx.floor() as usize, sy.floor() as usize);
+                let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+                let (a, b) = (sx - x0 as f64, sy - y0 as f64);
+                let p = |xx: usize, yy: usize| src.data[yy * w + xx] as f64;
+                (1.0 - b) * ((1.0 - a) * p(x0, y0) + a * p(x1, y0))
+                    + b * ((1.0 - a) * p(x0, y1) + a * p(x1, y1))
+            } else {
+                0.0
+            };
+            out.data[y * w + x] = v.round().clamp(0.0, 255.0) as u8;
+        }
     }
 }
 

@@ -75,7 +75,6 @@ pub struct LkWorkspace {
     /// Window y derivatives, zero beyond the window width.
     iywin: Vec<i16>,
     back_pts: Vec<Point2>,
-    back: Vec<LkResult>,
 }
 
 const W_BITS: i32 = 14;
@@ -143,27 +142,73 @@ pub fn track_points(
         return;
     }
     let max_level = effective_max_level(prev, next, params);
+    out.resize(points.len(), LkResult::default());
+    track_slice(prev, next, points, params, max_level, ws, out);
+}
+
+/// [`track_points`] spread over the current rayon pool in chunks of points (one workspace per chunk, so this
+/// allocates; results are identical to the single-threaded call).
+pub fn track_points_par(
+    prev: &Pyramid,
+    next: &Pyramid,
+    points: &[Point2],
+    params: &LkParams,
+    out: &mut Vec<LkResult>,
+) {
+    use rayon::prelude::*;
+    let threads = rayon::current_num_threads().max(1);
+    if threads == 1 || points.len() < 16 {
+        track_points(prev, next, points, params, &mut LkWorkspace::default(), out);
+        return;
+    }
+    out.clear();
+    let same_size = prev.levels() > 0
+        && next.levels() > 0
+        && prev.base().width == next.base().width
+        && prev.base().height == next.base().height;
+    if !same_size || params.win_size < 3 {
+        track_points(prev, next, points, params, &mut LkWorkspace::default(), out);
+        return;
+    }
+    let max_level = effective_max_level(prev, next, params);
+    out.resize(points.len(), LkResult::default());
+    let chunk = points.len().div_ceil(threads * 4).max(8);
+    out.par_chunks_mut(chunk)
+        .zip(points.par_chunks(chunk))
+        .for_each_init(LkWorkspace::default, |ws, (o, p)| {
+            track_slice(prev, next, p, params, max_level, ws, o)
+        });
+}
+
+/// Forward tracking (and the optional backward check) of `points` into `out` (same length).
+fn track_slice(
+    prev: &Pyramid,
+    next: &Pyramid,
+    points: &[Point2],
+    params: &LkParams,
+    max_level: usize,
+    ws: &mut LkWorkspace,
+    out: &mut [LkResult],
+) {
     ws.prepare(params.win_size);
-    for &p in points {
-        out.push(track_one(prev, next, p, params, max_level, ws));
+    for (o, &p) in out.iter_mut().zip(points) {
+        *o = track_one(prev, next, p, params, max_level, ws);
     }
     if let Some(threshold) = params.fb_threshold {
         let mut back_pts = std::mem::take(&mut ws.back_pts);
-        let mut back = std::mem::take(&mut ws.back);
         back_pts.clear();
         back_pts.extend(out.iter().map(|r| r.point));
-        back.clear();
-        for &p in &back_pts {
-            back.push(track_one(next, prev, p, params, max_level, ws));
-        }
-        for ((r, b), p) in out.iter_mut().zip(&back).zip(points) {
+        for ((r, &bp), p) in out.iter_mut().zip(&back_pts).zip(points) {
+            if !r.found {
+                continue;
+            }
+            let b = track_one(next, prev, bp, params, max_level, ws);
             let (dx, dy) = (b.point.x - p.x, b.point.y - p.y);
             if !b.found || dx * dx + dy * dy > threshold * threshold {
                 r.found = false;
             }
         }
         ws.back_pts = back_pts;
-        ws.back = back;
     }
 }
 

@@ -12,6 +12,8 @@
 //! - [`corners`]: [`good_features_to_track`] (Shi-Tomasi or Harris).
 //! - [`lk`]: [`track_points`] — pyramidal iterative Lucas-Kanade (`calcOpticalFlowPyrLK`), optional
 //!   forward-backward check.
+//! - [`sequence`]: [`SequenceTracker`] (points through a folder of frames) and the CSV formats of
+//!   `kestrel flow`.
 //! - [`global`]: [`estimate_motion`] (RANSAC + least squares; translation, similarity, affine, homography),
 //!   [`estimate_camera_motion`], and the compensation helpers [`warp_box`], [`warp_xyah_state`],
 //!   [`warp_botsort_state`].
@@ -42,16 +44,22 @@ pub mod gradient;
 pub mod gray;
 pub mod lk;
 pub mod pyramid;
+pub mod sequence;
 
 pub use corners::{CornerParams, CornerWorkspace, corners_masked, good_features_to_track};
 pub use global::{
     CmcParams, CmcWorkspace, MotionModel, MotionWorkspace, RansacParams, Transform,
     estimate_camera_motion, estimate_motion, estimate_motion_into, warp_botsort_state, warp_box,
-    warp_xyah_state,
+    warp_gray, warp_xyah_state,
 };
 pub use gray::{GrayImage, rgb_to_gray};
-pub use lk::{LkParams, LkResult, LkWorkspace, effective_max_level, track_points};
+pub use lk::{
+    LkParams, LkResult, LkWorkspace, effective_max_level, track_points, track_points_par,
+};
 pub use pyramid::{Level, Pyramid, pyr_down};
+pub use sequence::{
+    FlowRow, SequenceTracker, load_frame, parse_points_csv, read_points_csv, write_flow_csv,
+};
 
 /// A point in image coordinates: 0-based, pixel centres at integers (OpenCV's convention), `f32` like
 /// OpenCV's `Point2f`.
