@@ -23,6 +23,7 @@
 //! allocation ([`IdCounter`]). Parameters are defined in [`params`].
 
 pub mod bytetrack;
+pub mod ocsort;
 pub mod params;
 pub mod sort;
 
