@@ -235,7 +235,9 @@ pub fn eval_sequence_at(data: &EvalSeq, threshold: f64) -> Clear {
                 cost.push(-score);
             }
         }
-        let pairs = lsap.solve(n, m, &cost).expect("CLEAR scores are finite");
+        let pairs = lsap
+            .solve_sparse(n, m, &cost)
+            .expect("CLEAR scores are finite");
         matched.clear();
         for &(r, c) in pairs {
             if -cost[r * m + c] > EPS {

@@ -246,13 +246,24 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
         }
         let sim = f.similarity;
         cost.clear();
+        // The shortcut of `solve_sparse` needs "score 0" to mean "IoU 0" (a zero-score pair with some IoU
+        // could still be a TP at the lowest threshold when scipy happens to pick it).
+        let mut zero_score_overlap = false;
         for i in 0..n {
             let arow = &align[f.gt_ids[i] as usize * nt..];
             for j in 0..m {
-                cost.push(-(arow[f.tracker_ids[j] as usize] * sim[i * m + j]));
+                let s = sim[i * m + j];
+                let score = arow[f.tracker_ids[j] as usize] * s;
+                zero_score_overlap |= score == 0.0 && s > 0.0;
+                cost.push(-score);
             }
         }
-        let pairs = lsap.solve(n, m, &cost).expect("HOTA scores are finite");
+        let pairs = if zero_score_overlap {
+            lsap.solve(n, m, &cost)
+        } else {
+            lsap.solve_sparse(n, m, &cost)
+        }
+        .expect("HOTA scores are finite");
         let mut frame_loc = [0.0f64; N_ALPHAS];
         let mut frame_tp = [0usize; N_ALPHAS];
         for &(r, c) in pairs {
@@ -291,6 +302,13 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
             for t in 0..nt {
                 let k = g * nt + t;
                 let x = mc[k];
+                if x == 0.0 {
+                    // 0 * (0 / d) with d >= 1: exactly what numpy gets, without the divisions.
+                    buf_a[k] = 0.0;
+                    buf_re[k] = 0.0;
+                    buf_pr[k] = 0.0;
+                    continue;
+                }
                 let ass_a = x / (gt_count[g] + tr_count[t] - x).max(1.0);
                 let ass_re = x / gt_count[g].max(1.0);
                 let ass_pr = x / tr_count[t].max(1.0);

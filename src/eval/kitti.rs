@@ -232,7 +232,10 @@ pub fn preprocess(
         if ng > 0 && nt > 0 {
             cost.clear();
             cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
-            for &(r, c) in lsap.solve(ng, nt, &cost).expect("IoU matrix is finite") {
+            for &(r, c) in lsap
+                .solve_sparse(ng, nt, &cost)
+                .expect("IoU matrix is finite")
+            {
                 if -cost[r * nt + c] > EPS {
                     matched[c] = true;
                     let (g, gc) = gsel[r];

@@ -138,6 +138,51 @@ impl Lsap {
         Some(&self.out)
     }
 
+    /// Like [`Lsap::solve`] for the matrices of the evaluation, whose costs are `<= 0` (negated scores, 0 =
+    /// cannot match): when the negative entries form a matching already (no row and no column has two),
+    /// every optimal assignment contains exactly those pairs plus zero-cost ones, so the negative pairs
+    /// (in row order) are returned without solving. Otherwise the full solution, as scipy's.
+    ///
+    /// Callers must only act on pairs with a negative cost (as TrackEval does: "actually matched" means a
+    /// score above eps), which makes both answers equivalent.
+    pub fn solve_sparse(
+        &mut self,
+        rows: usize,
+        cols: usize,
+        cost: &[f64],
+    ) -> Option<&[(usize, usize)]> {
+        assert_eq!(cost.len(), rows * cols, "cost matrix size");
+        self.out.clear();
+        self.order.clear();
+        self.order.resize(cols, 0);
+        let mut disjoint = true;
+        'rows: for i in 0..rows {
+            let row = &cost[i * cols..(i + 1) * cols];
+            let mut found = None;
+            for (j, &c) in row.iter().enumerate() {
+                if c < 0.0 {
+                    if found.is_some() || self.order[j] != 0 {
+                        disjoint = false;
+                        break 'rows;
+                    }
+                    found = Some(j);
+                    self.order[j] = 1;
+                } else if !(c == 0.0) {
+                    // Positive, NaN or infinite: not the evaluation's kind of matrix.
+                    disjoint = false;
+                    break 'rows;
+                }
+            }
+            if let Some(j) = found {
+                self.out.push((i, j));
+            }
+        }
+        if disjoint {
+            return Some(&self.out);
+        }
+        self.solve(rows, cols, cost)
+    }
+
     fn augmenting_path(&mut self, nc: usize, start_row: usize) -> Option<(usize, f64)> {
         let mut min_val = 0.0f64;
         // Filled in reverse so that a constant matrix gives the identity (scipy #11602).
@@ -153,16 +198,26 @@ impl Lsap {
             self.sr[i] = true;
             let row = &self.cost[i * nc..(i + 1) * nc];
             let ui = self.u[i];
+            let (v, shortest, path, row4col) = (
+                &self.v[..nc],
+                &mut self.shortest[..nc],
+                &mut self.path[..nc],
+                &self.row4col[..nc],
+            );
             for (it, &j) in self.remaining.iter().enumerate() {
-                let r = min_val + row[j] - ui - self.v[j];
-                if r < self.shortest[j] {
-                    self.path[j] = i;
-                    self.shortest[j] = r;
-                }
-                let s = self.shortest[j];
-                if s < lowest || (s == lowest && self.row4col[j] == NONE) {
-                    lowest = s;
-                    index = it;
+                // SAFETY: `remaining` only ever holds column indices `< nc`, and every slice here has length nc.
+                unsafe {
+                    let r = min_val + *row.get_unchecked(j) - ui - *v.get_unchecked(j);
+                    let sp = shortest.get_unchecked_mut(j);
+                    if r < *sp {
+                        *path.get_unchecked_mut(j) = i;
+                        *sp = r;
+                    }
+                    let s = *sp;
+                    if s < lowest || (s == lowest && *row4col.get_unchecked(j) == NONE) {
+                        lowest = s;
+                        index = it;
+                    }
                 }
             }
             min_val = lowest;
@@ -237,6 +292,40 @@ mod tests {
             let total: f64 = pairs.iter().map(|&(r, c)| cost[r * cols + c]).sum();
             assert_eq!(total, brute(rows, cols, &cost));
             assert!(pairs.windows(2).all(|w| w[0].0 < w[1].0));
+        }
+    }
+
+    #[test]
+    fn sparse_fast_path_agrees_on_the_negative_pairs() {
+        let mut lsap = Lsap::new();
+        let mut seed = 99u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as f64 / (1u64 << 31) as f64
+        };
+        for _ in 0..500 {
+            let rows = 1 + (next() * 6.0) as usize;
+            let cols = 1 + (next() * 6.0) as usize;
+            let cost: Vec<f64> = (0..rows * cols)
+                .map(|_| if next() < 0.25 { -(next() + 0.1) } else { -0.0 })
+                .collect();
+            let full: Vec<(usize, usize)> = lsap
+                .solve(rows, cols, &cost)
+                .unwrap()
+                .iter()
+                .copied()
+                .filter(|&(r, c)| cost[r * cols + c] < 0.0)
+                .collect();
+            let sparse: Vec<(usize, usize)> = lsap
+                .solve_sparse(rows, cols, &cost)
+                .unwrap()
+                .iter()
+                .copied()
+                .filter(|&(r, c)| cost[r * cols + c] < 0.0)
+                .collect();
+            assert_eq!(full, sparse);
         }
     }
 

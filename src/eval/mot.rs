@@ -286,6 +286,7 @@ pub fn preprocess(
     let mut out = EvalSeq::builder(n);
     let mut lsap = Lsap::new();
     let mut sim = Vec::new();
+    let mut tboxes: Vec<crate::BBox> = Vec::new();
     let mut cost = Vec::new();
     let mut remove = Vec::new();
     let mut keep_gt = Vec::new();
@@ -310,10 +311,12 @@ pub fn preprocess(
             }
         }
         let (ng, nt) = (grows.len(), trows.len());
+        tboxes.clear();
+        tboxes.extend(trows.iter().map(|&r| tr[r as usize].bbox));
         sim.clear();
         for &g in grows {
             let gb = &gt[g as usize].bbox;
-            sim.extend(trows.iter().map(|&r| box_iou(gb, &tr[r as usize].bbox)));
+            sim.extend(tboxes.iter().map(|b| box_iou(gb, b)));
         }
         remove.clear();
         remove.resize(nt, false);
@@ -333,13 +336,23 @@ pub fn preprocess(
                     ),
                 ));
             }
-            cost.clear();
-            cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
-            let pairs = lsap.solve(ng, nt, &cost).expect("IoU matrix is finite");
-            for &(r, c) in pairs {
-                // matched if the (thresholded) score is above eps
-                if -cost[r * nt + c] > EPS && distractor(gt[grows[r] as usize].class) {
-                    remove[c] = true;
+            // Only a distractor that some tracker box overlaps by IoU >= 0.5 can remove anything; without
+            // one the matching cannot change the result and is skipped.
+            let needed = grows.iter().enumerate().any(|(i, &g)| {
+                distractor(gt[g as usize].class)
+                    && sim[i * nt..(i + 1) * nt].iter().any(|&s| s >= 0.5 - EPS)
+            });
+            if needed {
+                cost.clear();
+                cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
+                let pairs = lsap
+                    .solve_sparse(ng, nt, &cost)
+                    .expect("IoU matrix is finite");
+                for &(r, c) in pairs {
+                    // matched if the (thresholded) score is above eps
+                    if -cost[r * nt + c] > EPS && distractor(gt[grows[r] as usize].class) {
+                        remove[c] = true;
+                    }
                 }
             }
         }
@@ -367,6 +380,10 @@ pub fn preprocess(
                 .filter(|(_, k)| **k)
                 .map(|(&r, _)| tr[r as usize].id),
         );
+        if keep_gt.iter().all(|&k| k) && keep_tr.iter().all(|&k| k) {
+            out.push_frame(&gt_ids, &tr_ids, sim.iter().copied());
+            continue;
+        }
         let (sim, keep_gt, keep_tr) = (&sim, &keep_gt, &keep_tr);
         out.push_frame(
             &gt_ids,
