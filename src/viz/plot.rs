@@ -1,0 +1,318 @@
+//! Line plots and bar charts, rendered with plotters to PNG (an RGB buffer encoded by `image`) or SVG.
+//!
+//! A plot is plain data ([`LinePlot`], [`BarChart`]) built from real results; rendering is one call.
+//!
+//! ```
+//! use kestrel::viz::plot::{LinePlot, Plot, Series};
+//! let plot = Plot::Line(LinePlot {
+//!     title: "Latency vs skip".into(),
+//!     x_label: "skip".into(),
+//!     y_label: "latency (ms)".into(),
+//!     series: vec![Series { name: "look-back".into(), points: vec![(0.0, 20.0), (1.0, 10.5), (2.0, 7.1)] }],
+//!     y_range: None,
+//! });
+//! let png = plot.to_png(400, 300).unwrap();
+//! assert_eq!(&png[1..4], b"PNG");
+//! let svg = plot.to_svg(400, 300).unwrap();
+//! assert!(svg.contains("<svg") && svg.contains("look-back"));
+//! ```
+
+use crate::error::{Error, Result};
+use crate::io::atomic::write_atomic_bytes;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// One line of a line plot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Series {
+    /// Legend entry.
+    pub name: String,
+    /// `(x, y)` points, drawn in the given order; non-finite points are left out.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line plot: one line per series (for sweeps: x = skip, one line per mode).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinePlot {
+    /// Caption above the plot.
+    pub title: String,
+    /// X axis label.
+    pub x_label: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+    /// Fixed y range; `None` fits the data (from 0 when all values are positive).
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// A bar chart with one group of bars per category and one bar per series in each group (for example
+/// HOTA per sequence, one bar per tracker).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BarChart {
+    /// Caption above the chart.
+    pub title: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// Category names along the x axis.
+    pub categories: Vec<String>,
+    /// `(name, values)` with one value per category.
+    pub series: Vec<(String, Vec<f64>)>,
+    /// Fixed y range; `None` fits the data from 0.
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// Any plot kestrel draws.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Plot {
+    /// A line plot.
+    Line(LinePlot),
+    /// A bar chart.
+    Bar(BarChart),
+}
+
+/// Ten distinguishable colours (Tableau 10), used in series order.
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> Error {
+    Error::Other(format!("drawing a plot: {e}"))
+}
+
+/// A range that includes every value, padded; from zero when all values are non-negative and the data
+/// does not sit far above zero.
+fn fit_range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if from_zero && lo >= 0.0 {
+        lo = 0.0;
+    }
+    if hi - lo < 1e-12 {
+        let pad = if hi.abs() > 0.0 { hi.abs() * 0.1 } else { 1.0 };
+        return (lo - pad, hi + pad);
+    }
+    let pad = (hi - lo) * 0.08;
+    (if lo == 0.0 { 0.0 } else { lo - pad }, hi + pad)
+}
+
+impl Plot {
+    /// Renders the plot as an SVG document of `width` x `height` pixels.
+    pub fn to_svg(&self, width: u32, height: u32) -> Result<String> {
+        let mut out = String::new();
+        {
+            let root = SVGBackend::with_string(&mut out, (width, height)).into_drawing_area();
+            self.draw(&root)?;
+            root.present().map_err(draw_err)?;
+        }
+        Ok(out)
+    }
+
+    /// Renders the plot as PNG bytes of `width` x `height` pixels.
+    pub fn to_png(&self, width: u32, height: u32) -> Result<Vec<u8>> {
+        let img = self.to_image(width, height)?;
+        let mut out = Vec::new();
+        img.write_with_encoder(image::codecs::png::PngEncoder::new(&mut out))
+            .map_err(|e| Error::Other(format!("encoding a plot as PNG: {e}")))?;
+        Ok(out)
+    }
+
+    /// Renders the plot into an RGB image.
+    pub fn to_image(&self, width: u32, height: u32) -> Result<image::RgbImage> {
+        if width < 64 || height < 64 || width > 8192 || height > 8192 {
+            return Err(Error::config(format!(
+                "plot size must be between 64 and 8192 pixels a side, found {width}x{height}"
+            )));
+        }
+        super::register_font();
+        let mut buf = vec![255u8; width as usize * height as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+            self.draw(&root)?;
+            root.present().map_err(draw_err)?;
+        }
+        image::RgbImage::from_raw(width, height, buf)
+            .ok_or_else(|| Error::Other("plot buffer has the wrong size".into()))
+    }
+
+    /// Writes the plot as a PNG file (atomically).
+    pub fn write_png(&self, path: &Path, width: u32, height: u32) -> Result<()> {
+        write_atomic_bytes(path, &self.to_png(width, height)?)
+    }
+
+    /// Writes the plot as an SVG file (atomically).
+    pub fn write_svg(&self, path: &Path, width: u32, height: u32) -> Result<()> {
+        write_atomic_bytes(path, self.to_svg(width, height)?.as_bytes())
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        super::register_font();
+        root.fill(&WHITE).map_err(draw_err)?;
+        match self {
+            Plot::Line(p) => draw_line_plot(root, p),
+            Plot::Bar(b) => draw_bar_chart(root, b),
+        }
+    }
+}
+
+fn draw_line_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &LinePlot) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let font = super::FONT_FAMILY;
+    let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0));
+    let (x0, x1) = fit_range(xs, false);
+    let (y0, y1) = p
+        .y_range
+        .unwrap_or_else(|| fit_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)), true));
+    let mut chart = ChartBuilder::on(root)
+        .caption(&p.title, (font, 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(&p.x_label)
+        .y_desc(&p.y_label)
+        .label_style((font, 12))
+        .axis_desc_style((font, 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(draw_err)?;
+    for (i, s) in p.series.iter().enumerate() {
+        let c = colour(i);
+        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite()).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+            .map_err(draw_err)?
+            .label(s.name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        chart
+            .draw_series(pts.into_iter().map(|q| Circle::new(q, 3, c.filled())))
+            .map_err(draw_err)?;
+    }
+    if p.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font((font, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+fn draw_bar_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, b: &BarChart) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let font = super::FONT_FAMILY;
+    let n = b.categories.len().max(1);
+    for (name, values) in &b.series {
+        if values.len() != b.categories.len() {
+            return Err(Error::config(format!(
+                "bar chart `{}`: series `{name}` has {} values for {} categories",
+                b.title,
+                values.len(),
+                b.categories.len()
+            )));
+        }
+    }
+    let (y0, y1) = b
+        .y_range
+        .unwrap_or_else(|| fit_range(b.series.iter().flat_map(|s| s.1.iter().copied()), true));
+    let label_area = if b.categories.iter().any(|c| c.len() > 10) { 60 } else { 40 };
+    let mut chart = ChartBuilder::on(root)
+        .caption(&b.title, (font, 18))
+        .margin(12)
+        .x_label_area_size(label_area)
+        .y_label_area_size(56)
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .y_desc(&b.y_label)
+        .label_style((font, 12))
+        .axis_desc_style((font, 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .x_labels(0)
+        .draw()
+        .map_err(draw_err)?;
+    // Category names under the axis, centred on their groups (plotters' own x labels would sit at "nice"
+    // numbers, not at the categories).
+    let style = TextStyle::from((font, 12).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+    for (i, name) in b.categories.iter().enumerate() {
+        let (px, py) = chart.backend_coord(&(i as f64, y0));
+        root.draw_text(name, &style, (px, py + 6)).map_err(draw_err)?;
+    }
+    let groups = b.series.len().max(1) as f64;
+    let width = 0.8 / groups;
+    for (s, (name, values)) in b.series.iter().enumerate() {
+        let c = colour(s);
+        let bars = values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, &v)| {
+            let left = i as f64 - 0.4 + s as f64 * width;
+            Rectangle::new([(left, y0.max(0.0).min(y1)), (left + width * 0.92, v)], c.filled())
+        });
+        chart
+            .draw_series(bars)
+            .map_err(draw_err)?
+            .label(name.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+    }
+    if b.series.len() > 1 {
+        chart
+            .configure_series_labels()
+            .label_font((font, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fit_range_pads_and_starts_at_zero() {
+        assert_eq!(fit_range([2.0, 10.0].into_iter(), true).0, 0.0);
+        let (lo, hi) = fit_range([-1.0, 1.0].into_iter(), true);
+        assert!(lo < -1.0 && hi > 1.0);
+        assert_eq!(fit_range(std::iter::empty(), true), (0.0, 1.0));
+        let (lo, hi) = fit_range([5.0, 5.0].into_iter(), false);
+        assert!(lo < 5.0 && hi > 5.0);
+    }
+}

@@ -1,0 +1,327 @@
+//! Video output through the `ffmpeg` command line: raw `rgb24` frames are piped to its stdin, so kestrel
+//! links no codec library. When ffmpeg is not installed the frames are written as numbered PNG files into a
+//! folder next to the requested video instead, and [`VideoWriter::notice`] says so.
+//!
+//! The video is written to a temporary file beside the destination and renamed when ffmpeg has finished
+//! successfully, like every other output of kestrel.
+//!
+//! ```no_run
+//! use kestrel::viz::video::{VideoOptions, VideoWriter};
+//! let mut w = VideoWriter::create("out.mp4".as_ref(), 64, 48, &VideoOptions::default()).unwrap();
+//! if let Some(n) = w.notice() { eprintln!("{n}"); }
+//! for _ in 0..10 { w.write_frame(&image::RgbImage::new(64, 48)).unwrap(); }
+//! println!("{:?}", w.finish().unwrap());
+//! ```
+
+use crate::error::{Error, Result};
+use crate::io::atomic::write_atomic_bytes;
+use image::RgbImage;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+
+/// Encoder settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoOptions {
+    /// Frame rate of the video.
+    pub fps: f64,
+    /// The ffmpeg program (a name looked up on `PATH`, or a path).
+    pub ffmpeg: PathBuf,
+    /// x264 constant rate factor (lower is better quality; 23 is x264's default).
+    pub crf: u32,
+}
+
+impl Default for VideoOptions {
+    fn default() -> Self {
+        VideoOptions {
+            fps: 30.0,
+            ffmpeg: PathBuf::from("ffmpeg"),
+            crf: 23,
+        }
+    }
+}
+
+/// What a finished [`VideoWriter`] produced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum VideoOutput {
+    /// A video file encoded by ffmpeg.
+    Video {
+        /// The video file.
+        path: PathBuf,
+        /// Frames written.
+        frames: u64,
+    },
+    /// PNG frames `000001.png, ...` in a folder (ffmpeg was not available).
+    Frames {
+        /// The folder.
+        dir: PathBuf,
+        /// Frames written.
+        frames: u64,
+    },
+}
+
+enum Sink {
+    Ffmpeg {
+        child: Child,
+        stdin: Option<ChildStdin>,
+        stderr: Option<std::thread::JoinHandle<String>>,
+        temp: PathBuf,
+    },
+    Frames {
+        dir: PathBuf,
+    },
+}
+
+/// Writes frames of one size to a video (or a PNG folder).
+pub struct VideoWriter {
+    sink: Sink,
+    dest: PathBuf,
+    width: u32,
+    height: u32,
+    frames: u64,
+    notice: Option<String>,
+    finished: bool,
+}
+
+impl std::fmt::Debug for VideoWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VideoWriter")
+            .field("dest", &self.dest)
+            .field("size", &(self.width, self.height))
+            .field("frames", &self.frames)
+            .field("ffmpeg", &matches!(self.sink, Sink::Ffmpeg { .. }))
+            .finish()
+    }
+}
+
+/// Whether `program -version` runs.
+pub fn ffmpeg_available(program: &Path) -> bool {
+    Command::new(program)
+        .arg("-version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+fn has_encoder(program: &Path, name: &str) -> bool {
+    Command::new(program)
+        .args(["-hide_banner", "-encoders"])
+        .stderr(Stdio::null())
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).split_whitespace().any(|w| w == name))
+}
+
+/// The folder PNG frames go to instead of `video`: `out.mp4` -> `out_frames/`.
+pub fn frames_dir_for(video: &Path) -> PathBuf {
+    let stem = video.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "video".into());
+    video.with_file_name(format!("{stem}_frames"))
+}
+
+impl VideoWriter {
+    /// Starts writing `path` with frames of `width` x `height`. Uses ffmpeg when `opts.ffmpeg` runs,
+    /// otherwise PNG frames in [`frames_dir_for`]`(path)`.
+    pub fn create(path: &Path, width: u32, height: u32, opts: &VideoOptions) -> Result<VideoWriter> {
+        if width == 0 || height == 0 {
+            return Err(Error::config(format!("video size must be positive, found {width}x{height}")));
+        }
+        if !(opts.fps.is_finite() && opts.fps > 0.0) {
+            return Err(Error::config(format!("video fps must be positive, found {}", opts.fps)));
+        }
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(Error::io(
+                path,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "the output directory does not exist"),
+            ));
+        }
+        let mut w = VideoWriter {
+            sink: Sink::Frames { dir: PathBuf::new() },
+            dest: path.to_path_buf(),
+            width,
+            height,
+            frames: 0,
+            notice: None,
+            finished: false,
+        };
+        if ffmpeg_available(&opts.ffmpeg) {
+            w.sink = spawn_ffmpeg(path, &dir, width, height, opts)?;
+        } else {
+            let frames = frames_dir_for(path);
+            std::fs::create_dir_all(&frames).map_err(|e| Error::io(&frames, e))?;
+            w.notice = Some(format!(
+                "`{}` was not found: writing PNG frames to {} instead of {} (install ffmpeg for a video)",
+                opts.ffmpeg.display(),
+                frames.display(),
+                path.display()
+            ));
+            w.sink = Sink::Frames { dir: frames };
+        }
+        Ok(w)
+    }
+
+    /// Why the output is not a video (ffmpeg missing), to show the user; `None` when encoding with ffmpeg.
+    pub fn notice(&self) -> Option<&str> {
+        self.notice.as_deref()
+    }
+
+    /// Frames written so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Appends a frame (must have the writer's size).
+    pub fn write_frame(&mut self, img: &RgbImage) -> Result<()> {
+        if img.dimensions() != (self.width, self.height) {
+            return Err(Error::config(format!(
+                "{}: frame {} is {}x{}, the video is {}x{}",
+                self.dest.display(),
+                self.frames + 1,
+                img.width(),
+                img.height(),
+                self.width,
+                self.height
+            )));
+        }
+        match &mut self.sink {
+            Sink::Ffmpeg { stdin, .. } => {
+                let pipe = stdin.as_mut().ok_or_else(|| Error::Other("ffmpeg stdin closed".into()))?;
+                if let Err(e) = pipe.write_all(img.as_raw()) {
+                    // ffmpeg quit early: its own message says why.
+                    let msg = self.abort();
+                    return Err(Error::Other(format!("{}: ffmpeg stopped ({e}): {msg}", self.dest.display())));
+                }
+            }
+            Sink::Frames { dir } => {
+                let path = dir.join(format!("{:06}.png", self.frames + 1));
+                let mut bytes = Vec::new();
+                img.write_with_encoder(image::codecs::png::PngEncoder::new(&mut bytes))
+                    .map_err(|e| Error::Other(format!("{}: encoding PNG: {e}", path.display())))?;
+                write_atomic_bytes(&path, &bytes)?;
+            }
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Kills ffmpeg, removes the temporary file and returns what ffmpeg printed.
+    fn abort(&mut self) -> String {
+        self.finished = true;
+        if let Sink::Ffmpeg { child, stdin, stderr, temp } = &mut self.sink {
+            stdin.take();
+            let _ = child.kill();
+            let _ = child.wait();
+            let _ = std::fs::remove_file(&*temp);
+            return stderr.take().and_then(|h| h.join().ok()).unwrap_or_default().trim().to_string();
+        }
+        String::new()
+    }
+
+    /// Closes the video: waits for ffmpeg and moves the file into place.
+    pub fn finish(mut self) -> Result<VideoOutput> {
+        self.finished = true;
+        let frames = self.frames;
+        match &mut self.sink {
+            Sink::Ffmpeg { child, stdin, stderr, temp } => {
+                drop(stdin.take());
+                let status = child.wait().map_err(|e| Error::io(&self.dest, e))?;
+                let msg = stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
+                if !status.success() {
+                    let _ = std::fs::remove_file(&*temp);
+                    return Err(Error::Other(format!(
+                        "{}: ffmpeg failed ({status}): {}",
+                        self.dest.display(),
+                        msg.trim()
+                    )));
+                }
+                std::fs::rename(&*temp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+                Ok(VideoOutput::Video {
+                    path: self.dest.clone(),
+                    frames,
+                })
+            }
+            Sink::Frames { dir } => Ok(VideoOutput::Frames {
+                dir: dir.clone(),
+                frames,
+            }),
+        }
+    }
+}
+
+impl Drop for VideoWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            self.abort();
+        }
+    }
+}
+
+fn spawn_ffmpeg(path: &Path, dir: &Path, width: u32, height: u32, opts: &VideoOptions) -> Result<Sink> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::config(format!("{}: not a file path", path.display())))?
+        .to_string_lossy()
+        .into_owned();
+    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
+    // The temporary name keeps the extension: ffmpeg picks the container from it.
+    let temp = dir.join(format!(".{name}.kestrel-{}.{ext}", std::process::id()));
+    let mut cmd = Command::new(&opts.ffmpeg);
+    cmd.args(["-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"])
+        .args(["-s", &format!("{width}x{height}"), "-r", &format!("{}", opts.fps), "-i", "-"])
+        // yuv420p (what players expect) needs even sizes.
+        .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"]);
+    if matches!(ext.as_str(), "mp4" | "mkv" | "mov" | "avi" | "m4v") {
+        if has_encoder(&opts.ffmpeg, "libx264") {
+            cmd.args(["-c:v", "libx264", "-preset", "veryfast", "-crf", &opts.crf.to_string()]);
+        } else {
+            cmd.args(["-c:v", "mpeg4", "-q:v", "4"]);
+        }
+        cmd.args(["-pix_fmt", "yuv420p"]);
+    }
+    if ext == "mp4" || ext == "mov" || ext == "m4v" {
+        cmd.args(["-movflags", "+faststart"]);
+    }
+    cmd.arg(&temp).stdin(Stdio::piped()).stdout(Stdio::null()).stderr(Stdio::piped());
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| Error::Other(format!("starting {}: {e}", opts.ffmpeg.display())))?;
+    let stdin = child.stdin.take();
+    let mut err_pipe = child.stderr.take();
+    let stderr = std::thread::spawn(move || {
+        let mut s = String::new();
+        if let Some(p) = err_pipe.as_mut() {
+            let _ = p.read_to_string(&mut s);
+        }
+        s
+    });
+    Ok(Sink::Ffmpeg {
+        child,
+        stdin,
+        stderr: Some(stderr),
+        temp,
+    })
+}
+
+/// Counts the decoded frames of a video with `ffprobe` (next to `ffmpeg` on `PATH`).
+pub fn probe_frame_count(path: &Path) -> Result<u64> {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
+        .arg(path)
+        .output()
+        .map_err(|e| Error::Other(format!("running ffprobe on {}: {e}", path.display())))?;
+    if !out.status.success() {
+        return Err(Error::Other(format!(
+            "ffprobe {}: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.trim().trim_end_matches(',').parse().map_err(|_| {
+        Error::Other(format!("ffprobe {}: expected a frame count, found {:?}", path.display(), text.trim()))
+    })
+}
