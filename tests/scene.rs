@@ -55,19 +55,36 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     for sub in ["img1", "gt"] {
         for e in std::fs::read_dir(dir.join(sub)).unwrap() {
             let p = e.unwrap().path();
-            out.insert(format!("{sub}/{}", p.file_name().unwrap().to_string_lossy()), std::fs::read(&p).unwrap());
+            out.insert(
+                format!("{sub}/{}", p.file_name().unwrap().to_string_lossy()),
+                std::fs::read(&p).unwrap(),
+            );
         }
     }
-    out.insert("seqinfo.ini".into(), std::fs::read(dir.join("seqinfo.ini")).unwrap());
+    out.insert(
+        "seqinfo.ini".into(),
+        std::fs::read(dir.join("seqinfo.ini")).unwrap(),
+    );
     out
 }
 
 #[test]
 fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
-    let (a, b, c) = (common::temp_dir("scene-det-a"), common::temp_dir("scene-det-b"), common::temp_dir("scene-det-c"));
+    let (a, b, c) = (
+        common::temp_dir("scene-det-a"),
+        common::temp_dir("scene-det-b"),
+        common::temp_dir("scene-det-c"),
+    );
     render_scene(&small(), &a).unwrap();
     render_scene(&small(), &b).unwrap();
-    render_scene(&SceneConfig { seed: 12, ..small() }, &c).unwrap();
+    render_scene(
+        &SceneConfig {
+            seed: 12,
+            ..small()
+        },
+        &c,
+    )
+    .unwrap();
     let (fa, fb, fc) = (files(&a), files(&b), files(&c));
     assert_eq!(fa.len(), 16 + 2);
     assert!(fa.contains_key("img1/000001.jpg") && fa.contains_key("img1/000016.jpg"));
@@ -100,7 +117,10 @@ fn assert_extent_matches(ext: (u32, u32, u32, u32), b: &BBox, what: &str) {
     let want = [b.x1.floor(), b.y1.floor(), b.x2.ceil(), b.y2.ceil()];
     let got = [ext.0 as f64, ext.1 as f64, ext.2 as f64, ext.3 as f64];
     for i in 0..4 {
-        assert!((want[i] - got[i]).abs() <= 1.0, "{what}: rendered extent {got:?}, gt box {b:?}");
+        assert!(
+            (want[i] - got[i]).abs() <= 1.0,
+            "{what}: rendered extent {got:?}, gt box {b:?}"
+        );
     }
 }
 
@@ -148,7 +168,12 @@ fn gt_boxes_equal_rendered_extents_with_camera_pan_and_zoom() {
             if g.visibility < 1.0 || g.bbox.width() < 4.0 || g.bbox.height() < 4.0 {
                 continue;
             }
-            let others: Vec<ObjectSpec> = scene.objects().iter().filter(|o| o.id != g.id).cloned().collect();
+            let others: Vec<ObjectSpec> = scene
+                .objects()
+                .iter()
+                .filter(|o| o.id != g.id)
+                .cloned()
+                .collect();
             let without = Scene::with_objects(&cfg, others).unwrap();
             let ext = diff_extent(&scene.frame(k), &without.frame(k)).expect("object not drawn");
             assert_extent_matches(ext, &g.bbox, &format!("frame {k} id {}", g.id));
@@ -177,7 +202,10 @@ fn visibility_of_hand_made_overlaps() {
     // Two objects only: the far one is half hidden.
     let two = Scene::with_objects(
         &cfg,
-        vec![object(1, 20.0, 20.0, 100.0, 100.0, 0.0), object(2, 70.0, 20.0, 100.0, 100.0, 1.0)],
+        vec![
+            object(1, 20.0, 20.0, 100.0, 100.0, 0.0),
+            object(2, 70.0, 20.0, 100.0, 100.0, 1.0),
+        ],
     )
     .unwrap();
     let v: Vec<f64> = two.gt(0).iter().map(|g| g.visibility).collect();
@@ -186,18 +214,26 @@ fn visibility_of_hand_made_overlaps() {
     // Depth, not id, decides who is in front.
     let swapped = Scene::with_objects(
         &cfg,
-        vec![object(1, 20.0, 20.0, 100.0, 100.0, 5.0), object(2, 70.0, 20.0, 100.0, 100.0, 1.0)],
+        vec![
+            object(1, 20.0, 20.0, 100.0, 100.0, 5.0),
+            object(2, 70.0, 20.0, 100.0, 100.0, 1.0),
+        ],
     )
     .unwrap();
     let v: Vec<f64> = swapped.gt(0).iter().map(|g| g.visibility).collect();
     assert_eq!(v, vec![1.0, 0.5]);
 
     // The nearer object's pixels are the ones drawn in the overlap.
-    let front_only = Scene::with_objects(&cfg, vec![object(2, 70.0, 20.0, 100.0, 100.0, 1.0)]).unwrap();
+    let front_only =
+        Scene::with_objects(&cfg, vec![object(2, 70.0, 20.0, 100.0, 100.0, 1.0)]).unwrap();
     let (f2, f1) = (two.frame(0), front_only.frame(0));
     for y in 25..115 {
         for x in 75..115 {
-            assert_eq!(f2.get_pixel(x, y), f1.get_pixel(x, y), "overlap pixel {x},{y}");
+            assert_eq!(
+                f2.get_pixel(x, y),
+                f1.get_pixel(x, y),
+                "overlap pixel {x},{y}"
+            );
         }
     }
 }
@@ -219,7 +255,11 @@ fn boxes_are_clipped_to_the_image_and_fully_hidden_objects_are_flagged() {
     let rows = scene.gt_rows();
     let hidden = rows.iter().find(|r| r.frame == 1 && r.id == 2).unwrap();
     assert_eq!((hidden.conf, hidden.visibility), (0.0, 0.0));
-    assert!(rows.iter().filter(|r| r.id != 2).all(|r| r.conf == 1.0 && r.class == 1));
+    assert!(
+        rows.iter()
+            .filter(|r| r.id != 2)
+            .all(|r| r.conf == 1.0 && r.class == 1)
+    );
 }
 
 #[test]
@@ -234,7 +274,15 @@ fn written_files_read_back_with_the_io_readers() {
     let summary = render_scene(&cfg, &dir).unwrap();
     let info = kestrel::io::seqinfo::SeqInfo::read(&dir.join("seqinfo.ini")).unwrap();
     assert_eq!(info, summary.info);
-    assert_eq!((info.seq_length, info.im_width, info.im_height, info.im_ext.as_str()), (16, 192, 112, ".png"));
+    assert_eq!(
+        (
+            info.seq_length,
+            info.im_width,
+            info.im_height,
+            info.im_ext.as_str()
+        ),
+        (16, 192, 112, ".png")
+    );
     let rows = kestrel::io::mot::read_rows(&dir.join("gt/gt.txt")).unwrap();
     let scene = Scene::new(&cfg).unwrap();
     assert_eq!(rows, scene.gt_rows());
@@ -242,11 +290,18 @@ fn written_files_read_back_with_the_io_readers() {
     let images = kestrel::io::frames::list_images(&dir.join("img1")).unwrap();
     assert_eq!(images.len(), 16);
     let img = kestrel::io::frames::load_rgb(&images[3]).unwrap();
-    assert_eq!(img.as_raw(), scene.frame(3).as_raw(), "PNG frames are lossless");
+    assert_eq!(
+        img.as_raw(),
+        scene.frame(3).as_raw(),
+        "PNG frames are lossless"
+    );
     // The folder is a MOTChallenge split of one sequence.
     let seqs = kestrel::io::layout::read_split(&root).unwrap();
     assert_eq!(seqs.len(), 1);
-    assert_eq!((seqs[0].name.as_str(), seqs[0].info.seq_length), ("SYN-01", 16));
+    assert_eq!(
+        (seqs[0].name.as_str(), seqs[0].info.seq_length),
+        ("SYN-01", 16)
+    );
     assert_eq!(seqs[0].gt_path(), dir.join("gt/gt.txt"));
 }
 
@@ -267,13 +322,32 @@ fn default_scene_has_entries_exits_crossings_and_varied_objects() {
         }
     }
     assert_eq!(first.len(), cfg.objects as usize, "every object appears");
-    assert!(first.values().any(|&k| k > 0), "some object enters after the first frame");
-    assert!(last.values().any(|&k| k + 1 < cfg.frames), "some object leaves before the end");
+    assert!(
+        first.values().any(|&k| k > 0),
+        "some object enters after the first frame"
+    );
+    assert!(
+        last.values().any(|&k| k + 1 < cfg.frames),
+        "some object leaves before the end"
+    );
     assert!(occluded > 20, "only {occluded} occluded boxes");
-    let speeds: Vec<f64> = scene.objects().iter().map(|o| o.velocity.0.hypot(o.velocity.1)).collect();
-    let sizes: Vec<f64> = scene.objects().iter().map(|o| o.size.0 * o.size.1).collect();
-    let spread = |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) / v.iter().cloned().fold(f64::MAX, f64::min);
-    assert!(spread(&speeds) > 1.5 && spread(&sizes) > 2.0, "speeds {speeds:?} sizes {sizes:?}");
+    let speeds: Vec<f64> = scene
+        .objects()
+        .iter()
+        .map(|o| o.velocity.0.hypot(o.velocity.1))
+        .collect();
+    let sizes: Vec<f64> = scene
+        .objects()
+        .iter()
+        .map(|o| o.size.0 * o.size.1)
+        .collect();
+    let spread = |v: &[f64]| {
+        v.iter().cloned().fold(f64::MIN, f64::max) / v.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    assert!(
+        spread(&speeds) > 1.5 && spread(&sizes) > 2.0,
+        "speeds {speeds:?} sizes {sizes:?}"
+    );
     // The camera moves and zooms.
     let (c0, c1) = (scene.camera(0), scene.camera(cfg.frames - 1));
     assert!((c0.cx - c1.cx).hypot(c0.cy - c1.cy) > 20.0);
@@ -283,12 +357,48 @@ fn default_scene_has_entries_exits_crossings_and_varied_objects() {
 #[test]
 fn bad_configs_are_errors_naming_the_field() {
     for (cfg, field) in [
-        (SceneConfig { width: 3, ..SceneConfig::default() }, "width"),
-        (SceneConfig { frames: 0, ..SceneConfig::default() }, "frames"),
-        (SceneConfig { fps: f64::NAN, ..SceneConfig::default() }, "fps"),
-        (SceneConfig { speed: (3.0, 1.0), ..SceneConfig::default() }, "speed"),
-        (SceneConfig { jpeg_quality: 0, ..SceneConfig::default() }, "jpeg_quality"),
-        (SceneConfig { name: "a/b".into(), ..SceneConfig::default() }, "name"),
+        (
+            SceneConfig {
+                width: 3,
+                ..SceneConfig::default()
+            },
+            "width",
+        ),
+        (
+            SceneConfig {
+                frames: 0,
+                ..SceneConfig::default()
+            },
+            "frames",
+        ),
+        (
+            SceneConfig {
+                fps: f64::NAN,
+                ..SceneConfig::default()
+            },
+            "fps",
+        ),
+        (
+            SceneConfig {
+                speed: (3.0, 1.0),
+                ..SceneConfig::default()
+            },
+            "speed",
+        ),
+        (
+            SceneConfig {
+                jpeg_quality: 0,
+                ..SceneConfig::default()
+            },
+            "jpeg_quality",
+        ),
+        (
+            SceneConfig {
+                name: "a/b".into(),
+                ..SceneConfig::default()
+            },
+            "name",
+        ),
     ] {
         let err = Scene::new(&cfg).unwrap_err().to_string();
         assert!(err.contains(&format!("`{field}`")), "{err}");

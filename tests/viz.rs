@@ -8,7 +8,9 @@ use kestrel::scene::{Scene, SceneConfig};
 use kestrel::viz::draw::{Annotator, draw_box, id_colour};
 use kestrel::viz::plot::{BarChart, LinePlot, PALETTE, Plot, Series};
 use kestrel::viz::report::{Animation, Block, Report, Table};
-use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter, ffmpeg_available, probe_frame_count};
+use kestrel::viz::video::{
+    VideoOptions, VideoOutput, VideoWriter, ffmpeg_available, probe_frame_count,
+};
 use kestrel::{BBox, Track, TrackState};
 use std::path::Path;
 
@@ -20,7 +22,9 @@ fn line_plot() -> Plot {
         series: vec![
             Series {
                 name: "look-back".into(),
-                points: (0..10).map(|s| (s as f64, 20.0 / (s as f64 + 1.0))).collect(),
+                points: (0..10)
+                    .map(|s| (s as f64, 20.0 / (s as f64 + 1.0)))
+                    .collect(),
             },
             Series {
                 name: "every frame".into(),
@@ -36,7 +40,10 @@ fn bar_chart() -> Plot {
         title: "HOTA per sequence".into(),
         y_label: "HOTA (%)".into(),
         categories: vec!["MOT17-02".into(), "MOT17-04".into(), "MOT17-09".into()],
-        series: vec![("sort".into(), vec![40.0, 55.0, 47.5]), ("bytetrack".into(), vec![45.0, 60.0, 52.0])],
+        series: vec![
+            ("sort".into(), vec![40.0, 55.0, 47.5]),
+            ("bytetrack".into(), vec![45.0, 60.0, 52.0]),
+        ],
         y_range: Some((0.0, 100.0)),
     })
 }
@@ -73,20 +80,30 @@ fn bar_heights_follow_the_values() {
     let column_height = |x0: u32, x1: u32| {
         let mut best = 0;
         for x in x0..x1 {
-            let h = (0..300).filter(|&y| img.get_pixel(x, y).0 == [PALETTE[0].0, PALETTE[0].1, PALETTE[0].2]).count();
+            let h = (0..300)
+                .filter(|&y| img.get_pixel(x, y).0 == [PALETTE[0].0, PALETTE[0].1, PALETTE[0].2])
+                .count();
             best = best.max(h);
         }
         best as f64
     };
     let (a, b) = (column_height(0, 200), column_height(200, 400));
-    assert!(a > 10.0 && (b / a - 4.0).abs() < 0.15, "bar heights {a} and {b} should be 1:4");
+    assert!(
+        a > 10.0 && (b / a - 4.0).abs() < 0.15,
+        "bar heights {a} and {b} should be 1:4"
+    );
 }
 
 #[test]
 fn svg_plots_are_documents_with_their_text() {
     let svg = line_plot().to_svg(500, 300).unwrap();
     assert!(svg.trim_start().starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-    for text in ["Latency vs skip", "look-back", "every frame", "latency (ms)"] {
+    for text in [
+        "Latency vs skip",
+        "look-back",
+        "every frame",
+        "latency (ms)",
+    ] {
         assert!(svg.contains(text), "{text} missing");
     }
     let bars = bar_chart().to_svg(500, 300).unwrap();
@@ -99,7 +116,12 @@ fn svg_plots_are_documents_with_their_text() {
             _ => unreachable!(),
         }
     });
-    assert!(bad.to_svg(300, 200).unwrap_err().to_string().contains("has 2 values for 1 categories"));
+    assert!(
+        bad.to_svg(300, 200)
+            .unwrap_err()
+            .to_string()
+            .contains("has 2 values for 1 categories")
+    );
 }
 
 #[test]
@@ -109,8 +131,16 @@ fn plot_files_are_written() {
     line_plot().write_svg(&dir.join("a.svg"), 320, 240).unwrap();
     let img = image::open(dir.join("a.png")).unwrap();
     assert_eq!((img.width(), img.height()), (320, 240));
-    assert!(std::fs::read_to_string(dir.join("a.svg")).unwrap().contains("<svg"));
-    assert!(line_plot().write_png(&dir.join("missing/a.png"), 320, 240).is_err());
+    assert!(
+        std::fs::read_to_string(dir.join("a.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+    assert!(
+        line_plot()
+            .write_png(&dir.join("missing/a.png"), 320, 240)
+            .is_err()
+    );
 }
 
 fn track(id: u64, b: BBox) -> Track {
@@ -141,28 +171,57 @@ fn annotated_frames_show_boxes_labels_trails_and_overlay() {
     for k in 0..cfg.frames {
         let mut img = scene.frame(k);
         let tracks: Vec<Track> = scene.gt(k).iter().map(|g| track(g.id, g.bbox)).collect();
-        ann.annotate(&mut img, &tracks, &[format!("frame {}", k + 1), "latency 3.2 ms".into()]);
+        ann.annotate(
+            &mut img,
+            &tracks,
+            &[format!("frame {}", k + 1), "latency 3.2 ms".into()],
+        );
         last = Some((img, tracks));
     }
     let (img, tracks) = last.unwrap();
-    img.save(common::temp_dir("viz-annotated").join("frame.png")).unwrap();
+    img.save(common::temp_dir("viz-annotated").join("frame.png"))
+        .unwrap();
     for t in &tracks {
         // The left edge of each box (away from labels and other boxes) is in the id's colour.
-        let (x, y) = (t.bbox.x1.round() as u32, ((t.bbox.y1 + t.bbox.y2) / 2.0) as u32);
-        if x < 320 && y < 180 && tracks.iter().all(|o| o.id == t.id || !(o.bbox.x1 - 3.0..o.bbox.x2 + 3.0).contains(&(x as f64))) {
-            assert_eq!(*img.get_pixel(x, y), id_colour(t.id), "box edge of id {}", t.id);
+        let (x, y) = (
+            t.bbox.x1.round() as u32,
+            ((t.bbox.y1 + t.bbox.y2) / 2.0) as u32,
+        );
+        if x < 320
+            && y < 180
+            && tracks
+                .iter()
+                .all(|o| o.id == t.id || !(o.bbox.x1 - 3.0..o.bbox.x2 + 3.0).contains(&(x as f64)))
+        {
+            assert_eq!(
+                *img.get_pixel(x, y),
+                id_colour(t.id),
+                "box edge of id {}",
+                t.id
+            );
         }
     }
     // The overlay panel darkens the top-left corner and carries white text.
-    let white = (4..120).flat_map(|x| (4..40).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0.iter().all(|&c| c > 150)).count();
+    let white = (4..120)
+        .flat_map(|x| (4..40).map(move |y| (x, y)))
+        .filter(|&(x, y)| img.get_pixel(x, y).0.iter().all(|&c| c > 150))
+        .count();
     assert!(white > 20, "overlay text missing");
 }
 
 #[test]
 fn box_on_black_is_exact() {
     let mut img = image::RgbImage::new(30, 30);
-    draw_box(&mut img, &BBox::new(5.0, 5.0, 25.0, 15.0), Rgb([0, 255, 0]), 2);
-    assert_eq!(img.pixels().filter(|p| p.0 == [0, 255, 0]).count(), 20 * 10 - 16 * 6);
+    draw_box(
+        &mut img,
+        &BBox::new(5.0, 5.0, 25.0, 15.0),
+        Rgb([0, 255, 0]),
+        2,
+    );
+    assert_eq!(
+        img.pixels().filter(|p| p.0 == [0, 255, 0]).count(),
+        20 * 10 - 16 * 6
+    );
 }
 
 fn frames(n: usize) -> Vec<image::RgbImage> {
@@ -186,19 +245,38 @@ fn ffmpeg_video_has_the_right_frame_count() {
     let dir = common::temp_dir("viz-video");
     let path = dir.join("clip.mp4");
     let imgs = frames(23);
-    let mut w = VideoWriter::create(&path, 161, 91, &VideoOptions { fps: 25.0, ..VideoOptions::default() }).unwrap();
+    let mut w = VideoWriter::create(
+        &path,
+        161,
+        91,
+        &VideoOptions {
+            fps: 25.0,
+            ..VideoOptions::default()
+        },
+    )
+    .unwrap();
     assert!(w.notice().is_none());
     for f in &imgs {
         w.write_frame(f).unwrap();
     }
     let out = w.finish().unwrap();
-    assert_eq!(out, VideoOutput::Video { path: path.clone(), frames: 23 });
+    assert_eq!(
+        out,
+        VideoOutput::Video {
+            path: path.clone(),
+            frames: 23
+        }
+    );
     assert_eq!(probe_frame_count(&path).unwrap(), 23);
     // Nothing but the video is left in the folder (the temporary file was renamed).
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
     // A wrong-sized frame is an error naming the sizes, and an abandoned writer leaves nothing behind.
-    let mut w = VideoWriter::create(&dir.join("bad.mp4"), 161, 91, &VideoOptions::default()).unwrap();
-    let err = w.write_frame(&image::RgbImage::new(10, 10)).unwrap_err().to_string();
+    let mut w =
+        VideoWriter::create(&dir.join("bad.mp4"), 161, 91, &VideoOptions::default()).unwrap();
+    let err = w
+        .write_frame(&image::RgbImage::new(10, 10))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("10x10") && err.contains("161x91"), "{err}");
     drop(w);
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
@@ -220,11 +298,20 @@ fn without_ffmpeg_frames_are_written_as_png_with_a_notice() {
     }
     let out = w.finish().unwrap();
     let frames_dir = dir.join("clip_frames");
-    assert_eq!(out, VideoOutput::Frames { dir: frames_dir.clone(), frames: 4 });
+    assert_eq!(
+        out,
+        VideoOutput::Frames {
+            dir: frames_dir.clone(),
+            frames: 4
+        }
+    );
     let files = kestrel::io::frames::list_images(&frames_dir).unwrap();
     assert_eq!(files.len(), 4);
     assert_eq!(files[0].file_name().unwrap(), "000001.png");
-    assert_eq!(image::open(&files[2]).unwrap().to_rgb8().as_raw(), imgs[2].as_raw());
+    assert_eq!(
+        image::open(&files[2]).unwrap().to_rgb8().as_raw(),
+        imgs[2].as_raw()
+    );
     assert!(!path.exists());
 }
 
@@ -268,29 +355,59 @@ fn report_is_self_contained_and_its_images_decode() {
             ],
             group_column: Some(0),
         }))
-        .push(Block::Svg { caption: "svg plot".into(), svg: line_plot().to_svg(300, 200).unwrap() })
-        .push(Block::Png { caption: "png plot".into(), bytes: png.clone() })
+        .push(Block::Svg {
+            caption: "svg plot".into(),
+            svg: line_plot().to_svg(300, 200).unwrap(),
+        })
+        .push(Block::Png {
+            caption: "png plot".into(),
+            bytes: png.clone(),
+        })
         .push(Block::Animation(anim))
-        .push(Block::Links(vec![("raw JSON".into(), "results.json".into())]))
+        .push(Block::Links(vec![(
+            "raw JSON".into(),
+            "results.json".into(),
+        )]))
         .push(Block::Code("cargo run --release -- demo".into()));
     let html = r.to_html();
-    assert!(html.contains("<title>kestrel &lt;demo&gt;</title>") && html.contains("<p>a &amp; b</p>"));
+    assert!(
+        html.contains("<title>kestrel &lt;demo&gt;</title>") && html.contains("<p>a &amp; b</p>")
+    );
     assert!(html.contains("<tr class=\"group\">") && html.contains("<td class=\"num\">20.31</td>"));
     assert!(html.contains("<svg") && html.contains("href=\"results.json\""));
     // No external resources: every src is a data: URL.
     for part in html.split("src=\"").skip(1) {
-        assert!(part.starts_with("data:image/"), "external resource: {}", &part[..40.min(part.len())]);
+        assert!(
+            part.starts_with("data:image/"),
+            "external resource: {}",
+            &part[..40.min(part.len())]
+        );
     }
     // The inlined PNG decodes to the plot.
-    let b64 = html.split("data:image/png;base64,").nth(1).unwrap().split('"').next().unwrap();
+    let b64 = html
+        .split("data:image/png;base64,")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap();
     assert_eq!(unbase64(b64), png);
     // The animation's five JPEG frames are in its JSON list and decode at the scaled size.
-    let json = html.split("<script type=\"application/json\">").nth(1).unwrap().split("</script>").next().unwrap();
+    let json = html
+        .split("<script type=\"application/json\">")
+        .nth(1)
+        .unwrap()
+        .split("</script>")
+        .next()
+        .unwrap();
     let list: Vec<String> = serde_json::from_str(json).unwrap();
     assert_eq!(list.len(), 5);
     let f = image::load_from_memory(&unbase64(&list[4])).unwrap();
     assert_eq!((f.width(), f.height()), (120, 67));
     let dir = common::temp_dir("viz-report");
     r.write(&dir.join("report.html")).unwrap();
-    assert_eq!(std::fs::read_to_string(dir.join("report.html")).unwrap(), html);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("report.html")).unwrap(),
+        html
+    );
 }

@@ -122,7 +122,9 @@ impl SceneConfig {
     /// Checks the sizes and ranges; errors say which field is wrong.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, expected: &str, found: String| {
-            Err(Error::config(format!("scene config: `{field}` must be {expected}, found {found}")))
+            Err(Error::config(format!(
+                "scene config: `{field}` must be {expected}, found {found}"
+            )))
         };
         if !(16..=8192).contains(&self.width) {
             return bad("width", "between 16 and 8192", self.width.to_string());
@@ -142,21 +144,43 @@ impl SceneConfig {
         if !(self.noise.is_finite() && (0.0..=64.0).contains(&self.noise)) {
             return bad("noise", "between 0 and 64", self.noise.to_string());
         }
-        let range_ok = |(lo, hi): (f64, f64), min: f64| lo.is_finite() && hi.is_finite() && lo >= min && hi >= lo;
+        let range_ok = |(lo, hi): (f64, f64), min: f64| {
+            lo.is_finite() && hi.is_finite() && lo >= min && hi >= lo
+        };
         if !range_ok(self.speed, 0.0) {
-            return bad("speed", "a range 0 <= lo <= hi", format!("{:?}", self.speed));
+            return bad(
+                "speed",
+                "a range 0 <= lo <= hi",
+                format!("{:?}", self.speed),
+            );
         }
         if !range_ok(self.size, 0.01) || self.size.1 > 0.9 {
-            return bad("size", "a range 0.01 <= lo <= hi <= 0.9", format!("{:?}", self.size));
+            return bad(
+                "size",
+                "a range 0.01 <= lo <= hi <= 0.9",
+                format!("{:?}", self.size),
+            );
         }
         if !range_ok(self.aspect, 0.05) || self.aspect.1 > 20.0 {
-            return bad("aspect", "a range 0.05 <= lo <= hi <= 20", format!("{:?}", self.aspect));
+            return bad(
+                "aspect",
+                "a range 0.05 <= lo <= hi <= 20",
+                format!("{:?}", self.aspect),
+            );
         }
         if !(1..=100).contains(&self.jpeg_quality) {
-            return bad("jpeg_quality", "between 1 and 100", self.jpeg_quality.to_string());
+            return bad(
+                "jpeg_quality",
+                "between 1 and 100",
+                self.jpeg_quality.to_string(),
+            );
         }
         if self.name.is_empty() || self.name.contains(['/', '\\', '\n']) {
-            return bad("name", "a non-empty name without slashes or newlines", format!("{:?}", self.name));
+            return bad(
+                "name",
+                "a non-empty name without slashes or newlines",
+                format!("{:?}", self.name),
+            );
         }
         Ok(())
     }
@@ -203,7 +227,10 @@ impl ObjectSpec {
     /// Where the object's path is at frame `k`, whether or not it exists then.
     fn position(&self, k: i64) -> BBox {
         let t = (k - self.first_frame) as f64;
-        let (mut x, mut y) = (self.start.0 + self.velocity.0 * t, self.start.1 + self.velocity.1 * t);
+        let (mut x, mut y) = (
+            self.start.0 + self.velocity.0 * t,
+            self.start.1 + self.velocity.1 * t,
+        );
         let (amp, period, phase) = self.sway;
         if amp != 0.0 && period > 0.0 {
             let speed = self.velocity.0.hypot(self.velocity.1);
@@ -279,18 +306,34 @@ impl Scene {
         let mut ids = std::collections::HashSet::new();
         for o in &objects {
             if o.id == 0 || !ids.insert(o.id) {
-                return Err(Error::config(format!("scene objects: id {} is zero or repeated", o.id)));
+                return Err(Error::config(format!(
+                    "scene objects: id {} is zero or repeated",
+                    o.id
+                )));
             }
-            let ok = o.size.0.is_finite() && o.size.1.is_finite() && o.size.0 > 0.0 && o.size.1 > 0.0;
+            let ok =
+                o.size.0.is_finite() && o.size.1.is_finite() && o.size.0 > 0.0 && o.size.1 > 0.0;
             if !ok || o.size.0 > 4096.0 || o.size.1 > 4096.0 {
                 return Err(Error::config(format!(
                     "scene object {}: size must be positive and at most 4096, found {:?}",
                     o.id, o.size
                 )));
             }
-            let finite = [o.start.0, o.start.1, o.velocity.0, o.velocity.1, o.sway.0, o.sway.1, o.sway.2, o.depth];
+            let finite = [
+                o.start.0,
+                o.start.1,
+                o.velocity.0,
+                o.velocity.1,
+                o.sway.0,
+                o.sway.1,
+                o.sway.2,
+                o.depth,
+            ];
             if finite.iter().any(|v| !v.is_finite()) {
-                return Err(Error::config(format!("scene object {}: every number must be finite", o.id)));
+                return Err(Error::config(format!(
+                    "scene object {}: every number must be finite",
+                    o.id
+                )));
             }
         }
         let mut rng = SplitMix64::new(cfg.seed);
@@ -400,7 +443,11 @@ impl Scene {
         let s = cb.zoom / ca.zoom;
         let (hw, hh) = (self.cfg.width as f64 / 2.0, self.cfg.height as f64 / 2.0);
         // u_b = (u_a - hw) / za * zb + (ca.cx - cb.cx) * zb + hw
-        (s, hw - s * hw + (ca.cx - cb.cx) * cb.zoom, hh - s * hh + (ca.cy - cb.cy) * cb.zoom)
+        (
+            s,
+            hw - s * hw + (ca.cx - cb.cx) * cb.zoom,
+            hh - s * hh + (ca.cy - cb.cy) * cb.zoom,
+        )
     }
 
     /// Unclipped image box of object `i` at frame `k`.
@@ -435,7 +482,10 @@ impl Scene {
             .iter()
             .enumerate()
             .map(|(pos, (i, b))| {
-                let front: Vec<BBox> = drawn[pos + 1..].iter().filter_map(|(_, f)| intersect(b, f)).collect();
+                let front: Vec<BBox> = drawn[pos + 1..]
+                    .iter()
+                    .filter_map(|(_, f)| intersect(b, f))
+                    .collect();
                 let hidden = union_area(&front);
                 let area = b.width() * b.height();
                 GtBox {
@@ -494,7 +544,11 @@ impl Scene {
     /// # Panics
     /// When `k >= self.len()`.
     pub fn frame_into(&self, k: u32, img: &mut RgbImage) {
-        assert!(k < self.cfg.frames, "frame {k} out of range 0..{}", self.cfg.frames);
+        assert!(
+            k < self.cfg.frames,
+            "frame {k} out of range 0..{}",
+            self.cfg.frames
+        );
         let (w, h) = (self.cfg.width as usize, self.cfg.height as usize);
         if img.width() as usize != w || img.height() as usize != h {
             *img = RgbImage::new(w as u32, h as u32);
@@ -511,7 +565,9 @@ impl Scene {
         // Objects far to near, with exact area coverage at their edges (anti-aliased, so sub-pixel motion
         // moves the edges too).
         for &i in &self.order {
-            let Some(b) = self.image_box(i, k) else { continue };
+            let Some(b) = self.image_box(i, k) else {
+                continue;
+            };
             let o = &self.objects[i];
             let tex = &self.textures[i];
             let wb = o.world_box(k as i64).expect("image_box implies existence");
@@ -562,7 +618,8 @@ pub fn encode(img: &RgbImage, format: FrameFormat, jpeg_quality: u8) -> Result<V
     let mut out = Vec::new();
     let res = match format {
         FrameFormat::Jpeg => {
-            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, jpeg_quality).encode_image(img)
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, jpeg_quality)
+                .encode_image(img)
         }
         FrameFormat::Png => img.write_with_encoder(image::codecs::png::PngEncoder::new(&mut out)),
     };
@@ -571,7 +628,12 @@ pub fn encode(img: &RgbImage, format: FrameFormat, jpeg_quality: u8) -> Result<V
 }
 
 fn intersect(a: &BBox, b: &BBox) -> Option<BBox> {
-    let c = BBox::new(a.x1.max(b.x1), a.y1.max(b.y1), a.x2.min(b.x2), a.y2.min(b.y2));
+    let c = BBox::new(
+        a.x1.max(b.x1),
+        a.y1.max(b.y1),
+        a.x2.min(b.x2),
+        a.y2.min(b.y2),
+    );
     (c.x2 > c.x1 && c.y2 > c.y1).then_some(c)
 }
 
@@ -590,7 +652,10 @@ fn union_area(rects: &[BBox]) -> f64 {
     for xw in xs.windows(2) {
         for yw in ys.windows(2) {
             let (mx, my) = ((xw[0] + xw[1]) / 2.0, (yw[0] + yw[1]) / 2.0);
-            if rects.iter().any(|r| r.x1 <= mx && mx <= r.x2 && r.y1 <= my && my <= r.y2) {
+            if rects
+                .iter()
+                .any(|r| r.x1 <= mx && mx <= r.x2 && r.y1 <= my && my <= r.y2)
+            {
                 area += (xw[1] - xw[0]) * (yw[1] - yw[0]);
             }
         }
@@ -629,7 +694,11 @@ fn camera_path(cfg: &SceneConfig, rng: &mut SplitMix64) -> Vec<CameraPose> {
 /// Objects in pairs: both members of a pair reach the same point of the view at the same frame from
 /// different directions, so every pair crosses and the nearer one hides the other; each starts outside the
 /// view (or was already moving before frame 0) and leaves on the far side.
-fn random_objects(cfg: &SceneConfig, cameras: &[CameraPose], rng: &mut SplitMix64) -> Vec<ObjectSpec> {
+fn random_objects(
+    cfg: &SceneConfig,
+    cameras: &[CameraPose],
+    rng: &mut SplitMix64,
+) -> Vec<ObjectSpec> {
     let (w, h) = (cfg.width as f64, cfg.height as f64);
     let n = cfg.frames as f64;
     let mut objects = Vec::with_capacity(cfg.objects as usize);
@@ -648,7 +717,10 @@ fn random_objects(cfg: &SceneConfig, cameras: &[CameraPose], rng: &mut SplitMix6
         let meet = ((0.08 + 0.84 * (slice + rng.next_f64()) / pairs) * (n - 1.0).max(0.0)).round();
         let cam = cameras[(meet as usize).min(cameras.len() - 1)];
         let (tu, tv) = (rng.range(0.25, 0.75) * w, rng.range(0.25, 0.75) * h);
-        let target = ((tu - w / 2.0) / cam.zoom + cam.cx, (tv - h / 2.0) / cam.zoom + cam.cy);
+        let target = (
+            (tu - w / 2.0) / cam.zoom + cam.cx,
+            (tv - h / 2.0) / cam.zoom + cam.cy,
+        );
         let heading = rng.range(0.0, std::f64::consts::TAU);
         for member in 0..2 {
             if id > cfg.objects as u64 {
@@ -660,12 +732,19 @@ fn random_objects(cfg: &SceneConfig, cameras: &[CameraPose], rng: &mut SplitMix6
             let dir = if member == 0 {
                 heading
             } else {
-                heading + rng.range(0.35, 0.65) * std::f64::consts::PI * if rng.next_f64() < 0.5 { 1.0 } else { -1.0 }
+                heading
+                    + rng.range(0.35, 0.65)
+                        * std::f64::consts::PI
+                        * if rng.next_f64() < 0.5 { 1.0 } else { -1.0 }
             };
             let (dx, dy) = (dir.cos(), dir.sin());
             let pattern = Pattern::ALL[rng.below(Pattern::ALL.len() as u64) as usize];
             let sway_amp = rng.range(0.0, 0.08) * oh;
-            let sway = (sway_amp, rng.range(40.0, 120.0), rng.range(0.0, std::f64::consts::TAU));
+            let sway = (
+                sway_amp,
+                rng.range(40.0, 120.0),
+                rng.range(0.0, std::f64::consts::TAU),
+            );
             let meet_k = meet as i64;
             let mut spec = ObjectSpec {
                 id,
@@ -688,8 +767,14 @@ fn random_objects(cfg: &SceneConfig, cameras: &[CameraPose], rng: &mut SplitMix6
             let outside = |k: i64| {
                 let c = cameras[k as usize];
                 let b = spec.position(k);
-                let (x1, y1) = ((b.x1 - c.cx) * c.zoom + w / 2.0, (b.y1 - c.cy) * c.zoom + h / 2.0);
-                let (x2, y2) = ((b.x2 - c.cx) * c.zoom + w / 2.0, (b.y2 - c.cy) * c.zoom + h / 2.0);
+                let (x1, y1) = (
+                    (b.x1 - c.cx) * c.zoom + w / 2.0,
+                    (b.y1 - c.cy) * c.zoom + h / 2.0,
+                );
+                let (x2, y2) = (
+                    (b.x2 - c.cx) * c.zoom + w / 2.0,
+                    (b.y2 - c.cy) * c.zoom + h / 2.0,
+                );
                 x2 <= 0.0 || y2 <= 0.0 || x1 >= w || y1 >= h
             };
             let mut first = meet_k;
@@ -747,7 +832,11 @@ pub fn render_scene_with_progress(
 }
 
 /// Writes an existing scene (random or hand-made) into `out_dir` in MOTChallenge layout.
-pub fn write_scene(scene: &Scene, out_dir: &Path, tick: &(dyn Fn() + Sync)) -> Result<SceneSummary> {
+pub fn write_scene(
+    scene: &Scene,
+    out_dir: &Path,
+    tick: &(dyn Fn() + Sync),
+) -> Result<SceneSummary> {
     let cfg = scene.config();
     let img_dir = out_dir.join("img1");
     let gt_dir = out_dir.join("gt");
@@ -758,13 +847,19 @@ pub fn write_scene(scene: &Scene, out_dir: &Path, tick: &(dyn Fn() + Sync)) -> R
     (0..cfg.frames).into_par_iter().try_for_each(|k| {
         let bytes = scene.encode_frame(k)?;
         let path = img_dir.join(format!("{:06}{ext}", k + 1));
-        write_atomic(&path, |w| w.write_all(&bytes).map_err(|e| Error::io(&path, e)))?;
+        write_atomic(&path, |w| {
+            w.write_all(&bytes).map_err(|e| Error::io(&path, e))
+        })?;
         tick();
         Ok::<(), Error>(())
     })?;
     let rows = scene.gt_rows();
     // Full precision: the file holds exactly the boxes `Scene::gt` returns.
-    crate::io::mot::write_gt(&gt_dir.join("gt.txt"), &rows, &crate::io::mot::WriteOptions::default())?;
+    crate::io::mot::write_gt(
+        &gt_dir.join("gt.txt"),
+        &rows,
+        &crate::io::mot::WriteOptions::default(),
+    )?;
     let info = scene.seqinfo();
     info.write(&out_dir.join("seqinfo.ini"))?;
     Ok(SceneSummary {
@@ -792,7 +887,13 @@ mod tests {
 
     #[test]
     fn camera_motion_maps_world_points() {
-        let cfg = SceneConfig { width: 200, height: 100, frames: 40, objects: 0, ..SceneConfig::default() };
+        let cfg = SceneConfig {
+            width: 200,
+            height: 100,
+            frames: 40,
+            objects: 0,
+            ..SceneConfig::default()
+        };
         let s = Scene::new(&cfg).unwrap();
         let (a, b) = (3, 31);
         let (sc, tx, ty) = s.camera_motion(a, b);

@@ -38,7 +38,12 @@ impl Texture {
         let y1 = (y0 + 1).min(self.h - 1);
         let ax = (fx - x0 as f64) as f32;
         let ay = (fy - y0 as f64) as f32;
-        let (p00, p10, p01, p11) = (self.at(x0, y0), self.at(x1, y0), self.at(x0, y1), self.at(x1, y1));
+        let (p00, p10, p01, p11) = (
+            self.at(x0, y0),
+            self.at(x1, y0),
+            self.at(x0, y1),
+            self.at(x1, y1),
+        );
         let mut out = [0.0f32; 3];
         for c in 0..3 {
             let top = p00[c] + (p10[c] - p00[c]) * ax;
@@ -128,7 +133,11 @@ fn fbm(seed: u64, x: f64, y: f64, base_cell: f64, octaves: u32) -> f64 {
 
 fn lerp3(a: [f32; 3], b: [f32; 3], t: f64) -> [f32; 3] {
     let t = t as f32;
-    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
 }
 
 fn scale3(a: [f32; 3], s: f64) -> [f32; 3] {
@@ -191,7 +200,14 @@ pub(crate) fn background(rng: &mut SplitMix64, w: usize, h: usize) -> Texture {
             tex.blend_rect(0.0, y0, w as f64, y0 + width, asphalt, 0.95);
             let mut x = rng.range(0.0, 20.0);
             while x < w as f64 {
-                tex.blend_rect(x, y0 + width / 2.0 - 1.0, x + 9.0, y0 + width / 2.0 + 1.0, dash, 1.0);
+                tex.blend_rect(
+                    x,
+                    y0 + width / 2.0 - 1.0,
+                    x + 9.0,
+                    y0 + width / 2.0 + 1.0,
+                    dash,
+                    1.0,
+                );
                 x += 22.0;
             }
         } else {
@@ -199,7 +215,14 @@ pub(crate) fn background(rng: &mut SplitMix64, w: usize, h: usize) -> Texture {
             tex.blend_rect(x0, 0.0, x0 + width, h as f64, asphalt, 0.95);
             let mut y = rng.range(0.0, 20.0);
             while y < h as f64 {
-                tex.blend_rect(x0 + width / 2.0 - 1.0, y, x0 + width / 2.0 + 1.0, y + 9.0, dash, 1.0);
+                tex.blend_rect(
+                    x0 + width / 2.0 - 1.0,
+                    y,
+                    x0 + width / 2.0 + 1.0,
+                    y + 9.0,
+                    dash,
+                    1.0,
+                );
                 y += 22.0;
             }
         }
@@ -211,7 +234,11 @@ pub(crate) fn background(rng: &mut SplitMix64, w: usize, h: usize) -> Texture {
         let (cx, cy) = (rng.range(0.0, w as f64), rng.range(0.0, h as f64));
         let r = rng.range(1.2, 4.5);
         let c = if rng.next_f64() < 0.6 {
-            [rng.range(25.0, 55.0) as f32, rng.range(45.0, 80.0) as f32, 30.0]
+            [
+                rng.range(25.0, 55.0) as f32,
+                rng.range(45.0, 80.0) as f32,
+                30.0,
+            ]
         } else {
             let g = rng.range(170.0, 220.0) as f32;
             [g, g, g * 0.95]
@@ -236,7 +263,12 @@ pub enum Pattern {
 
 impl Pattern {
     /// All patterns, for random choice.
-    pub const ALL: [Pattern; 4] = [Pattern::Checker, Pattern::Stripes, Pattern::Blobs, Pattern::Vehicle];
+    pub const ALL: [Pattern; 4] = [
+        Pattern::Checker,
+        Pattern::Stripes,
+        Pattern::Blobs,
+        Pattern::Vehicle,
+    ];
 }
 
 /// Saturated colours that stand out from the terrain.

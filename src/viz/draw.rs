@@ -48,7 +48,15 @@ pub fn hsv_to_rgb(h: f64, s: f64, v: f64) -> Rgb<u8> {
 }
 
 /// Fills the pixel rectangle `[x0, x1) x [y0, y1)` (clipped), blending `colour` with weight `alpha`.
-pub fn fill_rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour: Rgb<u8>, alpha: f32) {
+pub fn fill_rect(
+    img: &mut RgbImage,
+    x0: i64,
+    y0: i64,
+    x1: i64,
+    y1: i64,
+    colour: Rgb<u8>,
+    alpha: f32,
+) {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let (xa, xb) = (x0.clamp(0, w), x1.clamp(0, w));
     let (ya, yb) = (y0.clamp(0, h), y1.clamp(0, h));
@@ -57,7 +65,8 @@ pub fn fill_rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour:
         for x in xa..xb {
             let p = img.get_pixel_mut(x as u32, y as u32);
             for c in 0..3 {
-                p.0[c] = (p.0[c] as f32 + (colour.0[c] as f32 - p.0[c] as f32) * alpha).round() as u8;
+                p.0[c] =
+                    (p.0[c] as f32 + (colour.0[c] as f32 - p.0[c] as f32) * alpha).round() as u8;
             }
         }
     }
@@ -106,7 +115,13 @@ pub fn draw_dashed_box(img: &mut RgbImage, bbox: &BBox, colour: Rgb<u8>) {
 }
 
 /// Draws a line of `thickness` pixels from `a` to `b` (square brush stepped along the segment).
-pub fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), colour: Rgb<u8>, thickness: u32) {
+pub fn draw_line(
+    img: &mut RgbImage,
+    a: (f64, f64),
+    b: (f64, f64),
+    colour: Rgb<u8>,
+    thickness: u32,
+) {
     if ![a.0, a.1, b.0, b.1].iter().all(|v| v.is_finite()) {
         return;
     }
@@ -123,7 +138,11 @@ pub fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), colour: Rgb<u
 /// The size in pixels of `text` at font size `size_px`.
 pub fn text_size(text: &str, size_px: f64) -> (u32, u32) {
     super::register_font();
-    let font = FontDesc::new(FontFamily::Name(super::FONT_FAMILY), size_px, FontStyle::Normal);
+    let font = FontDesc::new(
+        FontFamily::Name(super::FONT_FAMILY),
+        size_px,
+        FontStyle::Normal,
+    );
     match font.box_size(text) {
         Ok((w, h)) => (w, h),
         // Estimation only fails for an unregistered family, which register_font rules out.
@@ -144,29 +163,52 @@ pub fn draw_text(img: &mut RgbImage, x: i32, y: i32, text: &str, size_px: f64, c
     let _ = root.present();
 }
 
-/// Draws `text` on a filled label background with a small padding; returns the label's size.
+/// How a label looks: font size, text colour, background colour and its opacity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelStyle {
+    /// Font size in pixels.
+    pub size_px: f64,
+    /// Text colour.
+    pub fg: Rgb<u8>,
+    /// Background colour.
+    pub bg: Rgb<u8>,
+    /// Background opacity in `[0, 1]`.
+    pub bg_alpha: f32,
+}
+
+/// Draws `text` on a filled label background with a small padding, top-left at `(x, y)`; returns the
+/// label's size.
 pub fn draw_label(
     img: &mut RgbImage,
     x: i32,
     y: i32,
     text: &str,
-    size_px: f64,
-    fg: Rgb<u8>,
-    bg: Rgb<u8>,
-    bg_alpha: f32,
+    style: &LabelStyle,
 ) -> (u32, u32) {
-    let (tw, th) = text_size(text, size_px);
-    let pad = (size_px / 5.0).ceil() as i32;
+    let (tw, th) = text_size(text, style.size_px);
+    let pad = (style.size_px / 5.0).ceil() as i32;
     let (lw, lh) = (tw as i32 + 2 * pad, th as i32 + 2 * pad);
-    fill_rect(img, x as i64, y as i64, (x + lw) as i64, (y + lh) as i64, bg, bg_alpha);
-    draw_text(img, x + pad, y + pad, text, size_px, fg);
+    fill_rect(
+        img,
+        x as i64,
+        y as i64,
+        (x + lw) as i64,
+        (y + lh) as i64,
+        style.bg,
+        style.bg_alpha,
+    );
+    draw_text(img, x + pad, y + pad, text, style.size_px, style.fg);
     (lw as u32, lh as u32)
 }
 
 /// Black or white, whichever reads better on `bg`.
 pub fn contrast_text(bg: Rgb<u8>) -> Rgb<u8> {
     let l = 0.299 * bg.0[0] as f64 + 0.587 * bg.0[1] as f64 + 0.114 * bg.0[2] as f64;
-    if l > 140.0 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) }
+    if l > 140.0 {
+        Rgb([0, 0, 0])
+    } else {
+        Rgb([255, 255, 255])
+    }
 }
 
 /// Short trails: the last few box centres of every id.
@@ -273,16 +315,28 @@ impl Annotator {
             let label = t.id.to_string();
             let (_, lh) = text_size(&label, self.font_px);
             let y = (t.bbox.y1.round() as i32 - lh as i32 - 4).max(0);
-            draw_label(img, t.bbox.x1.round() as i32, y, &label, self.font_px, contrast_text(colour), colour, 1.0);
+            let style = LabelStyle {
+                size_px: self.font_px,
+                fg: contrast_text(colour),
+                bg: colour,
+                bg_alpha: 1.0,
+            };
+            draw_label(img, t.bbox.x1.round() as i32, y, &label, &style);
         }
         self.overlay(img, overlay);
     }
 
     /// Draws the overlay panel only.
     pub fn overlay(&self, img: &mut RgbImage, lines: &[String]) {
+        let style = LabelStyle {
+            size_px: self.font_px,
+            fg: Rgb([255, 255, 255]),
+            bg: Rgb([0, 0, 0]),
+            bg_alpha: 0.6,
+        };
         let mut y = 4;
         for line in lines {
-            let (_, h) = draw_label(img, 4, y, line, self.font_px, Rgb([255, 255, 255]), Rgb([0, 0, 0]), 0.6);
+            let (_, h) = draw_label(img, 4, y, line, &style);
             y += h as i32;
         }
     }
@@ -318,23 +372,42 @@ mod tests {
     #[test]
     fn drawing_outside_the_image_is_clipped() {
         let mut img = RgbImage::new(10, 10);
-        draw_box(&mut img, &BBox::new(-50.0, -50.0, 500.0, 5.0), Rgb([1, 2, 3]), 3);
-        draw_line(&mut img, (-100.0, -100.0), (200.0, 200.0), Rgb([9, 9, 9]), 2);
+        draw_box(
+            &mut img,
+            &BBox::new(-50.0, -50.0, 500.0, 5.0),
+            Rgb([1, 2, 3]),
+            3,
+        );
+        draw_line(
+            &mut img,
+            (-100.0, -100.0),
+            (200.0, 200.0),
+            Rgb([9, 9, 9]),
+            2,
+        );
         draw_text(&mut img, 8, 8, "clipped text", 20.0, Rgb([255, 255, 255]));
-        draw_box(&mut img, &BBox::new(f64::NAN, 0.0, 1.0, 1.0), Rgb([1, 2, 3]), 1);
+        draw_box(
+            &mut img,
+            &BBox::new(f64::NAN, 0.0, 1.0, 1.0),
+            Rgb([1, 2, 3]),
+            1,
+        );
     }
 
     #[test]
     fn text_leaves_ink_inside_its_measured_box() {
         let mut img = RgbImage::new(120, 40);
         let (w, h) = text_size("ID 42", 16.0);
-        assert!(w > 20 && w < 80 && h >= 10 && h <= 24, "{w}x{h}");
+        assert!(w > 20 && w < 80 && (10..=24).contains(&h), "{w}x{h}");
         draw_text(&mut img, 10, 10, "ID 42", 16.0, Rgb([255, 255, 255]));
         let mut inked = 0;
         for (x, y, p) in img.enumerate_pixels() {
             if p.0[0] > 0 {
                 inked += 1;
-                assert!(x >= 9 && x <= 10 + w + 2 && y >= 6 && y <= 10 + h + 4, "ink at {x},{y}");
+                assert!(
+                    x >= 9 && x <= 10 + w + 2 && y >= 6 && y <= 10 + h + 4,
+                    "ink at {x},{y}"
+                );
             }
         }
         assert!(inked > 30, "only {inked} inked pixels");
@@ -346,7 +419,9 @@ mod tests {
         let cols: Vec<Rgb<u8>> = (1..=12).map(id_colour).collect();
         for i in 0..cols.len() {
             for j in i + 1..cols.len() {
-                let d: i32 = (0..3).map(|c| (cols[i].0[c] as i32 - cols[j].0[c] as i32).abs()).sum();
+                let d: i32 = (0..3)
+                    .map(|c| (cols[i].0[c] as i32 - cols[j].0[c] as i32).abs())
+                    .sum();
                 assert!(d > 40, "ids {} and {} look alike", i + 1, j + 1);
             }
         }

@@ -5,12 +5,10 @@
 //! - [`video`]: an encoder through the `ffmpeg` command line (raw RGB frames on a pipe), PNG frames when
 //!   ffmpeg is absent.
 //! - [`report`]: a self-contained `report.html` (tables, inlined plots, an animated preview).
-//! - [`demo`]: the end-to-end demo behind `kestrel demo`.
 //!
 //! Text in PNG plots and on frames uses an embedded subset of DejaVu Sans (`assets/`, Bitstream Vera
 //! licence), so output looks the same on a machine without fonts.
 
-// pub mod demo;
 pub mod draw;
 pub mod plot;
 pub mod report;
@@ -29,9 +27,14 @@ pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bytes are a valid TrueType font checked by the tests; a failure here would be a build defect.
-        for style in [plotters::style::FontStyle::Normal, plotters::style::FontStyle::Bold] {
+        for style in [
+            plotters::style::FontStyle::Normal,
+            plotters::style::FontStyle::Bold,
+        ] {
             if plotters::style::register_font(FONT_FAMILY, style, FONT_TTF).is_err() {
-                panic!("the embedded font assets/DejaVuSans-subset.ttf is not a valid TrueType font");
+                panic!(
+                    "the embedded font assets/DejaVuSans-subset.ttf is not a valid TrueType font"
+                );
             }
         }
     });
@@ -47,7 +50,11 @@ pub fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         for i in 0..4 {
             if i <= chunk.len() {

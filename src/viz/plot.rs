@@ -187,9 +187,12 @@ where
     let font = super::FONT_FAMILY;
     let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0));
     let (x0, x1) = fit_range(xs, false);
-    let (y0, y1) = p
-        .y_range
-        .unwrap_or_else(|| fit_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)), true));
+    let (y0, y1) = p.y_range.unwrap_or_else(|| {
+        fit_range(
+            p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)),
+            true,
+        )
+    });
     let mut chart = ChartBuilder::on(root)
         .caption(&p.title, (font, 18))
         .margin(12)
@@ -208,7 +211,12 @@ where
         .map_err(draw_err)?;
     for (i, s) in p.series.iter().enumerate() {
         let c = colour(i);
-        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|q| q.0.is_finite() && q.1.is_finite())
+            .collect();
         chart
             .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
             .map_err(draw_err)?
@@ -250,7 +258,11 @@ where
     let (y0, y1) = b
         .y_range
         .unwrap_or_else(|| fit_range(b.series.iter().flat_map(|s| s.1.iter().copied()), true));
-    let label_area = if b.categories.iter().any(|c| c.len() > 10) { 60 } else { 40 };
+    let label_area = if b.categories.iter().any(|c| c.len() > 10) {
+        60
+    } else {
+        40
+    };
     let mut chart = ChartBuilder::on(root)
         .caption(&b.title, (font, 18))
         .margin(12)
@@ -273,16 +285,24 @@ where
     let style = TextStyle::from((font, 12).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
     for (i, name) in b.categories.iter().enumerate() {
         let (px, py) = chart.backend_coord(&(i as f64, y0));
-        root.draw_text(name, &style, (px, py + 6)).map_err(draw_err)?;
+        root.draw_text(name, &style, (px, py + 6))
+            .map_err(draw_err)?;
     }
     let groups = b.series.len().max(1) as f64;
     let width = 0.8 / groups;
     for (s, (name, values)) in b.series.iter().enumerate() {
         let c = colour(s);
-        let bars = values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, &v)| {
-            let left = i as f64 - 0.4 + s as f64 * width;
-            Rectangle::new([(left, y0.max(0.0).min(y1)), (left + width * 0.92, v)], c.filled())
-        });
+        let bars = values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, &v)| {
+                let left = i as f64 - 0.4 + s as f64 * width;
+                Rectangle::new(
+                    [(left, y0.max(0.0).min(y1)), (left + width * 0.92, v)],
+                    c.filled(),
+                )
+            });
         chart
             .draw_series(bars)
             .map_err(draw_err)?

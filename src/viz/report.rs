@@ -62,10 +62,15 @@ impl Animation {
         max_width: u32,
         quality: u8,
     ) -> Result<Animation> {
-        let first = frames.first().ok_or_else(|| Error::config("an animation needs at least one frame"))?;
+        let first = frames
+            .first()
+            .ok_or_else(|| Error::config("an animation needs at least one frame"))?;
         let (w, h) = first.dimensions();
         let (tw, th) = if w > max_width && max_width > 0 {
-            (max_width, ((h as u64 * max_width as u64) / w as u64).max(1) as u32)
+            (
+                max_width,
+                ((h as u64 * max_width as u64) / w as u64).max(1) as u32,
+            )
         } else {
             (w, h)
         };
@@ -86,7 +91,11 @@ impl Animation {
             } else {
                 f
             };
-            out.push(crate::scene::encode(img, crate::scene::FrameFormat::Jpeg, quality.clamp(1, 100))?);
+            out.push(crate::scene::encode(
+                img,
+                crate::scene::FrameFormat::Jpeg,
+                quality.clamp(1, 100),
+            )?);
         }
         Ok(Animation {
             caption: caption.to_string(),
@@ -248,7 +257,11 @@ impl Report {
                         Some(i) => &svg[i..],
                         None => svg.as_str(),
                     };
-                    let _ = writeln!(h, "<figure>{body}<figcaption>{}</figcaption></figure>", escape(caption));
+                    let _ = writeln!(
+                        h,
+                        "<figure>{body}<figcaption>{}</figcaption></figure>",
+                        escape(caption)
+                    );
                 }
                 Block::Png { caption, bytes } => {
                     let _ = writeln!(
@@ -260,7 +273,11 @@ impl Report {
                 }
                 Block::Animation(a) => {
                     anim += 1;
-                    let first = a.frames.first().map(|f| super::base64(f)).unwrap_or_default();
+                    let first = a
+                        .frames
+                        .first()
+                        .map(|f| super::base64(f))
+                        .unwrap_or_default();
                     let _ = write!(
                         h,
                         "<figure class=\"anim\" id=\"anim{anim}\" data-fps=\"{}\">\
@@ -280,12 +297,21 @@ impl Report {
                         // base64 has no characters that need escaping inside a JSON string or a script.
                         let _ = write!(h, "\"{}\"", super::base64(f));
                     }
-                    let _ = writeln!(h, "]</script><figcaption>{}</figcaption></figure>", escape(&a.caption));
+                    let _ = writeln!(
+                        h,
+                        "]</script><figcaption>{}</figcaption></figure>",
+                        escape(&a.caption)
+                    );
                 }
                 Block::Links(links) => {
                     h.push_str("<ul>\n");
                     for (label, href) in links {
-                        let _ = writeln!(h, "<li><a href=\"{}\">{}</a></li>", escape(href), escape(label));
+                        let _ = writeln!(
+                            h,
+                            "<li><a href=\"{}\">{}</a></li>",
+                            escape(href),
+                            escape(label)
+                        );
                     }
                     h.push_str("</ul>\n");
                 }
@@ -302,7 +328,11 @@ impl Report {
 }
 
 fn table_html(h: &mut String, t: &Table) {
-    let _ = write!(h, "<table>\n<caption>{}</caption>\n<thead><tr>", escape(&t.caption));
+    let _ = write!(
+        h,
+        "<table>\n<caption>{}</caption>\n<thead><tr>",
+        escape(&t.caption)
+    );
     for c in &t.headers {
         let _ = write!(h, "<th>{}</th>", escape(c));
     }
@@ -312,7 +342,11 @@ fn table_html(h: &mut String, t: &Table) {
         let group = t.group_column.and_then(|g| row.get(g)).map(String::as_str);
         let new_group = t.group_column.is_some() && prev.is_some() && group != prev;
         prev = group;
-        h.push_str(if new_group { "<tr class=\"group\">" } else { "<tr>" });
+        h.push_str(if new_group {
+            "<tr class=\"group\">"
+        } else {
+            "<tr>"
+        });
         for cell in row {
             if is_number(cell) {
                 let _ = write!(h, "<td class=\"num\">{}</td>", escape(cell));
@@ -331,7 +365,10 @@ mod tests {
 
     #[test]
     fn escapes_markup() {
-        assert_eq!(escape("<a href=\"x\">&'</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;&lt;/a&gt;");
+        assert_eq!(
+            escape("<a href=\"x\">&'</a>"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;&lt;/a&gt;"
+        );
     }
 
     #[test]

@@ -109,24 +109,41 @@ fn has_encoder(program: &Path, name: &str) -> bool {
         .args(["-hide_banner", "-encoders"])
         .stderr(Stdio::null())
         .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).split_whitespace().any(|w| w == name))
+        .is_ok_and(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .split_whitespace()
+                .any(|w| w == name)
+        })
 }
 
 /// The folder PNG frames go to instead of `video`: `out.mp4` -> `out_frames/`.
 pub fn frames_dir_for(video: &Path) -> PathBuf {
-    let stem = video.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "video".into());
+    let stem = video
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "video".into());
     video.with_file_name(format!("{stem}_frames"))
 }
 
 impl VideoWriter {
     /// Starts writing `path` with frames of `width` x `height`. Uses ffmpeg when `opts.ffmpeg` runs,
     /// otherwise PNG frames in [`frames_dir_for`]`(path)`.
-    pub fn create(path: &Path, width: u32, height: u32, opts: &VideoOptions) -> Result<VideoWriter> {
+    pub fn create(
+        path: &Path,
+        width: u32,
+        height: u32,
+        opts: &VideoOptions,
+    ) -> Result<VideoWriter> {
         if width == 0 || height == 0 {
-            return Err(Error::config(format!("video size must be positive, found {width}x{height}")));
+            return Err(Error::config(format!(
+                "video size must be positive, found {width}x{height}"
+            )));
         }
         if !(opts.fps.is_finite() && opts.fps > 0.0) {
-            return Err(Error::config(format!("video fps must be positive, found {}", opts.fps)));
+            return Err(Error::config(format!(
+                "video fps must be positive, found {}",
+                opts.fps
+            )));
         }
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -135,11 +152,16 @@ impl VideoWriter {
         if !dir.is_dir() {
             return Err(Error::io(
                 path,
-                std::io::Error::new(std::io::ErrorKind::NotFound, "the output directory does not exist"),
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "the output directory does not exist",
+                ),
             ));
         }
         let mut w = VideoWriter {
-            sink: Sink::Frames { dir: PathBuf::new() },
+            sink: Sink::Frames {
+                dir: PathBuf::new(),
+            },
             dest: path.to_path_buf(),
             width,
             height,
@@ -188,11 +210,16 @@ impl VideoWriter {
         }
         match &mut self.sink {
             Sink::Ffmpeg { stdin, .. } => {
-                let pipe = stdin.as_mut().ok_or_else(|| Error::Other("ffmpeg stdin closed".into()))?;
+                let pipe = stdin
+                    .as_mut()
+                    .ok_or_else(|| Error::Other("ffmpeg stdin closed".into()))?;
                 if let Err(e) = pipe.write_all(img.as_raw()) {
                     // ffmpeg quit early: its own message says why.
                     let msg = self.abort();
-                    return Err(Error::Other(format!("{}: ffmpeg stopped ({e}): {msg}", self.dest.display())));
+                    return Err(Error::Other(format!(
+                        "{}: ffmpeg stopped ({e}): {msg}",
+                        self.dest.display()
+                    )));
                 }
             }
             Sink::Frames { dir } => {
@@ -210,12 +237,23 @@ impl VideoWriter {
     /// Kills ffmpeg, removes the temporary file and returns what ffmpeg printed.
     fn abort(&mut self) -> String {
         self.finished = true;
-        if let Sink::Ffmpeg { child, stdin, stderr, temp } = &mut self.sink {
+        if let Sink::Ffmpeg {
+            child,
+            stdin,
+            stderr,
+            temp,
+        } = &mut self.sink
+        {
             stdin.take();
             let _ = child.kill();
             let _ = child.wait();
             let _ = std::fs::remove_file(&*temp);
-            return stderr.take().and_then(|h| h.join().ok()).unwrap_or_default().trim().to_string();
+            return stderr
+                .take()
+                .and_then(|h| h.join().ok())
+                .unwrap_or_default()
+                .trim()
+                .to_string();
         }
         String::new()
     }
@@ -225,10 +263,18 @@ impl VideoWriter {
         self.finished = true;
         let frames = self.frames;
         match &mut self.sink {
-            Sink::Ffmpeg { child, stdin, stderr, temp } => {
+            Sink::Ffmpeg {
+                child,
+                stdin,
+                stderr,
+                temp,
+            } => {
                 drop(stdin.take());
                 let status = child.wait().map_err(|e| Error::io(&self.dest, e))?;
-                let msg = stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
+                let msg = stderr
+                    .take()
+                    .and_then(|h| h.join().ok())
+                    .unwrap_or_default();
                 if !status.success() {
                     let _ = std::fs::remove_file(&*temp);
                     return Err(Error::Other(format!(
@@ -259,23 +305,55 @@ impl Drop for VideoWriter {
     }
 }
 
-fn spawn_ffmpeg(path: &Path, dir: &Path, width: u32, height: u32, opts: &VideoOptions) -> Result<Sink> {
+fn spawn_ffmpeg(
+    path: &Path,
+    dir: &Path,
+    width: u32,
+    height: u32,
+    opts: &VideoOptions,
+) -> Result<Sink> {
     let name = path
         .file_name()
         .ok_or_else(|| Error::config(format!("{}: not a file path", path.display())))?
         .to_string_lossy()
         .into_owned();
-    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
     // The temporary name keeps the extension: ffmpeg picks the container from it.
     let temp = dir.join(format!(".{name}.kestrel-{}.{ext}", std::process::id()));
     let mut cmd = Command::new(&opts.ffmpeg);
-    cmd.args(["-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"])
-        .args(["-s", &format!("{width}x{height}"), "-r", &format!("{}", opts.fps), "-i", "-"])
-        // yuv420p (what players expect) needs even sizes.
-        .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"]);
+    cmd.args([
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-y",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+    ])
+    .args([
+        "-s",
+        &format!("{width}x{height}"),
+        "-r",
+        &format!("{}", opts.fps),
+        "-i",
+        "-",
+    ])
+    // yuv420p (what players expect) needs even sizes.
+    .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"]);
     if matches!(ext.as_str(), "mp4" | "mkv" | "mov" | "avi" | "m4v") {
         if has_encoder(&opts.ffmpeg, "libx264") {
-            cmd.args(["-c:v", "libx264", "-preset", "veryfast", "-crf", &opts.crf.to_string()]);
+            cmd.args([
+                "-c:v",
+                "libx264",
+                "-preset",
+                "veryfast",
+                "-crf",
+                &opts.crf.to_string(),
+            ]);
         } else {
             cmd.args(["-c:v", "mpeg4", "-q:v", "4"]);
         }
@@ -284,7 +362,10 @@ fn spawn_ffmpeg(path: &Path, dir: &Path, width: u32, height: u32, opts: &VideoOp
     if ext == "mp4" || ext == "mov" || ext == "m4v" {
         cmd.args(["-movflags", "+faststart"]);
     }
-    cmd.arg(&temp).stdin(Stdio::piped()).stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd.arg(&temp)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
     let mut child = cmd
         .spawn()
         .map_err(|e| Error::Other(format!("starting {}: {e}", opts.ffmpeg.display())))?;
@@ -322,6 +403,10 @@ pub fn probe_frame_count(path: &Path) -> Result<u64> {
     }
     let text = String::from_utf8_lossy(&out.stdout);
     text.trim().trim_end_matches(',').parse().map_err(|_| {
-        Error::Other(format!("ffprobe {}: expected a frame count, found {:?}", path.display(), text.trim()))
+        Error::Other(format!(
+            "ffprobe {}: expected a frame count, found {:?}",
+            path.display(),
+            text.trim()
+        ))
     })
 }
