@@ -1,10 +1,366 @@
-//! `kestrel track`.
+//! `kestrel track`: run a tracker over MOTChallenge detections, one file or a whole split.
+//!
+//! The flags become a [`TrackerConfig`] (tracker kind + parameters) and a [`Source`] (where the detections
+//! come from); each sequence is then a [`Job`] run by [`run_job`], which times the tracker's `update`
+//! calls only (association throughput, file I/O excluded). Another tracker is another [`TrackerKind`]
+//! variant; another detection source (a video with a detector) is another [`Source`] variant producing its
+//! jobs' detections.
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::io::atomic::write_atomic;
+use kestrel::io::layout::read_split;
+use kestrel::io::mot::{
+    DetOptions, FrameDets, MotRow, WriteOptions, read_detections, write_results_with,
+};
+use kestrel::io::seqinfo::SeqInfo;
+use kestrel::trackers::params::split_assignment;
+use kestrel::trackers::{TrackerConfig, TrackerKind};
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 /// Flags of `kestrel track`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(after_help = "Examples:\n  \
+    kestrel track --tracker sort --dets MOT15/train/TUD-Campus/det/det.txt --out TUD-Campus.txt\n  \
+    kestrel track --tracker bytetrack --mot-dir MOT17/val_half --out-dir results/ \\\n      \
+    --set track_thresh=0.6 --set match_thresh=0.9 --set min_box_area=100\n  \
+    kestrel track --tracker bytetrack --list-params")]
+pub struct Args {
+    /// The tracker to run.
+    #[arg(long, value_enum)]
+    tracker: TrackerKind,
+
+    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track.
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with = "mot_dir",
+        requires = "out"
+    )]
+    dets: Option<PathBuf>,
+
+    /// Result file to write for --dets (MOTChallenge rows, written atomically).
+    #[arg(long, value_name = "FILE", requires = "dets")]
+    out: Option<PathBuf>,
+
+    /// The sequence's seqinfo.ini for --dets: its frameRate sets the tracker's frame rate and its
+    /// seqLength the last frame run.
+    #[arg(long, value_name = "FILE", requires = "dets")]
+    seqinfo: Option<PathBuf>,
+
+    /// A MOTChallenge split folder: tracks every <DIR>/<SEQ>/det/<det-name>, reading <SEQ>/seqinfo.ini.
+    #[arg(long, value_name = "DIR", requires = "out_dir")]
+    mot_dir: Option<PathBuf>,
+
+    /// Output folder for --mot-dir: one <SEQ>.txt per sequence (TrackEval's tracker layout).
+    #[arg(long, value_name = "DIR", requires = "mot_dir")]
+    out_dir: Option<PathBuf>,
+
+    /// Detection file name inside each <SEQ>/det/ for --mot-dir.
+    #[arg(long, value_name = "NAME", default_value = "det.txt")]
+    det_name: String,
+
+    /// Frame rate of the video (overrides seqinfo.ini and --set frame_rate); ByteTrack scales its
+    /// lost-track buffer by frame_rate / 30.
+    #[arg(long, value_name = "FPS")]
+    frame_rate: Option<f64>,
+
+    /// Set a tracker parameter (repeatable); see --list-params. Applied after --config.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+
+    /// A TOML file of tracker parameters (`key = value`, optionally under a [<tracker>] table); unknown
+    /// keys are errors.
+    #[arg(long, value_name = "FILE.toml")]
+    config: Option<PathBuf>,
+
+    /// Print every parameter of the tracker with its default (and the value --set/--config give it) and exit.
+    #[arg(long)]
+    list_params: bool,
+
+    /// Drop detections with NaN/infinite values or a width/height <= 0 (counted and reported) instead of
+    /// failing on the first one.
+    #[arg(long)]
+    skip_invalid: bool,
+
+    /// First frame fed to the tracker (default: the first frame holding a detection, as the reference
+    /// evaluations of ByteTrack do; the frame counters of SORT and ByteTrack start at their first update).
+    #[arg(long, value_name = "N")]
+    start_frame: Option<u32>,
+
+    /// Decimals of boxes and scores in the result files (2 = the reference trackers' `%.2f`).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    decimals: usize,
+
+    /// Write {"frames": N, "assoc_seconds": S, "fps": F} (association-only timing) to this file.
+    #[arg(long, value_name = "FILE")]
+    timing_json: Option<PathBuf>,
+}
+
+/// Where the detections come from.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// One MOTChallenge detection file, optionally with its seqinfo.ini.
+    DetFile {
+        /// The detection file.
+        dets: PathBuf,
+        /// The result file.
+        out: PathBuf,
+        /// The seqinfo.ini (frame rate, length).
+        seqinfo: Option<PathBuf>,
+    },
+    /// Every sequence of a MOTChallenge split.
+    MotDir {
+        /// The split folder.
+        root: PathBuf,
+        /// The results folder.
+        out_dir: PathBuf,
+        /// Detection file name in `<SEQ>/det/`.
+        det_name: String,
+    },
+}
+
+/// One sequence to track.
+#[derive(Debug)]
+pub struct Job {
+    /// Sequence name (for messages).
+    pub name: String,
+    /// Detections, grouped by frame.
+    pub dets: FrameDets,
+    /// Frame rate from the sequence's metadata, if known.
+    pub frame_rate: Option<f64>,
+    /// Last frame to run (seqLength when known; at least the last detection frame).
+    pub last_frame: u32,
+    /// Result file.
+    pub out: PathBuf,
+}
+
+/// What a run measured.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Stats {
+    /// Frames fed to the tracker.
+    pub frames: u64,
+    /// Result rows written.
+    pub rows: u64,
+    /// Distinct track ids output.
+    pub tracks: u64,
+    /// Time inside the tracker's `update` calls.
+    pub assoc: Duration,
+}
 
 /// Runs `kestrel track`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel track` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.list_params {
+        let cfg = tracker_config(&args, None)?;
+        print!("{}", cfg.describe());
+        return Ok(());
+    }
+    let source = match (&args.dets, &args.mot_dir) {
+        (Some(dets), None) => Source::DetFile {
+            dets: dets.clone(),
+            out: args.out.clone().context("--dets needs --out FILE")?,
+            seqinfo: args.seqinfo.clone(),
+        },
+        (None, Some(root)) => Source::MotDir {
+            root: root.clone(),
+            out_dir: args
+                .out_dir
+                .clone()
+                .context("--mot-dir needs --out-dir DIR")?,
+            det_name: args.det_name.clone(),
+        },
+        _ => bail!(
+            "give either --dets FILE --out FILE or --mot-dir DIR --out-dir DIR (or --list-params)"
+        ),
+    };
+    // Check the parameters once up front, so a typo fails before any work.
+    tracker_config(&args, None)?;
+    let opts = DetOptions {
+        skip_invalid: args.skip_invalid,
+        ..Default::default()
+    };
+    let jobs = load_jobs(&source, &opts)?;
+    for job in &jobs {
+        if job.dets.skipped() > 0 {
+            eprintln!(
+                "warning: {}: skipped {} invalid detection(s) (--skip-invalid)",
+                job.name,
+                job.dets.skipped()
+            );
+        }
+    }
+
+    let total_frames: u64 = jobs
+        .iter()
+        .map(|j| frame_range(j, args.start_frame).count() as u64)
+        .sum();
+    let bar = if jobs.len() > 1 {
+        ProgressBar::new(total_frames).with_style(
+            ProgressStyle::with_template("{msg:>16} [{bar:40}] {pos}/{len} frames ({eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        )
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut total = Stats::default();
+    for job in &jobs {
+        bar.set_message(job.name.clone());
+        let cfg = tracker_config(&args, job.frame_rate)?;
+        let (rows, stats) = run_job(&cfg, job, args.start_frame, &bar);
+        let opts = WriteOptions {
+            decimals: Some(args.decimals),
+            conf_decimals: cfg.reports_scores().then_some(args.decimals),
+        };
+        write_results_with(&job.out, &rows, &opts)
+            .with_context(|| format!("writing the results of {}", job.name))?;
+        total.frames += stats.frames;
+        total.rows += stats.rows;
+        total.tracks += stats.tracks;
+        total.assoc += stats.assoc;
+    }
+    bar.finish_and_clear();
+
+    let secs = total.assoc.as_secs_f64();
+    let fps = if secs > 0.0 {
+        total.frames as f64 / secs
+    } else {
+        f64::INFINITY
+    };
+    println!(
+        "{}: {} sequence(s), {} frames, {} tracks, {} rows; association {:.4} s = {:.0} frames/s",
+        args.tracker.name(),
+        jobs.len(),
+        total.frames,
+        total.tracks,
+        total.rows,
+        secs,
+        fps
+    );
+    if let Some(path) = &args.timing_json {
+        let json = serde_json::json!({
+            "frames": total.frames,
+            "assoc_seconds": secs,
+            "fps": if fps.is_finite() { serde_json::json!(fps) } else { serde_json::Value::Null },
+        });
+        write_atomic(path, |w| {
+            writeln!(w, "{json}").map_err(|e| kestrel::Error::io(path, e))
+        })?;
+    }
+    Ok(())
+}
+
+/// Defaults, then the sequence's frame rate, then --config, then --set, then --frame-rate: later wins.
+fn tracker_config(args: &Args, seq_frame_rate: Option<f64>) -> anyhow::Result<TrackerConfig> {
+    let mut cfg = TrackerConfig::defaults(args.tracker);
+    if let Some(fps) = seq_frame_rate {
+        cfg.set_frame_rate(fps);
+    }
+    if let Some(path) = &args.config {
+        cfg.apply_toml_file(path)?;
+    }
+    for s in &args.set {
+        let (k, v) = split_assignment(s)?;
+        cfg.set(k, v)?;
+    }
+    if let Some(fps) = args.frame_rate {
+        if !(fps.is_finite() && fps > 0.0) {
+            bail!("--frame-rate must be a positive number, found {fps}");
+        }
+        cfg.set_frame_rate(fps);
+    }
+    Ok(cfg)
+}
+
+/// Reads every sequence's detections and metadata.
+fn load_jobs(source: &Source, opts: &DetOptions) -> anyhow::Result<Vec<Job>> {
+    match source {
+        Source::DetFile { dets, out, seqinfo } => {
+            let info = seqinfo.as_deref().map(SeqInfo::read).transpose()?;
+            let d = read_detections(dets, opts)?;
+            let name = dets.display().to_string();
+            Ok(vec![job(name, d, info.as_ref(), out.clone())])
+        }
+        Source::MotDir {
+            root,
+            out_dir,
+            det_name,
+        } => {
+            let seqs = read_split(root)?;
+            std::fs::create_dir_all(out_dir).map_err(|e| kestrel::Error::io(out_dir, e))?;
+            let mut jobs = Vec::with_capacity(seqs.len());
+            for seq in seqs {
+                let path = seq.det_path(det_name);
+                if !path.is_file() {
+                    bail!(
+                        "{}: no detection file (--det-name {det_name}); every sequence of --mot-dir needs one",
+                        path.display()
+                    );
+                }
+                let d = read_detections(&path, opts)?;
+                let out = out_dir.join(format!("{}.txt", seq.name));
+                jobs.push(job(seq.name.clone(), d, Some(&seq.info), out));
+            }
+            Ok(jobs)
+        }
+    }
+}
+
+fn job(name: String, dets: FrameDets, info: Option<&SeqInfo>, out: PathBuf) -> Job {
+    let last_frame = info.map_or(0, |i| i.seq_length).max(dets.last_frame);
+    Job {
+        name,
+        dets,
+        frame_rate: info.map(|i| i.frame_rate),
+        last_frame,
+        out,
+    }
+}
+
+/// The frames fed to the tracker: from `start` (default the first detection frame) to the last frame.
+fn frame_range(job: &Job, start: Option<u32>) -> std::ops::RangeInclusive<u32> {
+    let first = start.unwrap_or(if job.dets.is_empty() {
+        1
+    } else {
+        job.dets.first_frame
+    });
+    first.max(1)..=job.last_frame
+}
+
+/// Tracks one sequence; returns its result rows and what was measured.
+pub fn run_job(
+    cfg: &TrackerConfig,
+    job: &Job,
+    start: Option<u32>,
+    bar: &ProgressBar,
+) -> (Vec<MotRow>, Stats) {
+    let mut tracker = cfg.build();
+    let mut rows = Vec::new();
+    let mut ids = HashSet::new();
+    let mut stats = Stats::default();
+    for frame in frame_range(job, start) {
+        let dets = job.dets.get(frame);
+        let t0 = Instant::now();
+        let tracks = tracker.update(dets);
+        stats.assoc += t0.elapsed();
+        stats.frames += 1;
+        if stats.frames % 64 == 0 {
+            bar.inc(64);
+        }
+        for t in tracks {
+            ids.insert(t.id);
+            rows.push(MotRow::result(
+                frame,
+                t.id as i64,
+                t.bbox,
+                cfg.result_conf(t),
+            ));
+        }
+    }
+    bar.inc(stats.frames % 64);
+    stats.rows = rows.len() as u64;
+    stats.tracks = ids.len() as u64;
+    (rows, stats)
 }

@@ -187,12 +187,21 @@ impl TrackerConfig {
         }
     }
 
-    /// The confidence column a result row gets for a track: 1 for SORT (as its own output files), the
-    /// track's score for ByteTrack.
-    pub fn result_conf(&self, track: &Track) -> f64 {
+    /// Whether result files carry the track's score in the confidence column (ByteTrack's output files
+    /// do); otherwise it is 1, as in SORT's own output files.
+    pub fn reports_scores(&self) -> bool {
         match self {
-            TrackerConfig::Sort(_) => 1.0,
-            TrackerConfig::ByteTrack(_) => track.score,
+            TrackerConfig::Sort(_) => false,
+            TrackerConfig::ByteTrack(_) => true,
+        }
+    }
+
+    /// The confidence column a result row gets for a track (see [`TrackerConfig::reports_scores`]).
+    pub fn result_conf(&self, track: &Track) -> f64 {
+        if self.reports_scores() {
+            track.score
+        } else {
+            1.0
         }
     }
 }
