@@ -1,0 +1,113 @@
+//! Tracker throughput (association only: detections preloaded, no file I/O), frames per second on one core.
+//!
+//! `cargo bench --bench trackers` runs SORT and ByteTrack (MOT17 ablation settings) over the 7 MOT17
+//! val-half detection files (2,652 frames) and over the crowded MOT17-04 alone (524 frames), each
+//! iteration with fresh trackers, and prints frames/s. Needs the shared data (`$KESTREL_SHARED_DATA`, else
+//! `../shared/data`); without it the benchmarks are skipped with a message.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use kestrel::io::mot::{DetOptions, FrameDets, read_detections};
+use kestrel::trackers::{ByteTrack, ByteTrackParams, Sort, SortParams, Tracker};
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::Instant;
+
+const VAL_HALF: [(&str, u32); 7] = [
+    ("MOT17-02-FRCNN", 30),
+    ("MOT17-04-FRCNN", 30),
+    ("MOT17-05-FRCNN", 14),
+    ("MOT17-09-FRCNN", 30),
+    ("MOT17-10-FRCNN", 30),
+    ("MOT17-11-FRCNN", 30),
+    ("MOT17-13-FRCNN", 25),
+];
+
+struct Seq {
+    dets: FrameDets,
+    buffer: u32,
+}
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("KESTREL_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    dir.join("MANIFEST.md").is_file().then_some(dir)
+}
+
+fn bytetrack_params(buffer: u32) -> ByteTrackParams {
+    ByteTrackParams {
+        track_thresh: 0.6,
+        match_thresh: 0.9,
+        track_buffer: buffer,
+        min_box_area: 100.0,
+        ..Default::default()
+    }
+}
+
+/// Runs every sequence once with a fresh tracker; returns the number of frames.
+fn run(seqs: &[Seq], make: &dyn Fn(&Seq) -> Box<dyn Tracker>) -> u64 {
+    let mut frames = 0;
+    for s in seqs {
+        let mut t = make(s);
+        for f in s.dets.frames() {
+            black_box(t.update(black_box(s.dets.get(f))).len());
+            frames += 1;
+        }
+    }
+    frames
+}
+
+fn trackers(c: &mut Criterion) {
+    let Some(data) = data_dir() else {
+        eprintln!("SKIPPED: shared data not found (set KESTREL_SHARED_DATA)");
+        return;
+    };
+    let load = |name: &str, buffer: u32| Seq {
+        dets: read_detections(
+            &data.join(format!("MOT17/val_half/{name}/det/det.txt")),
+            &DetOptions::default(),
+        )
+        .expect("val-half detections"),
+        buffer,
+    };
+    let val_half: Vec<Seq> = VAL_HALF.iter().map(|&(n, b)| load(n, b)).collect();
+    let mot04 = vec![load("MOT17-04-FRCNN", 30)];
+    let sets: [(&str, &[Seq]); 2] = [("val_half", &val_half), ("MOT17-04", &mot04)];
+    let kinds: [(&str, &dyn Fn(&Seq) -> Box<dyn Tracker>); 2] = [
+        ("bytetrack", &|s: &Seq| Box::new(ByteTrack::new(bytetrack_params(s.buffer)))),
+        ("sort", &|_: &Seq| Box::new(Sort::new(SortParams::default()))),
+    ];
+
+    let mut group = c.benchmark_group("trackers");
+    for (set_name, seqs) in sets {
+        let frames: u64 = seqs.iter().map(|s| s.dets.frames().count() as u64).sum();
+        group.throughput(Throughput::Elements(frames));
+        for (kind, make) in kinds {
+            group.bench_with_input(BenchmarkId::new(kind, set_name), &seqs, |b, seqs| {
+                b.iter(|| run(seqs, make))
+            });
+        }
+    }
+    group.finish();
+
+    // A plain summary in frames/s (best of 20 full passes), for reports and scripts.
+    for (set_name, seqs) in sets {
+        for (kind, make) in kinds {
+            let mut best = f64::INFINITY;
+            let mut frames = 0;
+            for _ in 0..20 {
+                let t0 = Instant::now();
+                frames = run(seqs, make);
+                best = best.min(t0.elapsed().as_secs_f64());
+            }
+            println!(
+                "{kind:>9} {set_name:>9}: {frames} frames in {:.3} ms = {:.0} frames/s",
+                best * 1e3,
+                frames as f64 / best
+            );
+        }
+    }
+}
+
+criterion_group!(benches, trackers);
+criterion_main!(benches);
