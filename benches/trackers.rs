@@ -22,6 +22,9 @@ const VAL_HALF: [(&str, u32); 7] = [
     ("MOT17-13-FRCNN", 25),
 ];
 
+/// Builds a fresh tracker for a sequence.
+type MakeTracker<'a> = &'a dyn Fn(&Seq) -> Box<dyn Tracker>;
+
 struct Seq {
     dets: FrameDets,
     buffer: u32,
@@ -45,7 +48,7 @@ fn bytetrack_params(buffer: u32) -> ByteTrackParams {
 }
 
 /// Runs every sequence once with a fresh tracker; returns the number of frames.
-fn run(seqs: &[Seq], make: &dyn Fn(&Seq) -> Box<dyn Tracker>) -> u64 {
+fn run(seqs: &[Seq], make: MakeTracker) -> u64 {
     let mut frames = 0;
     for s in seqs {
         let mut t = make(s);
@@ -73,9 +76,13 @@ fn trackers(c: &mut Criterion) {
     let val_half: Vec<Seq> = VAL_HALF.iter().map(|&(n, b)| load(n, b)).collect();
     let mot04 = vec![load("MOT17-04-FRCNN", 30)];
     let sets: [(&str, &[Seq]); 2] = [("val_half", &val_half), ("MOT17-04", &mot04)];
-    let kinds: [(&str, &dyn Fn(&Seq) -> Box<dyn Tracker>); 2] = [
-        ("bytetrack", &|s: &Seq| Box::new(ByteTrack::new(bytetrack_params(s.buffer)))),
-        ("sort", &|_: &Seq| Box::new(Sort::new(SortParams::default()))),
+    let kinds: [(&str, MakeTracker); 2] = [
+        ("bytetrack", &|s: &Seq| {
+            Box::new(ByteTrack::new(bytetrack_params(s.buffer)))
+        }),
+        ("sort", &|_: &Seq| {
+            Box::new(Sort::new(SortParams::default()))
+        }),
     ];
 
     let mut group = c.benchmark_group("trackers");

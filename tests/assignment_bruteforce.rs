@@ -41,20 +41,23 @@ fn random_matrix(rng: &mut Rng, with_inf: bool) -> Matrix {
     m
 }
 
+/// A partial matching with its cost and number of pairs.
+type Candidate = (f64, usize, Vec<(usize, usize)>);
+
 /// Brute force: every partial matching over finite entries. With a finite limit the objective is the
 /// extended problem's: matched costs + limit/2 per unmatched row and per unmatched column. Without a limit:
 /// as many pairs as possible, then the least cost. Returns (best objective, number of pairs, all optimal
 /// matchings).
 fn brute_force(m: &Matrix, limit: f64) -> (f64, usize, Vec<Vec<(usize, usize)>>) {
     let (nr, nc) = (m.rows(), m.cols());
-    let mut all: Vec<(f64, usize, Vec<(usize, usize)>)> = Vec::new();
+    let mut all: Vec<Candidate> = Vec::new();
     fn rec(
         m: &Matrix,
         r: usize,
         used: &mut Vec<bool>,
         cur: &mut Vec<(usize, usize)>,
         cost: f64,
-        out: &mut Vec<(f64, usize, Vec<(usize, usize)>)>,
+        out: &mut Vec<Candidate>,
     ) {
         if r == m.rows() {
             out.push((cost, cur.len(), cur.clone()));
@@ -80,10 +83,10 @@ fn brute_force(m: &Matrix, limit: f64) -> (f64, usize, Vec<Vec<(usize, usize)>>)
             (-(k as f64), cost)
         }
     };
-    let best = all
-        .iter()
-        .map(|(c, k, _)| objective(*c, *k))
-        .fold((f64::INFINITY, f64::INFINITY), |a, b| if b < a { b } else { a });
+    let best = all.iter().map(|(c, k, _)| objective(*c, *k)).fold(
+        (f64::INFINITY, f64::INFINITY),
+        |a, b| if b < a { b } else { a },
+    );
     let eq = |a: (f64, f64)| a.0 == best.0 && (a.1 - best.1).abs() < 1e-9;
     let optimal: Vec<_> = all
         .iter()
@@ -97,12 +100,18 @@ fn check_consistent(m: &Matrix, a: &Assignment) {
     let mut row_seen = vec![false; m.rows()];
     let mut col_seen = vec![false; m.cols()];
     for &(r, c) in &a.matches {
-        assert!(!row_seen[r] && !col_seen[c], "row or column matched twice: {a:?}");
+        assert!(
+            !row_seen[r] && !col_seen[c],
+            "row or column matched twice: {a:?}"
+        );
         assert!(m.get(r, c).is_finite(), "forbidden pair matched: {a:?}");
         row_seen[r] = true;
         col_seen[c] = true;
     }
-    assert!(a.matches.windows(2).all(|w| w[0].0 < w[1].0), "matches sorted by row");
+    assert!(
+        a.matches.windows(2).all(|w| w[0].0 < w[1].0),
+        "matches sorted by row"
+    );
     let ur: Vec<usize> = (0..m.rows()).filter(|&r| !row_seen[r]).collect();
     let uc: Vec<usize> = (0..m.cols()).filter(|&c| !col_seen[c]).collect();
     assert_eq!(a.unmatched_rows, ur);
@@ -123,7 +132,10 @@ fn lap_with_limit_is_optimal_on_random_matrices() {
         let (best, _, optimal) = brute_force(&m, limit);
         let k = out.matches.len();
         let got = out.matched_cost(&m) + limit / 2.0 * ((m.rows() - k) + (m.cols() - k)) as f64;
-        assert!((got - best).abs() < 1e-9, "case {case}: cost {got} vs optimum {best}\n{m:?}\n{out:?}");
+        assert!(
+            (got - best).abs() < 1e-9,
+            "case {case}: cost {got} vs optimum {best}\n{m:?}\n{out:?}"
+        );
         // The pairs actually under the limit are the same whenever the optimum is unique.
         if optimal.len() == 1 {
             assert_eq!(out.matches, optimal[0], "case {case}: {m:?}");
@@ -143,9 +155,16 @@ fn lap_without_limit_is_optimal_on_random_matrices() {
         solver.solve(&m, f64::INFINITY, &mut out);
         check_consistent(&m, &out);
         let (best, pairs, optimal) = brute_force(&m, f64::INFINITY);
-        assert_eq!(out.matches.len(), pairs, "case {case}: as many pairs as possible\n{m:?}\n{out:?}");
+        assert_eq!(
+            out.matches.len(),
+            pairs,
+            "case {case}: as many pairs as possible\n{m:?}\n{out:?}"
+        );
         let got = out.matched_cost(&m);
-        assert!((got - best).abs() < 1e-9, "case {case}: cost {got} vs optimum {best}\n{m:?}");
+        assert!(
+            (got - best).abs() < 1e-9,
+            "case {case}: cost {got} vs optimum {best}\n{m:?}"
+        );
         if optimal.len() == 1 {
             assert_eq!(out.matches, optimal[0], "case {case}");
         }
@@ -166,7 +185,11 @@ fn greedy_is_consistent_and_under_the_limit() {
         // Maximal: no unmatched row/column pair is still under the limit.
         for &r in &out.unmatched_rows {
             for &c in &out.unmatched_cols {
-                assert!(!(m.get(r, c) < limit), "greedy left ({r},{c}) = {} unmatched", m.get(r, c));
+                assert!(
+                    m.get(r, c) >= limit || m.get(r, c).is_nan(),
+                    "greedy left ({r},{c}) = {} unmatched",
+                    m.get(r, c)
+                );
             }
         }
     }
@@ -178,7 +201,10 @@ fn greedy_is_consistent_and_under_the_limit() {
 fn lap_equals_python_lap_exactly() {
     let Some(py) = common::python() else { return };
     let probe = std::process::Command::new(&py)
-        .args(["-c", "import lap, numpy; assert lap.__version__ == '0.5.13', lap.__version__"])
+        .args([
+            "-c",
+            "import lap, numpy; assert lap.__version__ == '0.5.13', lap.__version__",
+        ])
         .output()
         .expect("run python");
     if !probe.status.success() {
@@ -201,7 +227,11 @@ fn lap_equals_python_lap_exactly() {
                 _ => rng.unit(),
             };
         }
-        let limit = if case % 4 == 0 { f64::INFINITY } else { [0.5, 0.7, 0.8, 0.9][rng.below(4) as usize] };
+        let limit = if case % 4 == 0 {
+            f64::INFINITY
+        } else {
+            [0.5, 0.7, 0.8, 0.9][rng.below(4) as usize]
+        };
         let _ = write!(text, "{r} {c} {limit:?}");
         for v in m.as_slice() {
             let _ = write!(text, " {v:?}");
@@ -232,7 +262,11 @@ for line in open(sys.argv[1]):
         .arg(&input)
         .output()
         .expect("run python lap");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8(out.stdout).unwrap();
     let mut solver = LapSolver::new();
     let mut got = Assignment::default();
@@ -243,7 +277,10 @@ for line in open(sys.argv[1]):
         for &(r, c) in &got.matches {
             x[r] = c as i64;
         }
-        let want: Vec<i64> = line.split_whitespace().map(|v| v.parse().unwrap()).collect();
+        let want: Vec<i64> = line
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
         if x != want {
             mismatches += 1;
             if mismatches < 5 {
@@ -252,5 +289,10 @@ for line in open(sys.argv[1]):
         }
     }
     assert_eq!(stdout.lines().count(), cases.len());
-    assert_eq!(mismatches, 0, "{mismatches} of {} assignments differ from lap", cases.len());
+    assert_eq!(
+        mismatches,
+        0,
+        "{mismatches} of {} assignments differ from lap",
+        cases.len()
+    );
 }

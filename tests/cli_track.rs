@@ -31,10 +31,16 @@ fn s(p: &Path) -> &str {
 /// reference files line for line (up to line order).
 #[test]
 fn bytetrack_split_equals_reference_files() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     let out = common::temp_dir("cli_track_bytetrack");
     let cfg = out.join("ablation.toml");
-    std::fs::write(&cfg, "[bytetrack]\ntrack_thresh = 0.6\nmatch_thresh = 0.9\n").unwrap();
+    std::fs::write(
+        &cfg,
+        "[bytetrack]\ntrack_thresh = 0.6\nmatch_thresh = 0.9\n",
+    )
+    .unwrap();
     let res = out.join("results");
     let timing = out.join("timing.json");
     let o = kestrel(&[
@@ -54,13 +60,23 @@ fn bytetrack_split_equals_reference_files() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("2652 frames") && stdout.contains("45830 rows"), "{stdout}");
+    assert!(
+        stdout.contains("2652 frames") && stdout.contains("45830 rows"),
+        "{stdout}"
+    );
     for seq in ["02", "04", "05", "09", "10", "11", "13"] {
         let name = format!("MOT17-{seq}-FRCNN.txt");
-        let reference = data.join("reference/trackers/MOT17-val_half/bytetrack_original").join(&name);
-        assert_eq!(sorted_lines(&res.join(&name)), sorted_lines(&reference), "{name}");
+        let reference = data
+            .join("reference/trackers/MOT17-val_half/bytetrack_original")
+            .join(&name);
+        assert_eq!(
+            sorted_lines(&res.join(&name)),
+            sorted_lines(&reference),
+            "{name}"
+        );
     }
-    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing).unwrap()).unwrap();
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&timing).unwrap()).unwrap();
     assert_eq!(t["frames"], 2652);
     assert!(t["assoc_seconds"].as_f64().unwrap() > 0.0);
     assert!(t["fps"].as_f64().unwrap() > 0.0);
@@ -70,7 +86,9 @@ fn bytetrack_split_equals_reference_files() {
 /// continue across sequences).
 #[test]
 fn sort_file_equals_reference_rows() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     let out = common::temp_dir("cli_track_sort");
     let res = out.join("Venice-2.txt");
     let seq = data.join("MOT15/train/Venice-2");
@@ -98,7 +116,10 @@ fn sort_file_equals_reference_rows() {
         v
     };
     let reference = data.join("reference/trackers/MOT15-train/sort_original/Venice-2.txt");
-    assert_eq!(strip_id(sorted_lines(&res)), strip_id(sorted_lines(&reference)));
+    assert_eq!(
+        strip_id(sorted_lines(&res)),
+        strip_id(sorted_lines(&reference))
+    );
 }
 
 #[test]
@@ -116,13 +137,24 @@ fn list_params_shows_every_parameter_with_its_default() {
         ("mot20", "false"),
     ] {
         assert!(
-            text.lines().any(|l| l.contains(name) && l.contains(&format!("default {default}"))),
+            text.lines()
+                .any(|l| l.contains(name) && l.contains(&format!("default {default}"))),
             "{name} {default}\n{text}"
         );
     }
-    let o = kestrel(&["track", "--tracker", "sort", "--list-params", "--set", "min_hits=5"]);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--list-params",
+        "--set",
+        "min_hits=5",
+    ]);
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("max_age") && text.contains("(set: 5)"), "{text}");
+    assert!(
+        text.contains("max_age") && text.contains("(set: 5)"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -133,7 +165,17 @@ fn bad_parameters_and_input_fail_cleanly() {
     let out = dir.join("out.txt");
 
     // Unknown --set key.
-    let o = kestrel(&["track", "--tracker", "sort", "--dets", s(&dets), "--out", s(&out), "--set", "max_ag=2"]);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--set",
+        "max_ag=2",
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown parameter `max_ag`"));
     assert!(!out.exists());
@@ -141,26 +183,62 @@ fn bad_parameters_and_input_fail_cleanly() {
     // Unknown key in a config file: named with the file.
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "track_thresh = 0.6\ntrack_tresh = 0.7\n").unwrap();
-    let o = kestrel(&["track", "--tracker", "bytetrack", "--dets", s(&dets), "--out", s(&out), "--config", s(&cfg)]);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "bytetrack",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--config",
+        s(&cfg),
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("bad.toml") && err.contains("`track_tresh`"), "{err}");
+    assert!(
+        err.contains("bad.toml") && err.contains("`track_tresh`"),
+        "{err}"
+    );
 
     // A malformed detection row: file and line named, no output file.
     let broken = dir.join("broken.txt");
     std::fs::write(&broken, "1,-1,10,10,20,40,0.9\n2,-1,11,10,-20,40,0.9\n").unwrap();
-    let o = kestrel(&["track", "--tracker", "bytetrack", "--dets", s(&broken), "--out", s(&out)]);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "bytetrack",
+        "--dets",
+        s(&broken),
+        "--out",
+        s(&out),
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("broken.txt:2") && err.contains("bb_width"), "{err}");
+    assert!(
+        err.contains("broken.txt:2") && err.contains("bb_width"),
+        "{err}"
+    );
     assert!(!out.exists());
 
     // ... dropped with a counted warning under --skip-invalid.
-    let o = kestrel(&["track", "--tracker", "sort", "--dets", s(&broken), "--out", s(&out), "--skip-invalid"]);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&broken),
+        "--out",
+        s(&out),
+        "--skip-invalid",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("skipped 1 invalid detection"));
     // SORT reports the track in frame 1 (within the first min_hits frames); frame 2 had no detection.
-    assert_eq!(sorted_lines(&out), vec!["1,1,10.00,10.00,20.00,40.00,1,-1,-1,-1".to_string()]);
+    assert_eq!(
+        sorted_lines(&out),
+        vec!["1,1,10.00,10.00,20.00,40.00,1,-1,-1,-1".to_string()]
+    );
 
     // Neither source given.
     let o = kestrel(&["track", "--tracker", "sort"]);
