@@ -1,10 +1,303 @@
-//! `kestrel lookback`.
+//! Look-back tracking: a slow detector thread and a fast motion thread, stale detections marched to the present.
+//! `kestrel lookback`: the modes x skips experiment of the YOLBO paper (tables 1-4, Fig. 7).
+
+use anyhow::Context;
+use clap::ValueEnum;
+use kestrel::geometry::BBox;
+use kestrel::io::frames::list_images;
+use kestrel::io::mot::{MotRow, read_rows};
+use kestrel::lookback::{
+    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, SimulatedDetector,
+    SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips, summaries_to_json,
+    sweep,
+};
+use std::path::{Path, PathBuf};
+
+/// Which clock drives the runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClockArg {
+    /// Deterministic: frame k read at k/fps, the detector's answer for frame j usable from frame j+skip+1.
+    Virtual,
+    /// Wall clock: a detector thread beside the frame loop, measured latencies.
+    Real,
+}
+
+/// Ground-truth formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GtFormat {
+    /// OTB `groundtruth_rect.txt`: one 1-based `x,y,w,h` per frame (single target).
+    Otb,
+    /// MOTChallenge `gt.txt` rows (multi-object).
+    Mot,
+}
 
 /// Flags of `kestrel lookback`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Folder of frames (.jpg/.png/.bmp), read in file-name order.
+    #[arg(long)]
+    pub frames: PathBuf,
+    /// MOTChallenge detection file with the detector's boxes for every frame (frame 1 = first image).
+    #[arg(long, conflicts_with = "sim_from_gt")]
+    pub dets: Option<PathBuf>,
+    /// Simulated detector time in ms. Real clock: every inference is padded to this. Virtual clock: the
+    /// detector time D (default: (skip + 1) / fps, so that skip s means "answer usable s + 1 frames later").
+    #[arg(long)]
+    pub det_ms: Option<f64>,
+    /// Use the ground truth with seeded noise, misses and false positives as the detector.
+    #[arg(long, requires = "gt")]
+    pub sim_from_gt: bool,
+    /// Simulated detector: box noise as a fraction of the box size.
+    #[arg(long, default_value_t = 0.03)]
+    pub sim_noise: f64,
+    /// Simulated detector: probability of missing an object in a frame.
+    #[arg(long, default_value_t = 0.05)]
+    pub sim_miss: f64,
+    /// Simulated detector: expected false positives per frame.
+    #[arg(long, default_value_t = 0.2)]
+    pub sim_fp: f64,
+    /// Simulated detector: seed.
+    #[arg(long, default_value_t = 7)]
+    pub sim_seed: u64,
+    /// Skips to sweep: `0-9`, `0,2,4`, `0-3,8`.
+    #[arg(long, default_value = "0-9")]
+    pub skips: String,
+    /// Modes: lookback, lookback-plus, motion-off, roi-every-frame, full-frame-flow, every-frame,
+    /// interp-delayed (comma-separated).
+    #[arg(
+        long,
+        default_value = "lookback,lookback-plus,motion-off,roi-every-frame,every-frame"
+    )]
+    pub modes: String,
+    /// Ground truth: OTB single-target (IoU / NCD TP) or MOTChallenge (HOTA / MOTA / IDF1). Without it,
+    /// HOTA / IDF1 are computed against the every-frame mode's tracks at skip 0.
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Format of --gt.
+    #[arg(long, value_enum, default_value_t = GtFormat::Otb)]
+    pub gt_format: GtFormat,
+    /// Clock.
+    #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+    pub clock: ClockArg,
+    /// Frame rate: the virtual clock's, or the pace of the real clock (real: unpaced when omitted).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Use only the first N frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// Frames a track survives without a matched detection.
+    #[arg(long, default_value_t = 10)]
+    pub keep_alive: u32,
+    /// Fixed NCD TP threshold (default: calibrated as in the papers, same TP count as IoU at skip 0).
+    #[arg(long)]
+    pub ncd_threshold: Option<f64>,
+    /// Write the table here as JSON ({"runs": [...]}).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG or SVG plot.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Reads an OTB ground truth for `n` frames: 1-based boxes shifted to 0-based; rows past the last frame
+/// are ignored (with a notice), too few rows are an error.
+pub fn read_otb_gt(path: &Path, n: usize) -> anyhow::Result<Vec<BBox>> {
+    let boxes = kestrel::io::otb::read_otb(path)?;
+    if boxes.len() < n {
+        anyhow::bail!(
+            "{}: {} ground-truth rows for {n} frames (expected one row per frame)",
+            path.display(),
+            boxes.len()
+        );
+    }
+    if boxes.len() > n {
+        eprintln!(
+            "note: {} has {} rows; using the first {n} (one per frame of the folder)",
+            path.display(),
+            boxes.len()
+        );
+    }
+    Ok(boxes[..n]
+        .iter()
+        .map(|b| b.translated(-1.0, -1.0))
+        .collect())
+}
+
+fn gt_per_frame_otb(gt: &[BBox]) -> Vec<Vec<BBox>> {
+    gt.iter().map(|b| vec![*b]).collect()
+}
+
+fn gt_per_frame_mot(rows: &[MotRow], n: usize) -> Vec<Vec<BBox>> {
+    let mut v = vec![Vec::new(); n];
+    for r in rows {
+        let f = r.frame as usize;
+        // MOTChallenge: only rows marked to be considered (conf != 0) are objects.
+        if f >= 1 && f <= n && r.conf != 0.0 {
+            v[f - 1].push(r.bbox);
+        }
+    }
+    v
+}
 
 /// Runs `kestrel lookback`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel lookback` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut frames = list_images(&args.frames)?;
+    if let Some(m) = args.max_frames {
+        frames.truncate(m);
+    }
+    if frames.is_empty() {
+        anyhow::bail!(
+            "{}: no frames (.jpg/.png/.bmp) found",
+            args.frames.display()
+        );
+    }
+    let n = frames.len();
+    let modes = Mode::parse_list(&args.modes)?;
+    let skips = parse_skips(&args.skips)?;
+    let gt = match (&args.gt, args.gt_format) {
+        (None, _) => SweepGroundTruth::None,
+        (Some(p), GtFormat::Otb) => SweepGroundTruth::Otb(read_otb_gt(p, n)?),
+        (Some(p), GtFormat::Mot) => SweepGroundTruth::Mot(read_rows(p)?),
+    };
+    let fps = args.fps.unwrap_or(30.0);
+    let clock = match args.clock {
+        ClockArg::Virtual => Clock::Virtual {
+            fps,
+            detector_ms: args.det_ms,
+        },
+        ClockArg::Real => Clock::Real {
+            fps: args.fps,
+            detector_ms: args.det_ms,
+        },
+    };
+    let first = kestrel::io::frames::load_rgb(&frames[0])?;
+    let (w, h) = (first.width() as f64, first.height() as f64);
+    let sim_frames = match &gt {
+        SweepGroundTruth::Otb(g) => Some(gt_per_frame_otb(g)),
+        SweepGroundTruth::Mot(r) => Some(gt_per_frame_mot(r, n)),
+        SweepGroundTruth::None => None,
+    };
+    let dets_path = args.dets.clone();
+    let sim = SimulatedParams {
+        noise: args.sim_noise,
+        miss_rate: args.sim_miss,
+        false_positives: args.sim_fp,
+        seed: args.sim_seed,
+        ..SimulatedParams::default()
+    };
+    let file_dets = match &dets_path {
+        Some(p) => Some(FileDetector::from_file(p)?),
+        None => None,
+    };
+    if file_dets.is_none() && !args.sim_from_gt {
+        anyhow::bail!(
+            "give a detector: --dets FILE (detections of every frame) or --sim-from-gt with --gt"
+        );
+    }
+    let make = || -> kestrel::Result<Box<dyn DetectorSource>> {
+        if let Some(fd) = &file_dets {
+            return Ok(Box::new(fd.clone()));
+        }
+        let frames = sim_frames.clone().unwrap_or_default();
+        Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))
+    };
+    let params = LookbackParams {
+        keep_alive: args.keep_alive,
+        ..LookbackParams::default()
+    };
+    let cfg = SweepConfig {
+        modes,
+        skips,
+        clock,
+        params,
+        frame_rate: fps,
+        gt,
+        ncd: args
+            .ncd_threshold
+            .map_or(NcdThreshold::Calibrated, NcdThreshold::Fixed),
+    };
+    let total = (cfg.modes.len() * cfg.skips.len()) as u64;
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed_precise}")
+                .expect("valid template"),
+        );
+        b
+    };
+    let result = sweep(&frames, &make, &cfg, &|| bar.inc(1)).context("look-back sweep")?;
+    bar.finish_and_clear();
+    print_table(&result);
+    for r in &result.runs {
+        if r.detector_errors > 0 {
+            eprintln!(
+                "warning: {} skip {}: {} detector errors (tracks coasted on motion)",
+                r.mode, r.skip, r.detector_errors
+            );
+        }
+    }
+    if let Some(p) = &args.json {
+        let doc = summaries_to_json(&result);
+        kestrel::io::atomic::write_atomic(p, |w| {
+            serde_json::to_writer_pretty(&mut *w, &doc)
+                .map_err(|e| kestrel::Error::Other(e.to_string()))?;
+            writeln!(w).map_err(|e| kestrel::Error::io(p, e))
+        })?;
+        eprintln!("wrote {}", p.display());
+    }
+    if let Some(p) = &args.plot {
+        write_plot(p, &result)?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map_or("-".into(), |x| format!("{:.2}", x * 100.0))
+}
+
+/// Prints the table: one row per mode and skip.
+pub fn print_table(result: &SweepResult) {
+    if let Some(t) = result.ncd_threshold {
+        println!("NCD TP threshold: {:.2}%", t * 100.0);
+    }
+    println!(
+        "{:<16} {:>4} {:>10} {:>10} {:>10} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}",
+        "mode",
+        "skip",
+        "lat_mean",
+        "lat_p99",
+        "lat_max",
+        "IoU_TP",
+        "NCD_TP",
+        "FPS",
+        "HOTA",
+        "MOTA",
+        "IDF1"
+    );
+    for r in &result.runs {
+        println!(
+            "{:<16} {:>4} {:>10.3} {:>10.3} {:>10.3} {:>8} {:>8} {:>8.2} {:>7} {:>7} {:>7}",
+            r.mode,
+            r.skip,
+            r.latency_ms_mean,
+            r.latency_ms_p99,
+            r.latency_ms_max,
+            pct(r.iou_tp),
+            pct(r.ncd_tp),
+            r.fps,
+            pct(r.hota),
+            pct(r.mota),
+            pct(r.idf1)
+        );
+    }
+}
+
+fn write_plot(_path: &Path, _result: &SweepResult) -> anyhow::Result<()> {
+    anyhow::bail!("--plot needs the viz module's line plots, which are not on main yet; use --json")
 }

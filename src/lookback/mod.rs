@@ -1,1 +1,214 @@
-//! Look-back tracking: a slow detector thread and a fast motion thread, stale detections marched to the present.
+//! Look-back tracking: a slow detector thread and a fast motion thread, stale detections marched to the
+//! present (Kaputa & Landy, "YOLBO", IEEE Access 2021; the antelope paper's speed-adaptive search region).
+//!
+//! A detector that takes `D` seconds per frame can only look at every `N`-th frame, and its answer for frame
+//! `j` arrives while frame `j + N` is being read. Look-back answers every frame at once from sparse optical
+//! flow and, when the stale answer arrives, carries each detected box from `j` to the present with a motion
+//! vector that was summed up while the detector worked: one vector addition.
+//!
+//! The pieces:
+//!
+//! - [`Mode`]: the published tracker ([`Mode::Lookback`]), the improved one ([`Mode::LookbackPlus`]) and the
+//!   baselines of YOLBO section VI, all run by the same [`Engine`].
+//! - [`Clock`]: a deterministic virtual clock (frame `k` read at `k / fps`, an answer for frame `j` usable
+//!   from the first frame read at or after `j / fps + D`) or real time (a detector thread and the frame
+//!   loop, wall-clock latencies).
+//! - [`run`] / [`run_virtual`] / [`run_real`]: the pipeline over a folder of frames and a
+//!   [`DetectorSource`] ([`FileDetector`], [`SimulatedDetector`], or an ONNX detector).
+//! - [`sweep`]: modes x skips with latency and accuracy figures, written as JSON.
+//!
+//! The detector's stale answer is shown as it arrives by `motion-off`; the other modes march it:
+//!
+//! ```
+//! use kestrel::BBox;
+//! use kestrel::flow::{GrayImage, Pyramid};
+//! use kestrel::lookback::{Engine, LookbackParams, Mode, PyramidHistory};
+//! use kestrel::types::Detection;
+//! struct Frames(Vec<Pyramid>);
+//! impl PyramidHistory for Frames {
+//!     fn get(&self, k: usize) -> Option<&Pyramid> { self.0.get(k) }
+//! }
+//! let frames = Frames((0..3).map(|_| { let mut p = Pyramid::new(); p.build(&GrayImage::filled(64, 48, 9), 2); p }).collect());
+//! let mut engine = Engine::new(Mode::MotionOff, LookbackParams::default(), 30.0);
+//! let mut out = Vec::new();
+//! for k in 0..3 {
+//!     engine.begin_frame(k, &frames);
+//!     if k == 2 {
+//!         // The answer for frame 0 arrives at frame 2 (skip 1).
+//!         engine.apply_detections(0, &[Detection::new(BBox::from_tlwh(5.0, 5.0, 10.0, 10.0), 0.9)], &frames);
+//!     }
+//!     engine.end_frame(k, &frames, &mut out);
+//! }
+//! assert!(out[1].1.is_empty());
+//! assert_eq!(out[2].1[0].bbox, BBox::from_tlwh(5.0, 5.0, 10.0, 10.0));
+//! ```
+
+mod baselines;
+mod clock;
+mod detectors;
+mod pipeline;
+mod plus;
+mod sweep;
+mod tracker;
+
+pub use clock::{Clock, DetectorSim, VirtualSchedule};
+pub use detectors::{DetectorSource, FileDetector, SimulatedDetector, SimulatedParams};
+pub use pipeline::{
+    FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
+    run, run_real, run_virtual,
+};
+pub use plus::PlusParams;
+pub use sweep::{
+    NcdThreshold, RunSummary, SweepConfig, SweepGroundTruth, SweepResult, summaries_to_json, sweep,
+    sweep_prepared,
+};
+pub use tracker::{Engine, LookbackParams, Phase, speed_adaptive_roi};
+
+use crate::error::{Error, Result};
+use std::fmt;
+use std::str::FromStr;
+
+/// Which tracker the pipeline runs. Every mode shares the frame loop, the clocks, the association and the
+/// keep-alive bookkeeping; they differ only in how boxes move between detector answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Mode {
+    /// The published look-back tracker: U/L/T/F modes, ROI-to-centroid hand-over, motion pre-calculation.
+    Lookback,
+    /// kestrel's improved look-back (see [`PlusParams`]): many forward-backward checked points per track,
+    /// re-locked against every fresh box, median motion.
+    LookbackPlus,
+    /// Stale detections shown as they arrive, no motion (YOLBO VI.D).
+    MotionOff,
+    /// Glimpse-like: many ROI points per object every frame, re-tracked through the cached frames when a
+    /// stale answer arrives (YOLBO VI.E).
+    RoiEveryFrame,
+    /// Corners over the whole frame every frame; boxes move with the points inside them (YOLBO VI.F).
+    FullFrameFlow,
+    /// Detect every frame and wait for it: accuracy ceiling, latency = D (YOLBO VI.C).
+    EveryFrame,
+    /// Classic interpolation: boxes of a detected frame carried forward by motion, the output delayed
+    /// until that frame's answer is in (bulk latency of one inference).
+    InterpDelayed,
+}
+
+impl Mode {
+    /// Every mode, in the order the tables list them.
+    pub const ALL: [Mode; 7] = [
+        Mode::Lookback,
+        Mode::LookbackPlus,
+        Mode::MotionOff,
+        Mode::RoiEveryFrame,
+        Mode::FullFrameFlow,
+        Mode::EveryFrame,
+        Mode::InterpDelayed,
+    ];
+
+    /// The command-line name (`lookback`, `lookback-plus`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lookback => "lookback",
+            Mode::LookbackPlus => "lookback-plus",
+            Mode::MotionOff => "motion-off",
+            Mode::RoiEveryFrame => "roi-every-frame",
+            Mode::FullFrameFlow => "full-frame-flow",
+            Mode::EveryFrame => "every-frame",
+            Mode::InterpDelayed => "interp-delayed",
+        }
+    }
+
+    /// Whether the mode needs optical flow at all (motion-off and every-frame do not).
+    pub fn uses_flow(self) -> bool {
+        !matches!(self, Mode::MotionOff | Mode::EveryFrame)
+    }
+
+    /// Parses a comma-separated list of mode names.
+    pub fn parse_list(s: &str) -> Result<Vec<Mode>> {
+        let mut out = Vec::new();
+        for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let m: Mode = part.parse()?;
+            if !out.contains(&m) {
+                out.push(m);
+            }
+        }
+        if out.is_empty() {
+            return Err(Error::config("--modes: expected at least one mode"));
+        }
+        Ok(out)
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Mode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Mode::ALL
+            .iter()
+            .copied()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Mode::ALL.iter().map(|m| m.name()).collect();
+                Error::config(format!(
+                    "unknown look-back mode {s:?}: expected one of {}",
+                    names.join(", ")
+                ))
+            })
+    }
+}
+
+/// Parses a skip list: `0-9`, `0,2,4`, or a mix (`0-3,8`).
+pub fn parse_skips(s: &str) -> Result<Vec<u32>> {
+    let bad = |part: &str| {
+        Error::config(format!(
+            "--skips: expected numbers or ranges like 0-9 or 0,2,4, found {part:?}"
+        ))
+    };
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if let Some((a, b)) = part.split_once('-') {
+            let a: u32 = a.trim().parse().map_err(|_| bad(part))?;
+            let b: u32 = b.trim().parse().map_err(|_| bad(part))?;
+            if a > b {
+                return Err(bad(part));
+            }
+            out.extend(a..=b);
+        } else {
+            out.push(part.parse().map_err(|_| bad(part))?);
+        }
+    }
+    if out.is_empty() {
+        return Err(bad(s));
+    }
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mode_names_round_trip() {
+        for m in Mode::ALL {
+            assert_eq!(m.name().parse::<Mode>().unwrap(), m);
+        }
+        assert!("nope".parse::<Mode>().is_err());
+        assert_eq!(
+            Mode::parse_list("lookback, motion-off,lookback").unwrap(),
+            vec![Mode::Lookback, Mode::MotionOff]
+        );
+    }
+
+    #[test]
+    fn skip_lists() {
+        assert_eq!(parse_skips("0-3,8").unwrap(), vec![0, 1, 2, 3, 8]);
+        assert_eq!(parse_skips("4").unwrap(), vec![4]);
+        assert!(parse_skips("3-1").is_err());
+        assert!(parse_skips("x").is_err());
+    }
+}

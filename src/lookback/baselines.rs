@@ -1,0 +1,155 @@
+//! The baselines of YOLBO section VI, on the same engine: the motion steps of `roi-every-frame`
+//! (Glimpse-like), `full-frame-flow` and `interp-delayed`; `motion-off` and `every-frame` need no motion
+//! code at all (the engine shows the detector's boxes as they come).
+
+use super::pipeline::PyramidHistory;
+use super::tracker::{Engine, Scratch, roi_corners};
+use crate::flow::{CornerParams, Point2, Pyramid, good_features_to_track, track_points};
+use crate::geometry::BBox;
+use std::collections::VecDeque;
+
+/// Point pairs of one frame step of `full-frame-flow` (`prev[i]` in frame `frame - 1` moved to `next[i]`).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct FlowField {
+    pub frame: usize,
+    pub prev: Vec<Point2>,
+    pub next: Vec<Point2>,
+}
+
+/// Mean motion of ROI corners (the box plus a margin) from `prev` to `next`; `None` when none was found
+/// or followed.
+pub(crate) fn roi_motion(
+    s: &mut Scratch,
+    corners: &CornerParams,
+    lk: &crate::flow::LkParams,
+    prev: &Pyramid,
+    next: &Pyramid,
+    b: &BBox,
+    margin: f64,
+) -> Option<(f64, f64)> {
+    let roi = BBox::new(b.x1 - margin, b.y1 - margin, b.x2 + margin, b.y2 + margin);
+    roi_corners(prev.base(), corners, &roi, s);
+    if s.corners.is_empty() {
+        return None;
+    }
+    track_points(prev, next, &s.corners, lk, &mut s.lk, &mut s.res);
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+    for (p, r) in s.corners.iter().zip(&s.res) {
+        if r.found {
+            sx += (r.point.x - p.x) as f64;
+            sy += (r.point.y - p.y) as f64;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| (sx / n as f64, sy / n as f64))
+}
+
+/// `roi-every-frame` and `interp-delayed`: every track moves with the mean motion of many corners of its
+/// ROI, detected afresh every frame.
+pub(crate) fn roi_step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
+    let corners = CornerParams {
+        max_corners: e.p.roi_points,
+        ..e.p.corners.clone()
+    };
+    for tr in &mut e.tracks {
+        let d = roi_motion(
+            &mut e.s,
+            &corners,
+            &e.p.lk,
+            prev,
+            next,
+            &tr.bbox,
+            e.p.roi_margin_px,
+        )
+        .unwrap_or((0.0, 0.0));
+        tr.moved(d);
+    }
+}
+
+/// Glimpse's march: the stale box of frame `j` re-tracked frame by frame through the cached pyramids up
+/// to frame `t` (stops early where the cache no longer holds a frame).
+pub(crate) fn march_through_cache(
+    e: &mut Engine,
+    b: BBox,
+    j: usize,
+    t: usize,
+    hist: &dyn PyramidHistory,
+) -> BBox {
+    let corners = CornerParams {
+        max_corners: e.p.roi_points,
+        ..e.p.corners.clone()
+    };
+    let mut b = b;
+    for f in j..t {
+        let (Some(prev), Some(next)) = (hist.get(f), hist.get(f + 1)) else {
+            break;
+        };
+        if let Some(d) = roi_motion(
+            &mut e.s,
+            &corners,
+            &e.p.lk,
+            prev,
+            next,
+            &b,
+            e.p.roi_margin_px,
+        ) {
+            b = b.translated(d.0, d.1);
+        }
+    }
+    b
+}
+
+/// `full-frame-flow`: corners over the whole previous frame followed to this one; each box moves with the
+/// mean motion of the points that started inside it. The pairs are kept for marching stale answers.
+pub(crate) fn full_frame_step(e: &mut Engine, prev: &Pyramid, next: &Pyramid, k: usize) {
+    let corners = CornerParams {
+        max_corners: e.p.full_frame_points,
+        min_distance: e.p.corners.min_distance.max(8.0),
+        ..e.p.corners.clone()
+    };
+    let s = &mut e.s;
+    good_features_to_track(prev.base(), &corners, None, &mut s.cw, &mut s.corners);
+    track_points(prev, next, &s.corners, &e.p.lk, &mut s.lk, &mut s.res);
+    let mut field = if e.fields.len() >= e.p.history.max(2) {
+        e.fields.pop_front().expect("non-empty")
+    } else {
+        FlowField::default()
+    };
+    field.frame = k;
+    field.prev.clear();
+    field.next.clear();
+    for (p, r) in s.corners.iter().zip(&s.res) {
+        if r.found {
+            field.prev.push(*p);
+            field.next.push(r.point);
+        }
+    }
+    for tr in &mut e.tracks {
+        let d = field_motion(&field, &tr.bbox).unwrap_or((0.0, 0.0));
+        tr.moved(d);
+    }
+    e.fields.push_back(field);
+}
+
+fn field_motion(f: &FlowField, b: &BBox) -> Option<(f64, f64)> {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+    for (p, q) in f.prev.iter().zip(&f.next) {
+        if b.contains(p.x as f64, p.y as f64) {
+            sx += (q.x - p.x) as f64;
+            sy += (q.y - p.y) as f64;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| (sx / n as f64, sy / n as f64))
+}
+
+/// The full-frame march: a box of frame `j` carried through the stored flow of frames `j+1 ..= t`.
+pub(crate) fn march_fields(fields: &VecDeque<FlowField>, b: BBox, j: usize, t: usize) -> BBox {
+    let mut b = b;
+    for f in fields.iter().filter(|f| f.frame > j && f.frame <= t) {
+        if let Some(d) = field_motion(f, &b) {
+            b = b.translated(d.0, d.1);
+        }
+    }
+    b
+}

@@ -1,0 +1,252 @@
+//! Detector sources for the pipeline: a detection file of every frame, ground truth with seeded noise, or
+//! (through the same trait) an ONNX detector.
+
+use crate::error::{Error, Result};
+use crate::geometry::BBox;
+use crate::io::mot::{DetOptions, FrameDets, read_detections};
+use crate::types::Detection;
+use std::path::Path;
+
+/// Something that finds objects in a frame. The pipeline calls it from the detector thread (real clock) or
+/// in the frame loop (virtual clock), on the frames the clock lets it take.
+pub trait DetectorSource: Send {
+    /// Detections of frame `frame_index` (0-based position in the frame folder). `image` is the decoded
+    /// frame; sources that read a file of precomputed detections may ignore it.
+    fn detect(&mut self, frame_index: usize, image: &image::RgbImage) -> Result<Vec<Detection>>;
+
+    /// Whether [`DetectorSource::detect`] looks at the image (a file source does not, so the virtual
+    /// clock can skip decoding colour for it).
+    fn needs_image(&self) -> bool {
+        true
+    }
+}
+
+/// Detections read from a MOTChallenge detection file covering every frame; the clock decides when the
+/// pipeline may see them. Frame `k` of the folder is file frame `k + first_frame` (1 by default).
+#[derive(Debug, Clone)]
+pub struct FileDetector {
+    dets: FrameDets,
+    first_frame: u32,
+    min_score: f64,
+}
+
+impl FileDetector {
+    /// A source over already-read detections.
+    pub fn new(dets: FrameDets) -> Self {
+        FileDetector {
+            dets,
+            first_frame: 1,
+            min_score: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Reads `path` (invalid rows are errors naming file and line).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        Ok(Self::new(read_detections(path, &DetOptions::default())?))
+    }
+
+    /// Folder frame `k` is file frame `k + first_frame` (default 1, MOTChallenge numbering).
+    pub fn with_first_frame(mut self, first_frame: u32) -> Self {
+        self.first_frame = first_frame;
+        self
+    }
+
+    /// Drops detections scoring below `min_score`.
+    pub fn with_min_score(mut self, min_score: f64) -> Self {
+        self.min_score = min_score;
+        self
+    }
+
+    /// The detections of folder frame `frame_index` (no clock involved).
+    pub fn frame(&self, frame_index: usize) -> Vec<Detection> {
+        let f = frame_index as u32 + self.first_frame;
+        self.dets
+            .get(f)
+            .iter()
+            .filter(|d| d.score >= self.min_score)
+            .cloned()
+            .collect()
+    }
+}
+
+impl DetectorSource for FileDetector {
+    fn detect(&mut self, frame_index: usize, _image: &image::RgbImage) -> Result<Vec<Detection>> {
+        Ok(self.frame(frame_index))
+    }
+
+    fn needs_image(&self) -> bool {
+        false
+    }
+}
+
+/// Noise model of [`SimulatedDetector`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimulatedParams {
+    /// Standard deviation of centre and size noise, as a fraction of the box size.
+    pub noise: f64,
+    /// Probability that an object is missed in a frame.
+    pub miss_rate: f64,
+    /// Expected false positives per frame (a Bernoulli trial per slot of `max_false_positives`).
+    pub false_positives: f64,
+    /// At most this many false positives per frame.
+    pub max_false_positives: usize,
+    /// Seed; the noise of frame `k` depends only on `(seed, k)`, not on which frames were asked before.
+    pub seed: u64,
+}
+
+impl Default for SimulatedParams {
+    fn default() -> Self {
+        SimulatedParams {
+            noise: 0.03,
+            miss_rate: 0.05,
+            false_positives: 0.2,
+            max_false_positives: 2,
+            seed: 7,
+        }
+    }
+}
+
+/// Ground truth turned into detections with seeded noise, misses and false positives (for tests and for
+/// sweeps without a detector).
+#[derive(Debug, Clone)]
+pub struct SimulatedDetector {
+    frames: Vec<Vec<BBox>>,
+    width: f64,
+    height: f64,
+    params: SimulatedParams,
+}
+
+impl SimulatedDetector {
+    /// `frames[k]` holds the true boxes of folder frame `k`; false positives are drawn inside a
+    /// `width x height` image.
+    pub fn new(
+        frames: Vec<Vec<BBox>>,
+        width: f64,
+        height: f64,
+        params: SimulatedParams,
+    ) -> Result<Self> {
+        if !(0.0..=1.0).contains(&params.miss_rate)
+            || params.noise < 0.0
+            || params.false_positives < 0.0
+        {
+            return Err(Error::config(
+                "simulated detector: miss rate must be in [0, 1], noise and false positives >= 0",
+            ));
+        }
+        Ok(SimulatedDetector {
+            frames,
+            width,
+            height,
+            params,
+        })
+    }
+
+    /// The simulated detections of frame `k` (deterministic).
+    pub fn frame(&self, k: usize) -> Vec<Detection> {
+        let mut rng =
+            SplitMix::new(self.params.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut out = Vec::new();
+        let p = &self.params;
+        for b in self.frames.get(k).map(Vec::as_slice).unwrap_or(&[]) {
+            if rng.uniform() < p.miss_rate {
+                continue;
+            }
+            let [cx, cy, w, h] = b.cxcywh();
+            let nb = BBox::from_cxcywh(
+                cx + rng.normal() * p.noise * w,
+                cy + rng.normal() * p.noise * h,
+                (w * (1.0 + rng.normal() * p.noise)).max(1.0),
+                (h * (1.0 + rng.normal() * p.noise)).max(1.0),
+            );
+            out.push(Detection::new(nb, 0.5 + 0.5 * rng.uniform()));
+        }
+        if p.max_false_positives > 0 {
+            let per_slot = (p.false_positives / p.max_false_positives as f64).min(1.0);
+            for _ in 0..p.max_false_positives {
+                if rng.uniform() < per_slot {
+                    let w = 16.0 + rng.uniform() * 0.15 * self.width;
+                    let h = 16.0 + rng.uniform() * 0.25 * self.height;
+                    let x = rng.uniform() * (self.width - w).max(0.0);
+                    let y = rng.uniform() * (self.height - h).max(0.0);
+                    out.push(Detection::new(
+                        BBox::from_tlwh(x, y, w, h),
+                        0.3 + 0.3 * rng.uniform(),
+                    ));
+                }
+            }
+        }
+        out
+    }
+}
+
+impl DetectorSource for SimulatedDetector {
+    fn detect(&mut self, frame_index: usize, _image: &image::RgbImage) -> Result<Vec<Detection>> {
+        Ok(self.frame(frame_index))
+    }
+
+    fn needs_image(&self) -> bool {
+        false
+    }
+}
+
+/// SplitMix64: small, seedable, and the same on every platform.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn new(seed: u64) -> Self {
+        SplitMix(seed)
+    }
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn uniform(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Standard normal (Box-Muller).
+    fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simulated_is_deterministic_per_frame() {
+        let gt: Vec<Vec<BBox>> = (0..20)
+            .map(|k| vec![BBox::from_tlwh(10.0 + k as f64, 20.0, 30.0, 40.0)])
+            .collect();
+        let d =
+            SimulatedDetector::new(gt.clone(), 320.0, 240.0, SimulatedParams::default()).unwrap();
+        let a: Vec<_> = (0..20).map(|k| d.frame(k)).collect();
+        let b: Vec<_> = (0..20).rev().map(|k| d.frame(k)).collect();
+        for k in 0..20 {
+            assert_eq!(a[k], b[19 - k]);
+        }
+        // No noise, no misses, no false positives: the ground truth comes back.
+        let exact = SimulatedParams {
+            noise: 0.0,
+            miss_rate: 0.0,
+            false_positives: 0.0,
+            ..Default::default()
+        };
+        let d = SimulatedDetector::new(gt.clone(), 320.0, 240.0, exact).unwrap();
+        assert_eq!(d.frame(3)[0].bbox, gt[3][0]);
+        // Everything missed.
+        let all_missed = SimulatedParams {
+            miss_rate: 1.0,
+            false_positives: 0.0,
+            ..Default::default()
+        };
+        let d = SimulatedDetector::new(gt, 320.0, 240.0, all_missed).unwrap();
+        assert!((0..20).all(|k| d.frame(k).is_empty()));
+    }
+}

@@ -1,0 +1,668 @@
+//! The pipeline: frames from a source, a detector on the newest frame it can take, the engine answering
+//! every frame, under the virtual or the real clock.
+//!
+//! Each frame is decoded once and its pyramid built once; the engine, the corner detector and every
+//! track read that one pyramid (and the cached ones of earlier frames), and the detector thread gets the
+//! same decoded image behind an `Arc`. The frame loop never waits for the detector (except in
+//! `every-frame`, which is the point of that baseline): the detector's mailbox holds one frame (a newer
+//! offer replaces an older one) and its answers come back through a bounded channel polled every frame.
+
+use super::Mode;
+use super::clock::{Clock, DetectorSim, VirtualSchedule};
+use super::detectors::DetectorSource;
+use super::tracker::{Engine, LookbackParams};
+use crate::error::{Error, Result};
+use crate::flow::{GrayImage, Pyramid, rgb_to_gray};
+use crate::io::frames::load_rgb;
+use crate::types::{Detection, Track};
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::sync::mpsc::{RecvTimeoutError, TryRecvError, sync_channel};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// Pyramids of past frames, by frame index (`None` once evicted).
+pub trait PyramidHistory {
+    /// The pyramid of frame `k`, if still held.
+    fn get(&self, k: usize) -> Option<&Pyramid>;
+}
+
+/// A frame source for the virtual clock.
+pub trait FrameProvider: PyramidHistory {
+    /// Number of frames.
+    fn len(&self) -> usize;
+    /// Whether there are no frames.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Makes frame `k` available (decodes it and builds its pyramid, once).
+    fn load(&mut self, k: usize) -> Result<()>;
+    /// The decoded colour frame `k`, when the provider holds it.
+    fn image(&self, k: usize) -> Option<&image::RgbImage>;
+}
+
+/// One frame's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameOutput {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// Tracks reported for the frame.
+    pub tracks: Vec<Track>,
+    /// Frame read to output, milliseconds (modelled waits under the virtual clock).
+    pub latency_ms: f64,
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone, Default)]
+pub struct RunOutput {
+    /// One output per frame, in frame order.
+    pub frames: Vec<FrameOutput>,
+    /// Latency per frame (same order), milliseconds.
+    pub latency_ms: Vec<f64>,
+    /// Wall time of the run (virtual time under the virtual clock), seconds.
+    pub wall_seconds: f64,
+    /// Output rate, frames per second.
+    pub fps: f64,
+    /// Frames the detector answered, in order.
+    pub detector_frames: Vec<usize>,
+    /// Detector errors (`frame N: message`); the tracks coasted on motion through them.
+    pub detector_errors: Vec<String>,
+}
+
+/// Configuration of one run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Which tracker.
+    pub mode: Mode,
+    /// Every `(skip + 1)`-th frame is offered to the detector.
+    pub skip: u32,
+    /// Virtual or real time.
+    pub clock: Clock,
+    /// Tracker parameters (keep-alive, ROI growth, ...).
+    pub params: LookbackParams,
+    /// The source's frame rate (frames per second), for speeds.
+    pub frame_rate: f64,
+}
+
+impl RunConfig {
+    /// Defaults for `mode` at `skip` under `clock`, 30 fps.
+    pub fn new(mode: Mode, skip: u32, clock: Clock) -> Self {
+        let frame_rate = match clock {
+            Clock::Virtual { fps, .. } => fps,
+            Clock::Real { fps, .. } => fps.unwrap_or(30.0),
+        };
+        RunConfig {
+            mode,
+            skip,
+            clock,
+            params: LookbackParams::default(),
+            frame_rate,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let fps_ok = |f: f64| f.is_finite() && f > 0.0;
+        match self.clock {
+            Clock::Virtual { fps, detector_ms } => {
+                if !fps_ok(fps) {
+                    return Err(Error::config(format!(
+                        "virtual clock: fps must be positive, got {fps}"
+                    )));
+                }
+                if detector_ms.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
+                    return Err(Error::config(
+                        "virtual clock: detector time must be >= 0 ms",
+                    ));
+                }
+            }
+            Clock::Real { fps, detector_ms } => {
+                if fps.is_some_and(|f| !fps_ok(f)) {
+                    return Err(Error::config("real clock: --fps must be positive"));
+                }
+                if detector_ms.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
+                    return Err(Error::config("real clock: detector time must be >= 0 ms"));
+                }
+            }
+        }
+        if !fps_ok(self.frame_rate) {
+            return Err(Error::config("frame rate must be positive"));
+        }
+        Ok(())
+    }
+}
+
+fn pyramid_levels(p: &LookbackParams) -> usize {
+    p.lk.max_level
+}
+
+/// A folder of frames decoded on demand into a ring of pyramids (the streaming source of both clocks).
+pub struct FrameFolder {
+    paths: Vec<PathBuf>,
+    levels: usize,
+    ring: Vec<(Option<usize>, Pyramid)>,
+    gray: GrayImage,
+    keep_image: bool,
+    image: Option<(usize, image::RgbImage)>,
+}
+
+impl FrameFolder {
+    /// A source over `paths` keeping the pyramids of the last `history` frames.
+    pub fn new(paths: Vec<PathBuf>, levels: usize, history: usize, keep_image: bool) -> Self {
+        FrameFolder {
+            paths,
+            levels,
+            ring: (0..history.max(2))
+                .map(|_| (None, Pyramid::new()))
+                .collect(),
+            gray: GrayImage::default(),
+            keep_image,
+            image: None,
+        }
+    }
+
+    /// Builds frame `k`'s pyramid from an already decoded image.
+    fn ingest(&mut self, k: usize, rgb: &image::RgbImage) {
+        rgb_to_gray(rgb, &mut self.gray);
+        let n = self.ring.len();
+        let slot = &mut self.ring[k % n];
+        slot.1.build(&self.gray, self.levels);
+        slot.0 = Some(k);
+    }
+}
+
+impl PyramidHistory for FrameFolder {
+    fn get(&self, k: usize) -> Option<&Pyramid> {
+        let (idx, p) = &self.ring[k % self.ring.len()];
+        (*idx == Some(k)).then_some(p)
+    }
+}
+
+impl FrameProvider for FrameFolder {
+    fn len(&self) -> usize {
+        self.paths.len()
+    }
+    fn load(&mut self, k: usize) -> Result<()> {
+        let rgb = load_rgb(&self.paths[k])?;
+        self.ingest(k, &rgb);
+        if self.keep_image {
+            self.image = Some((k, rgb));
+        }
+        Ok(())
+    }
+    fn image(&self, k: usize) -> Option<&image::RgbImage> {
+        self.image
+            .as_ref()
+            .filter(|(i, _)| *i == k)
+            .map(|(_, im)| im)
+    }
+}
+
+/// Every frame of a sequence decoded once and its pyramid built once, with the detector's answer for every
+/// frame: a sweep runs all its modes and skips from this (the virtual clock only decides when each
+/// answer may be seen).
+pub struct PreparedFrames {
+    pyramids: Vec<Pyramid>,
+    detections: Arc<Vec<Vec<Detection>>>,
+}
+
+impl PreparedFrames {
+    /// Decodes `paths` (in parallel) and runs `detector` on every frame.
+    pub fn new(
+        paths: &[PathBuf],
+        levels: usize,
+        detector: &mut dyn DetectorSource,
+    ) -> Result<Self> {
+        let needs_image = detector.needs_image();
+        let decoded: Vec<Result<(Pyramid, Option<image::RgbImage>)>> = paths
+            .par_iter()
+            .map(|p| {
+                let rgb = load_rgb(p)?;
+                let mut gray = GrayImage::default();
+                rgb_to_gray(&rgb, &mut gray);
+                let mut pyr = Pyramid::new();
+                pyr.build(&gray, levels);
+                Ok((pyr, needs_image.then_some(rgb)))
+            })
+            .collect();
+        let mut pyramids = Vec::with_capacity(paths.len());
+        let mut detections = Vec::with_capacity(paths.len());
+        let empty = image::RgbImage::new(0, 0);
+        for (k, d) in decoded.into_iter().enumerate() {
+            let (pyr, rgb) = d?;
+            detections.push(detector.detect(k, rgb.as_ref().unwrap_or(&empty))?);
+            pyramids.push(pyr);
+        }
+        Ok(PreparedFrames {
+            pyramids,
+            detections: Arc::new(detections),
+        })
+    }
+
+    /// A detector that answers from the prepared detections.
+    pub fn detector(&self) -> Box<dyn DetectorSource> {
+        Box::new(Cached(self.detections.clone()))
+    }
+
+    /// The detector's answer for every frame.
+    pub fn detections(&self) -> &[Vec<Detection>] {
+        &self.detections
+    }
+}
+
+impl PyramidHistory for PreparedFrames {
+    fn get(&self, k: usize) -> Option<&Pyramid> {
+        self.pyramids.get(k)
+    }
+}
+
+impl FrameProvider for PreparedFrames {
+    fn len(&self) -> usize {
+        self.pyramids.len()
+    }
+    fn load(&mut self, _k: usize) -> Result<()> {
+        Ok(())
+    }
+    fn image(&self, _k: usize) -> Option<&image::RgbImage> {
+        None
+    }
+}
+
+struct Cached(Arc<Vec<Vec<Detection>>>);
+
+impl DetectorSource for Cached {
+    fn detect(&mut self, frame_index: usize, _image: &image::RgbImage) -> Result<Vec<Detection>> {
+        Ok(self.0.get(frame_index).cloned().unwrap_or_default())
+    }
+    fn needs_image(&self) -> bool {
+        false
+    }
+}
+
+/// Runs one configuration over a folder of frames, under the clock `cfg.clock` says.
+pub fn run(
+    frames: &[PathBuf],
+    detector: Box<dyn DetectorSource>,
+    cfg: &RunConfig,
+) -> Result<RunOutput> {
+    cfg.validate()?;
+    match cfg.clock {
+        Clock::Virtual { .. } => {
+            let history = Engine::history_frames(cfg.mode, cfg.skip);
+            let mut src = FrameFolder::new(
+                frames.to_vec(),
+                pyramid_levels(&cfg.params),
+                history,
+                detector.needs_image(),
+            );
+            let mut detector = detector;
+            run_virtual(&mut src, detector.as_mut(), cfg)
+        }
+        Clock::Real { .. } => run_real(frames, detector, cfg),
+    }
+}
+
+fn detector_seconds_virtual(cfg: &RunConfig, fps: f64) -> f64 {
+    match cfg.clock {
+        Clock::Virtual {
+            detector_ms: Some(ms),
+            ..
+        } => ms / 1000.0,
+        _ => (cfg.skip as f64 + 1.0) / fps,
+    }
+}
+
+/// The virtual clock: deterministic, single-threaded; the same inputs give the same outputs bit for bit.
+pub fn run_virtual(
+    frames: &mut dyn FrameProvider,
+    detector: &mut dyn DetectorSource,
+    cfg: &RunConfig,
+) -> Result<RunOutput> {
+    cfg.validate()?;
+    let fps = match cfg.clock {
+        Clock::Virtual { fps, .. } => fps,
+        Clock::Real { .. } => return Err(Error::config("run_virtual needs Clock::Virtual")),
+    };
+    let sched = VirtualSchedule::new(fps, detector_seconds_virtual(cfg, fps));
+    let d = sched.detector_seconds();
+    let n = frames.len();
+    let mut engine = Engine::new(cfg.mode, cfg.params.clone(), cfg.frame_rate);
+    let mut out = RunOutput::default();
+    let mut emitted = Vec::new();
+    let mut read_time = vec![0.0f64; n];
+    let mut out_times: Vec<f64> = Vec::with_capacity(n);
+    let empty = image::RgbImage::new(0, 0);
+    let mut call =
+        |frames: &dyn FrameProvider, k: usize, out: &mut RunOutput| -> Option<Vec<Detection>> {
+            let img = frames.image(k).unwrap_or(&empty);
+            match detector.detect(k, img) {
+                Ok(v) => Some(v),
+                Err(e) => {
+                    out.detector_errors.push(format!("frame {k}: {e}"));
+                    None
+                }
+            }
+        };
+    let push = |emitted: &mut Vec<(usize, Vec<Track>)>,
+                at: f64,
+                read_time: &[f64],
+                out: &mut RunOutput,
+                out_times: &mut Vec<f64>| {
+        for (f, tracks) in emitted.drain(..) {
+            let lat = ((at - read_time[f]) * 1000.0).max(0.0);
+            out.frames.push(FrameOutput {
+                frame: f,
+                tracks,
+                latency_ms: lat,
+            });
+            out_times.push(at);
+        }
+    };
+
+    if cfg.mode == Mode::EveryFrame {
+        // Reads the next frame only when the last one is answered.
+        let mut free_at = 0.0f64;
+        for k in 0..n {
+            let t = sched.read_time(k).max(free_at);
+            read_time[k] = t;
+            frames.load(k)?;
+            engine.begin_frame(k, frames);
+            engine.detector_frame(k);
+            if let Some(dets) = call(frames, k, &mut out) {
+                engine.apply_detections(k, &dets, frames);
+            }
+            out.detector_frames.push(k);
+            free_at = t + d;
+            engine.end_frame(k, frames, &mut emitted);
+            push(&mut emitted, free_at, &read_time, &mut out, &mut out_times);
+        }
+    } else {
+        let stride = cfg.skip as usize + 1;
+        let mut sim = DetectorSim::new(d);
+        let mut jobs: Vec<(usize, Option<Vec<Detection>>)> = Vec::new();
+        let (mut fin, mut started) = (Vec::new(), Vec::new());
+        for k in 0..n {
+            let t = sched.read_time(k);
+            read_time[k] = t;
+            frames.load(k)?;
+            engine.begin_frame(k, frames);
+            fin.clear();
+            sim.poll(t, &mut fin, &mut started);
+            for &(j, _) in &fin {
+                deliver(&mut engine, &mut jobs, j, frames, &mut out);
+            }
+            if k % stride == 0 {
+                let res = call(frames, k, &mut out);
+                sim.offer(k, t);
+                jobs.push((k, res));
+                engine.detector_frame(k);
+            }
+            engine.end_frame(k, frames, &mut emitted);
+            push(&mut emitted, t, &read_time, &mut out, &mut out_times);
+        }
+        // Frames still waiting for an answer (interp-delayed) get it when the detector finishes.
+        while engine.waiting() && sim.busy() {
+            fin.clear();
+            sim.drain(&mut fin, &mut started);
+            for &(j, done) in &fin {
+                deliver(&mut engine, &mut jobs, j, frames, &mut out);
+                if let Some(last) = n.checked_sub(1) {
+                    engine.end_frame(last, frames, &mut emitted);
+                }
+                push(&mut emitted, done, &read_time, &mut out, &mut out_times);
+            }
+        }
+        let end = out_times.last().copied().unwrap_or(0.0);
+        engine.finish(frames, &mut emitted);
+        push(&mut emitted, end, &read_time, &mut out, &mut out_times);
+    }
+    finish_output(&mut out, &out_times, fps);
+    Ok(out)
+}
+
+/// Hands the answer for frame `j` (if the detector produced one) to the engine; offers the detector never
+/// took (replaced by newer ones) are dropped.
+fn deliver(
+    engine: &mut Engine,
+    jobs: &mut Vec<(usize, Option<Vec<Detection>>)>,
+    j: usize,
+    hist: &dyn PyramidHistory,
+    out: &mut RunOutput,
+) {
+    jobs.retain(|(f, _)| *f >= j);
+    if let Some(pos) = jobs.iter().position(|(f, _)| *f == j) {
+        let (_, res) = jobs.remove(pos);
+        out.detector_frames.push(j);
+        if let Some(dets) = res {
+            engine.apply_detections(j, &dets, hist);
+        }
+    }
+}
+
+fn finish_output(out: &mut RunOutput, out_times: &[f64], fps: f64) {
+    out.frames.sort_by_key(|f| f.frame);
+    out.latency_ms = out.frames.iter().map(|f| f.latency_ms).collect();
+    let n = out.frames.len();
+    let first = out_times.first().copied().unwrap_or(0.0);
+    let last = out_times.last().copied().unwrap_or(0.0);
+    out.wall_seconds = last;
+    out.fps = if n > 1 && last > first {
+        (n - 1) as f64 / (last - first)
+    } else {
+        fps
+    };
+}
+
+/// A one-frame mailbox: `put` replaces what is waiting (the detector always takes the newest frame),
+/// `take` blocks until a frame or `close`.
+struct LatestSlot<T> {
+    state: Mutex<(Option<T>, bool)>,
+    ready: Condvar,
+}
+
+impl<T> LatestSlot<T> {
+    fn new() -> Self {
+        LatestSlot {
+            state: Mutex::new((None, false)),
+            ready: Condvar::new(),
+        }
+    }
+    fn put(&self, v: T) {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        s.0 = Some(v);
+        self.ready.notify_one();
+    }
+    fn take(&self) -> Option<T> {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(v) = s.0.take() {
+                return Some(v);
+            }
+            if s.1 {
+                return None;
+            }
+            s = self.ready.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+    fn close(&self) {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        s.1 = true;
+        s.0 = None;
+        self.ready.notify_all();
+    }
+}
+
+struct Job {
+    frame: usize,
+    image: Option<Arc<image::RgbImage>>,
+}
+
+type Answer = (usize, Result<Vec<Detection>>);
+
+/// Real time: a detector thread and the frame loop. Frames are paced at `fps` when the clock says so;
+/// latency is measured from the moment a frame is read to the moment its output is ready.
+pub fn run_real(
+    frames: &[PathBuf],
+    detector: Box<dyn DetectorSource>,
+    cfg: &RunConfig,
+) -> Result<RunOutput> {
+    cfg.validate()?;
+    let (pace, pad_ms) = match cfg.clock {
+        Clock::Real { fps, detector_ms } => (fps, detector_ms),
+        Clock::Virtual { .. } => return Err(Error::config("run_real needs Clock::Real")),
+    };
+    let needs_image = detector.needs_image();
+    let history = Engine::history_frames(cfg.mode, cfg.skip).max(16);
+    let mut src = FrameFolder::new(frames.to_vec(), pyramid_levels(&cfg.params), history, false);
+    let mut engine = Engine::new(cfg.mode, cfg.params.clone(), cfg.frame_rate);
+    let slot = Arc::new(LatestSlot::<Job>::new());
+    let (tx, rx) = sync_channel::<Answer>(4);
+    let worker = {
+        let slot = slot.clone();
+        let mut detector = detector;
+        std::thread::Builder::new()
+            .name("kestrel-detector".into())
+            .spawn(move || {
+                let empty = image::RgbImage::new(0, 0);
+                while let Some(job) = slot.take() {
+                    let t0 = Instant::now();
+                    let img = job.image.as_deref().unwrap_or(&empty);
+                    let res = detector.detect(job.frame, img);
+                    if let Some(ms) = pad_ms {
+                        let target = t0 + Duration::from_secs_f64(ms / 1000.0);
+                        let now = Instant::now();
+                        if target > now {
+                            std::thread::sleep(target - now);
+                        }
+                    }
+                    if tx.send((job.frame, res)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| Error::Other(format!("cannot start the detector thread: {e}")))?
+    };
+
+    let n = frames.len();
+    let stride = cfg.skip as usize + 1;
+    let mut out = RunOutput::default();
+    let mut emitted = Vec::new();
+    let mut read_at: Vec<Option<Instant>> = vec![None; n];
+    let mut out_times: Vec<f64> = Vec::with_capacity(n);
+    let mut worker_gone = false;
+    let start = Instant::now();
+    let handle = |a: Answer, engine: &mut Engine, src: &FrameFolder, out: &mut RunOutput| {
+        let (j, res) = a;
+        out.detector_frames.push(j);
+        match res {
+            Ok(dets) => engine.apply_detections(j, &dets, src),
+            Err(e) => out.detector_errors.push(format!("frame {j}: {e}")),
+        }
+    };
+    let emit = |emitted: &mut Vec<(usize, Vec<Track>)>,
+                read_at: &[Option<Instant>],
+                out: &mut RunOutput,
+                out_times: &mut Vec<f64>| {
+        let now = Instant::now();
+        for (f, tracks) in emitted.drain(..) {
+            let lat = read_at[f].map_or(0.0, |r| (now - r).as_secs_f64() * 1000.0);
+            out.frames.push(FrameOutput {
+                frame: f,
+                tracks,
+                latency_ms: lat,
+            });
+            out_times.push((now - start).as_secs_f64());
+        }
+    };
+    let mut result = Ok(());
+    for k in 0..n {
+        if let Some(fps) = pace {
+            let target = start + Duration::from_secs_f64(k as f64 / fps);
+            let now = Instant::now();
+            if target > now {
+                std::thread::sleep(target - now);
+            }
+        }
+        read_at[k] = Some(Instant::now());
+        let rgb = match load_rgb(&frames[k]) {
+            Ok(r) => r,
+            Err(e) => {
+                result = Err(e);
+                break;
+            }
+        };
+        src.ingest(k, &rgb);
+        engine.begin_frame(k, &src);
+        let offer = cfg.mode == Mode::EveryFrame || k % stride == 0;
+        let image = (offer && needs_image).then(|| Arc::new(rgb));
+        if offer && !worker_gone {
+            slot.put(Job { frame: k, image });
+            engine.detector_frame(k);
+        }
+        if cfg.mode == Mode::EveryFrame && !worker_gone {
+            // The detect-every-frame pipeline waits for this frame's answer.
+            loop {
+                match rx.recv() {
+                    Ok(a) => {
+                        let j = a.0;
+                        handle(a, &mut engine, &src, &mut out);
+                        if j >= k {
+                            break;
+                        }
+                    }
+                    Err(_) => {
+                        worker_gone = true;
+                        out.detector_errors.push("detector thread stopped".into());
+                        break;
+                    }
+                }
+            }
+        } else {
+            loop {
+                match rx.try_recv() {
+                    Ok(a) => handle(a, &mut engine, &src, &mut out),
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => {
+                        if !worker_gone {
+                            worker_gone = true;
+                            out.detector_errors.push("detector thread stopped".into());
+                        }
+                        break;
+                    }
+                }
+            }
+        }
+        engine.end_frame(k, &src, &mut emitted);
+        emit(&mut emitted, &read_at, &mut out, &mut out_times);
+    }
+    // Frames still waiting for an answer (interp-delayed) get the detector's last answers.
+    let last = n.checked_sub(1);
+    while engine.waiting() && !worker_gone && result.is_ok() {
+        match rx.recv_timeout(Duration::from_secs(30)) {
+            Ok(a) => {
+                handle(a, &mut engine, &src, &mut out);
+                if let Some(l) = last {
+                    engine.end_frame(l, &src, &mut emitted);
+                }
+                emit(&mut emitted, &read_at, &mut out, &mut out_times);
+            }
+            Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    slot.close();
+    drop(rx);
+    if worker.join().is_err() {
+        out.detector_errors.push("detector thread panicked".into());
+    }
+    result?;
+    engine.finish(&src, &mut emitted);
+    emit(&mut emitted, &read_at, &mut out, &mut out_times);
+    out.wall_seconds = start.elapsed().as_secs_f64();
+    finish_output(&mut out, &out_times, pace.unwrap_or(cfg.frame_rate));
+    out.wall_seconds = start.elapsed().as_secs_f64();
+    out.fps = if out.wall_seconds > 0.0 {
+        out.frames.len() as f64 / out.wall_seconds
+    } else {
+        0.0
+    };
+    Ok(out)
+}

@@ -1,0 +1,214 @@
+//! `lookback-plus`: kestrel's improved look-back tracker.
+//!
+//! It keeps look-back's latency (no re-tracking through cached frames: every answer is still marched by
+//! motion summed while the detector worked) and changes what the motion is made of:
+//!
+//! - **Re-lock at every answer** ([`PlusParams::relock_every_answer`]): the published tracker selects
+//!   points against a fresh box only once (L -> T) and then trusts a single centroid point. Here every
+//!   track keeps a set of points, snapshotted at every frame handed to the detector; when that frame's
+//!   answer arrives, the points that lay inside the fresh box in that frame carry it to the present. The
+//!   set is then refilled with corners inside the new box.
+//! - **Robust motion** ([`PlusParams::median`]): the component-wise median of the point displacements
+//!   instead of the mean, so background points caught in the ROI and points that slipped do not drag the
+//!   box.
+//! - **Forward-backward check** ([`PlusParams::fb_threshold`]): a point is dropped when tracking it back
+//!   does not return to where it started.
+//!
+//! Each of these can be switched off to measure it (`docs/lookback.md` lists what helped and what did not).
+
+use super::pipeline::PyramidHistory;
+use super::tracker::{Engine, LbTrack, Phase, roi_corners};
+use crate::flow::{CornerParams, LkParams, Point2, Pyramid, track_points};
+use crate::geometry::BBox;
+
+/// Settings of `lookback-plus` (defaults: the configuration that measured best).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlusParams {
+    /// Points kept per track.
+    pub points: usize,
+    /// Forward-backward error limit in pixels (`None`: no check).
+    pub fb_threshold: Option<f32>,
+    /// Median instead of mean displacement.
+    pub median: bool,
+    /// Select points against every fresh box (false: only once, as the published L -> T hand-over).
+    pub relock_every_answer: bool,
+    /// New points are picked inside the box scaled by this factor (keeps them off the background).
+    pub seed_shrink: f64,
+    /// Fewer followed points than this: fall back to the summed motion log.
+    pub min_points: usize,
+    /// Refill the point set during coasting when fewer than this fraction of the points are left.
+    pub refill_fraction: f64,
+}
+
+impl Default for PlusParams {
+    fn default() -> Self {
+        PlusParams {
+            points: 30,
+            fb_threshold: None,
+            median: true,
+            relock_every_answer: true,
+            seed_shrink: 0.8,
+            min_points: 3,
+            refill_fraction: 0.0,
+        }
+    }
+}
+
+fn lk_params(e: &Engine) -> LkParams {
+    LkParams {
+        fb_threshold: e.p.plus.fb_threshold,
+        ..e.p.lk.clone()
+    }
+}
+
+/// Middle value of `v` (reorders it); mean of the two middle values for an even count.
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_unstable_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+fn central(v: &mut [f64], use_median: bool) -> f64 {
+    if use_median {
+        median(v)
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// Per-frame motion: every track's followed points from `prev` to `next`, robust displacement.
+pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
+    let lk = lk_params(e);
+    let pp = e.p.plus.clone();
+    let s = &mut e.s;
+    for tr in &mut e.tracks {
+        s.pts.clear();
+        s.pts.extend(
+            tr.points
+                .iter()
+                .zip(&tr.ok)
+                .filter(|(_, ok)| **ok)
+                .map(|(p, _)| *p),
+        );
+        if s.pts.is_empty() {
+            tr.moved((0.0, 0.0));
+            continue;
+        }
+        track_points(prev, next, &s.pts, &lk, &mut s.lk, &mut s.res);
+        s.dx.clear();
+        s.dy.clear();
+        let mut r = s.res.iter();
+        for (p, ok) in tr.points.iter_mut().zip(tr.ok.iter_mut()) {
+            if !*ok {
+                continue;
+            }
+            let res = r.next().expect("one result per point");
+            if res.found {
+                s.dx.push((res.point.x - p.x) as f64);
+                s.dy.push((res.point.y - p.y) as f64);
+                *p = res.point;
+            } else {
+                *ok = false;
+            }
+        }
+        let d = if s.dx.len() >= pp.min_points.min(tr.points.len()).max(1) {
+            (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median))
+        } else {
+            (0.0, 0.0)
+        };
+        tr.moved(d);
+    }
+    if e.p.plus.refill_fraction > 0.0 {
+        for i in 0..e.tracks.len() {
+            let alive = e.tracks[i].ok.iter().filter(|o| **o).count();
+            if (alive as f64) < e.p.plus.refill_fraction * e.p.plus.points as f64
+                && e.tracks[i].phase == Phase::Tracking
+            {
+                let mut tr = std::mem::replace(&mut e.tracks[i], LbTrack::placeholder());
+                refill(e, &mut tr, next);
+                e.tracks[i] = tr;
+            }
+        }
+    }
+}
+
+/// Adds corners inside the track's box (shrunk by `seed_shrink`) in `pyr` until it has `points` points.
+fn refill(e: &mut Engine, tr: &mut LbTrack, pyr: &Pyramid) {
+    let want = e.p.plus.points.saturating_sub(tr.points.len());
+    if want == 0 {
+        return;
+    }
+    let roi = tr.bbox.scaled(e.p.plus.seed_shrink);
+    let params = CornerParams {
+        max_corners: want,
+        ..e.p.corners.clone()
+    };
+    roi_corners(pyr.base(), &params, &roi, &mut e.s);
+    tr.points.extend_from_slice(&e.s.corners);
+    tr.ok.resize(tr.points.len(), true);
+}
+
+/// A matched answer for frame `j` applied at frame `t`.
+pub(crate) fn matched(
+    e: &mut Engine,
+    ti: usize,
+    det: BBox,
+    j: usize,
+    t: usize,
+    hist: &dyn PyramidHistory,
+) {
+    let now = e.now;
+    let pp = e.p.plus.clone();
+    let mut tr = std::mem::replace(&mut e.tracks[ti], LbTrack::placeholder());
+    let c_j = tr.cum_at(j, now);
+    let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
+    let relock = pp.relock_every_answer || tr.phase != Phase::Tracking;
+    if !relock {
+        tr.bbox = det.translated(precalc.0, precalc.1);
+        e.tracks[ti] = tr;
+        return;
+    }
+    // Points that lay inside the fresh box in frame j, and where they are now.
+    e.s.dx.clear();
+    e.s.dy.clear();
+    e.s.pts.clear();
+    if let Some(snap) = tr.snaps.iter().find(|s| s.frame == j) {
+        for ((p0, p), ok) in snap.points.iter().zip(&tr.points).zip(&tr.ok) {
+            if *ok && det.contains(p0.x as f64, p0.y as f64) {
+                e.s.dx.push((p.x - p0.x) as f64);
+                e.s.dy.push((p.y - p0.y) as f64);
+                e.s.pts.push(*p);
+            }
+        }
+    }
+    let d = if e.s.dx.len() >= pp.min_points {
+        (
+            central(&mut e.s.dx, pp.median),
+            central(&mut e.s.dy, pp.median),
+        )
+    } else {
+        precalc
+    };
+    tr.bbox = det.translated(d.0, d.1);
+    tr.phase = Phase::Tracking;
+    // The new point set: the selected points still inside the new box, topped up with fresh corners.
+    let kept: Vec<Point2> =
+        e.s.pts
+            .iter()
+            .copied()
+            .filter(|p| tr.bbox.contains(p.x as f64, p.y as f64))
+            .collect();
+    tr.points.clear();
+    tr.points.extend(kept);
+    tr.ok.clear();
+    tr.ok.resize(tr.points.len(), true);
+    tr.snaps.clear();
+    if let Some(pyr) = hist.get(t) {
+        refill(e, &mut tr, pyr);
+    }
+    e.tracks[ti] = tr;
+}

@@ -1,0 +1,248 @@
+//! Mode transitions of the look-back engine on hand-made sequences: a textured box moving at a constant
+//! speed over a flat background, detections given by hand, the clock replayed by hand (skip 2: the answer
+//! for frame j is applied at frame j + 3, the detector takes frames 0, 3, 6, ...).
+
+// Frame-indexed loops mirror the frame numbers the assertions talk about.
+#![allow(clippy::needless_range_loop, clippy::type_complexity)]
+
+use kestrel::BBox;
+use kestrel::flow::{GrayImage, Pyramid};
+use kestrel::lookback::{Engine, LookbackParams, Mode, Phase, PyramidHistory};
+use kestrel::types::{Detection, Track};
+
+const W: usize = 240;
+const H: usize = 160;
+
+/// The object's box in frame k: 40 x 30 at (40 + 3k, 50 + k).
+fn gt(k: usize) -> BBox {
+    BBox::from_tlwh(40.0 + 3.0 * k as f64, 50.0 + k as f64, 40.0, 30.0)
+}
+
+/// A second object moving left: 30 x 30 at (180 - 2k, 120).
+fn gt2(k: usize) -> BBox {
+    BBox::from_tlwh(180.0 - 2.0 * k as f64, 120.0, 30.0, 30.0)
+}
+
+/// Deterministic texture: 4x4 blocks of hashed intensities (strong, unambiguous corners).
+fn texture(u: usize, v: usize, salt: u32) -> u8 {
+    let mut h =
+        (u as u32 / 4).wrapping_mul(73_856_093) ^ (v as u32 / 4).wrapping_mul(19_349_663) ^ salt;
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    40 + (h % 180) as u8
+}
+
+fn render(k: usize, objects: &[(BBox, u32)], flat: bool) -> GrayImage {
+    let mut img = GrayImage::filled(W, H, 20);
+    if flat {
+        return img;
+    }
+    for (b, salt) in objects {
+        let (x0, y0) = (b.x1 as usize, b.y1 as usize);
+        for v in 0..b.height() as usize {
+            for u in 0..b.width() as usize {
+                let (x, y) = (x0 + u, y0 + v);
+                if x < W && y < H {
+                    img.data[y * W + x] = texture(u, v, *salt);
+                }
+            }
+        }
+    }
+    let _ = k;
+    img
+}
+
+struct Frames(Vec<Pyramid>);
+
+impl PyramidHistory for Frames {
+    fn get(&self, k: usize) -> Option<&Pyramid> {
+        self.0.get(k)
+    }
+}
+
+fn frames(n: usize, two: bool, flat: bool) -> Frames {
+    Frames(
+        (0..n)
+            .map(|k| {
+                let mut objs = vec![(gt(k), 1u32)];
+                if two {
+                    objs.push((gt2(k), 2u32));
+                }
+                let mut p = Pyramid::new();
+                p.build(&render(k, &objs, flat), 3);
+                p
+            })
+            .collect(),
+    )
+}
+
+/// Replays skip `skip` by hand: the detector takes frames 0, s+1, ...; frame j's answer (from `dets`) is
+/// applied at frame j + s + 1. Returns the output of every frame and the phases after each frame.
+fn replay(
+    mode: Mode,
+    skip: usize,
+    fr: &Frames,
+    dets: &dyn Fn(usize) -> Vec<Detection>,
+) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
+    let n = fr.0.len();
+    let mut e = Engine::new(mode, LookbackParams::default(), 30.0);
+    let mut outs = vec![Vec::new(); n];
+    let mut phases = Vec::new();
+    let mut emitted = Vec::new();
+    let stride = skip + 1;
+    for k in 0..n {
+        e.begin_frame(k, fr);
+        if k >= stride && (k - stride) % stride == 0 {
+            let j = k - stride;
+            e.apply_detections(j, &dets(j), fr);
+        }
+        if k % stride == 0 {
+            e.detector_frame(k);
+        }
+        e.end_frame(k, fr, &mut emitted);
+        for (f, t) in emitted.drain(..) {
+            outs[f] = t;
+        }
+        phases.push(e.phases());
+    }
+    (outs, phases)
+}
+
+fn det(b: BBox) -> Detection {
+    Detection::new(b, 0.9)
+}
+
+fn assert_close(a: &BBox, b: &BBox, tol: f64, what: &str) {
+    let d = [a.x1 - b.x1, a.y1 - b.y1, a.x2 - b.x2, a.y2 - b.y2];
+    assert!(
+        d.iter().all(|v| v.abs() <= tol),
+        "{what}: {a:?} vs {b:?} (tolerance {tol})"
+    );
+}
+
+#[test]
+fn lookback_u_l_t_and_constant_speed_marched_exactly() {
+    let fr = frames(30, false, false);
+    let (outs, phases) = replay(Mode::Lookback, 2, &fr, &|j| vec![det(gt(j))]);
+    // U: frames 0..2 were sent to the detector but nothing is known yet.
+    for k in 0..3 {
+        assert!(
+            outs[k].is_empty(),
+            "frame {k}: no track before the first answer"
+        );
+    }
+    // L: the stale box of frame 0 arrives at frame 3, shown where it was.
+    assert_eq!(phases[3], vec![(1, Phase::Locking)]);
+    assert_eq!(outs[3][0].bbox, gt(0));
+    // The answer for frame 3 arrives at 6: points inside the fresh box in frame 3 march it to frame 6 -> T.
+    assert_eq!(phases[6], vec![(1, Phase::Tracking)]);
+    assert_close(&outs[6][0].bbox, &gt(6), 0.05, "frame 6 (L -> T hand-over)");
+    // T: the centroid carries the box between answers, and each answer is marched by the
+    // pre-calculated motion (one vector addition): exact at every frame for constant motion.
+    for k in 6..30 {
+        assert_eq!(outs[k].len(), 1);
+        assert_eq!(outs[k][0].id, 1, "frame {k}: one identity");
+        assert_close(&outs[k][0].bbox, &gt(k), 0.05, &format!("frame {k}"));
+    }
+    assert!(phases[29].iter().all(|(_, p)| *p == Phase::Tracking));
+}
+
+#[test]
+fn lookback_plus_marches_constant_speed_exactly() {
+    let fr = frames(30, false, false);
+    let (outs, _) = replay(Mode::LookbackPlus, 2, &fr, &|j| vec![det(gt(j))]);
+    for k in 6..30 {
+        assert_close(&outs[k][0].bbox, &gt(k), 0.05, &format!("frame {k}"));
+    }
+}
+
+#[test]
+fn motion_off_shows_stale_boxes() {
+    let fr = frames(20, false, false);
+    let (outs, _) = replay(Mode::MotionOff, 2, &fr, &|j| vec![det(gt(j))]);
+    for k in 3..20 {
+        let j = (k / 3 - 1) * 3; // the last answer applied
+        assert_eq!(outs[k][0].bbox, gt(j), "frame {k}");
+    }
+}
+
+#[test]
+fn every_frame_shows_each_frames_detection() {
+    let fr = frames(10, false, false);
+    let mut e = Engine::new(Mode::EveryFrame, LookbackParams::default(), 30.0);
+    let mut out = Vec::new();
+    for k in 0..10 {
+        e.begin_frame(k, &fr);
+        e.detector_frame(k);
+        e.apply_detections(k, &[det(gt(k))], &fr);
+        e.end_frame(k, &fr, &mut out);
+    }
+    for (k, (f, t)) in out.iter().enumerate() {
+        assert_eq!(*f, k);
+        assert_eq!(t[0].bbox, gt(k));
+        assert_eq!(t[0].id, 1);
+    }
+}
+
+#[test]
+fn miss_keeps_track_alive_for_keep_alive_frames_then_ends_it() {
+    let fr = frames(40, false, false);
+    // Answers for frames 0, 3, 6 hold the object; from frame 9 on the detector misses it.
+    let (outs, _) = replay(Mode::Lookback, 2, &fr, &|j| {
+        if j <= 6 { vec![det(gt(j))] } else { vec![] }
+    });
+    // Last match: the answer for frame 6, applied at frame 9. Alive while frames since <= 10.
+    for k in 9..=19 {
+        assert_eq!(outs[k].len(), 1, "frame {k}: kept alive");
+        assert_eq!(outs[k][0].time_since_update as usize, k - 9);
+        // Coasting on motion, still on the object.
+        assert_close(
+            &outs[k][0].bbox,
+            &gt(k),
+            0.25,
+            &format!("coasting frame {k}"),
+        );
+    }
+    for k in 20..40 {
+        assert!(outs[k].is_empty(), "frame {k}: ended (F)");
+    }
+}
+
+#[test]
+fn iou_association_keeps_ids_and_starts_new_ones() {
+    let fr = frames(30, true, false);
+    // The second object is only detected from frame 9 on.
+    let (outs, _) = replay(Mode::Lookback, 2, &fr, &|j| {
+        let mut v = vec![det(gt(j))];
+        if j >= 9 {
+            v.push(det(gt2(j)));
+        }
+        v
+    });
+    assert_eq!(outs[11].len(), 1);
+    assert_eq!(
+        outs[12].len(),
+        2,
+        "second object born when its first answer arrives"
+    );
+    for k in 12..30 {
+        let a = outs[k].iter().find(|t| t.id == 1).expect("id 1 kept");
+        let b = outs[k].iter().find(|t| t.id == 2).expect("new id 2");
+        assert!(a.bbox.iou(&gt(k), Default::default()) > 0.9, "frame {k}");
+        if k >= 15 {
+            assert_close(&b.bbox, &gt2(k), 0.05, &format!("second object frame {k}"));
+        }
+    }
+}
+
+#[test]
+fn no_corners_leaves_track_untracked_with_its_box() {
+    let fr = frames(12, false, true);
+    let (outs, phases) = replay(Mode::Lookback, 2, &fr, &|j| vec![det(gt(j))]);
+    assert_eq!(phases[3], vec![(1, Phase::Untracked)]);
+    assert_eq!(outs[4][0].bbox, gt(0), "U: the stale box is shown unmoved");
+    // The next answer re-locks (still no corners on a flat image): the fresh box, unmoved.
+    assert_eq!(phases[6], vec![(1, Phase::Untracked)]);
+    assert_eq!(outs[7][0].bbox, gt(3));
+}
