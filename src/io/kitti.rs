@@ -90,6 +90,31 @@ pub struct KittiRow {
 }
 
 impl KittiRow {
+    /// A 2D tracking result row: KITTI's "unknown" values for everything 3D (`alpha` -10, dimensions -1,
+    /// location -1000, `rotation_y` -10, as its DontCare rows), truncation and occlusion 0.
+    ///
+    /// ```
+    /// use kestrel::io::kitti::KittiRow;
+    /// use kestrel::BBox;
+    /// let r = KittiRow::from_2d(0, 3, "Car", BBox::new(10.0, 20.0, 110.0, 80.0), 0.9);
+    /// assert_eq!((r.dims, r.location, r.score), ([-1.0; 3], [-1000.0; 3], Some(0.9)));
+    /// ```
+    pub fn from_2d(frame: u32, id: i64, class: &str, bbox: BBox, score: f64) -> KittiRow {
+        KittiRow {
+            frame,
+            id,
+            class: class.to_string(),
+            truncated: 0.0,
+            occluded: 0,
+            alpha: -10.0,
+            bbox,
+            dims: [-1.0; 3],
+            location: [-1000.0; 3],
+            rotation_y: -10.0,
+            score: Some(score),
+        }
+    }
+
     /// Whether this row marks a `DontCare` region.
     pub fn is_dont_care(&self) -> bool {
         self.class.eq_ignore_ascii_case("DontCare")
