@@ -1,0 +1,138 @@
+//! Optional backend: onnxruntime through the `ort` crate, loaded at run time (`load-dynamic`).
+//!
+//! The library is the `libonnxruntime.so` a user already has: the one in the PyPI `onnxruntime` wheel
+//! (`site-packages/onnxruntime/capi/libonnxruntime.so.1.*`), a system package, or a GPU build. Its path comes
+//! from `ORT_DYLIB_PATH`; nothing is ever downloaded. `ort` 2.0.0-rc.15 built without its `api-*` features
+//! needs ONNX Runtime 1.17 or newer (C API version 17); newer libraries are accepted.
+//!
+//! Sessions mirror the reference scripts: full graph optimisation, sequential execution, `threads` intra-op
+//! threads and one inter-op thread.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::TensorRef;
+
+use super::{InferenceBackend, InputShape};
+use crate::{Error, Result};
+
+static ENV: OnceLock<std::result::Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// The `ORT_DYLIB_PATH` library, or an error saying how to get one.
+pub fn dylib_path() -> Result<PathBuf> {
+    match std::env::var_os("ORT_DYLIB_PATH") {
+        Some(p) if !p.is_empty() => {
+            let p = PathBuf::from(p);
+            if p.is_file() {
+                Ok(p)
+            } else {
+                Err(Error::config(format!(
+                    "ORT_DYLIB_PATH={} is not a file; point it at libonnxruntime.so",
+                    p.display()
+                )))
+            }
+        }
+        _ => Err(Error::config(
+            "--backend ort needs ORT_DYLIB_PATH pointing at libonnxruntime.so, e.g. from `pip install \
+             onnxruntime`: ORT_DYLIB_PATH=$(python -c 'import onnxruntime, glob, os; print(glob.glob(os.path.join(\
+             os.path.dirname(onnxruntime.__file__), \"capi\", \"libonnxruntime.so*\"))[0])')",
+        )),
+    }
+}
+
+fn environment() -> Result<&'static ort::environment::Environment> {
+    let env = ENV.get_or_init(|| {
+        let path = dylib_path().map_err(|e| e.to_string())?;
+        let builder = ort::init_from(&path)
+            .map_err(|e| format!("could not load onnxruntime from {}: {e}", path.display()))?;
+        builder
+            .with_name("kestrel")
+            .build()
+            .map_err(|e| format!("could not create the onnxruntime environment: {e}"))
+    });
+    env.as_ref().map_err(|e| Error::Other(e.clone()))
+}
+
+/// A model in an onnxruntime session.
+pub struct OrtBackend {
+    session: Session,
+    input_name: String,
+    shape: Vec<Option<usize>>,
+}
+
+impl std::fmt::Debug for OrtBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OrtBackend")
+            .field("input", &self.input_name)
+            .field("shape", &self.shape)
+            .finish()
+    }
+}
+
+fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
+    Error::Other(format!(
+        "{}: onnxruntime could not {what}: {e}",
+        path.display()
+    ))
+}
+
+impl OrtBackend {
+    /// Opens `path` in a session with `threads` intra-op threads.
+    pub fn load(path: &Path, shape: &InputShape, threads: usize) -> Result<Self> {
+        let env = environment()?;
+        let session = Session::builder(env)
+            .map_err(|e| ort_err(path, "create a session builder", e))?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .map_err(|e| ort_err(path, "set the optimisation level", e))?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| ort_err(path, "set the thread count", e))?
+            .with_inter_threads(1)
+            .map_err(|e| ort_err(path, "set the thread count", e))?
+            .with_parallel_execution(false)
+            .map_err(|e| ort_err(path, "select sequential execution", e))?
+            .commit_from_file(path)
+            .map_err(|e| ort_err(path, "load the model", e))?;
+        let input = session
+            .inputs()
+            .first()
+            .ok_or_else(|| ort_err(path, "find an input", "the model has none"))?;
+        let declared: Vec<Option<usize>> = input
+            .dtype()
+            .tensor_shape()
+            .map(|s| s.iter().map(|&d| (d > 0).then_some(d as usize)).collect())
+            .unwrap_or_default();
+        let resolved = shape.resolve(&declared, path)?;
+        Ok(OrtBackend {
+            input_name: input.name().to_string(),
+            session,
+            shape: resolved,
+        })
+    }
+}
+
+impl InferenceBackend for OrtBackend {
+    fn name(&self) -> &'static str {
+        "ort"
+    }
+
+    fn input_shape(&self) -> &[Option<usize>] {
+        &self.shape
+    }
+
+    fn run(&mut self, input: &[f32], shape: &[usize], output: &mut Vec<f32>) -> Result<Vec<usize>> {
+        let tensor = TensorRef::from_array_view((shape.to_vec(), input))
+            .map_err(|e| Error::Other(format!("onnxruntime: input tensor {shape:?}: {e}")))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![self.input_name.as_str() => tensor])
+            .map_err(|e| Error::Other(format!("onnxruntime inference failed: {e}")))?;
+        let (out_shape, data) = outputs[0]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| Error::Other(format!("onnxruntime: model output is not f32: {e}")))?;
+        output.clear();
+        output.extend_from_slice(data);
+        Ok(out_shape.iter().map(|&d| d.max(0) as usize).collect())
+    }
+}
