@@ -68,7 +68,8 @@ fn detector(data: &Path) -> OnnxDetector {
     .unwrap()
 }
 
-/// All 100 JPEG frames, decoded by the `image` crate: >= 99% of reference boxes matched, <= 1% extra.
+/// All 100 JPEG frames, decoded by kestrel's libjpeg-turbo-exact decoder: >= 99% of reference boxes matched,
+/// <= 1% extra.
 #[test]
 fn yolox_nano_matches_onnxruntime_on_vtest_jpegs() {
     let Some(data) = common::data_dir() else {
@@ -82,11 +83,11 @@ fn yolox_nano_matches_onnxruntime_on_vtest_jpegs() {
     };
     for frame in 1..=100 {
         let path = data.join(format!("video/vtest_frames/{frame:06}.jpg"));
-        let img = kestrel::io::frames::load_rgb(&path).unwrap();
+        let img = kestrel::detect::source::load_rgb(&path).unwrap();
         let dets = det.detect(&img).unwrap();
         compare(&refs[frame], &dets, &mut m);
     }
-    eprintln!("jpeg (image crate decoder): {m:?}");
+    eprintln!("jpeg (kestrel decoder): {m:?}");
     assert_eq!(m.reference, 599);
     assert!(m.matched as f64 >= 0.99 * m.reference as f64, "{m:?}");
     assert!(

@@ -34,6 +34,30 @@ pub const VIDEO_EXTENSIONS: [&str; 9] = [
 
 type Item = Result<(usize, RgbImage)>;
 
+/// Loads an image as RGB. Baseline JPEGs go through [`crate::detect::jpeg`], which reproduces libjpeg-turbo
+/// (OpenCV, Pillow) exactly, so detections match pipelines written against OpenCV; other files (and JPEG
+/// variants that decoder does not handle) through [`crate::io::frames::load_rgb`].
+pub fn load_rgb(path: &Path) -> Result<RgbImage> {
+    let is_jpeg = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("jpg") || e.eq_ignore_ascii_case("jpeg"));
+    if is_jpeg {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        match super::jpeg::decode_rgb(&bytes) {
+            Ok(Some(img)) => return Ok(img),
+            Ok(None) => {}
+            Err(e) => {
+                return Err(Error::invalid(
+                    crate::error::Location::file(path),
+                    e.to_string(),
+                ));
+            }
+        }
+    }
+    crate::io::frames::load_rgb(path)
+}
+
 /// Frames decoded ahead in a background thread.
 #[derive(Debug)]
 pub struct FrameSource {
@@ -180,7 +204,7 @@ impl FrameSource {
             .name("kestrel-decode".into())
             .spawn(move || {
                 for (i, f) in files.iter().enumerate() {
-                    let item = crate::io::frames::load_rgb(f).map(|img| (i, img));
+                    let item = load_rgb(f).map(|img| (i, img));
                     let stop = item.is_err();
                     if tx.send(item).is_err() || stop {
                         return;
