@@ -1,28 +1,462 @@
-//! `kestrel detect`.
+//! `kestrel detect`, `kestrel embed` and `kestrel bench detect`: flags to [`kestrel::detect`] options.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::detect::classes::ClassNames;
+use kestrel::detect::reid::{EmbedderOptions, EmbeddingRow, OnnxEmbedder};
+use kestrel::detect::source::FrameSource;
+use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector, StageTimes};
+use kestrel::io::atomic::write_atomic;
+
+/// Model flags shared by the commands that run a detector.
+#[derive(Debug, clap::Args)]
+pub struct ModelArgs {
+    /// ONNX detector file (e.g. yolox_nano.onnx).
+    #[arg(long, value_name = "FILE")]
+    model: PathBuf,
+    /// Detector family, which fixes preprocessing and output decoding: yolox, yolov5 (also v7), yolov8 (also
+    /// v11), fastestdet.
+    #[arg(long, value_parser = parse_arch)]
+    arch: Arch,
+    /// ONNX runtime: tract (pure Rust, built in) or ort (onnxruntime; needs the `ort` cargo feature and
+    /// ORT_DYLIB_PATH).
+    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    backend: Backend,
+    /// Network input size, `N` (square) or `WxH`; default: the size fixed in the model.
+    #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
+    input_size: Option<(u32, u32)>,
+    /// Keep boxes whose score (objectness x class) is above this.
+    #[arg(long, default_value_t = 0.3)]
+    conf: f32,
+    /// NMS IoU threshold: a box overlapping a higher-scoring box of its class by more than this is dropped.
+    #[arg(long, default_value_t = 0.45)]
+    nms: f64,
+    /// Classes to keep, comma-separated names (from --names) or 0-based indices, e.g. `person,car`;
+    /// default: all.
+    #[arg(long, value_name = "LIST")]
+    classes: Option<String>,
+    /// Class names file, one per line, in model order; default: the built-in COCO-80 list.
+    #[arg(long, value_name = "FILE")]
+    names: Option<PathBuf>,
+    /// Let boxes of different classes suppress each other in NMS.
+    #[arg(long)]
+    class_agnostic: bool,
+    /// Keep at most this many boxes per frame (highest scores first).
+    #[arg(long, value_name = "N")]
+    max_det: Option<usize>,
+    /// Inference threads (tract runs on 1; ort uses this many intra-op threads).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+}
+
+fn parse_arch(s: &str) -> Result<Arch, String> {
+    Arch::parse(s).map_err(|e| e.to_string())
+}
+
+fn parse_backend(s: &str) -> Result<Backend, String> {
+    Backend::parse(s).map_err(|e| e.to_string())
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("`{s}` is not a size: expected N or WxH with positive integers"))
+    };
+    match s.split_once(['x', 'X']) {
+        Some((w, h)) => Ok((parse(w)?, parse(h)?)),
+        None => {
+            let n = parse(s)?;
+            Ok((n, n))
+        }
+    }
+}
+
+impl ModelArgs {
+    fn options(&self) -> anyhow::Result<DetectorOptions> {
+        let classes = match &self.classes {
+            None => None,
+            Some(spec) => {
+                let names = match &self.names {
+                    Some(p) => ClassNames::read(p)?,
+                    None => ClassNames::coco80(),
+                };
+                Some(names.parse_filter(spec)?)
+            }
+        };
+        Ok(DetectorOptions {
+            backend: self.backend,
+            input_size: self.input_size,
+            conf: self.conf,
+            nms: self.nms,
+            classes,
+            class_agnostic_nms: self.class_agnostic,
+            max_detections: self.max_det.unwrap_or(usize::MAX),
+            threads: self.threads,
+            preprocess: None,
+        })
+    }
+
+    fn load(&self) -> anyhow::Result<OnnxDetector> {
+        let opts = self.options()?;
+        let t = Instant::now();
+        let det = OnnxDetector::new(&self.model, self.arch, &opts)
+            .with_context(|| format!("loading {}", self.model.display()))?;
+        let (w, h) = det.input_size();
+        eprintln!(
+            "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
+            self.model.display(),
+            self.arch.name(),
+            det.backend_name(),
+            t.elapsed().as_secs_f64()
+        );
+        Ok(det)
+    }
+}
+
+/// Where frames come from.
+#[derive(Debug, clap::Args)]
+#[group(required = true, multiple = false)]
+pub struct InputArgs {
+    /// Folder of images (.jpg, .jpeg, .png, .bmp), processed in file-name order; frame 1 = the first file.
+    #[arg(long, value_name = "DIR")]
+    frames: Option<PathBuf>,
+    /// Video file, decoded by the `ffmpeg` command (apt install ffmpeg).
+    #[arg(long, value_name = "FILE")]
+    video: Option<PathBuf>,
+}
+
+impl InputArgs {
+    fn open(&self, queue: usize) -> anyhow::Result<FrameSource> {
+        Ok(match (&self.frames, &self.video) {
+            (Some(d), _) => FrameSource::images(d, queue)?,
+            (_, Some(v)) => FrameSource::video(v, queue)?,
+            _ => bail!("give --frames DIR or --video FILE"),
+        })
+    }
+}
 
 /// Flags of `kestrel detect`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    input: InputArgs,
+    /// Output MOTChallenge detection file: `frame,-1,x,y,w,h,score,-1,-1,-1`, 1-based pixel coordinates.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Frames decoded ahead of the detector.
+    #[arg(long, default_value_t = 8, value_name = "N")]
+    queue: usize,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = match len {
+        Some(n) => ProgressBar::new(n as u64),
+        None => ProgressBar::no_length(),
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+/// Per-stage samples in milliseconds.
+#[derive(Debug, Default)]
+struct Stages {
+    decode: Vec<f64>,
+    pre: Vec<f64>,
+    infer: Vec<f64>,
+    post: Vec<f64>,
+}
+
+impl Stages {
+    fn push(&mut self, decode_ms: f64, t: StageTimes) {
+        self.decode.push(decode_ms);
+        self.pre.push(t.preprocess_ms);
+        self.infer.push(t.inference_ms);
+        self.post.push(t.postprocess_ms);
+    }
+
+    fn skip(&self, n: usize) -> Stages {
+        let s = |v: &Vec<f64>| v.get(n.min(v.len())..).unwrap_or(&[]).to_vec();
+        Stages {
+            decode: s(&self.decode),
+            pre: s(&self.pre),
+            infer: s(&self.infer),
+            post: s(&self.post),
+        }
+    }
+
+    fn print(&self, decode_label: &str) {
+        eprintln!("stage           median ms   p95 ms   mean ms");
+        for (name, v) in [
+            (decode_label, &self.decode),
+            ("preprocess", &self.pre),
+            ("inference", &self.infer),
+            ("postprocess", &self.post),
+        ] {
+            eprintln!(
+                "{name:<14} {:>10.3} {:>8.3} {:>9.3}",
+                quantile(v, 0.5),
+                quantile(v, 0.95),
+                mean(v)
+            );
+        }
+    }
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// Quantile with linear interpolation between order statistics (numpy's default).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let pos = q * (s.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    s[lo] + (s[hi] - s[lo]) * (pos - lo as f64)
+}
 
 /// Runs `kestrel detect`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel detect` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut det = args.model.load()?;
+    let source = args.input.open(args.queue)?;
+    let pb = progress(source.len_hint(), args.quiet);
+    let mut text = Vec::new();
+    let mut stages = Stages::default();
+    let mut dets = Vec::new();
+    let mut boxes = 0usize;
+    let start = Instant::now();
+    let mut wait = Instant::now();
+    for item in source {
+        let (index, image) = item?;
+        let decode_ms = wait.elapsed().as_secs_f64() * 1e3;
+        det.detect_into(&image, &mut dets)?;
+        let frame = index as u32 + 1;
+        kestrel::detect::write_det_rows(&mut text, frame, &dets)?;
+        boxes += dets.len();
+        stages.push(decode_ms, det.last_times().unwrap_or_default());
+        pb.inc(1);
+        wait = Instant::now();
+    }
+    pb.finish_and_clear();
+    let n = stages.infer.len();
+    if n == 0 {
+        bail!("no frames were read");
+    }
+    write_atomic(&args.out, |w| {
+        w.write_all(&text)
+            .map_err(|e| kestrel::Error::io(&args.out, e))
+    })?;
+    let secs = start.elapsed().as_secs_f64();
+    eprintln!(
+        "{n} frames, {boxes} boxes in {secs:.2} s ({:.1} frames/s) -> {}",
+        n as f64 / secs,
+        args.out.display()
+    );
+    stages.print("decode (wait)");
+    Ok(())
 }
 
 /// Flags of `kestrel bench detect`.
 #[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Folder of images to run on (file-name order).
+    #[arg(long, value_name = "DIR")]
+    frames: PathBuf,
+    /// Use at most this many frames.
+    #[arg(long, value_name = "N")]
+    limit: Option<usize>,
+    /// Frames run before timing starts.
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    warmup: usize,
+    /// Write the medians as JSON: {"frames", "decode_ms", "preprocess_ms", "inference_ms", "postprocess_ms", ...}.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
 
-/// Runs `kestrel bench detect`.
-pub fn run_bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel bench detect` is not implemented yet")
+/// Runs `kestrel bench detect`: every stage timed on each frame in turn (decoding included, no overlap).
+pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    let mut det = args.model.load()?;
+    let mut files = kestrel::io::frames::list_images(&args.frames)?;
+    if let Some(l) = args.limit {
+        files.truncate(l);
+    }
+    if files.len() <= args.warmup {
+        bail!(
+            "{}: {} images, need more than the {} warm-up frames",
+            args.frames.display(),
+            files.len(),
+            args.warmup
+        );
+    }
+    let mut stages = Stages::default();
+    let mut dets = Vec::new();
+    let pb = progress(Some(files.len()), false);
+    for f in &files {
+        let t = Instant::now();
+        let image = kestrel::detect::source::load_rgb(f)?;
+        let decode_ms = t.elapsed().as_secs_f64() * 1e3;
+        det.detect_into(&image, &mut dets)?;
+        stages.push(decode_ms, det.last_times().unwrap_or_default());
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let s = stages.skip(args.warmup);
+    let n = s.infer.len();
+    eprintln!(
+        "{} ({}, {}, {} thread(s)): {n} frames after {} warm-up",
+        args.model.model.display(),
+        args.model.arch.name(),
+        det.backend_name(),
+        args.model.threads,
+        args.warmup
+    );
+    s.print("decode");
+    if let Some(path) = &args.json {
+        let j = serde_json::json!({
+            "frames": n,
+            "decode_ms": quantile(&s.decode, 0.5),
+            "preprocess_ms": quantile(&s.pre, 0.5),
+            "inference_ms": quantile(&s.infer, 0.5),
+            "postprocess_ms": quantile(&s.post, 0.5),
+            "p95": {
+                "decode_ms": quantile(&s.decode, 0.95),
+                "preprocess_ms": quantile(&s.pre, 0.95),
+                "inference_ms": quantile(&s.infer, 0.95),
+                "postprocess_ms": quantile(&s.post, 0.95),
+            },
+            "backend": det.backend_name(),
+            "arch": args.model.arch.name(),
+            "model": args.model.model.display().to_string(),
+            "threads": args.model.threads,
+            "input_size": [det.input_size().0, det.input_size().1],
+        });
+        let text = serde_json::to_string_pretty(&j)? + "\n";
+        kestrel::io::atomic::write_atomic_bytes(path, text.as_bytes())?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 /// Flags of `kestrel embed`.
 #[derive(Debug, clap::Args)]
-pub struct EmbedArgs {}
+pub struct EmbedArgs {
+    /// ONNX re-identification model (e.g. osnet_x0_25_msmt17.onnx): [N, 3, H, W] in, [N, D] out.
+    #[arg(long, value_name = "FILE")]
+    model: PathBuf,
+    #[command(flatten)]
+    input: InputArgs,
+    /// MOTChallenge detection file whose boxes are embedded (frame n = the n-th image or video frame).
+    #[arg(long, value_name = "FILE")]
+    dets: PathBuf,
+    /// Output: .npy (float32 [N, D], rows in detection-file order) or .csv (frame,det_index,e0..).
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Boxes in --dets use 0-based pixel coordinates (kestrel's and MOTChallenge's files are 1-based).
+    #[arg(long)]
+    zero_based: bool,
+    /// Write the raw model output instead of L2-normalised embeddings.
+    #[arg(long)]
+    raw: bool,
+    /// Crop size fed to the model, WxH.
+    #[arg(long, default_value = "128x256", value_parser = parse_size, value_name = "WxH")]
+    input_size: (u32, u32),
+    /// Most crops per model run.
+    #[arg(long, default_value_t = 32, value_name = "N")]
+    batch: usize,
+    /// ONNX runtime: tract or ort.
+    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    backend: Backend,
+    /// Inference threads (ort only).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Frames decoded ahead.
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    queue: usize,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
 
 /// Runs `kestrel embed`.
-pub fn run_embed(_args: EmbedArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel embed` is not implemented yet")
+pub fn run_embed(args: EmbedArgs) -> anyhow::Result<()> {
+    let dets = kestrel::io::mot::read_detections(&args.dets, &Default::default())?;
+    let mut emb = OnnxEmbedder::new(
+        &args.model,
+        &EmbedderOptions {
+            backend: args.backend,
+            input_size: args.input_size,
+            max_batch: args.batch,
+            threads: args.threads,
+            preprocess: None,
+        },
+    )
+    .with_context(|| format!("loading {}", args.model.display()))?;
+    let source = args.input.open(args.queue)?;
+    let last = *dets.frames().end();
+    let pb = progress(source.len_hint(), args.quiet);
+    let mut rows = Vec::with_capacity(dets.len());
+    let mut flat = Vec::new();
+    let mut boxes = Vec::new();
+    let mut det_index = 0usize;
+    let offset = if args.zero_based { 0.0 } else { 1.0 };
+    let start = Instant::now();
+    for item in source {
+        let (index, image) = item?;
+        let frame = index as u32 + 1;
+        if frame > last {
+            break;
+        }
+        boxes.clear();
+        boxes.extend(dets.get(frame).iter().map(|d| d.bbox.translated(-offset, -offset)));
+        let dim = emb.embed_raw(&image, &boxes, &mut flat)?;
+        for v in flat.chunks_exact(dim.max(1)) {
+            let mut values = v.to_vec();
+            if !args.raw {
+                kestrel::detect::reid::l2_normalize(&mut values);
+            }
+            rows.push(EmbeddingRow { frame, det_index, values });
+            det_index += 1;
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if det_index < dets.len() {
+        bail!(
+            "{}: detections go up to frame {last}, but the input has fewer frames ({} of {} boxes embedded)",
+            args.dets.display(),
+            det_index,
+            dets.len()
+        );
+    }
+    kestrel::detect::reid::write_embeddings(&args.out, &rows)?;
+    eprintln!(
+        "{} embeddings in {:.2} s -> {}",
+        rows.len(),
+        start.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    Ok(())
 }

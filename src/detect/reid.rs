@@ -256,3 +256,77 @@ mod tests {
         assert_eq!(z, [0.0; 3]);
     }
 }
+
+/// One embedding row of `kestrel embed`: frame, 0-based detection index in the det file, values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbeddingRow {
+    /// 1-based frame number.
+    pub frame: u32,
+    /// 0-based index of the detection among all rows of the detection file (frame order, file order within
+    /// a frame).
+    pub det_index: usize,
+    /// The embedding.
+    pub values: Vec<f32>,
+}
+
+/// Writes embeddings atomically: `.npy` (float32 `[N, D]`, row order of `rows`) or `.csv`
+/// (`frame,det_index,e0..` header, `%.9g`-like shortest round-trip floats).
+pub fn write_embeddings(path: &Path, rows: &[EmbeddingRow]) -> Result<()> {
+    let dim = rows.first().map_or(0, |r| r.values.len());
+    if let Some(r) = rows.iter().find(|r| r.values.len() != dim) {
+        return Err(Error::Other(format!(
+            "embedding of frame {} detection {} has length {}, expected {dim}",
+            r.frame,
+            r.det_index,
+            r.values.len()
+        )));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let io = |e: std::io::Error| Error::io(path, e);
+    match ext.as_str() {
+        "npy" => crate::io::atomic::write_atomic(path, |w| {
+            let mut header = format!(
+                "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}), }}",
+                rows.len(),
+                dim
+            );
+            // Magic (6) + version (2) + header length (2) + header + '\n', padded to a multiple of 64.
+            let total = 10 + header.len() + 1;
+            header.push_str(&" ".repeat(total.div_ceil(64) * 64 - total));
+            header.push('\n');
+            w.write_all(b"\x93NUMPY\x01\x00").map_err(io)?;
+            w.write_all(&(header.len() as u16).to_le_bytes()).map_err(io)?;
+            w.write_all(header.as_bytes()).map_err(io)?;
+            for r in rows {
+                for v in &r.values {
+                    w.write_all(&v.to_le_bytes()).map_err(io)?;
+                }
+            }
+            Ok(())
+        }),
+        "csv" => crate::io::atomic::write_atomic(path, |w| {
+            let mut line = String::from("frame,det_index");
+            for k in 0..dim {
+                line.push_str(&format!(",e{k}"));
+            }
+            writeln!(w, "{line}").map_err(io)?;
+            for r in rows {
+                line.clear();
+                line.push_str(&format!("{},{}", r.frame, r.det_index));
+                for v in &r.values {
+                    line.push_str(&format!(",{v}"));
+                }
+                writeln!(w, "{line}").map_err(io)?;
+            }
+            Ok(())
+        }),
+        _ => Err(Error::config(format!(
+            "{}: unknown embedding output format (expected a .npy or .csv file name)",
+            path.display()
+        ))),
+    }
+}
