@@ -19,7 +19,9 @@ fn csv_rows(path: &std::path::Path, header: bool) -> Vec<Vec<f64>> {
 
 #[test]
 fn osnet_embeddings_match_onnxruntime() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     let dets = csv_rows(&data.join("reference/yolox_vtest/vtest_dets.txt"), false);
     let reference = csv_rows(&data.join("reference/osnet_vtest/embeddings.csv"), true);
     let reference_l2 = csv_rows(&data.join("reference/osnet_vtest/embeddings_l2.csv"), true);
@@ -28,22 +30,34 @@ fn osnet_embeddings_match_onnxruntime() {
     )
     .unwrap();
     assert_eq!(reference.len(), 41);
-    let mut emb =
-        OnnxEmbedder::new(&data.join("models/osnet_x0_25_msmt17.onnx"), &EmbedderOptions::default()).unwrap();
+    let mut emb = OnnxEmbedder::new(
+        &data.join("models/osnet_x0_25_msmt17.onnx"),
+        &EmbedderOptions::default(),
+    )
+    .unwrap();
     let (mut worst_cos, mut worst_cos_l2, mut worst_rel) = (1.0f64, 1.0f64, 0.0f64);
     let mut checked = 0;
     for frame in 1..=10u32 {
-        let image = source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
+        let image =
+            source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
         // The reference boxes are 0-based continuous; every box of the frame in one batch.
-        let idx: Vec<usize> = (0..dets.len()).filter(|&i| dets[i][0] as u32 == frame).collect();
-        let boxes: Vec<BBox> =
-            idx.iter().map(|&i| BBox::from_tlwh(dets[i][2], dets[i][3], dets[i][4], dets[i][5])).collect();
+        let idx: Vec<usize> = (0..dets.len())
+            .filter(|&i| dets[i][0] as u32 == frame)
+            .collect();
+        let boxes: Vec<BBox> = idx
+            .iter()
+            .map(|&i| BBox::from_tlwh(dets[i][2], dets[i][3], dets[i][4], dets[i][5]))
+            .collect();
         for (&i, b) in idx.iter().zip(&boxes) {
             let want = &crops["crops"][i]["crop_x1y1x2y2"];
             let got = crop_bounds(b, image.width(), image.height());
             assert_eq!(
                 [got.0, got.1, got.2, got.3].map(u64::from).to_vec(),
-                want.as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect::<Vec<_>>(),
+                want.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_u64().unwrap())
+                    .collect::<Vec<_>>(),
                 "crop of det {i}"
             );
         }
@@ -62,9 +76,17 @@ fn osnet_embeddings_match_onnxruntime() {
                 worst_rel = worst_rel.max((a - b).abs() as f64 / scale);
             }
             let want_l2: Vec<f32> = reference_l2[i][2..].iter().map(|&v| v as f32).collect();
-            let dot: f64 = normalised[k].iter().zip(&want_l2).map(|(a, b)| *a as f64 * *b as f64).sum();
+            let dot: f64 = normalised[k]
+                .iter()
+                .zip(&want_l2)
+                .map(|(a, b)| *a as f64 * *b as f64)
+                .sum();
             worst_cos_l2 = worst_cos_l2.min(dot);
-            let norm: f64 = normalised[k].iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+            let norm: f64 = normalised[k]
+                .iter()
+                .map(|v| (*v as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
             assert!((norm - 1.0).abs() < 1e-6);
             checked += 1;
         }

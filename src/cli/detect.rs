@@ -220,7 +220,11 @@ impl Stages {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 /// Quantile with linear interpolation between order statistics (numpy's default).
@@ -430,14 +434,22 @@ pub fn run_embed(args: EmbedArgs) -> anyhow::Result<()> {
             break;
         }
         boxes.clear();
-        boxes.extend(dets.get(frame).iter().map(|d| d.bbox.translated(-offset, -offset)));
+        boxes.extend(
+            dets.get(frame)
+                .iter()
+                .map(|d| d.bbox.translated(-offset, -offset)),
+        );
         let dim = emb.embed_raw(&image, &boxes, &mut flat)?;
         for v in flat.chunks_exact(dim.max(1)) {
             let mut values = v.to_vec();
             if !args.raw {
                 kestrel::detect::reid::l2_normalize(&mut values);
             }
-            rows.push(EmbeddingRow { frame, det_index, values });
+            rows.push(EmbeddingRow {
+                frame,
+                det_index,
+                values,
+            });
             det_index += 1;
         }
         pb.inc(1);

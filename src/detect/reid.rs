@@ -299,7 +299,8 @@ pub fn write_embeddings(path: &Path, rows: &[EmbeddingRow]) -> Result<()> {
             header.push_str(&" ".repeat(total.div_ceil(64) * 64 - total));
             header.push('\n');
             w.write_all(b"\x93NUMPY\x01\x00").map_err(io)?;
-            w.write_all(&(header.len() as u16).to_le_bytes()).map_err(io)?;
+            w.write_all(&(header.len() as u16).to_le_bytes())
+                .map_err(io)?;
             w.write_all(header.as_bytes()).map_err(io)?;
             for r in rows {
                 for v in &r.values {
