@@ -81,11 +81,11 @@ fn yolox_nano_matches_onnxruntime_on_vtest_jpegs() {
         min_iou: 1.0,
         ..Default::default()
     };
-    for frame in 1..=100 {
+    for (frame, want) in refs.iter().enumerate().skip(1) {
         let path = data.join(format!("video/vtest_frames/{frame:06}.jpg"));
         let img = kestrel::detect::source::load_rgb(&path).unwrap();
         let dets = det.detect(&img).unwrap();
-        compare(&refs[frame], &dets, &mut m);
+        compare(want, &dets, &mut m);
     }
     eprintln!("jpeg (kestrel decoder): {m:?}");
     assert_eq!(m.reference, 599);
@@ -110,12 +110,12 @@ fn yolox_nano_matches_onnxruntime_on_opencv_pixels() {
         ..Default::default()
     };
     let mut worst_coord: f64 = 0.0;
-    for frame in 1..=10 {
+    for (frame, want) in refs.iter().enumerate().take(11).skip(1) {
         let path = data.join(format!("reference/yolox_vtest/frames_png/{frame:06}.png"));
         let img = kestrel::io::frames::load_rgb(&path).unwrap();
         let dets = det.detect(&img).unwrap();
-        assert_eq!(dets.len(), refs[frame].len(), "frame {frame}");
-        for (d, (rb, rs)) in dets.iter().zip(&refs[frame]) {
+        assert_eq!(dets.len(), want.len(), "frame {frame}");
+        for (d, (rb, rs)) in dets.iter().zip(want) {
             for (a, b) in d.bbox.xyxy().iter().zip(rb.xyxy()) {
                 worst_coord = worst_coord.max((a - b).abs());
             }
@@ -125,7 +125,7 @@ fn yolox_nano_matches_onnxruntime_on_opencv_pixels() {
                 d.score
             );
         }
-        compare(&refs[frame], &dets, &mut m);
+        compare(want, &dets, &mut m);
     }
     eprintln!("opencv pixels: {m:?}, largest coordinate difference {worst_coord:.5} px");
     assert_eq!(m.matched, m.reference);

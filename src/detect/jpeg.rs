@@ -521,16 +521,8 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
             0xDD => {
                 restart_interval = be16(seg, 0)?;
             }
-            0xE0 => {
-                if seg.starts_with(b"JFIF\0") {
-                    jfif = true;
-                }
-            }
-            0xEE => {
-                if seg.starts_with(b"Adobe") && seg.len() >= 12 {
-                    adobe_transform = Some(seg[11]);
-                }
-            }
+            0xE0 if seg.starts_with(b"JFIF\0") => jfif = true,
+            0xEE if seg.starts_with(b"Adobe") && seg.len() >= 12 => adobe_transform = Some(seg[11]),
             0xDA => {
                 if !frame_seen {
                     return Err(bad("scan before frame header"));
