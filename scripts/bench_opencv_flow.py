@@ -10,9 +10,8 @@ cv2.IMREAD_GRAYSCALE (for PNG frames the pixels are exactly kestrel's; for JPEGs
 Writes JSON comparable to kestrel's: {"pairs", "points", "corners_ms", "lk_ms", ...} where
   lk_ms            calcOpticalFlowPyrLK(prevImg, nextImg, ...): builds both pyramids and tracks (the call
                    the issue's 10.8 ms refers to);
-  lk_prebuilt_ms   the stream-style equivalent of kestrel's lk_ms: the previous frame's pyramid (with
-                   derivatives) built beforehand, the next frame's pyramid built inside the timed region;
-  pyramid_ms       buildOpticalFlowPyramid of one frame with derivatives.
+  pyramid_ms       buildOpticalFlowPyramid of one frame with derivatives (the Python binding cannot pass
+                   prebuilt pyramids back to calcOpticalFlowPyrLK, so OpenCV always pays for both).
 """
 import argparse
 import json
@@ -24,12 +23,15 @@ import time
 import cv2
 
 
+CLOCK = time.perf_counter
+
+
 def best_of(repeats, f):
     best = float("inf")
     for _ in range(max(1, repeats)):
-        t = time.perf_counter()
+        t = CLOCK()
         f()
-        best = min(best, (time.perf_counter() - t) * 1e3)
+        best = min(best, (CLOCK() - t) * 1e3)
     return best
 
 
@@ -39,8 +41,12 @@ def main():
     ap.add_argument("--points", type=int, default=500, help="corners per pair (default 500)")
     ap.add_argument("--repeats", type=int, default=3, help="calls per pair, fastest counts (default 3)")
     ap.add_argument("--max-pairs", type=int, default=None, help="use at most this many pairs")
+    ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                    help="wall: elapsed time (default); cpu: this thread's CPU time (loaded machines)")
     ap.add_argument("--json", default=None, help="write the figures here")
     a = ap.parse_args()
+    global CLOCK
+    CLOCK = time.thread_time if a.clock == "cpu" else time.perf_counter
 
     cv2.setNumThreads(1)
     exts = (".jpg", ".jpeg", ".png", ".bmp")
@@ -53,7 +59,7 @@ def main():
 
     win, levels = (21, 21), 3
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
-    c_ms, lk_ms, pre_ms, pyr_ms = [], [], [], []
+    c_ms, lk_ms, pyr_ms = [], [], []
     total, tracked = 0, 0
     for i in range(len(frames) - 1):
         prev, nxt = frames[i], frames[i + 1]
@@ -75,13 +81,6 @@ def main():
         total += len(st)
         tracked += int(st.sum())
 
-        _, prev_pyr = cv2.buildOpticalFlowPyramid(prev, win, levels, withDerivatives=True)
-
-        def prebuilt():
-            _, next_pyr = cv2.buildOpticalFlowPyramid(nxt, win, levels, withDerivatives=True)
-            cv2.calcOpticalFlowPyrLK(prev_pyr, next_pyr, pts, None, winSize=win, maxLevel=levels, criteria=crit)
-
-        pre_ms.append(best_of(a.repeats, prebuilt))
         pyr_ms.append(best_of(a.repeats, lambda: cv2.buildOpticalFlowPyramid(nxt, win, levels, withDerivatives=True)))
 
     out = {
@@ -93,11 +92,11 @@ def main():
         "points": a.points,
         "threads": 1,
         "repeats": a.repeats,
+        "clock": a.clock,
         "mean_corners": total / max(1, len(lk_ms)),
         "tracked_fraction": tracked / total if total else 0.0,
         "corners_ms": statistics.median(c_ms),
         "lk_ms": statistics.median(lk_ms),
-        "lk_prebuilt_ms": statistics.median(pre_ms),
         "pyramid_ms": statistics.median(pyr_ms),
     }
     text = json.dumps(out, indent=2)

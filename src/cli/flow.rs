@@ -191,6 +191,10 @@ pub struct BenchArgs {
     /// Use at most this many pairs (default: all).
     #[arg(long)]
     pub max_pairs: Option<usize>,
+    /// What to time: `wall` (elapsed time, the protocol) or `cpu` (this thread's CPU time: on a
+    /// shared, loaded machine it leaves out the time other processes held the core; single thread only).
+    #[arg(long, value_enum, default_value_t = Clock::Wall)]
+    pub clock: Clock,
     /// Write the figures as JSON here: {"pairs", "points", "corners_ms", "lk_ms", ...}.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -213,12 +217,53 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-fn best_of(repeats: usize, mut f: impl FnMut()) -> f64 {
+/// The clock of `kestrel bench flow`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Clock {
+    /// Elapsed (wall-clock) time.
+    Wall,
+    /// CPU time of the calling thread (Linux `CLOCK_THREAD_CPUTIME_ID`).
+    Cpu,
+}
+
+#[cfg(target_os = "linux")]
+fn thread_cpu_ms() -> f64 {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec (two 64-bit fields on 64-bit Linux) into `ts`.
+    unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 * 1e3 + ts.tv_nsec as f64 * 1e-6
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_ms() -> f64 {
+    f64::NAN
+}
+
+fn best_of(clock: Clock, repeats: usize, mut f: impl FnMut()) -> f64 {
     (0..repeats.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64() * 1e3
+        .map(|_| match clock {
+            Clock::Wall => {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            }
+            Clock::Cpu => {
+                let t = thread_cpu_ms();
+                f();
+                thread_cpu_ms() - t
+            }
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -234,6 +279,12 @@ fn best_of(repeats: usize, mut f: impl FnMut()) -> f64 {
 /// median over pairs.
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     let threads = args.threads.max(1);
+    if threads > 1 && args.clock == Clock::Cpu {
+        anyhow::bail!("--clock cpu measures one thread; use it with --threads 1");
+    }
+    if args.clock == Clock::Cpu && cfg!(not(target_os = "linux")) {
+        anyhow::bail!("--clock cpu needs Linux");
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -270,19 +321,21 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
     bar.set_message("bench flow");
     for pair in frames.windows(2) {
         let (a, b) = (&pair[0], &pair[1]);
-        c_ms.push(best_of(args.repeats, || {
+        c_ms.push(best_of(args.clock, args.repeats, || {
             good_features_to_track(a, &cp, None, &mut cws, &mut corners)
         }));
         prev.build(a, lp.max_level);
-        lk_ms.push(best_of(args.repeats, || {
+        lk_ms.push(best_of(args.clock, args.repeats, || {
             next.build(b, lp.max_level);
             track(threads, &prev, &next, &corners, &lp, &mut lws, &mut results);
         }));
-        pyr_ms.push(best_of(args.repeats, || next.build(b, lp.max_level)));
-        track_ms.push(best_of(args.repeats, || {
+        pyr_ms.push(best_of(args.clock, args.repeats, || {
+            next.build(b, lp.max_level)
+        }));
+        track_ms.push(best_of(args.clock, args.repeats, || {
             track(threads, &prev, &next, &corners, &lp, &mut lws, &mut results)
         }));
-        both_ms.push(best_of(args.repeats, || {
+        both_ms.push(best_of(args.clock, args.repeats, || {
             prev.build(a, lp.max_level);
             next.build(b, lp.max_level);
             track(threads, &prev, &next, &corners, &lp, &mut lws, &mut results);
@@ -302,6 +355,7 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
         "points": args.points,
         "threads": threads,
         "repeats": args.repeats,
+        "clock": format!("{:?}", args.clock).to_lowercase(),
         "mean_corners": total_pts as f64 / pairs as f64,
         "tracked_fraction": if total_pts > 0 { tracked as f64 / total_pts as f64 } else { 0.0 },
         "corners_ms": median(&mut c_ms),

@@ -52,6 +52,8 @@ pub struct CornerWorkspace {
     dy: Vec<i16>,
     scratch: DerivScratch,
     col: [Vec<i32>; 3],
+    ring: Vec<[Vec<i32>; 3]>,
+    padded: [Vec<i32>; 3],
     rowsum: [Vec<i32>; 3],
     eig: Vec<f32>,
     candidates: Vec<(f32, u32)>,
@@ -226,6 +228,8 @@ fn response(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
         dy,
         scratch,
         col,
+        ring,
+        padded,
         rowsum,
         eig,
         ..
@@ -246,46 +250,79 @@ fn response(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
     let lo = r;
     let hi = bs as isize - 1 - r;
 
-    // Vertical box sums of the products, maintained incrementally: rows y-lo ..= y+hi (reflect-101).
+    // Vertical box sums of the products, maintained incrementally over rows y-lo ..= y+hi (reflect-101):
+    // the products of each entering row are kept in a ring of `bs` rows and subtracted when it leaves.
     for c in col.iter_mut() {
         c.clear();
         c.resize(w, 0);
     }
-    for rs in rowsum.iter_mut() {
-        rs.resize(w + bs, 0);
+    ring.resize_with(bs, Default::default);
+    for slot in ring.iter_mut() {
+        for ch in slot.iter_mut() {
+            ch.resize(w, 0);
+        }
     }
-    let add_row = |col: &mut [Vec<i32>; 3], yy: usize, sign: i32| {
+    for p in padded.iter_mut() {
+        p.resize(w + bs - 1, 0);
+    }
+    for rs in rowsum.iter_mut() {
+        rs.resize(w, 0);
+    }
+    let enter = |col: &mut [Vec<i32>; 3], slot: &mut [Vec<i32>; 3], yy: usize, first: bool| {
         let gx = &dx[yy * w..(yy + 1) * w];
         let gy = &dy[yy * w..(yy + 1) * w];
         let [cxx, cxy, cyy] = col;
+        let [sxx, sxy, syy] = slot;
         for i in 0..w {
             let (a, b) = (gx[i] as i32, gy[i] as i32);
-            cxx[i] += sign * a * a;
-            cxy[i] += sign * a * b;
-            cyy[i] += sign * b * b;
+            let (pxx, pxy, pyy) = (a * a, a * b, b * b);
+            if first {
+                cxx[i] += pxx;
+                cxy[i] += pxy;
+                cyy[i] += pyy;
+            } else {
+                cxx[i] += pxx - sxx[i];
+                cxy[i] += pxy - sxy[i];
+                cyy[i] += pyy - syy[i];
+            }
+            sxx[i] = pxx;
+            sxy[i] = pxy;
+            syy[i] = pyy;
         }
     };
+    let mut next_slot = 0;
     for t in -lo..=hi {
-        add_row(col, reflect101(t, h), 1);
+        enter(col, &mut ring[next_slot], reflect101(t, h), true);
+        next_slot = (next_slot + 1) % bs;
     }
     for y in 0..h {
         if y > 0 {
-            add_row(col, reflect101(y as isize + hi, h), 1);
-            add_row(col, reflect101(y as isize - 1 - lo, h), -1);
+            // The oldest row's slot is the next one to be overwritten.
+            enter(
+                col,
+                &mut ring[next_slot],
+                reflect101(y as isize + hi, h),
+                false,
+            );
+            next_slot = (next_slot + 1) % bs;
         }
-        // Horizontal box over the padded column sums.
+        // Horizontal box: pad the column sums by reflect-101, then add `bs` shifted copies (vectorises).
         for ch in 0..3 {
             let c = &col[ch];
-            let rsum = &mut rowsum[ch];
-            // rsum[x] = sum of c over x-lo ..= x+hi, reflect-101 at the ends.
-            let mut acc: i32 = 0;
-            for t in -lo..=hi {
-                acc += c[reflect101(t, w)];
+            let p = &mut padded[ch];
+            p[lo as usize..lo as usize + w].copy_from_slice(c);
+            for k in 1..=lo {
+                p[(lo - k) as usize] = c[reflect101(-k, w)];
             }
-            rsum[0] = acc;
-            for x in 1..w {
-                acc += c[reflect101(x as isize + hi, w)] - c[reflect101(x as isize - 1 - lo, w)];
-                rsum[x] = acc;
+            for k in 1..=hi {
+                p[lo as usize + w - 1 + k as usize] = c[reflect101(w as isize - 1 + k, w)];
+            }
+            let rsum = &mut rowsum[ch];
+            rsum.copy_from_slice(&p[..w]);
+            for k in 1..bs {
+                for (r, v) in rsum.iter_mut().zip(&p[k..k + w]) {
+                    *r += v;
+                }
             }
         }
         let erow = &mut eig[y * w..(y + 1) * w];

@@ -90,10 +90,15 @@ pub fn derivs_by_row(
         diff[0] = diff[l];
         smooth[w + 1] = smooth[r];
         diff[w + 1] = diff[r];
-        // Horizontal pass.
-        for x in 0..w {
-            dx[x] = smooth[x + 2] - smooth[x];
-            dy[x] = side * (diff[x] + diff[x + 2]) + center * diff[x + 1];
+        // Horizontal pass, as zipped slices so it vectorises without bounds checks.
+        for (g, (l, r)) in dx.iter_mut().zip(smooth[..w].iter().zip(&smooth[2..w + 2])) {
+            *g = r - l;
+        }
+        for (g, ((l, c), r)) in dy
+            .iter_mut()
+            .zip(diff[..w].iter().zip(&diff[1..w + 1]).zip(&diff[2..w + 2]))
+        {
+            *g = side * (l + r) + center * c;
         }
         sink(y, dx, dy);
     }

@@ -75,6 +75,8 @@ pub struct LkWorkspace {
     /// Window y derivatives, zero beyond the window width.
     iywin: Vec<i16>,
     back_pts: Vec<Point2>,
+    back: Vec<LkResult>,
+    order: Vec<u32>,
 }
 
 const W_BITS: i32 = 14;
@@ -191,25 +193,60 @@ fn track_slice(
     out: &mut [LkResult],
 ) {
     ws.prepare(params.win_size);
-    for (o, &p) in out.iter_mut().zip(points) {
-        *o = track_one(prev, next, p, params, max_level, ws);
-    }
+    track_many(prev, next, points, params, max_level, ws, out);
     if let Some(threshold) = params.fb_threshold {
         let mut back_pts = std::mem::take(&mut ws.back_pts);
+        let mut back = std::mem::take(&mut ws.back);
         back_pts.clear();
         back_pts.extend(out.iter().map(|r| r.point));
-        for ((r, &bp), p) in out.iter_mut().zip(&back_pts).zip(points) {
-            if !r.found {
-                continue;
-            }
-            let b = track_one(next, prev, bp, params, max_level, ws);
+        back.clear();
+        back.resize(points.len(), LkResult::default());
+        track_many(next, prev, &back_pts, params, max_level, ws, &mut back);
+        for ((r, b), p) in out.iter_mut().zip(&back).zip(points) {
             let (dx, dy) = (b.point.x - p.x, b.point.y - p.y);
             if !b.found || dx * dx + dy * dy > threshold * threshold {
                 r.found = false;
             }
         }
         ws.back_pts = back_pts;
+        ws.back = back;
     }
+}
+
+/// Tracks every point level by level (coarsest first), visiting points in row-major order of their start
+/// positions: neighbouring windows share cache lines and each level's images are walked roughly once, top to
+/// bottom. Every point's arithmetic is independent of the order, so results do not depend on it.
+fn track_many(
+    prev: &Pyramid,
+    next: &Pyramid,
+    points: &[Point2],
+    params: &LkParams,
+    max_level: usize,
+    ws: &mut LkWorkspace,
+    out: &mut [LkResult],
+) {
+    let mut order = std::mem::take(&mut ws.order);
+    order.clear();
+    order.extend(0..points.len() as u32);
+    order.sort_unstable_by(|&a, &b| {
+        let (pa, pb) = (points[a as usize], points[b as usize]);
+        pa.y.total_cmp(&pb.y).then(pa.x.total_cmp(&pb.x))
+    });
+    for o in out.iter_mut() {
+        *o = LkResult {
+            point: Point2::new(0.0, 0.0),
+            found: true,
+            err: 0.0,
+        };
+    }
+    for level in (0..=max_level).rev() {
+        let (li, lj) = (prev.level(level), next.level(level));
+        for &i in &order {
+            let i = i as usize;
+            track_level(li, lj, points[i], level, max_level, params, ws, &mut out[i]);
+        }
+    }
+    ws.order = order;
 }
 
 impl LkWorkspace {
@@ -271,14 +308,19 @@ fn floor_i(v: f32) -> Option<isize> {
     }
 }
 
-fn track_one(
-    prev: &Pyramid,
-    next: &Pyramid,
+/// One pyramid level of one point. `st` carries the point's state between levels: `point` = the estimate
+/// (on entry: the previous level's, at that level's scale), `found` = OpenCV's status, `err`.
+#[allow(clippy::too_many_arguments)]
+fn track_level(
+    li: &Level,
+    lj: &Level,
     p: Point2,
-    params: &LkParams,
+    level: usize,
     max_level: usize,
+    params: &LkParams,
     ws: &mut LkWorkspace,
-) -> LkResult {
+    st: &mut LkResult,
+) {
     let win = params.win_size;
     let wstride = LkWorkspace::wstride(win);
     let half = (win - 1) as f32 * 0.5;
@@ -288,11 +330,12 @@ fn track_one(
     let min_eig = params.min_eig_threshold as f32;
     let area = (win * win) as f32;
 
-    let mut status = true;
-    let mut err = 0.0f32;
-    let mut next_pt = Point2::new(0.0, 0.0);
+    let mut status = st.found;
+    let mut err = st.err;
+    let mut next_pt = st.point;
 
-    for level in (0..=max_level).rev() {
+    // A labelled block: `break 'level` leaves this level early, as OpenCV's `continue` does.
+    'level: {
         let scale = (1.0 / (1u64 << level) as f64) as f32;
         let prev_pt = Point2::new(p.x * scale, p.y * scale);
         next_pt = if level == max_level {
@@ -300,8 +343,6 @@ fn track_one(
         } else {
             Point2::new(next_pt.x * 2.0, next_pt.y * 2.0)
         };
-        let li = prev.level(level);
-        let lj = next.level(level);
 
         let (px, py) = (prev_pt.x - half, prev_pt.y - half);
         let (Some(ipx), Some(ipy)) = (floor_i(px), floor_i(py)) else {
@@ -309,59 +350,19 @@ fn track_one(
                 status = false;
                 err = 0.0;
             }
-            continue;
+            break 'level;
         };
         if !window_ok(li, ipx, ipy, win) {
             if level == 0 {
                 status = false;
                 err = 0.0;
             }
-            continue;
+            break 'level;
         }
         let (w00, w01, w10, w11) = weights(px - ipx as f32, py - ipy as f32);
 
         // Step 1: the previous window and its gradient matrix.
-        let (mut a11, mut a12, mut a22) = (0i64, 0i64, 0i64);
-        for y in 0..win {
-            let o = li.index(ipx, ipy + y as isize);
-            let s0 = &li.img[o..o + win + 1];
-            let s1 = &li.img[o + li.stride..o + li.stride + win + 1];
-            let d0 = &li.deriv[2 * o..2 * o + 2 * (win + 1)];
-            let d1 = &li.deriv[2 * (o + li.stride)..2 * (o + li.stride) + 2 * (win + 1)];
-            let irow = &mut ws.iwin[y * wstride..y * wstride + win];
-            let xrow = &mut ws.ixwin[y * wstride..y * wstride + win];
-            let yrow = &mut ws.iywin[y * wstride..y * wstride + win];
-            let (mut r11, mut r12, mut r22) = (0i32, 0i32, 0i32);
-            for x in 0..win {
-                let ival = (s0[x] as i32 * w00
-                    + s0[x + 1] as i32 * w01
-                    + s1[x] as i32 * w10
-                    + s1[x + 1] as i32 * w11
-                    + (1 << (W_BITS - 5 - 1)))
-                    >> (W_BITS - 5);
-                let ixv = (d0[2 * x] as i32 * w00
-                    + d0[2 * x + 2] as i32 * w01
-                    + d1[2 * x] as i32 * w10
-                    + d1[2 * x + 2] as i32 * w11
-                    + (1 << (W_BITS - 1)))
-                    >> W_BITS;
-                let iyv = (d0[2 * x + 1] as i32 * w00
-                    + d0[2 * x + 3] as i32 * w01
-                    + d1[2 * x + 1] as i32 * w10
-                    + d1[2 * x + 3] as i32 * w11
-                    + (1 << (W_BITS - 1)))
-                    >> W_BITS;
-                irow[x] = ival as i16;
-                xrow[x] = ixv as i16;
-                yrow[x] = iyv as i16;
-                r11 += ixv * ixv;
-                r12 += ixv * iyv;
-                r22 += iyv * iyv;
-            }
-            a11 += r11 as i64;
-            a12 += r12 as i64;
-            a22 += r22 as i64;
-        }
+        let (a11, a12, a22) = extract_window(li, ipx, ipy, win, wstride, (w00, w01, w10, w11), ws);
         let a11 = a11 as f32 * FLT_SCALE;
         let a12 = a12 as f32 * FLT_SCALE;
         let a22 = a22 as f32 * FLT_SCALE;
@@ -372,7 +373,7 @@ fn track_one(
             if level == 0 {
                 status = false;
             }
-            continue;
+            break 'level;
         }
         let inv_det = 1.0 / det;
 
@@ -434,11 +435,210 @@ fn track_one(
             }
         }
     }
-    LkResult {
+    *st = LkResult {
         point: next_pt,
         found: status,
         err,
+    };
+}
+
+/// Cuts the previous-frame window (intensities with 5 fractional bits, interpolated derivatives) into the
+/// workspace and returns the exact gradient-matrix sums `(sum Ix^2, sum Ix Iy, sum Iy^2)`.
+#[inline]
+fn extract_window(
+    li: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &mut LkWorkspace,
+) -> (i64, i64, i64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
+        unsafe { extract_window_sse2(li, ix, iy, win, wstride, w, ws) }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        extract_window_scalar(li, ix, iy, win, wstride, w, ws)
+    }
+}
+
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn extract_window_scalar(
+    li: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &mut LkWorkspace,
+) -> (i64, i64, i64) {
+    let (w00, w01, w10, w11) = w;
+    let (mut a11, mut a12, mut a22) = (0i64, 0i64, 0i64);
+    for y in 0..win {
+        let o = li.index(ix, iy + y as isize);
+        let s0 = &li.img[o..o + win + 1];
+        let s1 = &li.img[o + li.stride..o + li.stride + win + 1];
+        let d0 = &li.deriv[2 * o..2 * o + 2 * (win + 1)];
+        let d1 = &li.deriv[2 * (o + li.stride)..2 * (o + li.stride) + 2 * (win + 1)];
+        let irow = &mut ws.iwin[y * wstride..y * wstride + win];
+        let xrow = &mut ws.ixwin[y * wstride..y * wstride + win];
+        let yrow = &mut ws.iywin[y * wstride..y * wstride + win];
+        let (mut r11, mut r12, mut r22) = (0i32, 0i32, 0i32);
+        for x in 0..win {
+            let ival = (s0[x] as i32 * w00
+                + s0[x + 1] as i32 * w01
+                + s1[x] as i32 * w10
+                + s1[x + 1] as i32 * w11
+                + (1 << (W_BITS - 5 - 1)))
+                >> (W_BITS - 5);
+            let ixv = (d0[2 * x] as i32 * w00
+                + d0[2 * x + 2] as i32 * w01
+                + d1[2 * x] as i32 * w10
+                + d1[2 * x + 2] as i32 * w11
+                + (1 << (W_BITS - 1)))
+                >> W_BITS;
+            let iyv = (d0[2 * x + 1] as i32 * w00
+                + d0[2 * x + 3] as i32 * w01
+                + d1[2 * x + 1] as i32 * w10
+                + d1[2 * x + 3] as i32 * w11
+                + (1 << (W_BITS - 1)))
+                >> W_BITS;
+            irow[x] = ival as i16;
+            xrow[x] = ixv as i16;
+            yrow[x] = iyv as i16;
+            r11 += ixv * ixv;
+            r12 += ixv * iyv;
+            r22 += iyv * iyv;
+        }
+        a11 += r11 as i64;
+        a12 += r12 as i64;
+        a22 += r22 as i64;
+    }
+    (a11, a12, a22)
+}
+
+/// SSE2 version of [`extract_window_scalar`]: the same integer formulas, 8 pixels per step; derivative lanes
+/// past the window width are zeroed so the iteration kernel can run whole 8-lane steps.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn extract_window_sse2(
+    li: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &mut LkWorkspace,
+) -> (i64, i64, i64) {
+    use std::arch::x86_64::*;
+    let pair = |a: i32, b: i32| ((b as u32) << 16 | (a as u32 & 0xffff)) as i32;
+    let qw0 = _mm_set1_epi32(pair(w.0, w.1));
+    let qw1 = _mm_set1_epi32(pair(w.2, w.3));
+    let delta_i = _mm_set1_epi32(1 << (W_BITS - 5 - 1));
+    let delta_d = _mm_set1_epi32(1 << (W_BITS - 1));
+    let zero = _mm_setzero_si128();
+    let lanes = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);
+    let (mut a11, mut a12, mut a22) = (0i64, 0i64, 0i64);
+    // Interpolates 4 pixels of interleaved (Ix, Iy) starting at element `e` of rows d0 / d1 and returns
+    // [ix0, ix1, ix2, ix3] and [iy0, iy1, iy2, iy3] as i32.
+    #[target_feature(enable = "sse2")]
+    #[inline]
+    fn deriv4(
+        d0: &[i16],
+        d1: &[i16],
+        e: usize,
+        qw0: __m128i,
+        qw1: __m128i,
+        delta: __m128i,
+    ) -> (__m128i, __m128i) {
+        // SAFETY: callers pass slices holding at least e + 10 elements; unaligned loads.
+        let (a0, b0, a1, b1) = unsafe {
+            (
+                _mm_loadu_si128(d0.as_ptr().add(e) as *const __m128i),
+                _mm_loadu_si128(d0.as_ptr().add(e + 2) as *const __m128i),
+                _mm_loadu_si128(d1.as_ptr().add(e) as *const __m128i),
+                _mm_loadu_si128(d1.as_ptr().add(e + 2) as *const __m128i),
+            )
+        };
+        // (Ix0 Ix1 Iy0 Iy1 Ix1 Ix2 Iy1 Iy2) . (w00 w01 ...) -> [ix0 iy0 ix1 iy1]
+        let lo = _mm_add_epi32(
+            _mm_madd_epi16(_mm_unpacklo_epi16(a0, b0), qw0),
+            _mm_madd_epi16(_mm_unpacklo_epi16(a1, b1), qw1),
+        );
+        let hi = _mm_add_epi32(
+            _mm_madd_epi16(_mm_unpackhi_epi16(a0, b0), qw0),
+            _mm_madd_epi16(_mm_unpackhi_epi16(a1, b1), qw1),
+        );
+        let lo = _mm_srai_epi32::<W_BITS>(_mm_add_epi32(lo, delta));
+        let hi = _mm_srai_epi32::<W_BITS>(_mm_add_epi32(hi, delta));
+        // [ix0 ix1 iy0 iy1], [ix2 ix3 iy2 iy3]
+        let lo = _mm_shuffle_epi32::<0b11_01_10_00>(lo);
+        let hi = _mm_shuffle_epi32::<0b11_01_10_00>(hi);
+        (_mm_unpacklo_epi64(lo, hi), _mm_unpackhi_epi64(lo, hi))
+    }
+    for y in 0..win {
+        let o = li.index(ix, iy + y as isize);
+        let o1 = o + li.stride;
+        let s0 = &li.img[o..o + wstride + 8];
+        let s1 = &li.img[o1..o1 + wstride + 8];
+        let d0 = &li.deriv[2 * o..2 * o + 2 * wstride + 16];
+        let d1 = &li.deriv[2 * o1..2 * o1 + 2 * wstride + 16];
+        let row = y * wstride;
+        let (mut q11, mut q12, mut q22) = (zero, zero, zero);
+        let mut x = 0;
+        while x < wstride {
+            // Intensities, as in the iteration kernel.
+            // SAFETY: s0 / s1 hold at least x + 9 bytes.
+            let (v00, v01, v10, v11) = unsafe {
+                (
+                    _mm_loadl_epi64(s0.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(s0.as_ptr().add(x + 1) as *const __m128i),
+                    _mm_loadl_epi64(s1.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(s1.as_ptr().add(x + 1) as *const __m128i),
+                )
+            };
+            let p0 = _mm_unpacklo_epi8(v00, v01);
+            let p1 = _mm_unpacklo_epi8(v10, v11);
+            let lo = _mm_add_epi32(
+                _mm_madd_epi16(_mm_unpacklo_epi8(p0, zero), qw0),
+                _mm_madd_epi16(_mm_unpacklo_epi8(p1, zero), qw1),
+            );
+            let hi = _mm_add_epi32(
+                _mm_madd_epi16(_mm_unpackhi_epi8(p0, zero), qw0),
+                _mm_madd_epi16(_mm_unpackhi_epi8(p1, zero), qw1),
+            );
+            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(lo, delta_i));
+            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(hi, delta_i));
+            let ival = _mm_packs_epi32(lo, hi);
+            // Derivatives of pixels x..x+3 and x+4..x+7.
+            let (ix_a, iy_a) = deriv4(d0, d1, 2 * x, qw0, qw1, delta_d);
+            let (ix_b, iy_b) = deriv4(d0, d1, 2 * x + 8, qw0, qw1, delta_d);
+            let mut gx = _mm_packs_epi32(ix_a, ix_b);
+            let mut gy = _mm_packs_epi32(iy_a, iy_b);
+            if x + 8 > win {
+                let keep = _mm_cmpgt_epi16(_mm_set1_epi16((win - x) as i16), lanes);
+                gx = _mm_and_si128(gx, keep);
+                gy = _mm_and_si128(gy, keep);
+            }
+            // SAFETY: the window rows hold wstride elements and x + 8 <= wstride.
+            unsafe {
+                _mm_storeu_si128(ws.iwin.as_mut_ptr().add(row + x) as *mut __m128i, ival);
+                _mm_storeu_si128(ws.ixwin.as_mut_ptr().add(row + x) as *mut __m128i, gx);
+                _mm_storeu_si128(ws.iywin.as_mut_ptr().add(row + x) as *mut __m128i, gy);
+            }
+            q11 = _mm_add_epi32(q11, _mm_madd_epi16(gx, gx));
+            q12 = _mm_add_epi32(q12, _mm_madd_epi16(gx, gy));
+            q22 = _mm_add_epi32(q22, _mm_madd_epi16(gy, gy));
+            x += 8;
+        }
+        a11 += hsum_epi32(q11) as i64;
+        a12 += hsum_epi32(q12) as i64;
+        a22 += hsum_epi32(q22) as i64;
+    }
+    (a11, a12, a22)
 }
 
 /// Interpolated next-frame intensity (5 fractional bits) at window pixel (x, y) given the two source rows.
@@ -453,7 +653,29 @@ fn interp(j0: &[u8], j1: &[u8], x: usize, w: (i32, i32, i32, i32)) -> i32 {
 }
 
 /// `b = sum (J(shifted) - I) * (Ix, Iy)` over the window, exact.
+#[inline]
 fn mismatch(
+    lj: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &LkWorkspace,
+) -> (i64, i64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
+        unsafe { mismatch_sse2(lj, ix, iy, win, wstride, w, ws) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        mismatch_scalar(lj, ix, iy, win, wstride, w, ws)
+    }
+}
+
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn mismatch_scalar(
     lj: &Level,
     ix: isize,
     iy: isize,
@@ -480,6 +702,89 @@ fn mismatch(
         b2 += r2 as i64;
     }
     (b1, b2)
+}
+
+/// SSE2 version of [`mismatch_scalar`] (SSE2 is part of x86-64): 8 window pixels per step, the bilinear
+/// interpolation as two `pmaddwd` per row pair exactly as the scalar formula, the window rows padded to a
+/// multiple of 8 with zero derivatives so no scalar tail is needed.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn mismatch_sse2(
+    lj: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &LkWorkspace,
+) -> (i64, i64) {
+    use std::arch::x86_64::*;
+    let pair = |a: i32, b: i32| ((b as u32) << 16 | (a as u32 & 0xffff)) as i32;
+    let qw0 = _mm_set1_epi32(pair(w.0, w.1));
+    let qw1 = _mm_set1_epi32(pair(w.2, w.3));
+    let delta = _mm_set1_epi32(1 << (W_BITS - 5 - 1));
+    let zero = _mm_setzero_si128();
+    let (mut b1, mut b2) = (0i64, 0i64);
+    for y in 0..win {
+        let o = lj.index(ix, iy + y as isize);
+        // Each 8-pixel step reads 9 bytes per source row; the last step ends at `wstride + 1`, inside the
+        // row's border or the level's end slack.
+        let j0 = &lj.img[o..o + wstride + 8];
+        let j1 = &lj.img[o + lj.stride..o + lj.stride + wstride + 8];
+        let irow = &ws.iwin[y * wstride..(y + 1) * wstride];
+        let xrow = &ws.ixwin[y * wstride..(y + 1) * wstride];
+        let yrow = &ws.iywin[y * wstride..(y + 1) * wstride];
+        let mut acc1 = _mm_setzero_si128();
+        let mut acc2 = _mm_setzero_si128();
+        let mut x = 0;
+        while x < wstride {
+            // SAFETY: the slices above hold at least x + 9 bytes (j0, j1) and x + 8 i16 (window rows);
+            // unaligned loads.
+            let (v00, v01, v10, v11, iv, gx, gy) = unsafe {
+                (
+                    _mm_loadl_epi64(j0.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(j0.as_ptr().add(x + 1) as *const __m128i),
+                    _mm_loadl_epi64(j1.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(j1.as_ptr().add(x + 1) as *const __m128i),
+                    _mm_loadu_si128(irow.as_ptr().add(x) as *const __m128i),
+                    _mm_loadu_si128(xrow.as_ptr().add(x) as *const __m128i),
+                    _mm_loadu_si128(yrow.as_ptr().add(x) as *const __m128i),
+                )
+            };
+            // Pixels to i16, then interleave (p[x], p[x+1]) pairs for pmaddwd with (w00, w01) / (w10, w11).
+            let t0 = _mm_unpacklo_epi8(_mm_unpacklo_epi8(v00, v01), zero);
+            let t0h = _mm_unpackhi_epi8(_mm_unpacklo_epi8(v00, v01), zero);
+            let t1 = _mm_unpacklo_epi8(_mm_unpacklo_epi8(v10, v11), zero);
+            let t1h = _mm_unpackhi_epi8(_mm_unpacklo_epi8(v10, v11), zero);
+            let lo = _mm_add_epi32(
+                _mm_add_epi32(_mm_madd_epi16(t0, qw0), _mm_madd_epi16(t1, qw1)),
+                delta,
+            );
+            let hi = _mm_add_epi32(
+                _mm_add_epi32(_mm_madd_epi16(t0h, qw0), _mm_madd_epi16(t1h, qw1)),
+                delta,
+            );
+            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(lo);
+            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(hi);
+            let diff = _mm_sub_epi16(_mm_packs_epi32(lo, hi), iv);
+            acc1 = _mm_add_epi32(acc1, _mm_madd_epi16(diff, gx));
+            acc2 = _mm_add_epi32(acc2, _mm_madd_epi16(diff, gy));
+            x += 8;
+        }
+        b1 += hsum_epi32(acc1) as i64;
+        b2 += hsum_epi32(acc2) as i64;
+    }
+    (b1, b2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+#[inline]
+fn hsum_epi32(v: std::arch::x86_64::__m128i) -> i32 {
+    use std::arch::x86_64::*;
+    let s = _mm_add_epi32(v, _mm_shuffle_epi32::<0b01_00_11_10>(v));
+    let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b10_11_00_01>(s));
+    _mm_cvtsi128_si32(s)
 }
 
 fn abs_diff_sum(

@@ -14,6 +14,9 @@ use super::gray::GrayImage;
 /// OpenCV's values near edges.
 pub const DEFAULT_BORDER: usize = 32;
 
+/// Extra bytes after the last padded row of a level's image.
+pub(crate) const LOAD_SLACK: usize = 32;
+
 /// One pyramid level: the image and its Scharr derivatives, each with a border of `border` pixels.
 #[derive(Debug, Default, Clone)]
 pub struct Level {
@@ -61,12 +64,13 @@ impl Level {
         self.border = border;
         self.stride = width + 2 * border;
         let rows = height + 2 * border;
-        self.img.resize(self.stride * rows, 0);
+        // SIMD readers of an LK window may load a few bytes past its last pixel: keep slack at the end.
+        self.img.resize(self.stride * rows + LOAD_SLACK, 0);
         if changed {
             // The derivative border must be zero; the interior is overwritten on every build.
             self.deriv.clear();
         }
-        self.deriv.resize(2 * self.stride * rows, 0);
+        self.deriv.resize(2 * (self.stride * rows + LOAD_SLACK), 0);
     }
 
     /// Fills the image border by reflect-101 from the interior.
