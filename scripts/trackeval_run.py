@@ -14,7 +14,8 @@ KITTI 2D box:
     trackeval_run.py kitti --gt KITTI/tracking/training --results DIR --seqmap FILE [--classes car,pedestrian]
         --gt holds label_02/<SEQ>.txt; --seqmap is a KITTI seqmap ("<seq> empty <first> <last+1>").
 
-Prints `elapsed_s=<seconds>` (TrackEval's evaluate() alone, files included) on stdout.
+Prints `elapsed_s=<seconds>` (wall time of TrackEval's evaluate() alone, files included) and `cpu_s=<seconds>`
+(its CPU time) on stdout.
 """
 
 import argparse
@@ -25,6 +26,8 @@ import shutil
 import sys
 import tempfile
 import time
+
+CPU_S = float("nan")  # CPU seconds of evaluate(), robust to other load on the machine
 
 
 def clean(v):
@@ -149,8 +152,11 @@ def evaluate(trackeval, dataset, metrics):
             sys.exit("unknown metric " + m)
     evaluator = trackeval.Evaluator(eval_config)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     res, _msg = evaluator.evaluate([dataset], metric_objs)
     elapsed = time.perf_counter() - t0
+    global CPU_S
+    CPU_S = time.process_time() - c0
     return res, elapsed
 
 
@@ -187,6 +193,7 @@ def main():
         with open(args.json, "w") as f:
             json.dump(out, f)
     print("elapsed_s=%.6f" % elapsed)
+    print("cpu_s=%.6f" % CPU_S)
 
 
 if __name__ == "__main__":

@@ -100,3 +100,69 @@ fn ocsort_original_mot17_val_half() {
         "reference/trackers/MOT17-val_half/ocsort_original",
     );
 }
+
+/// The CLI on the 21 Lif_T files (`--from-results`: the -DPM/-SDP names use the -FRCNN gt, read once),
+/// its `--json` against TrackEval's.
+#[test]
+fn cli_lif_t_json() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let out_dir = common::temp_dir("eval_reference_cli");
+    let json = out_dir.join("lif_t.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args([
+            "eval",
+            "--benchmark",
+            "MOT17",
+            "--from-results",
+            "--threads",
+            "2",
+            "--json",
+        ])
+        .arg(&json)
+        .arg("--gt")
+        .arg(data.join("MOT17/train"))
+        .arg("--results")
+        .arg(data.join("reference/trackers/MOT17-train/Lif_T"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ours: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let reference: Value = serde_json::from_str(
+        &std::fs::read_to_string(data.join("reference/trackeval/Lif_T.json")).unwrap(),
+    )
+    .unwrap();
+    let n = eval_support::compare(
+        "cli/Lif_T",
+        &ours["sequences"],
+        &reference["sequences"],
+        1e-9,
+    ) + eval_support::compare(
+        "cli/Lif_T/COMBINED",
+        &ours["COMBINED"],
+        &reference["COMBINED"],
+        1e-9,
+    );
+    assert!(n > 5000);
+    // The printed COMBINED CLEAR row carries the official devkit's numbers (MOTA 66.978, IDSW 791, ...).
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row = text
+        .lines()
+        .skip_while(|l| !l.starts_with("CLEAR"))
+        .find(|l| l.starts_with("COMBINED"))
+        .unwrap();
+    let f: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(f[1], "66.978");
+    assert_eq!(
+        &f[10..18],
+        &[
+            "229088", "107803", "2655", "791", "679", "595", "364", "1153"
+        ],
+        "{row}"
+    );
+}

@@ -7,12 +7,14 @@ use kestrel::eval::det::{DetEvalOptions, GtObject, Prediction, evaluate_detectio
 use kestrel::eval::kitti::{KittiClass, KittiSequenceInput, evaluate_kitti_sequence};
 use kestrel::eval::otb::{best_iou_box, evaluate_otb};
 use kestrel::eval::{
-    Benchmark, MetricSet, MotFiles, MotJob, MotMetrics, combine, evaluate_mot_files, results_json,
-    table,
+    Benchmark, MetricSet, MotFiles, MotJob, MotMetrics, SequenceInput, combine, evaluate_mot_files,
+    evaluate_mot_sequence_with, results_json, table,
 };
 use kestrel::io::atomic::write_atomic;
+use kestrel::io::mot::{MotRow, read_rows};
 use rayon::prelude::*;
 use serde_json::{Value, json};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -74,6 +76,10 @@ pub struct MotArgs {
     /// Only print the COMBINED rows.
     #[arg(long)]
     quiet: bool,
+    /// Read a ground-truth file once per sequence even when several sequences share it (as TrackEval
+    /// does; for like-for-like timings).
+    #[arg(long)]
+    reread_gt: bool,
 }
 
 /// Flags of `kestrel eval otb`.
@@ -272,11 +278,38 @@ fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
             seq_length: info.seq_length,
         });
     }
+    // A ground-truth file used by several sequences (MOT17's -DPM/-FRCNN/-SDP sharing the -FRCNN folder) is
+    // read once.
+    let mut shared_gt: HashMap<PathBuf, Vec<MotRow>> = HashMap::new();
+    if !a.reread_gt {
+        let mut uniq: Vec<&PathBuf> = jobs.iter().map(|j| &j.files.gt).collect();
+        uniq.sort();
+        uniq.dedup();
+        if uniq.len() < jobs.len() {
+            let parsed: Vec<(PathBuf, kestrel::Result<Vec<MotRow>>)> = uniq
+                .par_iter()
+                .map(|p| ((*p).clone(), read_rows(p)))
+                .collect();
+            for (p, r) in parsed {
+                shared_gt.insert(p, r?);
+            }
+        }
+    }
     let pb = progress(jobs.len(), show_progress);
     let res: Vec<kestrel::Result<MotMetrics>> = jobs
         .par_iter()
         .map(|j| {
-            let r = evaluate_mot_files(&j.files, j.seq_length, benchmark, metrics);
+            let r = match shared_gt.get(&j.files.gt) {
+                Some(gt) => read_rows(&j.files.tracker).and_then(|tr| {
+                    let input = SequenceInput {
+                        gt,
+                        tracker: &tr,
+                        seq_length: j.seq_length,
+                    };
+                    evaluate_mot_sequence_with(&input, benchmark, metrics, Some(&j.files))
+                }),
+                None => evaluate_mot_files(&j.files, j.seq_length, benchmark, metrics),
+            };
             pb.inc(1);
             r
         })
@@ -553,19 +586,30 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     } {
         let pool = thread_pool(t)?;
         let mut times = Vec::with_capacity(repeat);
+        let mut cpu = Vec::with_capacity(repeat);
         for _ in 0..repeat {
+            let c0 = process_cpu_seconds();
             let t0 = Instant::now();
             let out = pool.install(|| run_mot(a, false))?;
             times.push(t0.elapsed().as_secs_f64());
+            if let (Some(c0), Some(c1)) = (c0, process_cpu_seconds()) {
+                cpu.push(c1 - c0);
+            }
             ours = Some(out.json);
         }
         let min = times.iter().copied().fold(f64::INFINITY, f64::min);
         let med = median(&mut times);
-        println!(
-            "kestrel eval, {t} thread(s): min {min:.4} s, median {med:.4} s over {repeat} runs"
+        print!(
+            "kestrel eval, {t} thread(s): wall min {min:.4} s, median {med:.4} s over {repeat} runs"
         );
         figures.insert(format!("kestrel_{t}_threads_min_s"), json!(min));
         figures.insert(format!("kestrel_{t}_threads_median_s"), json!(med));
+        if !cpu.is_empty() {
+            let c = median(&mut cpu);
+            print!("; CPU median {c:.4} s");
+            figures.insert(format!("kestrel_{t}_threads_cpu_median_s"), json!(c));
+        }
+        println!();
     }
     let python = if args.no_trackeval {
         None
@@ -638,6 +682,23 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         println!(
             "TrackEval 1.3.0: {elapsed:.4} s in evaluate() ({wall:.4} s with interpreter start-up)"
         );
+        let te_cpu: Option<f64> = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("cpu_s="))
+            .and_then(|v| v.trim().parse().ok());
+        if let (Some(tc), Some(kc)) = (
+            te_cpu,
+            figures
+                .get("kestrel_1_threads_cpu_median_s")
+                .and_then(Value::as_f64),
+        ) {
+            println!(
+                "CPU time: TrackEval {tc:.4} s, kestrel (1 thread) {kc:.4} s: {:.1}x",
+                tc / kc
+            );
+            figures.insert("trackeval_cpu_s".into(), json!(tc));
+            figures.insert("speedup_cpu_1_thread".into(), json!(tc / kc));
+        }
         println!(
             "speed-up: {:.1}x with 1 thread, {:.1}x with {threads} threads (TrackEval's evaluate() / kestrel's min)",
             elapsed / k1,
@@ -666,6 +727,18 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         write_json(p, &Value::Object(figures))?;
     }
     Ok(())
+}
+
+/// CPU time (user + system) of this process so far, from `/proc/self/stat` (Linux; `None` elsewhere).
+/// Wall time on a busy machine measures the other processes too; CPU time does not.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15 (1-based).
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on every mainstream Linux configuration.
+    Some(ticks / 100.0)
 }
 
 /// Numbers present in both documents (matched by path) and their largest absolute difference.

@@ -313,10 +313,26 @@ pub fn preprocess(
         let (ng, nt) = (grows.len(), trows.len());
         tboxes.clear();
         tboxes.extend(trows.iter().map(|&r| tr[r as usize].bbox));
+        keep_gt.clear();
+        keep_gt.extend(grows.iter().map(|&g| {
+            let row = &gt[g as usize];
+            let flagged = row.conf as i64 != 0;
+            flagged && (!preproc || row.class == 1)
+        }));
+        // IoU rows are needed for the gt that is evaluated and for distractors (whether the matching is needed
+        // at all); the others only when the matching runs. Rows not computed hold NaN until then.
         sim.clear();
-        for &g in grows {
-            let gb = &gt[g as usize].bbox;
-            sim.extend(tboxes.iter().map(|b| box_iou(gb, b)));
+        sim.resize(ng * nt, f64::NAN);
+        let fill_row = |sim: &mut [f64], i: usize| {
+            let gb = &gt[grows[i] as usize].bbox;
+            for (s, b) in sim[i * nt..(i + 1) * nt].iter_mut().zip(&tboxes) {
+                *s = box_iou(gb, b);
+            }
+        };
+        for i in 0..ng {
+            if keep_gt[i] || (preproc && distractor(gt[grows[i] as usize].class)) {
+                fill_row(&mut sim, i);
+            }
         }
         remove.clear();
         remove.resize(nt, false);
@@ -343,6 +359,11 @@ pub fn preprocess(
                     && sim[i * nt..(i + 1) * nt].iter().any(|&s| s >= 0.5 - EPS)
             });
             if needed {
+                for i in 0..ng {
+                    if !keep_gt[i] && !distractor(gt[grows[i] as usize].class) {
+                        fill_row(&mut sim, i);
+                    }
+                }
                 cost.clear();
                 cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
                 let pairs = lsap
@@ -356,12 +377,6 @@ pub fn preprocess(
                 }
             }
         }
-        keep_gt.clear();
-        keep_gt.extend(grows.iter().map(|&g| {
-            let row = &gt[g as usize];
-            let flagged = row.conf as i64 != 0;
-            flagged && (!preproc || row.class == 1)
-        }));
         keep_tr.clear();
         keep_tr.extend(remove.iter().map(|&r| !r));
         gt_ids.clear();
