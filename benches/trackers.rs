@@ -97,24 +97,50 @@ fn trackers(c: &mut Criterion) {
     }
     group.finish();
 
-    // A plain summary in frames/s (best of 20 full passes), for reports and scripts.
+    // A plain summary in frames/s (best of 20 full passes), for reports and scripts. On a shared machine
+    // the wall clock includes time the benchmark thread waited for a core, so the thread's own CPU time
+    // (Linux schedstat) is printed too.
     for (set_name, seqs) in sets {
         for (kind, make) in kinds {
-            let mut best = f64::INFINITY;
+            let (mut best_wall, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
             let mut frames = 0;
             for _ in 0..20 {
-                let t0 = Instant::now();
+                let (t0, c0) = (Instant::now(), thread_cpu_seconds());
                 frames = run(seqs, make);
-                best = best.min(t0.elapsed().as_secs_f64());
+                best_wall = best_wall.min(t0.elapsed().as_secs_f64());
+                if let (Some(a), Some(b)) = (c0, thread_cpu_seconds()) {
+                    best_cpu = best_cpu.min(b - a);
+                }
             }
+            let cpu = if best_cpu.is_finite() && best_cpu > 0.0 {
+                format!(
+                    ", CPU time {:.3} ms = {:.0} frames/s",
+                    best_cpu * 1e3,
+                    frames as f64 / best_cpu
+                )
+            } else {
+                String::new()
+            };
             println!(
-                "{kind:>9} {set_name:>9}: {frames} frames in {:.3} ms = {:.0} frames/s",
-                best * 1e3,
-                frames as f64 / best
+                "{kind:>9} {set_name:>9}: {frames} frames, wall {:.3} ms = {:.0} frames/s{cpu}",
+                best_wall * 1e3,
+                frames as f64 / best_wall
             );
         }
     }
 }
 
-criterion_group!(benches, trackers);
+/// CPU time of the calling thread (`/proc/thread-self/schedstat`, nanoseconds on the CPU), if available.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
+}
+
+criterion_group! {
+    name = benches;
+    // No plots: they need system fonts, and the figures are what matters here.
+    config = Criterion::default().without_plots();
+    targets = trackers
+}
 criterion_main!(benches);

@@ -63,10 +63,147 @@ impl Assignment {
     }
 }
 
+/// The extended square matrix `lap` builds, kept implicit: the caller's `nr x nc` costs top-left, and
+/// constant blocks elsewhere (`pad_rd` right of the real rows, `pad_dr` below the real columns, `pad_dd`
+/// bottom-right). Every cost the algorithm reads is the value `lap` would read from its dense copy.
+#[derive(Clone, Copy)]
+struct Costs<'a> {
+    c: &'a [f64],
+    n: usize,
+    nr: usize,
+    nc: usize,
+    pad_rd: f64,
+    pad_dr: f64,
+    pad_dd: f64,
+}
+
+impl Costs<'_> {
+    /// `min(LARGE, min over j2 != j of cost(i, j2) - v[j2])`, as `_ccrrt_dense`'s reduction transfer
+    /// computes it (the order of a minimum does not change it; the sign of a zero cannot matter to the
+    /// algorithm, which only compares).
+    fn row_min_excluding(&self, i: usize, v: &[f64], j: usize) -> f64 {
+        let (n, nc) = (self.n, self.nc);
+        let mut m = LARGE;
+        let real = |lo: usize, hi: usize, m: &mut f64| {
+            if lo < hi {
+                let row = &self.c[i * nc + lo..i * nc + hi];
+                *m = min_of_differences(row, &v[lo..hi], *m);
+            }
+        };
+        let pad_const = |lo: usize, hi: usize, pad: f64, m: &mut f64| {
+            if lo < hi {
+                *m = min_of_pad_differences(pad, &v[lo..hi], *m);
+            }
+        };
+        if i < self.nr {
+            if j < nc {
+                real(0, j, &mut m);
+                real(j + 1, nc, &mut m);
+                pad_const(nc, n, self.pad_rd, &mut m);
+            } else {
+                real(0, nc, &mut m);
+                pad_const(nc, j, self.pad_rd, &mut m);
+                pad_const(j + 1, n, self.pad_rd, &mut m);
+            }
+        } else {
+            let segs = [(0, nc, self.pad_dr), (nc, n, self.pad_dd)];
+            for (lo, hi, pad) in segs {
+                if j >= lo && j < hi {
+                    pad_const(lo, j, pad, &mut m);
+                    pad_const(j + 1, hi, pad, &mut m);
+                } else {
+                    pad_const(lo, hi, pad, &mut m);
+                }
+            }
+        }
+        m
+    }
+
+    /// Row `i` of the extended matrix written into `buf` (length `n`).
+    #[inline]
+    fn fill_row(&self, i: usize, buf: &mut [f64]) {
+        let nc = self.nc;
+        if i < self.nr {
+            buf[..nc].copy_from_slice(&self.c[i * nc..(i + 1) * nc]);
+            buf[nc..].fill(self.pad_rd);
+        } else {
+            buf[..nc].fill(self.pad_dr);
+            buf[nc..].fill(self.pad_dd);
+        }
+    }
+}
+
+/// `min(init, min_k c[k] - v[k])` with four independent accumulators (the dependency chain of a plain loop
+/// is what made this the solver's hot spot).
+#[inline]
+fn min_of_differences(c: &[f64], v: &[f64], init: f64) -> f64 {
+    let mut acc = [init; 4];
+    let (cc, vc) = (c.chunks_exact(4), v.chunks_exact(4));
+    let (cr, vr) = (cc.remainder(), vc.remainder());
+    for (c4, v4) in cc.zip(vc) {
+        for k in 0..4 {
+            let x = c4[k] - v4[k];
+            if x < acc[k] {
+                acc[k] = x;
+            }
+        }
+    }
+    let mut m = acc[0];
+    for &a in &acc[1..] {
+        if a < m {
+            m = a;
+        }
+    }
+    for (c, vv) in cr.iter().zip(vr) {
+        let x = c - vv;
+        if x < m {
+            m = x;
+        }
+    }
+    m
+}
+
+/// `min(init, min_k pad - v[k])`: the minimum over a constant block is `pad - max(v)`, but computed term
+/// by term to round exactly as `lap` does.
+#[inline]
+fn min_of_pad_differences(pad: f64, v: &[f64], init: f64) -> f64 {
+    let mut acc = [init; 4];
+    let vc = v.chunks_exact(4);
+    let vr = vc.remainder();
+    for v4 in vc {
+        for k in 0..4 {
+            let x = pad - v4[k];
+            if x < acc[k] {
+                acc[k] = x;
+            }
+        }
+    }
+    let mut m = acc[0];
+    for &a in &acc[1..] {
+        if a < m {
+            m = a;
+        }
+    }
+    for vv in vr {
+        let x = pad - vv;
+        if x < m {
+            m = x;
+        }
+    }
+    m
+}
+
 /// Jonker-Volgenant solver with reusable buffers (no allocation once warmed up to the largest size seen).
 #[derive(Debug, Clone, Default)]
 pub struct LapSolver {
-    ext: Vec<f64>,
+    sanitized: Vec<f64>,
+    forbidden: Vec<bool>,
+    st: State,
+}
+
+/// The algorithm's working arrays.
+#[derive(Debug, Clone, Default)]
+struct State {
     x: Vec<isize>,
     y: Vec<isize>,
     v: Vec<f64>,
@@ -75,7 +212,7 @@ pub struct LapSolver {
     cols: Vec<usize>,
     d: Vec<f64>,
     pred: Vec<usize>,
-    forbidden: Vec<bool>,
+    row: Vec<f64>,
 }
 
 impl LapSolver {
@@ -99,17 +236,38 @@ impl LapSolver {
         }
         let limited = cost_limit < f64::INFINITY;
         let n = if limited { nr + nc } else { nr.max(nc) };
-        self.build_extended(cost, cost_limit, limited, n);
-        self.run(n);
+        let any_forbidden = cost.as_slice().iter().any(|c| !c.is_finite());
+        let data: &[f64] = if any_forbidden {
+            self.sanitize(cost, cost_limit, limited, n);
+            &self.sanitized
+        } else {
+            cost.as_slice()
+        };
+        // lap pads with cost_limit / 2 (and 0 bottom-right) under a limit, with zeros without one.
+        let half = if limited { cost_limit / 2.0 } else { 0.0 };
+        let costs = Costs {
+            c: data,
+            n,
+            nr,
+            nc,
+            pad_rd: half,
+            pad_dr: half,
+            pad_dd: 0.0,
+        };
+        self.st.run(&costs);
+        let x = &self.st.x;
         for r in 0..nr {
-            let c = self.x[r];
-            if c >= 0 && (c as usize) < nc && !self.forbidden[r * nc + c as usize] {
+            let c = x[r];
+            if c >= 0
+                && (c as usize) < nc
+                && !(any_forbidden && self.forbidden[r * nc + c as usize])
+            {
                 out.matches.push((r, c as usize));
             } else {
                 out.unmatched_rows.push(r);
             }
         }
-        let mut matched_col = std::mem::take(&mut self.unique);
+        let matched_col = &mut self.st.unique;
         matched_col.clear();
         matched_col.resize(nc, false);
         for &(_, c) in &out.matches {
@@ -117,31 +275,37 @@ impl LapSolver {
         }
         out.unmatched_cols
             .extend((0..nc).filter(|&c| !matched_col[c]));
-        self.unique = matched_col;
     }
 
     /// Solves a square `n x n` problem given row-major, exactly as `lap`'s `lapjv_internal`; returns `x`
     /// (column of each row) and `y` (row of each column). Costs must be finite.
     pub fn solve_square(&mut self, n: usize, cost: &[f64]) -> (&[isize], &[isize]) {
         assert_eq!(cost.len(), n * n, "square cost matrix");
-        self.ext.clear();
-        self.ext.extend_from_slice(cost);
         if n > 0 {
-            self.run(n);
+            let costs = Costs {
+                c: cost,
+                n,
+                nr: n,
+                nc: n,
+                pad_rd: 0.0,
+                pad_dr: 0.0,
+                pad_dd: 0.0,
+            };
+            self.st.run(&costs);
         } else {
-            self.x.clear();
-            self.y.clear();
+            self.st.x.clear();
+            self.st.y.clear();
         }
-        (&self.x[..n], &self.y[..n])
+        (&self.st.x[..n], &self.st.y[..n])
     }
 
-    fn build_extended(&mut self, cost: &Matrix, cost_limit: f64, limited: bool, n: usize) {
-        let (nr, nc) = (cost.rows(), cost.cols());
+    /// A copy of `cost` with the non-finite entries replaced by a finite cost no optimal assignment uses:
+    /// above the limit (the two unmatched halves are cheaper), or, without a limit, more than any full
+    /// assignment of allowed pairs. The pairs are remembered in `forbidden` and never reported.
+    fn sanitize(&mut self, cost: &Matrix, cost_limit: f64, limited: bool, n: usize) {
         self.forbidden.clear();
         self.forbidden
             .extend(cost.as_slice().iter().map(|c| !c.is_finite()));
-        // A replacement for forbidden pairs that no optimal assignment uses: above the limit (the two
-        // unmatched halves are cheaper), or, without a limit, more than any full assignment of allowed pairs.
         let forbid = if limited {
             cost_limit + cost_limit.abs() + 1.0
         } else {
@@ -152,26 +316,20 @@ impl LapSolver {
                 .fold(0.0f64, |m, c| m.max(c.abs()));
             (max_abs + 1.0) * (n as f64 + 1.0) * 2.0
         };
-        let pad = if limited { cost_limit / 2.0 } else { 0.0 };
-        self.ext.clear();
-        self.ext.resize(n * n, pad);
-        for r in 0..nr {
-            let src = cost.row(r);
-            let dst = &mut self.ext[r * n..r * n + nc];
-            for (d, &s) in dst.iter_mut().zip(src) {
-                *d = if s.is_finite() { s } else { forbid };
-            }
-        }
-        if limited {
-            for r in nr..n {
-                self.ext[r * n + nc..(r + 1) * n].fill(0.0);
-            }
-        }
+        self.sanitized.clear();
+        self.sanitized.extend(
+            cost.as_slice()
+                .iter()
+                .map(|&c| if c.is_finite() { c } else { forbid }),
+        );
     }
+}
 
+impl State {
     /// `lapjv_internal`: column reduction and reduction transfer, up to two rounds of augmenting row
     /// reduction, then augmentation along shortest paths for the rows still free.
-    fn run(&mut self, n: usize) {
+    fn run(&mut self, costs: &Costs) {
+        let n = costs.n;
         self.x.clear();
         self.x.resize(n, -1);
         self.y.clear();
@@ -180,27 +338,50 @@ impl LapSolver {
         self.v.resize(n, LARGE);
         self.free_rows.clear();
         self.free_rows.resize(n, 0);
-        let mut n_free = self.column_reduction(n);
+        self.row.clear();
+        self.row.resize(n, 0.0);
+        let mut n_free = self.column_reduction(costs);
         let mut rounds = 0;
         while n_free > 0 && rounds < 2 {
-            n_free = self.augmenting_row_reduction(n, n_free);
+            n_free = self.augmenting_row_reduction(costs, n_free);
             rounds += 1;
         }
         if n_free > 0 {
-            self.augment(n, n_free);
+            self.augment(costs, n_free);
         }
     }
 
-    /// `_ccrrt_dense`.
-    fn column_reduction(&mut self, n: usize) -> usize {
-        let cost = &self.ext;
+    /// `_ccrrt_dense`. The column minima are taken row by row with a strict `<`, so the first row holding
+    /// a column's minimum wins; over a constant block only the block's first row can win, which lets the
+    /// padding be handled once instead of row by row.
+    fn column_reduction(&mut self, costs: &Costs) -> usize {
+        let Costs { c, n, nr, nc, .. } = *costs;
         let (x, y, v) = (&mut self.x, &mut self.y, &mut self.v);
-        for i in 0..n {
-            let row = &cost[i * n..(i + 1) * n];
-            for j in 0..n {
+        for i in 0..nr {
+            let row = &c[i * nc..(i + 1) * nc];
+            for j in 0..nc {
                 if row[j] < v[j] {
                     v[j] = row[j];
                     y[j] = i as isize;
+                }
+            }
+        }
+        for j in nc..n {
+            // Real rows (first: row 0), then dummy rows (first: row nr).
+            if nr > 0 && costs.pad_rd < v[j] {
+                v[j] = costs.pad_rd;
+                y[j] = 0;
+            }
+            if n > nr && costs.pad_dd < v[j] {
+                v[j] = costs.pad_dd;
+                y[j] = nr as isize;
+            }
+        }
+        if n > nr {
+            for j in 0..nc {
+                if costs.pad_dr < v[j] {
+                    v[j] = costs.pad_dr;
+                    y[j] = nr as isize;
                 }
             }
         }
@@ -222,17 +403,7 @@ impl LapSolver {
                 n_free += 1;
             } else if self.unique[i] {
                 let j = x[i] as usize;
-                let row = &cost[i * n..(i + 1) * n];
-                let mut min = LARGE;
-                for j2 in 0..n {
-                    if j2 == j {
-                        continue;
-                    }
-                    let c = row[j2] - v[j2];
-                    if c < min {
-                        min = c;
-                    }
-                }
+                let min = costs.row_min_excluding(i, v, j);
                 v[j] -= min;
             }
         }
@@ -240,9 +411,10 @@ impl LapSolver {
     }
 
     /// `_carr_dense`.
-    fn augmenting_row_reduction(&mut self, n: usize, n_free: usize) -> usize {
-        let cost = &self.ext;
+    fn augmenting_row_reduction(&mut self, costs: &Costs, n_free: usize) -> usize {
+        let n = costs.n;
         let (x, y, v, free_rows) = (&mut self.x, &mut self.y, &mut self.v, &mut self.free_rows);
+        let row = &mut self.row;
         let mut current = 0usize;
         let mut new_free = 0usize;
         let mut rr_cnt = 0usize;
@@ -250,7 +422,7 @@ impl LapSolver {
             rr_cnt += 1;
             let free_i = free_rows[current];
             current += 1;
-            let row = &cost[free_i * n..(free_i + 1) * n];
+            costs.fill_row(free_i, row);
             let mut j1 = 0usize;
             let mut v1 = row[0] - v[0];
             let mut j2: isize = -1;
@@ -299,7 +471,8 @@ impl LapSolver {
     }
 
     /// `_ca_dense`: for each free row, find the shortest augmenting path and flip it.
-    fn augment(&mut self, n: usize, n_free: usize) {
+    fn augment(&mut self, costs: &Costs, n_free: usize) {
+        let n = costs.n;
         self.cols.clear();
         self.cols.resize(n, 0);
         self.d.clear();
@@ -308,7 +481,7 @@ impl LapSolver {
         self.pred.resize(n, 0);
         for f in 0..n_free {
             let free_i = self.free_rows[f];
-            let mut j = self.find_path(n, free_i);
+            let mut j = self.find_path(costs, free_i);
             let mut i = usize::MAX;
             let mut steps = 0;
             while i != free_i {
@@ -327,15 +500,15 @@ impl LapSolver {
     /// updates the column duals of the columns made ready.
     // The C loops move `hi` inside `for (k = hi; k < n; k++)`; the range is meant to be fixed at entry.
     #[allow(clippy::mut_range_bound)]
-    fn find_path(&mut self, n: usize, start_i: usize) -> usize {
-        let cost = &self.ext;
+    fn find_path(&mut self, costs: &Costs, start_i: usize) -> usize {
+        let n = costs.n;
         let (y, v) = (&self.y, &mut self.v);
-        let (cols, d, pred) = (&mut self.cols, &mut self.d, &mut self.pred);
-        let start_row = &cost[start_i * n..(start_i + 1) * n];
+        let (cols, d, pred, row) = (&mut self.cols, &mut self.d, &mut self.pred, &mut self.row);
+        costs.fill_row(start_i, row);
         for k in 0..n {
             cols[k] = k;
             pred[k] = start_i;
-            d[k] = start_row[k] - v[k];
+            d[k] = row[k] - v[k];
         }
         let (mut lo, mut hi) = (0usize, 0usize);
         let mut n_ready = 0usize;
@@ -374,7 +547,7 @@ impl LapSolver {
                     slo += 1;
                     let i = y[j] as usize;
                     let mind = d[j];
-                    let row = &cost[i * n..(i + 1) * n];
+                    costs.fill_row(i, row);
                     let h = row[j] - v[j] - mind;
                     for k in shi..n {
                         let j = cols[k];

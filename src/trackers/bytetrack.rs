@@ -144,6 +144,7 @@ pub struct ByteTrack {
     dup_b: Vec<bool>,
     boxes_a: Vec<BBox>,
     boxes_b: Vec<BBox>,
+    scores: Vec<f64>,
     matcher: Matcher,
     output: Vec<Track>,
 }
@@ -179,6 +180,7 @@ impl ByteTrack {
             dup_b: Vec::new(),
             boxes_a: Vec::new(),
             boxes_b: Vec::new(),
+            scores: Vec::new(),
             matcher: Matcher::new(),
             output: Vec::new(),
         };
@@ -264,20 +266,15 @@ impl ByteTrack {
             .extend(tracks.iter().map(|&i| self.arena[i].tlbr()));
         self.boxes_b.clear();
         self.boxes_b.extend(dets.iter().map(Det::tlbr));
-        self.matcher
-            .iou_cost(&self.boxes_a, &self.boxes_b, PixelConvention::Inclusive);
-        if fuse {
-            // matching.fuse_score: 1 - (1 - cost) * score, computed as the original does.
-            let cols = dets.len();
-            if cols > 0 {
-                for row in self.matcher.cost.as_mut_slice().chunks_mut(cols) {
-                    for (c, d) in row.iter_mut().zip(dets) {
-                        let sim = 1.0 - *c;
-                        *c = 1.0 - sim * d.score;
-                    }
-                }
-            }
-        }
+        self.scores.clear();
+        self.scores.extend(dets.iter().map(|d| d.score));
+        let scores = fuse.then_some(self.scores.as_slice());
+        self.matcher.iou_cost(
+            &self.boxes_a,
+            &self.boxes_b,
+            PixelConvention::Inclusive,
+            scores,
+        );
     }
 
     /// `joint_stracks(a, b)` into `a`: appends the tracks of `b` not already in `a`.
@@ -342,9 +339,15 @@ impl ByteTrack {
         self.dup_a.resize(na, false);
         self.dup_b.clear();
         self.dup_b.resize(nb, false);
+        self.matcher.iou_cost(
+            &self.boxes_a,
+            &self.boxes_b,
+            PixelConvention::Inclusive,
+            None,
+        );
         for p in 0..na {
-            for q in 0..nb {
-                let dist = 1.0 - self.boxes_a[p].iou(&self.boxes_b[q], PixelConvention::Inclusive);
+            let row = self.matcher.cost.row(p);
+            for (q, &dist) in row.iter().enumerate() {
                 if dist < DUPLICATE_DIST {
                     let tp = &self.arena[self.tracked[p]];
                     let tq = &self.arena[self.lost[q]];

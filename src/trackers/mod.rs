@@ -75,6 +75,7 @@ pub struct Matcher {
     /// The last assignment.
     pub result: Assignment,
     solver: LapSolver,
+    col_area: Vec<f64>,
 }
 
 impl Matcher {
@@ -83,13 +84,45 @@ impl Matcher {
         Self::default()
     }
 
-    /// Fills [`Matcher::cost`] with `1 - IoU(rows[i], cols[j])`.
-    pub fn iou_cost(&mut self, rows: &[BBox], cols: &[BBox], conv: PixelConvention) {
-        self.cost.reset(rows.len(), cols.len(), 0.0);
+    /// Fills [`Matcher::cost`] with `1 - IoU(rows[i], cols[j])`, and with `1 - (1 - cost) * scores[j]` (the
+    /// reference's score fusion, in its operation order) when `fuse_scores` is given.
+    ///
+    /// The same values as [`BBox::iou`], computed branch-free with each box's area taken once.
+    pub fn iou_cost(
+        &mut self,
+        rows: &[BBox],
+        cols: &[BBox],
+        conv: PixelConvention,
+        fuse_scores: Option<&[f64]>,
+    ) {
+        let nc = cols.len();
+        self.cost.reset(rows.len(), nc, 0.0);
+        self.col_area.clear();
+        self.col_area.extend(cols.iter().map(|b| b.area(conv)));
+        let e = match conv {
+            PixelConvention::Continuous => 0.0,
+            PixelConvention::Inclusive => 1.0,
+        };
         for (i, a) in rows.iter().enumerate() {
+            let area_a = a.area(conv);
             let row = self.cost.row_mut(i);
-            for (c, b) in row.iter_mut().zip(cols) {
-                *c = 1.0 - a.iou(b, conv);
+            for ((c, b), &area_b) in row.iter_mut().zip(cols).zip(&self.col_area) {
+                let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
+                let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
+                let inter = iw * ih;
+                let union = area_a + area_b - inter;
+                let iou = if inter > 0.0 && union > 0.0 {
+                    inter / union
+                } else {
+                    0.0
+                };
+                *c = 1.0 - iou;
+            }
+            if let Some(scores) = fuse_scores {
+                for (c, &s) in row.iter_mut().zip(scores) {
+                    let sim = 1.0 - *c;
+                    *c = 1.0 - sim * s;
+                }
             }
         }
     }
