@@ -1,0 +1,65 @@
+//! The trackers' per-frame path reuses its buffers: once warmed up on a sequence, `update` allocates only
+//! when the number of live tracks or detections exceeds anything seen before (a buffer growing), never per
+//! frame. Counted with a wrapping global allocator over MOT17-04's val-half detections (the crowded one).
+mod common;
+
+use kestrel::io::mot::{DetOptions, read_detections};
+use kestrel::trackers::{ByteTrack, ByteTrackParams, Sort, SortParams, Tracker};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_after_warmup(tracker: &mut dyn Tracker, frames: &[Vec<kestrel::Detection>]) -> (usize, usize) {
+    // Warm up twice over the sequence: every buffer reaches its largest size on the first pass.
+    for f in frames {
+        tracker.update(f);
+    }
+    tracker.reset();
+    for f in frames {
+        tracker.update(f);
+    }
+    tracker.reset();
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for f in frames {
+        std::hint::black_box(tracker.update(f).len());
+    }
+    (ALLOCS.load(Ordering::Relaxed) - before, frames.len())
+}
+
+#[test]
+fn no_allocation_per_frame() {
+    let Some(data) = common::data_dir() else { return };
+    let dets = read_detections(
+        &data.join("MOT17/val_half/MOT17-04-FRCNN/det/det.txt"),
+        &DetOptions::default(),
+    )
+    .unwrap();
+    let frames: Vec<Vec<kestrel::Detection>> = dets.frames().map(|f| dets.get(f).to_vec()).collect();
+    let mut bt = ByteTrack::new(ByteTrackParams { track_thresh: 0.6, match_thresh: 0.9, ..Default::default() });
+    let (n, f) = allocations_after_warmup(&mut bt, &frames);
+    eprintln!("bytetrack: {n} allocations over {f} frames after warm-up");
+    assert_eq!(n, 0, "ByteTrack allocated {n} times in {f} frames");
+    let mut sort = Sort::new(SortParams::default());
+    let (n, f) = allocations_after_warmup(&mut sort, &frames);
+    eprintln!("sort: {n} allocations over {f} frames after warm-up");
+    assert_eq!(n, 0, "SORT allocated {n} times in {f} frames");
+}
