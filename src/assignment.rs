@@ -356,13 +356,13 @@ impl State {
     /// padding be handled once instead of row by row.
     fn column_reduction(&mut self, costs: &Costs) -> usize {
         let Costs { c, n, nr, nc, .. } = *costs;
-        let (x, y, v) = (&mut self.x, &mut self.y, &mut self.v);
-        for i in 0..nr {
-            let row = &c[i * nc..(i + 1) * nc];
-            for j in 0..nc {
-                if row[j] < v[j] {
-                    v[j] = row[j];
-                    y[j] = i as isize;
+        // Slices, not Vecs: keeps the pointers in registers in the hot loops.
+        let (x, y, v) = (&mut self.x[..n], &mut self.y[..n], &mut self.v[..n]);
+        for (i, row) in c.chunks_exact(nc).take(nr).enumerate() {
+            for ((&cij, vj), yj) in row.iter().zip(v[..nc].iter_mut()).zip(y[..nc].iter_mut()) {
+                if cij < *vj {
+                    *vj = cij;
+                    *yj = i as isize;
                 }
             }
         }
@@ -413,8 +413,8 @@ impl State {
     /// `_carr_dense`.
     fn augmenting_row_reduction(&mut self, costs: &Costs, n_free: usize) -> usize {
         let n = costs.n;
-        let (x, y, v, free_rows) = (&mut self.x, &mut self.y, &mut self.v, &mut self.free_rows);
-        let row = &mut self.row;
+        let (x, y, v) = (&mut self.x[..n], &mut self.y[..n], &mut self.v[..n]);
+        let (free_rows, row) = (&mut self.free_rows[..n], &mut self.row[..n]);
         let mut current = 0usize;
         let mut new_free = 0usize;
         let mut rr_cnt = 0usize;
@@ -427,8 +427,8 @@ impl State {
             let mut v1 = row[0] - v[0];
             let mut j2: isize = -1;
             let mut v2 = LARGE;
-            for j in 1..n {
-                let c = row[j] - v[j];
+            for (j, (&r, &vj)) in row.iter().zip(v.iter()).enumerate().skip(1) {
+                let c = r - vj;
                 if c < v2 {
                     if c >= v1 {
                         v2 = c;
@@ -502,8 +502,9 @@ impl State {
     #[allow(clippy::mut_range_bound)]
     fn find_path(&mut self, costs: &Costs, start_i: usize) -> usize {
         let n = costs.n;
-        let (y, v) = (&self.y, &mut self.v);
-        let (cols, d, pred, row) = (&mut self.cols, &mut self.d, &mut self.pred, &mut self.row);
+        let (y, v) = (&self.y[..n], &mut self.v[..n]);
+        let (cols, d) = (&mut self.cols[..n], &mut self.d[..n]);
+        let (pred, row) = (&mut self.pred[..n], &mut self.row[..n]);
         costs.fill_row(start_i, row);
         for k in 0..n {
             cols[k] = k;

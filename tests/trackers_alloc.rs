@@ -28,7 +28,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn allocations_after_warmup(tracker: &mut dyn Tracker, frames: &[Vec<kestrel::Detection>]) -> (usize, usize) {
+fn allocations_after_warmup(
+    tracker: &mut dyn Tracker,
+    frames: &[Vec<kestrel::Detection>],
+) -> (usize, usize) {
     // Warm up twice over the sequence: every buffer reaches its largest size on the first pass.
     for f in frames {
         tracker.update(f);
@@ -47,14 +50,21 @@ fn allocations_after_warmup(tracker: &mut dyn Tracker, frames: &[Vec<kestrel::De
 
 #[test]
 fn no_allocation_per_frame() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     let dets = read_detections(
         &data.join("MOT17/val_half/MOT17-04-FRCNN/det/det.txt"),
         &DetOptions::default(),
     )
     .unwrap();
-    let frames: Vec<Vec<kestrel::Detection>> = dets.frames().map(|f| dets.get(f).to_vec()).collect();
-    let mut bt = ByteTrack::new(ByteTrackParams { track_thresh: 0.6, match_thresh: 0.9, ..Default::default() });
+    let frames: Vec<Vec<kestrel::Detection>> =
+        dets.frames().map(|f| dets.get(f).to_vec()).collect();
+    let mut bt = ByteTrack::new(ByteTrackParams {
+        track_thresh: 0.6,
+        match_thresh: 0.9,
+        ..Default::default()
+    });
     let (n, f) = allocations_after_warmup(&mut bt, &frames);
     eprintln!("bytetrack: {n} allocations over {f} frames after warm-up");
     assert_eq!(n, 0, "ByteTrack allocated {n} times in {f} frames");
