@@ -231,7 +231,9 @@ fn obs_box(o: &Obs) -> BBox {
 #[derive(Debug, Clone)]
 struct Frozen {
     kf: SortKalman,
-    history: Vec<Option<[f64; 4]>>,
+    /// Length of the measurement history then. The history only grows until the unfreeze, so the saved
+    /// history is this prefix of the current one (the original keeps a deep copy).
+    history_len: usize,
 }
 
 /// SORT's Kalman filter with OC-SORT's re-update bookkeeping (`KalmanFilterNew`).
@@ -262,7 +264,7 @@ impl OruKalman {
         if self.observed {
             self.frozen = Some(Box::new(Frozen {
                 kf: self.kf.clone(),
-                history: self.history.clone(),
+                history_len: self.history.len(),
             }));
         }
         self.observed = false;
@@ -283,13 +285,12 @@ impl OruKalman {
         let Some(frozen) = self.frozen.take() else {
             return;
         };
-        let new_history = std::mem::replace(&mut self.history, frozen.history);
         self.kf = frozen.kf;
-        self.history.pop();
         // The frozen state was observed (it is only saved then): the virtual updates below must not
         // unfreeze again.
         self.observed = true;
-        let mut seen = new_history
+        let mut seen = self
+            .history
             .iter()
             .enumerate()
             .filter_map(|(i, z)| z.map(|z| (i, z)))
@@ -297,6 +298,9 @@ impl OruKalman {
         let (Some((index2, box2)), Some((index1, box1))) = (seen.next(), seen.next()) else {
             return;
         };
+        // Back to the saved history without its last entry (the `None` that froze the filter); the
+        // virtual measurements replace the gap.
+        self.history.truncate(frozen.history_len.saturating_sub(1));
         let [x1, y1, s1, r1] = box1;
         let (w1, h1) = ((s1 * r1).sqrt(), (s1 / r1).sqrt());
         let [x2, y2, s2, r2] = box2;
@@ -417,6 +421,73 @@ impl OcTrack {
     }
 }
 
+/// Association buffers, reused from frame to frame.
+#[derive(Debug, Clone, Default)]
+struct Buffers {
+    iou: Matrix,
+    cost: Matrix,
+    solver: LapSolver,
+    assignment: Assignment,
+    candidates: Vec<(usize, usize)>,
+    pairs: Vec<(usize, usize)>,
+    left: Vec<Obs>,
+    det_in: Vec<bool>,
+    trk_in: Vec<u32>,
+    done: Vec<usize>,
+}
+
+impl Buffers {
+    /// A second IoU association of `rows` (indices into `row_obs`) against `cols` (track indices, with
+    /// boxes from `col_box`), as BYTE and OCR do it: only if some IoU exceeds the threshold, a full
+    /// assignment on `-IoU`, pairs below the threshold skipped. Leaves the matched `(row, track)` pairs in
+    /// `pairs`; returns whether the assignment ran.
+    fn rematch(
+        &mut self,
+        rows: &[usize],
+        row_obs: &[Obs],
+        cols: &[usize],
+        col_box: impl Fn(usize) -> BBox,
+        thr: f64,
+    ) -> bool {
+        self.left.clear();
+        self.left.extend(rows.iter().map(|&r| row_obs[r]));
+        fill_iou(&mut self.iou, &self.left, |j| col_box(cols[j]), cols.len());
+        let max = (0..self.left.len())
+            .flat_map(|i| self.iou.row(i).iter().copied())
+            .fold(f64::NEG_INFINITY, f64::max);
+        self.pairs.clear();
+        if max > thr {
+            self.cost.reset(self.left.len(), cols.len(), 0.0);
+            for i in 0..self.left.len() {
+                for j in 0..cols.len() {
+                    self.cost.set(i, j, -self.iou.get(i, j));
+                }
+            }
+            self.solver
+                .solve(&self.cost, f64::INFINITY, &mut self.assignment);
+            for &(i, j) in &self.assignment.matches {
+                if self.iou.get(i, j) < thr {
+                    continue;
+                }
+                self.pairs.push((rows[i], cols[j]));
+            }
+        }
+        max > thr
+    }
+}
+
+/// Fills `iou` with IoU(`dets[d]`, `boxes(t)`) (rows = detections), continuous pixels.
+fn fill_iou(iou: &mut Matrix, dets: &[Obs], boxes: impl Fn(usize) -> BBox, n: usize) {
+    iou.reset(dets.len(), n, 0.0);
+    for (d, det) in dets.iter().enumerate() {
+        let db = obs_box(det);
+        let row = iou.row_mut(d);
+        for (t, v) in row.iter_mut().enumerate() {
+            *v = db.iou(&boxes(t), PixelConvention::Continuous);
+        }
+    }
+}
+
 /// The OC-SORT tracker.
 #[derive(Debug, Clone)]
 pub struct OcSort {
@@ -433,13 +504,11 @@ pub struct OcSort {
     velocities: Vec<[f64; 2]>,
     last_boxes: Vec<Obs>,
     k_obs: Vec<Obs>,
-    iou: Matrix,
-    cost: Matrix,
-    solver: LapSolver,
-    assignment: Assignment,
+    buf: Buffers,
     matches: Vec<(usize, usize)>,
     unmatched_dets: Vec<usize>,
     unmatched_trks: Vec<usize>,
+    rows: Vec<usize>,
     output: Vec<Track>,
 }
 
@@ -459,13 +528,11 @@ impl OcSort {
             velocities: Vec::new(),
             last_boxes: Vec::new(),
             k_obs: Vec::new(),
-            iou: Matrix::default(),
-            cost: Matrix::default(),
-            solver: LapSolver::new(),
-            assignment: Assignment::default(),
+            buf: Buffers::default(),
             matches: Vec::new(),
             unmatched_dets: Vec::new(),
             unmatched_trks: Vec::new(),
+            rows: Vec::new(),
             output: Vec::new(),
         }
     }
@@ -473,18 +540,6 @@ impl OcSort {
     /// The parameters.
     pub fn params(&self) -> &OcSortParams {
         &self.params
-    }
-
-    /// Fills `self.iou` with IoU(`dets[d]`, `boxes[t]`) (rows = detections), continuous pixels.
-    fn fill_iou(iou: &mut Matrix, dets: &[Obs], boxes: impl Fn(usize) -> BBox, n: usize) {
-        iou.reset(dets.len(), n, 0.0);
-        for (d, det) in dets.iter().enumerate() {
-            let db = obs_box(det);
-            let row = iou.row_mut(d);
-            for (t, v) in row.iter_mut().enumerate() {
-                *v = db.iou(&boxes(t), PixelConvention::Continuous);
-            }
-        }
     }
 
     /// The first association (`associate`): IoU plus the OCM direction-consistency term, solved as a
@@ -499,44 +554,47 @@ impl OcSort {
             self.unmatched_dets.extend(0..nd);
             return;
         }
+        let b = &mut self.buf;
         let trk_boxes = &self.trk_boxes;
-        Self::fill_iou(&mut self.iou, &self.dets, |t| trk_boxes[t], nt);
+        fill_iou(&mut b.iou, &self.dets, |t| trk_boxes[t], nt);
         let thr = self.params.iou_threshold;
-        let mut candidates: Vec<(usize, usize)> = Vec::new();
+        b.candidates.clear();
+        // Per track: how many detections exceed the threshold (then reused as "in a candidate pair").
+        b.trk_in.clear();
+        b.trk_in.resize(nt, 0);
         if nd > 0 {
-            let one_to_one = {
-                let mut row_ok = true;
-                let mut col_count = vec![0u32; nt];
-                let mut any = false;
-                for d in 0..nd {
-                    let mut n = 0;
-                    for (t, c) in col_count.iter_mut().enumerate() {
-                        if self.iou.get(d, t) > thr {
-                            n += 1;
-                            *c += 1;
-                            any = true;
-                        }
+            let mut rows_ok = true;
+            let mut any = false;
+            for d in 0..nd {
+                let mut n = 0;
+                for (t, c) in b.trk_in.iter_mut().enumerate() {
+                    if b.iou.get(d, t) > thr {
+                        n += 1;
+                        *c += 1;
+                        any = true;
                     }
-                    row_ok &= n <= 1;
                 }
-                any && row_ok && col_count.iter().all(|&c| c <= 1)
-            };
-            if one_to_one {
+                rows_ok &= n <= 1;
+            }
+            if any && rows_ok && b.trk_in.iter().all(|&c| c <= 1) {
+                // The thresholded IoU is already one-to-one: take it (row-major, like np.where).
                 for d in 0..nd {
                     for t in 0..nt {
-                        if self.iou.get(d, t) > thr {
-                            candidates.push((d, t));
+                        if b.iou.get(d, t) > thr {
+                            b.candidates.push((d, t));
                         }
                     }
                 }
             } else {
-                self.cost.reset(nd, nt, 0.0);
+                b.cost.reset(nd, nt, 0.0);
                 let w = self.params.inertia;
                 for d in 0..nd {
                     let det = &self.dets[d];
                     let (cx1, cy1) = ((det[0] + det[2]) / 2.0, (det[1] + det[3]) / 2.0);
                     let score = det[4];
                     for t in 0..nt {
+                        // OCM: direction from the track's delta_t-old observation to this detection,
+                        // against the track's own direction, in the original's order of operations.
                         let prev = &self.k_obs[t];
                         let (cx2, cy2) = ((prev[0] + prev[2]) / 2.0, (prev[1] + prev[3]) / 2.0);
                         let (dx, dy) = (cx1 - cx2, cy1 - cy2);
@@ -548,68 +606,33 @@ impl OcSort {
                             (std::f64::consts::PI / 2.0 - cos.acos().abs()) / std::f64::consts::PI;
                         let valid = if prev[4] < 0.0 { 0.0 } else { 1.0 };
                         let angle_cost = valid * diff_angle * w * score;
-                        self.cost.set(d, t, -(self.iou.get(d, t) + angle_cost));
+                        b.cost.set(d, t, -(b.iou.get(d, t) + angle_cost));
                     }
                 }
-                self.solver
-                    .solve(&self.cost, f64::INFINITY, &mut self.assignment);
-                candidates.extend_from_slice(&self.assignment.matches);
+                b.solver.solve(&b.cost, f64::INFINITY, &mut b.assignment);
+                b.candidates.extend_from_slice(&b.assignment.matches);
             }
         }
         // Unmatched: those in no candidate pair (increasing), then candidates below the threshold.
-        let mut det_in = vec![false; nd];
-        let mut trk_in = vec![false; nt];
-        for &(d, t) in &candidates {
-            det_in[d] = true;
-            trk_in[t] = true;
+        b.det_in.clear();
+        b.det_in.resize(nd, false);
+        b.trk_in.iter_mut().for_each(|c| *c = 0);
+        for &(d, t) in &b.candidates {
+            b.det_in[d] = true;
+            b.trk_in[t] = 1;
         }
-        self.unmatched_dets.extend((0..nd).filter(|&d| !det_in[d]));
-        self.unmatched_trks.extend((0..nt).filter(|&t| !trk_in[t]));
-        for &(d, t) in &candidates {
-            if self.iou.get(d, t) < thr {
+        self.unmatched_dets
+            .extend((0..nd).filter(|&d| !b.det_in[d]));
+        self.unmatched_trks
+            .extend((0..nt).filter(|&t| b.trk_in[t] == 0));
+        for &(d, t) in &b.candidates {
+            if b.iou.get(d, t) < thr {
                 self.unmatched_dets.push(d);
                 self.unmatched_trks.push(t);
             } else {
                 self.matches.push((d, t));
             }
         }
-    }
-
-    /// A second IoU association of `rows` (indices into `row_obs`) against `cols` (track indices, with
-    /// boxes from `col_box`), as BYTE and OCR do it: only if some IoU exceeds the threshold, a full
-    /// assignment on `-IoU`, pairs below the threshold skipped. Returns whether the assignment ran and the
-    /// matched `(row, track)` pairs.
-    fn rematch(
-        &mut self,
-        rows: &[usize],
-        row_obs: &[Obs],
-        cols: &[usize],
-        col_box: impl Fn(usize) -> BBox,
-    ) -> (bool, Vec<(usize, usize)>) {
-        let thr = self.params.iou_threshold;
-        let left: Vec<Obs> = rows.iter().map(|&r| row_obs[r]).collect();
-        Self::fill_iou(&mut self.iou, &left, |j| col_box(cols[j]), cols.len());
-        let max = (0..left.len())
-            .flat_map(|i| self.iou.row(i).iter().copied())
-            .fold(f64::NEG_INFINITY, f64::max);
-        let mut out = Vec::new();
-        if max > thr {
-            self.cost.reset(left.len(), cols.len(), 0.0);
-            for i in 0..left.len() {
-                for j in 0..cols.len() {
-                    self.cost.set(i, j, -self.iou.get(i, j));
-                }
-            }
-            self.solver
-                .solve(&self.cost, f64::INFINITY, &mut self.assignment);
-            for &(i, j) in &self.assignment.matches {
-                if self.iou.get(i, j) < thr {
-                    continue;
-                }
-                out.push((rows[i], cols[j]));
-            }
-        }
-        (max > thr, out)
     }
 }
 
@@ -672,34 +695,45 @@ impl Tracker for OcSort {
 
         // BYTE: low-score detections against the still unmatched tracks' predictions.
         if p.use_byte && !self.dets_second.is_empty() && !self.unmatched_trks.is_empty() {
-            let rows: Vec<usize> = (0..self.dets_second.len()).collect();
-            let cols = self.unmatched_trks.clone();
-            let second = self.dets_second.clone();
-            let boxes = self.trk_boxes.clone();
-            let (_, pairs) = self.rematch(&rows, &second, &cols, |t| boxes[t]);
-            for &(d, t) in &pairs {
-                self.tracks[t].update(&second[d], self.second_class[d], p.delta_t);
+            self.rows.clear();
+            self.rows.extend(0..self.dets_second.len());
+            let boxes = &self.trk_boxes;
+            self.buf.rematch(
+                &self.rows,
+                &self.dets_second,
+                &self.unmatched_trks,
+                |t| boxes[t],
+                p.iou_threshold,
+            );
+            self.buf.done.clear();
+            for &(d, t) in &self.buf.pairs {
+                self.tracks[t].update(&self.dets_second[d], self.second_class[d], p.delta_t);
+                self.buf.done.push(t);
             }
-            let done: Vec<usize> = pairs.iter().map(|&(_, t)| t).collect();
-            setdiff_sorted(&mut self.unmatched_trks, &done);
+            setdiff_sorted(&mut self.unmatched_trks, &self.buf.done);
         }
 
         // OCR: unmatched detections against the unmatched tracks' last observations.
         if !self.unmatched_dets.is_empty() && !self.unmatched_trks.is_empty() {
-            let rows = self.unmatched_dets.clone();
-            let cols = self.unmatched_trks.clone();
-            let dets = self.dets.clone();
-            let last = self.last_boxes.clone();
-            let (ran, pairs) = self.rematch(&rows, &dets, &cols, |t| obs_box(&last[t]));
-            for &(d, t) in &pairs {
-                self.tracks[t].update(&dets[d], self.det_class[d], p.delta_t);
+            let last = &self.last_boxes;
+            let ran = self.buf.rematch(
+                &self.unmatched_dets,
+                &self.dets,
+                &self.unmatched_trks,
+                |t| obs_box(&last[t]),
+                p.iou_threshold,
+            );
+            for &(d, t) in &self.buf.pairs {
+                self.tracks[t].update(&self.dets[d], self.det_class[d], p.delta_t);
             }
             // setdiff1d (which sorts) runs only when the assignment ran.
             if ran {
-                let dd: Vec<usize> = pairs.iter().map(|&(d, _)| d).collect();
-                let tt: Vec<usize> = pairs.iter().map(|&(_, t)| t).collect();
-                setdiff_sorted(&mut self.unmatched_dets, &dd);
-                setdiff_sorted(&mut self.unmatched_trks, &tt);
+                self.buf.done.clear();
+                self.buf.done.extend(self.buf.pairs.iter().map(|&(d, _)| d));
+                setdiff_sorted(&mut self.unmatched_dets, &self.buf.done);
+                self.buf.done.clear();
+                self.buf.done.extend(self.buf.pairs.iter().map(|&(_, t)| t));
+                setdiff_sorted(&mut self.unmatched_trks, &self.buf.done);
             }
         }
 
