@@ -137,6 +137,15 @@ fn cli_table_and_json() {
     assert_eq!(v["sequences"]["SEQ-01"]["CLEAR"]["IDSW"], 1);
     assert_eq!(v["COMBINED"]["Identity"]["IDTP"], 6);
     assert_eq!(v["COMBINED"]["HOTA"]["HOTA"].as_array().unwrap().len(), 19);
+    // --plot draws the per-sequence bar chart.
+    let png = res.parent().unwrap().join("plot.png");
+    let out = eval(&gt, &res, &["--plot", png.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
     // --metrics restricts the families (Count always stays).
     let out = eval(
         &gt,

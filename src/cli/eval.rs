@@ -76,6 +76,9 @@ pub struct MotArgs {
     /// Only print the COMBINED rows.
     #[arg(long)]
     quiet: bool,
+    /// Draw HOTA, MOTA and IDF1 per sequence and COMBINED as a bar chart (PNG, or SVG by extension).
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
     /// Read a ground-truth file once per sequence even when several sequences share it (as TrackEval
     /// does; for like-for-like timings).
     #[arg(long)]
@@ -143,10 +146,63 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if let Some(path) = &a.json {
                 write_json(path, &out.json)?;
             }
+            if let Some(path) = &a.plot {
+                plot_results(path, &out.json)?;
+            }
             print!("{}", out.table);
             Ok(())
         }
     }
+}
+
+/// Bar chart of HOTA / MOTA / IDF1 (percent) per sequence and COMBINED (for KITTI, of the first class).
+fn plot_results(path: &Path, json: &Value) -> anyhow::Result<()> {
+    use kestrel::viz::plot::{BarChart, Plot};
+    let res = match json.get("classes").and_then(Value::as_object) {
+        Some(classes) => classes.values().next().context("no class evaluated")?,
+        None => json,
+    };
+    let mut rows: Vec<(String, &Value)> = res["sequences"]
+        .as_object()
+        .map(|m| m.iter().map(|(k, v)| (k.clone(), v)).collect())
+        .unwrap_or_default();
+    rows.push(("COMBINED".into(), &res["COMBINED"]));
+    let hota = |v: &Value| {
+        v["HOTA"]["HOTA"].as_array().map_or(f64::NAN, |a| {
+            100.0 * a.iter().filter_map(Value::as_f64).sum::<f64>() / a.len().max(1) as f64
+        })
+    };
+    let pct = |v: &Value| v.as_f64().map_or(f64::NAN, |x| 100.0 * x);
+    let chart = BarChart {
+        title: "HOTA / MOTA / IDF1 per sequence".into(),
+        y_label: "%".into(),
+        categories: rows.iter().map(|(n, _)| n.clone()).collect(),
+        series: vec![
+            ("HOTA".into(), rows.iter().map(|(_, v)| hota(v)).collect()),
+            (
+                "MOTA".into(),
+                rows.iter().map(|(_, v)| pct(&v["CLEAR"]["MOTA"])).collect(),
+            ),
+            (
+                "IDF1".into(),
+                rows.iter()
+                    .map(|(_, v)| pct(&v["Identity"]["IDF1"]))
+                    .collect(),
+            ),
+        ],
+        y_range: None,
+    };
+    let plot = Plot::Bar(chart);
+    let width = (160 + 90 * rows.len() as u32).clamp(640, 2400);
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"))
+    {
+        plot.write_svg(path, width, 480)?;
+    } else {
+        plot.write_png(path, width, 480)?;
+    }
+    Ok(())
 }
 
 fn thread_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
