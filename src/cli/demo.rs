@@ -1,10 +1,166 @@
-//! `kestrel demo`.
+//! `kestrel demo`: the end-to-end demo on a generated scene (no downloads, no data from elsewhere).
+
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::lookback::{Mode, parse_skips};
+use kestrel::viz::demo::{DemoConfig, DemoProgress, run_demo, table_text};
+use std::path::PathBuf;
+use std::sync::Mutex;
 
 /// Flags of `kestrel demo`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Output folder (scene, report.html, results.json, plots, preview video).
+    #[arg(long, default_value = "kestrel-demo")]
+    pub out: PathBuf,
+    /// A quick, small run (256x144, 30 frames, 3 modes, skips 0 and 2), as the tests use.
+    #[arg(long)]
+    pub small: bool,
+    /// Scene width in pixels (default 640, 256 with --small).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Scene height in pixels (default 360, 144 with --small).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Number of frames (default 150, 30 with --small).
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Number of moving objects (default 8, 4 with --small).
+    #[arg(long)]
+    pub objects: Option<u32>,
+    /// Scene seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Modes (comma-separated): lookback, lookback-plus, motion-off, roi-every-frame, full-frame-flow,
+    /// every-frame, interp-delayed (default: all; three with --small).
+    #[arg(long)]
+    pub modes: Option<String>,
+    /// Skips of lookback, lookback-plus and motion-off: `0-9`, `0,2,4` (default 0-9; 0,2 with --small).
+    #[arg(long)]
+    pub skips: Option<String>,
+    /// Skips of the costlier baselines roi-every-frame, full-frame-flow, interp-delayed (default 0,3,6,9;
+    /// 0,2 with --small).
+    #[arg(long)]
+    pub baseline_skips: Option<String>,
+    /// Detector time D in milliseconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub det_ms: f64,
+    /// Simulated detector: box noise as a fraction of the box size.
+    #[arg(long, default_value_t = 0.03)]
+    pub sim_noise: f64,
+    /// Simulated detector: probability of missing an object in a frame.
+    #[arg(long, default_value_t = 0.05)]
+    pub sim_miss: f64,
+    /// Simulated detector: expected false positives per frame.
+    #[arg(long, default_value_t = 0.2)]
+    pub sim_fp: f64,
+    /// The skip shown in the annotated preview.
+    #[arg(long)]
+    pub preview_skip: Option<u32>,
+    /// Do not write the annotated video (the report's preview is still made).
+    #[arg(long)]
+    pub no_video: bool,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+struct Bars {
+    quiet: bool,
+    bar: Mutex<Option<ProgressBar>>,
+}
+
+impl DemoProgress for Bars {
+    fn stage(&self, name: &str, total: u64) {
+        if self.quiet {
+            return;
+        }
+        let mut bar = self.bar.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(b) = bar.take() {
+            b.finish_and_clear();
+        }
+        let style = ProgressStyle::with_template("{msg:<24} {bar:36} {pos}/{len} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+        let b = ProgressBar::new(total).with_style(style).with_message(name.to_string());
+        *bar = Some(b);
+    }
+    fn tick(&self) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            b.inc(1);
+        }
+    }
+}
 
 /// Runs `kestrel demo`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel demo` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut cfg = if args.small {
+        DemoConfig::small(&args.out)
+    } else {
+        DemoConfig::full(&args.out)
+    };
+    if let Some(w) = args.width {
+        cfg.scene.width = w;
+    }
+    if let Some(h) = args.height {
+        cfg.scene.height = h;
+    }
+    if let Some(f) = args.frames {
+        cfg.scene.frames = f;
+    }
+    if let Some(o) = args.objects {
+        cfg.scene.objects = o;
+    }
+    cfg.scene.seed = args.seed;
+    if let Some(m) = &args.modes {
+        cfg.modes = Mode::parse_list(m)?;
+    }
+    if let Some(s) = &args.skips {
+        cfg.skips = parse_skips(s)?;
+    }
+    if let Some(s) = &args.baseline_skips {
+        cfg.baseline_skips = parse_skips(s)?;
+    }
+    if let Some(p) = args.preview_skip {
+        cfg.preview_skip = p;
+    }
+    cfg.detector_ms = args.det_ms;
+    cfg.detector.noise = args.sim_noise;
+    cfg.detector.miss_rate = args.sim_miss;
+    cfg.detector.false_positives = args.sim_fp;
+    cfg.video = !args.no_video;
+
+    let bars = Bars {
+        quiet: args.quiet,
+        bar: Mutex::new(None),
+    };
+    let result = run_demo(&cfg, &bars)?;
+    if let Some(b) = bars.bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        b.finish_and_clear();
+    }
+
+    println!(
+        "kestrel demo: {}x{}, {} frames, {} objects; simulated detector D = {} ms; NCD TP threshold {:.4} \
+         (calibrated on {})\n",
+        cfg.scene.width,
+        cfg.scene.height,
+        cfg.scene.frames,
+        result.scene.objects,
+        cfg.detector_ms,
+        result.ncd_threshold,
+        result.reference
+    );
+    print!("{}", table_text(&result));
+    if let Some(n) = &result.outputs.video_notice {
+        eprintln!("\nnote: {n}");
+    }
+    let o = &result.outputs;
+    println!("\noutputs in {}:", cfg.out.display());
+    println!("  report      {}", o.report.display());
+    println!("  raw results {}", o.json.display());
+    println!("  plots       {}", cfg.out.join("plots").display());
+    if let Some(v) = &o.video {
+        println!("  video       {}", v.display());
+    }
+    println!("  scene       {} (MOTChallenge layout)", o.sequence.display());
+    println!("finished in {:.1} s", result.timings.total_s);
+    Ok(())
 }

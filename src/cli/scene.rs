@@ -51,10 +51,10 @@ pub struct Args {
     #[arg(long, default_value_t = 2.0)]
     pub noise: f64,
     /// Slowest object speed in pixels per frame.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 0.6)]
     pub min_speed: f64,
     /// Fastest object speed in pixels per frame.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 3.5)]
     pub max_speed: f64,
     /// Frame file format.
     #[arg(long, value_enum, default_value = "jpg")]

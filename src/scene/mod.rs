@@ -109,7 +109,7 @@ impl Default for SceneConfig {
             camera_zoom: true,
             fps: 30.0,
             noise: 2.0,
-            speed: (1.0, 5.0),
+            speed: (0.6, 3.5),
             size: (0.07, 0.2),
             aspect: (0.5, 1.8),
             format: FrameFormat::Jpeg,
@@ -716,7 +716,7 @@ fn random_objects(
         let slice = ((id - 1) / 2) as f64;
         let meet = ((0.08 + 0.84 * (slice + rng.next_f64()) / pairs) * (n - 1.0).max(0.0)).round();
         let cam = cameras[(meet as usize).min(cameras.len() - 1)];
-        let (tu, tv) = (rng.range(0.25, 0.75) * w, rng.range(0.25, 0.75) * h);
+        let (tu, tv) = (rng.range(0.15, 0.85) * w, rng.range(0.15, 0.85) * h);
         let target = (
             (tu - w / 2.0) / cam.zoom + cam.cx,
             (tv - h / 2.0) / cam.zoom + cam.cy,

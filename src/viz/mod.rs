@@ -5,10 +5,12 @@
 //! - [`video`]: an encoder through the `ffmpeg` command line (raw RGB frames on a pipe), PNG frames when
 //!   ffmpeg is absent.
 //! - [`report`]: a self-contained `report.html` (tables, inlined plots, an animated preview).
+//! - [`demo`]: the end-to-end demo behind `kestrel demo`.
 //!
 //! Text in PNG plots and on frames uses an embedded subset of DejaVu Sans (`assets/`, Bitstream Vera
 //! licence), so output looks the same on a machine without fonts.
 
+pub mod demo;
 pub mod draw;
 pub mod plot;
 pub mod report;
