@@ -80,7 +80,9 @@ impl DemoProgress for Bars {
         }
         let style = ProgressStyle::with_template("{msg:<24} {bar:36} {pos}/{len} ({elapsed})")
             .unwrap_or_else(|_| ProgressStyle::default_bar());
-        let b = ProgressBar::new(total).with_style(style).with_message(name.to_string());
+        let b = ProgressBar::new(total)
+            .with_style(style)
+            .with_message(name.to_string());
         *bar = Some(b);
     }
     fn tick(&self) {
@@ -160,7 +162,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(v) = &o.video {
         println!("  video       {}", v.display());
     }
-    println!("  scene       {} (MOTChallenge layout)", o.sequence.display());
+    println!(
+        "  scene       {} (MOTChallenge layout)",
+        o.sequence.display()
+    );
     println!("finished in {:.1} s", result.timings.total_s);
     Ok(())
 }

@@ -749,7 +749,7 @@ fn random_objects(
             let mut spec = ObjectSpec {
                 id,
                 size: (ow, oh),
-                start: (target.0 - ow / 2.0, target.1 - oh / 2.0),
+                start: (0.0, 0.0),
                 velocity: (dx * speed, dy * speed),
                 sway,
                 first_frame: meet_k,
@@ -758,44 +758,75 @@ fn random_objects(
                 pattern,
                 texture_seed: rng.next_u64(),
             };
-            // The sway shifts the object at the meeting frame; shift the start so the crossing still happens.
-            let (cx, cy) = spec.position(meet_k).center();
-            spec.start.0 += target.0 - cx;
-            spec.start.1 += target.1 - cy;
-            // It comes into existence at the last frame before the meeting at which it is entirely outside
-            // the view, so it enters across the border; one still in view at frame 0 was moving before.
-            let outside = |k: i64| {
-                let c = cameras[k as usize];
-                let b = spec.position(k);
-                let (x1, y1) = (
-                    (b.x1 - c.cx) * c.zoom + w / 2.0,
-                    (b.y1 - c.cy) * c.zoom + h / 2.0,
-                );
-                let (x2, y2) = (
-                    (b.x2 - c.cx) * c.zoom + w / 2.0,
-                    (b.y2 - c.cy) * c.zoom + h / 2.0,
-                );
-                x2 <= 0.0 || y2 <= 0.0 || x1 >= w || y1 >= h
-            };
-            let mut first = meet_k;
-            loop {
-                if first <= 0 {
-                    first = -(4 * cameras.len() as i64) - 1000;
-                    break;
-                }
-                first -= 1;
-                if outside(first) {
-                    break;
+            spec = place(spec, target, meet_k, cameras, (w, h));
+            // The first pair meets earliest; its first object is sped up if needed so that at least one
+            // object leaves the view before the end.
+            if id == 1 {
+                for _ in 0..8 {
+                    if leaves(&spec, meet_k, cameras, (w, h)) {
+                        break;
+                    }
+                    spec.velocity = (spec.velocity.0 * 1.5, spec.velocity.1 * 1.5);
+                    spec = place(spec, target, meet_k, cameras, (w, h));
                 }
             }
-            spec.start.0 += spec.velocity.0 * (first - meet_k) as f64;
-            spec.start.1 += spec.velocity.1 * (first - meet_k) as f64;
-            spec.first_frame = first;
             objects.push(spec);
             id += 1;
         }
     }
     objects
+}
+
+/// Whether box `b` (world) is entirely outside the `size` view of camera `c`.
+fn outside_view(c: &CameraPose, b: &BBox, (w, h): (f64, f64)) -> bool {
+    let (x1, y1) = (
+        (b.x1 - c.cx) * c.zoom + w / 2.0,
+        (b.y1 - c.cy) * c.zoom + h / 2.0,
+    );
+    let (x2, y2) = (
+        (b.x2 - c.cx) * c.zoom + w / 2.0,
+        (b.y2 - c.cy) * c.zoom + h / 2.0,
+    );
+    x2 <= 0.0 || y2 <= 0.0 || x1 >= w || y1 >= h
+}
+
+/// Puts `spec` (size, velocity, sway set) on the line through `target` at frame `meet`, existing from the
+/// last frame before `meet` at which it is entirely outside the view (so it enters across the border; one
+/// still in view at frame 0 was moving before the video started).
+fn place(
+    mut spec: ObjectSpec,
+    target: (f64, f64),
+    meet: i64,
+    cameras: &[CameraPose],
+    size: (f64, f64),
+) -> ObjectSpec {
+    spec.first_frame = meet;
+    spec.start = (target.0 - spec.size.0 / 2.0, target.1 - spec.size.1 / 2.0);
+    // The sway shifts the object at the meeting frame; shift the start so the crossing still happens.
+    let (cx, cy) = spec.position(meet).center();
+    spec.start.0 += target.0 - cx;
+    spec.start.1 += target.1 - cy;
+    let mut first = meet;
+    loop {
+        if first <= 0 {
+            first = -(4 * cameras.len() as i64) - 1000;
+            break;
+        }
+        first -= 1;
+        if outside_view(&cameras[first as usize], &spec.position(first), size) {
+            break;
+        }
+    }
+    spec.start.0 += spec.velocity.0 * (first - meet) as f64;
+    spec.start.1 += spec.velocity.1 * (first - meet) as f64;
+    spec.first_frame = first;
+    spec
+}
+
+/// Whether the object is out of view again at some frame after `meet` (it left).
+fn leaves(spec: &ObjectSpec, meet: i64, cameras: &[CameraPose], size: (f64, f64)) -> bool {
+    (meet.max(0) as usize..cameras.len())
+        .any(|k| outside_view(&cameras[k], &spec.position(k as i64), size))
 }
 
 /// What [`render_scene`] wrote.

@@ -27,8 +27,8 @@ use crate::io::atomic::write_atomic_bytes;
 use crate::io::frames::{list_images, load_rgb};
 use crate::io::mot::{MotRow, tracks_to_rows};
 use crate::lookback::{
-    Clock, FrameProvider, LookbackParams, Mode, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
-    SimulatedDetector, SimulatedParams, run_virtual,
+    Clock, FrameProvider, LookbackParams, Mode, PreparedFrames, PyramidHistory, RunConfig,
+    RunOutput, SimulatedDetector, SimulatedParams, run_virtual,
 };
 use crate::scene::{GtBox, Scene, SceneConfig, SceneSummary, write_scene};
 use crate::viz::draw::{Annotator, draw_dashed_box};
@@ -115,7 +115,9 @@ impl DemoConfig {
     fn validate(&self) -> Result<()> {
         self.scene.validate()?;
         if self.modes.is_empty() || self.skips.is_empty() || self.baseline_skips.is_empty() {
-            return Err(Error::config("demo: at least one mode and one skip are needed"));
+            return Err(Error::config(
+                "demo: at least one mode and one skip are needed",
+            ));
         }
         if !(self.detector_ms.is_finite() && self.detector_ms > 0.0) {
             return Err(Error::config(format!(
@@ -134,7 +136,9 @@ impl DemoConfig {
     pub fn skips_of(&self, mode: Mode) -> Vec<u32> {
         match mode {
             Mode::EveryFrame => vec![0],
-            Mode::RoiEveryFrame | Mode::FullFrameFlow | Mode::InterpDelayed => self.baseline_skips.clone(),
+            Mode::RoiEveryFrame | Mode::FullFrameFlow | Mode::InterpDelayed => {
+                self.baseline_skips.clone()
+            }
             _ => self.skips.clone(),
         }
     }
@@ -296,7 +300,11 @@ pub fn clock_for(skip: u32, detector_ms: f64) -> Clock {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 fn p99(v: &[f64]) -> f64 {
@@ -374,7 +382,12 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
     let t = Instant::now();
     let det_input: Vec<Vec<BBox>> = gt
         .iter()
-        .map(|f| f.iter().filter(|g| g.visibility >= cfg.min_visibility).map(|g| g.bbox).collect())
+        .map(|f| {
+            f.iter()
+                .filter(|g| g.visibility >= cfg.min_visibility)
+                .map(|g| g.bbox)
+                .collect()
+        })
         .collect();
     let mut detector = SimulatedDetector::new(
         det_input,
@@ -424,7 +437,11 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
         .iter()
         .position(|&(m, _)| m == Mode::EveryFrame)
         .unwrap_or(0);
-    let reference = format!("{} at skip {}", pairs[ref_index].0.name(), pairs[ref_index].1);
+    let reference = format!(
+        "{} at skip {}",
+        pairs[ref_index].0.name(),
+        pairs[ref_index].1
+    );
     let ncd_threshold = {
         let (g, p) = per_box_predictions(&gt, &outs[ref_index].0);
         let m = evaluate_otb(&g, &p, 0.0);
@@ -599,49 +616,84 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
     let mut result = result;
     result.timings.outputs_s = t.elapsed().as_secs_f64();
     result.timings.total_s = t0.elapsed().as_secs_f64();
-    write_atomic_bytes(&json_path, serde_json::to_string_pretty(&results_json(cfg, &result)).unwrap_or_default().as_bytes())?;
+    write_atomic_bytes(
+        &json_path,
+        serde_json::to_string_pretty(&results_json(cfg, &result))
+            .unwrap_or_default()
+            .as_bytes(),
+    )?;
     build_report(cfg, &result, &plots, &svgs, anim).write(&result.outputs.report)?;
     Ok(result)
 }
 
 /// The plots of a result: latency, FPS, IoU TP, NCD TP and HOTA against the skip, one line per mode.
 pub fn result_plots(cfg: &DemoConfig, runs: &[DemoRun]) -> Vec<(&'static str, Plot)> {
-    let metric = |name: &'static str, title: &str, y: &str, f: &dyn Fn(&DemoRun) -> f64, pct: bool| {
-        let mut series = Vec::new();
-        for m in &cfg.modes {
-            let mine: Vec<&DemoRun> = runs.iter().filter(|r| r.mode == m.name()).collect();
-            let points: Vec<(f64, f64)> = if *m == Mode::EveryFrame {
-                // every-frame ignores the skip: drawn flat across the swept skips.
-                let mut all: Vec<u32> = cfg.skips.iter().chain(&cfg.baseline_skips).copied().collect();
-                all.sort_unstable();
-                all.dedup();
-                mine.first()
-                    .map(|r| all.iter().map(|&s| (s as f64, f(r))).collect())
-                    .unwrap_or_default()
-            } else {
-                mine.iter().map(|r| (r.skip as f64, f(r))).collect()
-            };
-            series.push(Series {
-                name: m.name().to_string(),
-                points,
-            });
-        }
-        (
-            name,
-            Plot::Line(LinePlot {
-                title: title.to_string(),
-                x_label: "skip (frames between detector looks)".into(),
-                y_label: y.to_string(),
-                series,
-                y_range: if pct { Some((0.0, 100.0)) } else { None },
-            }),
-        )
-    };
+    let metric =
+        |name: &'static str, title: &str, y: &str, f: &dyn Fn(&DemoRun) -> f64, pct: bool| {
+            let mut series = Vec::new();
+            for m in &cfg.modes {
+                let mine: Vec<&DemoRun> = runs.iter().filter(|r| r.mode == m.name()).collect();
+                let points: Vec<(f64, f64)> = if *m == Mode::EveryFrame {
+                    // every-frame ignores the skip: drawn flat across the swept skips.
+                    let mut all: Vec<u32> = cfg
+                        .skips
+                        .iter()
+                        .chain(&cfg.baseline_skips)
+                        .copied()
+                        .collect();
+                    all.sort_unstable();
+                    all.dedup();
+                    mine.first()
+                        .map(|r| all.iter().map(|&s| (s as f64, f(r))).collect())
+                        .unwrap_or_default()
+                } else {
+                    mine.iter().map(|r| (r.skip as f64, f(r))).collect()
+                };
+                series.push(Series {
+                    name: m.name().to_string(),
+                    points,
+                });
+            }
+            (
+                name,
+                Plot::Line(LinePlot {
+                    title: title.to_string(),
+                    x_label: "skip (frames between detector looks)".into(),
+                    y_label: y.to_string(),
+                    series,
+                    y_range: if pct { Some((0.0, 100.0)) } else { None },
+                }),
+            )
+        };
     vec![
-        metric("latency", "Latency vs skip", "mean latency (ms)", &|r| r.latency_ms_mean, false),
-        metric("iou_tp", "IoU TP (IoU > 0.5) vs skip", "IoU TP (%)", &|r| 100.0 * r.iou_tp, true),
-        metric("ncd_tp", "NCD TP vs skip", "NCD TP (%)", &|r| 100.0 * r.ncd_tp, true),
-        metric("hota", "HOTA vs skip", "HOTA (%)", &|r| 100.0 * r.hota, true),
+        metric(
+            "latency",
+            "Latency vs skip",
+            "mean latency (ms)",
+            &|r| r.latency_ms_mean,
+            false,
+        ),
+        metric(
+            "iou_tp",
+            "IoU TP (IoU > 0.5) vs skip",
+            "IoU TP (%)",
+            &|r| 100.0 * r.iou_tp,
+            true,
+        ),
+        metric(
+            "ncd_tp",
+            "NCD TP vs skip",
+            "NCD TP (%)",
+            &|r| 100.0 * r.ncd_tp,
+            true,
+        ),
+        metric(
+            "hota",
+            "HOTA vs skip",
+            "HOTA (%)",
+            &|r| 100.0 * r.hota,
+            true,
+        ),
         metric("fps", "Output rate vs skip", "FPS (Hz)", &|r| r.fps, false),
     ]
 }
@@ -748,7 +800,9 @@ pub fn build_report(
         )));
         rep.push(Block::Animation(a));
     }
-    rep.push(Block::Heading("Latency and accuracy against the skip".into()));
+    rep.push(Block::Heading(
+        "Latency and accuracy against the skip".into(),
+    ));
     for ((name, _), svg) in plots.iter().zip(svgs) {
         rep.push(Block::Svg {
             caption: format!("plots/{name}.svg"),
@@ -808,12 +862,22 @@ pub fn build_report(
          MOTA: TrackEval-exact, MOT17 rules. See docs/demo.md."
             .into(),
     ));
-    let mut links = vec![("results.json (raw numbers)".to_string(), "results.json".to_string())];
+    let mut links = vec![(
+        "results.json (raw numbers)".to_string(),
+        "results.json".to_string(),
+    )];
     if let Some(v) = &r.outputs.video {
-        let rel = v.strip_prefix(&cfg.out).unwrap_or(v).to_string_lossy().into_owned();
+        let rel = v
+            .strip_prefix(&cfg.out)
+            .unwrap_or(v)
+            .to_string_lossy()
+            .into_owned();
         links.push((format!("annotated video ({rel})"), rel));
     }
-    links.push(("the scene (MOTChallenge layout)".into(), "sequence/seqinfo.ini".into()));
+    links.push((
+        "the scene (MOTChallenge layout)".into(),
+        "sequence/seqinfo.ini".into(),
+    ));
     links.push(("ground truth".into(), "sequence/gt/gt.txt".into()));
     rep.push(Block::Heading("Files".into()));
     rep.push(Block::Links(links));
@@ -836,7 +900,9 @@ mod tests {
     #[test]
     fn ncd_calibration_by_hand() {
         let gt = vec![BBox::from_tlwh(0.0, 0.0, 10.0, 10.0); 4];
-        let pred: Vec<Option<BBox>> = (0..4).map(|i| Some(BBox::from_tlwh(i as f64, 0.0, 10.0, 10.0))).collect();
+        let pred: Vec<Option<BBox>> = (0..4)
+            .map(|i| Some(BBox::from_tlwh(i as f64, 0.0, 10.0, 10.0)))
+            .collect();
         // NCDs 0, 0.1, 0.2, 0.3: two TPs need a threshold between 0.1 and 0.2.
         assert!((calibrate_ncd(&gt, &pred, 2) - 0.15).abs() < 1e-12);
         assert_eq!(calibrate_ncd(&gt, &pred, 0), 0.0);
@@ -846,7 +912,9 @@ mod tests {
 
     #[test]
     fn thread_cpu_time_counts_work_not_sleep() {
-        let Some(a) = thread_cpu_seconds() else { return };
+        let Some(a) = thread_cpu_seconds() else {
+            return;
+        };
         std::thread::sleep(std::time::Duration::from_millis(100));
         let b = thread_cpu_seconds().unwrap();
         assert!(b - a < 0.05, "sleeping used {} s of CPU", b - a);

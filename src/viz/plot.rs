@@ -180,6 +180,32 @@ impl Plot {
     }
 }
 
+/// The legend corner with the fewest data points near it, so the legend hides as little as possible.
+fn emptiest_corner(points: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let count = |right: bool, top: bool| {
+        points
+            .iter()
+            .filter(|p| {
+                let fx = (p.0 - x.0) / (x.1 - x.0);
+                let fy = (p.1 - y.0) / (y.1 - y.0);
+                (if right { fx > 0.55 } else { fx < 0.45 })
+                    && (if top { fy > 0.55 } else { fy < 0.45 })
+            })
+            .count()
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, count(true, true)),
+        (SeriesLabelPosition::LowerLeft, count(false, false)),
+        (SeriesLabelPosition::LowerRight, count(true, false)),
+        (SeriesLabelPosition::UpperLeft, count(false, true)),
+    ];
+    corners
+        .into_iter()
+        .min_by_key(|c| c.1)
+        .map(|c| c.0)
+        .unwrap_or(SeriesLabelPosition::UpperRight)
+}
+
 fn draw_line_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &LinePlot) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -193,6 +219,13 @@ where
             true,
         )
     });
+    let all: Vec<(f64, f64)> = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .collect();
+    // Whole-number x values (skips) are labelled without decimals.
+    let integer_x = !all.is_empty() && all.iter().all(|q| q.0.fract() == 0.0);
     let mut chart = ChartBuilder::on(root)
         .caption(&p.title, (font, 18))
         .margin(12)
@@ -200,8 +233,20 @@ where
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
+    let x_fmt = |v: &f64| {
+        if integer_x {
+            if (v - v.round()).abs() < 1e-9 {
+                format!("{}", v.round())
+            } else {
+                String::new()
+            }
+        } else {
+            format!("{v}")
+        }
+    };
     chart
         .configure_mesh()
+        .x_label_formatter(&x_fmt)
         .x_desc(&p.x_label)
         .y_desc(&p.y_label)
         .label_style((font, 12))
@@ -232,7 +277,7 @@ where
             .label_font((font, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(emptiest_corner(&all, (x0, x1), (y0, y1)))
             .draw()
             .map_err(draw_err)?;
     }
@@ -325,6 +370,20 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn legend_goes_where_the_data_is_not() {
+        // Lines falling from the top left to the bottom right leave the lower left empty.
+        let pts: Vec<(f64, f64)> = (0..10)
+            .map(|i| (i as f64, 100.0 - 10.0 * i as f64))
+            .collect();
+        let mut more = pts.clone();
+        more.extend((0..10).map(|i| (i as f64, 95.0)));
+        assert!(matches!(
+            emptiest_corner(&more, (0.0, 9.0), (0.0, 100.0)),
+            SeriesLabelPosition::LowerLeft
+        ));
+    }
 
     #[test]
     fn fit_range_pads_and_starts_at_zero() {

@@ -178,7 +178,9 @@ th, td { padding: 3px 10px; border-bottom: 1px solid #e6e8ee; }
 th { background: #eef1f6; position: sticky; top: 0; text-align: left; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-monospace, monospace; }
 tr.group td { border-top: 2px solid #9aa3b5; }
-figure { margin: 1em 0; background: #fff; padding: 8px; border: 1px solid #e6e8ee; display: inline-block; }
+figure { margin: 1em 0; background: #fff; padding: 8px; border: 1px solid #e6e8ee; display: inline-block;
+         vertical-align: top; }
+figure.plot { width: calc(50% - 24px); margin: 6px; }
 figure svg, figure img { max-width: 100%; height: auto; display: block; }
 figcaption { font-size: 0.9em; color: #556; margin-top: 4px; }
 pre { background: #1d2330; color: #e8ecf4; padding: 10px 14px; overflow-x: auto; border-radius: 4px; }
@@ -259,7 +261,7 @@ impl Report {
                     };
                     let _ = writeln!(
                         h,
-                        "<figure>{body}<figcaption>{}</figcaption></figure>",
+                        "<figure class=\"plot\">{body}<figcaption>{}</figcaption></figure>",
                         escape(caption)
                     );
                 }

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# What a newcomer does: clone kestrel into an empty temporary directory and run the README's two
+# commands there, with a fresh build directory (nothing reused from this checkout):
+#
+#   cargo run --release -- demo
+#   cargo test --all-features
+#
+# Not part of the test suite: it builds everything from scratch (tens of minutes on two cores).
+#
+#   scripts/fresh-clone-check.sh [--keep]     (--keep leaves the clone and its build for inspection)
+#
+# The clone's tests find the shared data through KESTREL_SHARED_DATA, set here to this checkout's
+# ../shared/data when that exists (a fresh clone elsewhere has none: those tests skip).
+set -euo pipefail
+
+keep=0
+[ "${1:-}" = "--keep" ] && keep=1
+repo=$(cd "$(dirname "$0")/.." && pwd)
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/kestrel-fresh.XXXXXX")
+if [ "$keep" = 0 ]; then trap 'rm -rf "$tmp"' EXIT; fi
+
+echo "== cloning $repo into $tmp/kestrel"
+git clone -q "$repo" "$tmp/kestrel"
+cd "$tmp/kestrel"
+git log -1 --format='   at %h %s'
+
+demo_cmd="cargo run --release -- demo"
+test_cmd="cargo test --all-features"
+for c in "$demo_cmd" "$test_cmd"; do
+  grep -qF -- "$c" README.md || echo "warning: README.md does not show \`$c\`"
+done
+
+export CARGO_TARGET_DIR="$tmp/target"
+if [ -z "${KESTREL_SHARED_DATA:-}" ] && [ -f "$repo/../shared/data/MANIFEST.md" ]; then
+  export KESTREL_SHARED_DATA="$repo/../shared/data"
+fi
+
+echo "== $demo_cmd"
+start=$(date +%s)
+$demo_cmd
+echo "== demo command finished after $(( $(date +%s) - start )) s (including the build)"
+for f in kestrel-demo/report.html kestrel-demo/results.json kestrel-demo/sequence/gt/gt.txt; do
+  [ -s "$f" ] || { echo "error: $f missing after the demo" >&2; exit 1; }
+done
+# The demo alone, now that it is built.
+start=$(date +%s)
+$demo_cmd --quiet --out kestrel-demo-2 >/dev/null
+echo "== second demo run (built): $(( $(date +%s) - start )) s"
+
+echo "== $test_cmd"
+start=$(date +%s)
+$test_cmd
+echo "== tests finished after $(( $(date +%s) - start )) s"
+echo "fresh-clone check passed"
