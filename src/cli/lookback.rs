@@ -94,7 +94,7 @@ pub struct Args {
     /// Write the table here as JSON ({"runs": [...]}).
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG or SVG plot.
+    /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG (YOLBO Fig. 7).
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// No progress bar.
@@ -298,6 +298,63 @@ pub fn print_table(result: &SweepResult) {
     }
 }
 
-fn write_plot(_path: &Path, _result: &SweepResult) -> anyhow::Result<()> {
-    anyhow::bail!("--plot needs the viz module's line plots, which are not on main yet; use --json")
+/// YOLBO Fig. 7: mean latency and accuracy (IoU TP, or HOTA without OTB ground truth) against skip, one
+/// line per mode, side by side in one PNG.
+fn write_plot(path: &Path, result: &SweepResult) -> anyhow::Result<()> {
+    use kestrel::viz::plot::{LinePlot, Plot, Series};
+    let mut modes: Vec<&str> = Vec::new();
+    for r in &result.runs {
+        if !modes.contains(&r.mode.as_str()) {
+            modes.push(&r.mode);
+        }
+    }
+    let series = |f: &dyn Fn(&kestrel::lookback::RunSummary) -> Option<f64>| -> Vec<Series> {
+        modes
+            .iter()
+            .map(|m| Series {
+                name: m.to_string(),
+                points: result
+                    .runs
+                    .iter()
+                    .filter(|r| r.mode == *m)
+                    .filter_map(|r| f(r).map(|v| (r.skip as f64, v)))
+                    .collect(),
+            })
+            .collect()
+    };
+    let has_iou = result.runs.iter().any(|r| r.iou_tp.is_some());
+    let latency = Plot::Line(LinePlot {
+        title: "Frame read to output latency".into(),
+        x_label: "skip".into(),
+        y_label: "mean latency (ms)".into(),
+        series: series(&|r| Some(r.latency_ms_mean)),
+        y_range: None,
+    });
+    let accuracy = Plot::Line(LinePlot {
+        title: if has_iou {
+            "IoU TP (IoU > 0.5)".into()
+        } else {
+            "HOTA vs every-frame at skip 0".into()
+        },
+        x_label: "skip".into(),
+        y_label: if has_iou {
+            "IoU TP (%)".into()
+        } else {
+            "HOTA (%)".into()
+        },
+        series: series(&|r| if has_iou { r.iou_tp } else { r.hota }.map(|v| v * 100.0)),
+        y_range: Some((0.0, 100.0)),
+    });
+    let (w, h) = (640u32, 440u32);
+    let a = latency.to_image(w, h)?;
+    let b = accuracy.to_image(w, h)?;
+    let mut canvas = image::RgbImage::from_pixel(2 * w, h, image::Rgb([255, 255, 255]));
+    image::imageops::replace(&mut canvas, &a, 0, 0);
+    image::imageops::replace(&mut canvas, &b, w as i64, 0);
+    let mut png = Vec::new();
+    canvas
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .with_context(|| format!("encoding {}", path.display()))?;
+    kestrel::io::atomic::write_atomic_bytes(path, &png)?;
+    Ok(())
 }

@@ -38,6 +38,13 @@ pub struct PlusParams {
     pub min_points: usize,
     /// Refill the point set during coasting when fewer than this fraction of the points are left.
     pub refill_fraction: f64,
+    /// A new object (and a track whose points were all lost) is caught up from its stale frame to the
+    /// present through the cached pyramids once, with points picked inside the fresh box itself, instead
+    /// of being shown stale through an L phase. Costs one short re-tracking at a birth only.
+    pub birth_catch_up: bool,
+    /// Weight of the track's previous box size when a fresh box is applied (0: the detector's size as
+    /// is); damps single blurred, oversized detections.
+    pub size_smoothing: f64,
 }
 
 impl Default for PlusParams {
@@ -50,6 +57,8 @@ impl Default for PlusParams {
             seed_shrink: 0.8,
             min_points: 3,
             refill_fraction: 0.0,
+            birth_catch_up: true,
+            size_smoothing: 0.5,
         }
     }
 }
@@ -167,6 +176,19 @@ pub(crate) fn matched(
     let c_j = tr.cum_at(j, now);
     let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
     let relock = pp.relock_every_answer || tr.phase != Phase::Tracking;
+    let prev_size = (tr.bbox.width(), tr.bbox.height());
+    let a = pp.size_smoothing;
+    let det = if a > 0.0 && tr.phase == Phase::Tracking {
+        let [cx, cy, w, h] = det.cxcywh();
+        BBox::from_cxcywh(
+            cx,
+            cy,
+            a * prev_size.0 + (1.0 - a) * w,
+            a * prev_size.1 + (1.0 - a) * h,
+        )
+    } else {
+        det
+    };
     if !relock {
         tr.bbox = det.translated(precalc.0, precalc.1);
         e.tracks[ti] = tr;
@@ -191,6 +213,15 @@ pub(crate) fn matched(
             central(&mut e.s.dy, pp.median),
         )
     } else {
+        // Too few points carried the fresh box: catch it up through the cache, else the motion log.
+        if pp.birth_catch_up {
+            if let Some(b) = catch_up(e, &mut tr, det, j, t, hist) {
+                tr.bbox = b;
+                e.tracks[ti] = tr;
+                return;
+            }
+        }
+        e.s.pts.clear();
         precalc
     };
     tr.bbox = det.translated(d.0, d.1);
@@ -211,4 +242,96 @@ pub(crate) fn matched(
         refill(e, &mut tr, pyr);
     }
     e.tracks[ti] = tr;
+}
+
+/// Carries `det` (a box of frame `j`) to frame `t` through the cached pyramids with points picked inside
+/// it in frame `j`; on success the track holds those points (positions at `t`) and is in T. `None` when
+/// the cache no longer holds the frames or no point survives.
+pub(crate) fn catch_up(
+    e: &mut Engine,
+    tr: &mut LbTrack,
+    det: BBox,
+    j: usize,
+    t: usize,
+    hist: &dyn PyramidHistory,
+) -> Option<BBox> {
+    let pp = e.p.plus.clone();
+    if (j..=t).any(|f| hist.get(f).is_none()) {
+        return None;
+    }
+    let params = CornerParams {
+        max_corners: pp.points,
+        ..e.p.corners.clone()
+    };
+    roi_corners(
+        hist.get(j)?.base(),
+        &params,
+        &det.scaled(pp.seed_shrink),
+        &mut e.s,
+    );
+    if e.s.corners.len() < pp.min_points {
+        return None;
+    }
+    let lk = lk_params(e);
+    let mut pts = std::mem::take(&mut e.s.corners);
+    let mut b = det;
+    for f in j..t {
+        let (prev, next) = (hist.get(f)?, hist.get(f + 1)?);
+        track_points(prev, next, &pts, &lk, &mut e.s.lk, &mut e.s.res);
+        e.s.dx.clear();
+        e.s.dy.clear();
+        let mut kept = 0;
+        for i in 0..pts.len() {
+            let r = e.s.res[i];
+            if r.found {
+                e.s.dx.push((r.point.x - pts[i].x) as f64);
+                e.s.dy.push((r.point.y - pts[i].y) as f64);
+                pts[kept] = r.point;
+                kept += 1;
+            }
+        }
+        pts.truncate(kept);
+        if pts.len() < pp.min_points {
+            e.s.corners = pts;
+            return None;
+        }
+        let d = (
+            central(&mut e.s.dx, pp.median),
+            central(&mut e.s.dy, pp.median),
+        );
+        b = b.translated(d.0, d.1);
+    }
+    tr.points.clear();
+    tr.points.extend(
+        pts.iter()
+            .copied()
+            .filter(|p| b.contains(p.x as f64, p.y as f64)),
+    );
+    tr.ok.clear();
+    tr.ok.resize(tr.points.len(), true);
+    tr.snaps.clear();
+    tr.phase = Phase::Tracking;
+    e.s.corners = pts;
+    Some(b)
+}
+
+/// A new track for a detection of frame `j` first applied at frame `t`: caught up through the cache when
+/// enabled and possible, else the published L phase (points in the grown stale box).
+pub(crate) fn birth(
+    e: &mut Engine,
+    tr: &mut LbTrack,
+    det: BBox,
+    j: usize,
+    t: usize,
+    hist: &dyn PyramidHistory,
+) {
+    if e.p.plus.birth_catch_up {
+        if let Some(b) = catch_up(e, tr, det, j, t, hist) {
+            tr.bbox = b;
+            return;
+        }
+    }
+    let roi = det.scaled(e.p.roi_growth);
+    let n = e.p.plus.points;
+    e.lock(tr, roi, t, hist, n);
 }

@@ -311,7 +311,17 @@ fn score(
             }
         });
     }
-    let ref_rows = reference.map(rows_of);
+    // As ground truth, every reference box counts: flag (conf column) 1, class pedestrian (TrackEval
+    // truncates the flag to an integer, so a detector score would mark the row "ignore").
+    let ref_rows = reference.map(|r| {
+        let mut rows = rows_of(r);
+        for row in &mut rows {
+            row.conf = 1.0;
+            row.class = 1;
+            row.visibility = 1.0;
+        }
+        rows
+    });
     let seq_length = outs.iter().map(|(_, o)| o.frames.len()).max().unwrap_or(0) as u32;
     let mut runs = Vec::with_capacity(outs.len());
     for ((mode, skip), o) in outs {

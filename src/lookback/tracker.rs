@@ -338,7 +338,9 @@ impl Engine {
     /// How many past frames' pyramids the mode reads (the frame loop keeps at least this many).
     pub fn history_frames(mode: Mode, skip: u32) -> usize {
         match mode {
-            Mode::RoiEveryFrame | Mode::InterpDelayed => 2 * (skip as usize + 1) + 4,
+            Mode::RoiEveryFrame | Mode::InterpDelayed | Mode::LookbackPlus => {
+                2 * (skip as usize + 1) + 4
+            }
             _ => 2,
         }
     }
@@ -475,10 +477,7 @@ impl Engine {
                 let roi = det.bbox.scaled(self.p.roi_growth);
                 self.lock(&mut tr, roi, t, hist, self.p.lock_points);
             }
-            Mode::LookbackPlus => {
-                let roi = det.bbox.scaled(self.p.roi_growth);
-                self.lock(&mut tr, roi, t, hist, self.p.plus.points);
-            }
+            Mode::LookbackPlus => plus::birth(self, &mut tr, det.bbox, j, t, hist),
             Mode::MotionOff | Mode::EveryFrame | Mode::InterpDelayed => tr.phase = Phase::Tracking,
             Mode::RoiEveryFrame => {
                 tr.bbox = baselines::march_through_cache(self, det.bbox, j, t, hist);
