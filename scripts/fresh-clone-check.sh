@@ -7,14 +7,26 @@
 #
 # Not part of the test suite: it builds everything from scratch (tens of minutes on two cores).
 #
-#   scripts/fresh-clone-check.sh [--keep]     (--keep leaves the clone and its build for inspection)
+#   scripts/fresh-clone-check.sh [--keep] [--seed-target DIR]
+#
+# --keep leaves the clone and its build for inspection; --seed-target DIR starts the clone's build directory
+# from a copy of DIR (a cache of compiled dependencies) instead of empty, to save the long dependency build
+# (the clone itself and kestrel are still built fresh).
 #
 # The clone's tests find the shared data through KESTREL_SHARED_DATA, set here to this checkout's
 # ../shared/data when that exists (a fresh clone elsewhere has none: those tests skip).
 set -euo pipefail
 
 keep=0
-[ "${1:-}" = "--keep" ] && keep=1
+seed=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --keep) keep=1 ;;
+    --seed-target) seed=$2; shift ;;
+    *) echo "usage: $0 [--keep] [--seed-target DIR]" >&2; exit 2 ;;
+  esac
+  shift
+done
 repo=$(cd "$(dirname "$0")/.." && pwd)
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/kestrel-fresh.XXXXXX")
 if [ "$keep" = 0 ]; then trap 'rm -rf "$tmp"' EXIT; fi
@@ -31,6 +43,10 @@ for c in "$demo_cmd" "$test_cmd"; do
 done
 
 export CARGO_TARGET_DIR="$tmp/target"
+if [ -n "$seed" ]; then
+  echo "== build directory seeded from $seed (dependencies only are reused)"
+  cp -a "$seed" "$CARGO_TARGET_DIR"
+fi
 if [ -z "${KESTREL_SHARED_DATA:-}" ] && [ -f "$repo/../shared/data/MANIFEST.md" ]; then
   export KESTREL_SHARED_DATA="$repo/../shared/data"
 fi
