@@ -122,12 +122,13 @@ pub fn corners_masked(
 
     // Step 3: threshold and 3x3 local maxima.
     let eig = &ws.eig;
-    let mut max_val = 0.0f32;
-    for (i, &v) in eig.iter().enumerate() {
-        if v > max_val && mask.is_none_or(|m| m[i] != 0) {
-            max_val = v;
-        }
-    }
+    let max_val = match mask {
+        None => eig.iter().fold(0.0f32, |m, &v| m.max(v)),
+        Some(m) => eig
+            .iter()
+            .zip(m)
+            .fold(0.0f32, |acc, (&v, &k)| if k != 0 { acc.max(v) } else { acc }),
+    };
     let thresh = (max_val as f64 * params.quality_level) as f32;
     let cands = &mut ws.candidates;
     cands.clear();
@@ -327,19 +328,21 @@ fn response(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
         }
         let erow = &mut eig[y * w..(y + 1) * w];
         let (sxx, sxy, syy) = (&rowsum[0], &rowsum[1], &rowsum[2]);
+        // Zipped slices: no bounds checks, so these vectorise (sqrtpd for the eigenvalue).
+        let sums = sxx[..w].iter().zip(&sxy[..w]).zip(&syy[..w]);
         if params.use_harris {
-            for x in 0..w {
-                let a = sxx[x] as f64 * s2;
-                let b = sxy[x] as f64 * s2;
-                let c = syy[x] as f64 * s2;
-                erow[x] = (a * c - b * b - k * (a + c) * (a + c)) as f32;
+            for (e, ((&xx, &xy), &yy)) in erow.iter_mut().zip(sums) {
+                let a = xx as f64 * s2;
+                let b = xy as f64 * s2;
+                let c = yy as f64 * s2;
+                *e = (a * c - b * b - k * (a + c) * (a + c)) as f32;
             }
         } else {
-            for x in 0..w {
-                let a = sxx[x] as f64 * 0.5;
-                let b = sxy[x] as f64;
-                let c = syy[x] as f64 * 0.5;
-                erow[x] = (((a + c) - ((a - c) * (a - c) + b * b).sqrt()) * s2) as f32;
+            for (e, ((&xx, &xy), &yy)) in erow.iter_mut().zip(sums) {
+                let a = xx as f64 * 0.5;
+                let b = xy as f64;
+                let c = yy as f64 * 0.5;
+                *e = (((a + c) - ((a - c) * (a - c) + b * b).sqrt()) * s2) as f32;
             }
         }
     }

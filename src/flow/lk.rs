@@ -241,7 +241,21 @@ fn track_many(
     }
     for level in (0..=max_level).rev() {
         let (li, lj) = (prev.level(level), next.level(level));
-        for &i in &order {
+        for (k, &i) in order.iter().enumerate() {
+            // Fetch the next point's previous-frame window while this one is computed: its rows are a
+            // stride apart, which the hardware prefetchers do not follow.
+            if let Some(&nx) = order.get(k + 1) {
+                let nx = nx as usize;
+                prefetch_window(li, points[nx], level, params.win_size, true);
+                // ... and its next-frame window at the current estimate (the previous level's, doubled).
+                let guess = if level == max_level {
+                    points[nx]
+                } else {
+                    Point2::new(out[nx].point.x * 2.0, out[nx].point.y * 2.0)
+                };
+                let at_level = if level == max_level { level } else { 0 };
+                prefetch_window(lj, guess, at_level, params.win_size, false);
+            }
             let i = i as usize;
             track_level(li, lj, points[i], level, max_level, params, ws, &mut out[i]);
         }
@@ -306,6 +320,40 @@ fn floor_i(v: f32) -> Option<isize> {
     } else {
         None
     }
+}
+
+/// Hints the cache to load the window of `p` (given at base-level scale, scaled to `level`) on `lv`: image
+/// rows, and derivative rows when `deriv`.
+#[inline]
+fn prefetch_window(lv: &Level, p: Point2, level: usize, win: usize, deriv: bool) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let scale = (1.0 / (1u64 << level) as f64) as f32;
+        let half = (win - 1) as f32 * 0.5;
+        let (Some(ix), Some(iy)) = (floor_i(p.x * scale - half), floor_i(p.y * scale - half)) else {
+            return;
+        };
+        if !window_ok(lv, ix, iy, win) {
+            return;
+        }
+        for y in 0..=win {
+            let o = lv.index(ix, iy + y as isize);
+            // SAFETY: prefetching is a hint and never faults; the addresses lie inside the buffers anyway
+            // (`window_ok`).
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(lv.img.as_ptr().add(o) as *const i8);
+                if deriv {
+                    let d = lv.deriv.as_ptr().add(2 * o) as *const i8;
+                    _mm_prefetch::<_MM_HINT_T0>(d);
+                    _mm_prefetch::<_MM_HINT_T0>(d.add(64));
+                    _mm_prefetch::<_MM_HINT_T0>(d.add(4 * win));
+                }
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (lv, p, level, win, deriv);
 }
 
 /// One pyramid level of one point. `st` carries the point's state between levels: `point` = the estimate
@@ -796,6 +844,27 @@ fn abs_diff_sum(
     w: (i32, i32, i32, i32),
     ws: &LkWorkspace,
 ) -> i64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
+        unsafe { abs_diff_sum_sse2(lj, ix, iy, win, wstride, w, ws) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        abs_diff_sum_scalar(lj, ix, iy, win, wstride, w, ws)
+    }
+}
+
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn abs_diff_sum_scalar(
+    lj: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &LkWorkspace,
+) -> i64 {
     let mut sum = 0i64;
     for y in 0..win {
         let o = lj.index(ix, iy + y as isize);
@@ -805,6 +874,71 @@ fn abs_diff_sum(
         for (x, &iv) in irow.iter().enumerate() {
             sum += (interp(j0, j1, x, w) - iv as i32).unsigned_abs() as i64;
         }
+    }
+    sum
+}
+
+/// SSE2 version of [`abs_diff_sum_scalar`]; lanes past the window width are masked out.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn abs_diff_sum_sse2(
+    lj: &Level,
+    ix: isize,
+    iy: isize,
+    win: usize,
+    wstride: usize,
+    w: (i32, i32, i32, i32),
+    ws: &LkWorkspace,
+) -> i64 {
+    use std::arch::x86_64::*;
+    let pair = |a: i32, b: i32| ((b as u32) << 16 | (a as u32 & 0xffff)) as i32;
+    let qw0 = _mm_set1_epi32(pair(w.0, w.1));
+    let qw1 = _mm_set1_epi32(pair(w.2, w.3));
+    let delta = _mm_set1_epi32(1 << (W_BITS - 5 - 1));
+    let zero = _mm_setzero_si128();
+    let ones = _mm_set1_epi16(1);
+    let lanes = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);
+    let mut sum = 0i64;
+    for y in 0..win {
+        let o = lj.index(ix, iy + y as isize);
+        let j0 = &lj.img[o..o + wstride + 8];
+        let j1 = &lj.img[o + lj.stride..o + lj.stride + wstride + 8];
+        let irow = &ws.iwin[y * wstride..(y + 1) * wstride];
+        let mut acc = zero;
+        let mut x = 0;
+        while x < wstride {
+            // SAFETY: j0 / j1 hold at least x + 9 bytes, irow x + 8 elements; unaligned loads.
+            let (v00, v01, v10, v11, iv) = unsafe {
+                (
+                    _mm_loadl_epi64(j0.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(j0.as_ptr().add(x + 1) as *const __m128i),
+                    _mm_loadl_epi64(j1.as_ptr().add(x) as *const __m128i),
+                    _mm_loadl_epi64(j1.as_ptr().add(x + 1) as *const __m128i),
+                    _mm_loadu_si128(irow.as_ptr().add(x) as *const __m128i),
+                )
+            };
+            let p0 = _mm_unpacklo_epi8(v00, v01);
+            let p1 = _mm_unpacklo_epi8(v10, v11);
+            let lo = _mm_add_epi32(
+                _mm_madd_epi16(_mm_unpacklo_epi8(p0, zero), qw0),
+                _mm_madd_epi16(_mm_unpacklo_epi8(p1, zero), qw1),
+            );
+            let hi = _mm_add_epi32(
+                _mm_madd_epi16(_mm_unpackhi_epi8(p0, zero), qw0),
+                _mm_madd_epi16(_mm_unpackhi_epi8(p1, zero), qw1),
+            );
+            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(lo, delta));
+            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(hi, delta));
+            let d = _mm_sub_epi16(_mm_packs_epi32(lo, hi), iv);
+            let mut a = _mm_max_epi16(d, _mm_sub_epi16(zero, d));
+            if x + 8 > win {
+                let keep = _mm_cmpgt_epi16(_mm_set1_epi16((win - x) as i16), lanes);
+                a = _mm_and_si128(a, keep);
+            }
+            acc = _mm_add_epi32(acc, _mm_madd_epi16(a, ones));
+            x += 8;
+        }
+        sum += hsum_epi32(acc) as i64;
     }
     sum
 }
