@@ -124,10 +124,10 @@ pub fn corners_masked(
     let eig = &ws.eig;
     let max_val = match mask {
         None => eig.iter().fold(0.0f32, |m, &v| m.max(v)),
-        Some(m) => eig
-            .iter()
-            .zip(m)
-            .fold(0.0f32, |acc, (&v, &k)| if k != 0 { acc.max(v) } else { acc }),
+        Some(m) => eig.iter().zip(m).fold(
+            0.0f32,
+            |acc, (&v, &k)| if k != 0 { acc.max(v) } else { acc },
+        ),
     };
     let thresh = (max_val as f64 * params.quality_level) as f32;
     let cands = &mut ws.candidates;

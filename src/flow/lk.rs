@@ -331,7 +331,8 @@ fn prefetch_window(lv: &Level, p: Point2, level: usize, win: usize, deriv: bool)
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
         let scale = (1.0 / (1u64 << level) as f64) as f32;
         let half = (win - 1) as f32 * 0.5;
-        let (Some(ix), Some(iy)) = (floor_i(p.x * scale - half), floor_i(p.y * scale - half)) else {
+        let (Some(ix), Some(iy)) = (floor_i(p.x * scale - half), floor_i(p.y * scale - half))
+        else {
             return;
         };
         if !window_ok(lv, ix, iy, win) {
@@ -504,6 +505,10 @@ fn extract_window(
 ) -> (i64, i64, i64) {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was detected at run time.
+            return unsafe { extract_window_avx2(li, ix, iy, win, wstride, w, ws) };
+        }
         // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
         unsafe { extract_window_sse2(li, ix, iy, win, wstride, w, ws) }
     }
@@ -572,6 +577,7 @@ fn extract_window_scalar(
 /// past the window width are zeroed so the iteration kernel can run whole 8-lane steps.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse2")]
+#[inline]
 fn extract_window_sse2(
     li: &Level,
     ix: isize,
@@ -713,6 +719,10 @@ fn mismatch(
 ) -> (i64, i64) {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was detected at run time.
+            return unsafe { mismatch_avx2(lj, ix, iy, win, wstride, w, ws) };
+        }
         // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
         unsafe { mismatch_sse2(lj, ix, iy, win, wstride, w, ws) }
     }
@@ -757,6 +767,7 @@ fn mismatch_scalar(
 /// multiple of 8 with zero derivatives so no scalar tail is needed.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse2")]
+#[inline]
 fn mismatch_sse2(
     lj: &Level,
     ix: isize,
@@ -825,6 +836,47 @@ fn mismatch_sse2(
     (b1, b2)
 }
 
+/// The SSE2 kernels compiled again with AVX2 enabled (same 128-bit algorithm, VEX encoding: three-operand
+/// instructions and unaligned memory operands), chosen at run time when the CPU has AVX2.
+macro_rules! avx2_variant {
+    ($name:ident, $sse2:ident, $lv:ty, $ws:ty, $ret:ty) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $name(
+            lv: &Level,
+            ix: isize,
+            iy: isize,
+            win: usize,
+            wstride: usize,
+            w: (i32, i32, i32, i32),
+            ws: $ws,
+        ) -> $ret {
+            $sse2(lv, ix, iy, win, wstride, w, ws)
+        }
+    };
+}
+avx2_variant!(
+    extract_window_avx2,
+    extract_window_sse2,
+    Level,
+    &mut LkWorkspace,
+    (i64, i64, i64)
+);
+avx2_variant!(
+    mismatch_avx2,
+    mismatch_sse2,
+    Level,
+    &LkWorkspace,
+    (i64, i64)
+);
+avx2_variant!(
+    abs_diff_sum_avx2,
+    abs_diff_sum_sse2,
+    Level,
+    &LkWorkspace,
+    i64
+);
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse2")]
 #[inline]
@@ -846,6 +898,10 @@ fn abs_diff_sum(
 ) -> i64 {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was detected at run time.
+            return unsafe { abs_diff_sum_avx2(lj, ix, iy, win, wstride, w, ws) };
+        }
         // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
         unsafe { abs_diff_sum_sse2(lj, ix, iy, win, wstride, w, ws) }
     }
@@ -881,6 +937,7 @@ fn abs_diff_sum_scalar(
 /// SSE2 version of [`abs_diff_sum_scalar`]; lanes past the window width are masked out.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse2")]
+#[inline]
 fn abs_diff_sum_sse2(
     lj: &Level,
     ix: isize,
@@ -946,6 +1003,59 @@ fn abs_diff_sum_sse2(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every kernel (scalar and SSE2) must produce the same integers.
+    #[test]
+    fn simd_kernels_match_scalar() {
+        let (w, h) = (97, 71);
+        let mut seed = 12345u32;
+        let data = (0..w * h)
+            .map(|_| {
+                seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+                (seed >> 24) as u8
+            })
+            .collect();
+        let img = crate::flow::GrayImage::from_vec(w, h, data).unwrap();
+        let mut pyr = Pyramid::new();
+        pyr.build(&img, 0);
+        let lv = pyr.level(0);
+        for win in [3usize, 7, 13, 21, 31] {
+            let wstride = LkWorkspace::wstride(win);
+            let (mut a, mut b) = (LkWorkspace::default(), LkWorkspace::default());
+            a.prepare(win);
+            b.prepare(win);
+            for (k, &(ix, iy)) in [
+                (0isize, 0isize),
+                (5, 7),
+                (-3, 2),
+                (40, 30),
+                (97 - win as isize - 1, 3),
+            ]
+            .iter()
+            .enumerate()
+            {
+                let wts = weights(0.13 * k as f32, 0.71 - 0.1 * k as f32);
+                let sa = extract_window_scalar(lv, ix, iy, win, wstride, wts, &mut a);
+                let sb = extract_window(lv, ix, iy, win, wstride, wts, &mut b);
+                assert_eq!(sa, sb, "win {win} at ({ix}, {iy})");
+                for y in 0..win {
+                    let r = y * wstride..y * wstride + win;
+                    assert_eq!(a.iwin[r.clone()], b.iwin[r.clone()]);
+                    assert_eq!(a.ixwin[r.clone()], b.ixwin[r.clone()]);
+                    assert_eq!(a.iywin[r.clone()], b.iywin[r]);
+                }
+                let m = weights(0.4, 0.25);
+                assert_eq!(
+                    mismatch_scalar(lv, ix + 1, iy, win, wstride, m, &b),
+                    mismatch(lv, ix + 1, iy, win, wstride, m, &b)
+                );
+                assert_eq!(
+                    abs_diff_sum_scalar(lv, ix + 1, iy, win, wstride, m, &b),
+                    abs_diff_sum(lv, ix + 1, iy, win, wstride, m, &b)
+                );
+            }
+        }
+    }
 
     #[test]
     fn weights_sum_to_one_and_round_like_opencv() {
