@@ -286,6 +286,7 @@ pub fn preprocess(
     let mut out = EvalSeq::builder(n);
     let mut lsap = Lsap::new();
     let mut sim = Vec::new();
+    let mut tboxes: Vec<crate::BBox> = Vec::new();
     let mut cost = Vec::new();
     let mut remove = Vec::new();
     let mut keep_gt = Vec::new();
@@ -310,10 +311,28 @@ pub fn preprocess(
             }
         }
         let (ng, nt) = (grows.len(), trows.len());
+        tboxes.clear();
+        tboxes.extend(trows.iter().map(|&r| tr[r as usize].bbox));
+        keep_gt.clear();
+        keep_gt.extend(grows.iter().map(|&g| {
+            let row = &gt[g as usize];
+            let flagged = row.conf as i64 != 0;
+            flagged && (!preproc || row.class == 1)
+        }));
+        // IoU rows are needed for the gt that is evaluated and for distractors (whether the matching is needed
+        // at all); the others only when the matching runs. Rows not computed hold NaN until then.
         sim.clear();
-        for &g in grows {
-            let gb = &gt[g as usize].bbox;
-            sim.extend(trows.iter().map(|&r| box_iou(gb, &tr[r as usize].bbox)));
+        sim.resize(ng * nt, f64::NAN);
+        let fill_row = |sim: &mut [f64], i: usize| {
+            let gb = &gt[grows[i] as usize].bbox;
+            for (s, b) in sim[i * nt..(i + 1) * nt].iter_mut().zip(&tboxes) {
+                *s = box_iou(gb, b);
+            }
+        };
+        for i in 0..ng {
+            if keep_gt[i] || (preproc && distractor(gt[grows[i] as usize].class)) {
+                fill_row(&mut sim, i);
+            }
         }
         remove.clear();
         remove.resize(nt, false);
@@ -333,22 +352,31 @@ pub fn preprocess(
                     ),
                 ));
             }
-            cost.clear();
-            cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
-            let pairs = lsap.solve(ng, nt, &cost).expect("IoU matrix is finite");
-            for &(r, c) in pairs {
-                // matched if the (thresholded) score is above eps
-                if -cost[r * nt + c] > EPS && distractor(gt[grows[r] as usize].class) {
-                    remove[c] = true;
+            // Only a distractor that some tracker box overlaps by IoU >= 0.5 can remove anything; without
+            // one the matching cannot change the result and is skipped.
+            let needed = grows.iter().enumerate().any(|(i, &g)| {
+                distractor(gt[g as usize].class)
+                    && sim[i * nt..(i + 1) * nt].iter().any(|&s| s >= 0.5 - EPS)
+            });
+            if needed {
+                for i in 0..ng {
+                    if !keep_gt[i] && !distractor(gt[grows[i] as usize].class) {
+                        fill_row(&mut sim, i);
+                    }
+                }
+                cost.clear();
+                cost.extend(sim.iter().map(|&s| if s < 0.5 - EPS { -0.0 } else { -s }));
+                let pairs = lsap
+                    .solve_sparse(ng, nt, &cost)
+                    .expect("IoU matrix is finite");
+                for &(r, c) in pairs {
+                    // matched if the (thresholded) score is above eps
+                    if -cost[r * nt + c] > EPS && distractor(gt[grows[r] as usize].class) {
+                        remove[c] = true;
+                    }
                 }
             }
         }
-        keep_gt.clear();
-        keep_gt.extend(grows.iter().map(|&g| {
-            let row = &gt[g as usize];
-            let flagged = row.conf as i64 != 0;
-            flagged && (!preproc || row.class == 1)
-        }));
         keep_tr.clear();
         keep_tr.extend(remove.iter().map(|&r| !r));
         gt_ids.clear();
@@ -367,6 +395,10 @@ pub fn preprocess(
                 .filter(|(_, k)| **k)
                 .map(|(&r, _)| tr[r as usize].id),
         );
+        if keep_gt.iter().all(|&k| k) && keep_tr.iter().all(|&k| k) {
+            out.push_frame(&gt_ids, &tr_ids, sim.iter().copied());
+            continue;
+        }
         let (sim, keep_gt, keep_tr) = (&sim, &keep_gt, &keep_tr);
         out.push_frame(
             &gt_ids,
