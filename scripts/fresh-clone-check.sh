@@ -39,7 +39,7 @@ git log -1 --format='   at %h %s'
 demo_cmd="cargo run --release -- demo"
 test_cmd="cargo test --all-features"
 for c in "$demo_cmd" "$test_cmd"; do
-  grep -qF -- "$c" README.md || echo "warning: README.md does not show \`$c\`"
+  grep -qF -- "$c" README.md 2>/dev/null || echo "warning: README.md does not show \`$c\`"
 done
 
 export CARGO_TARGET_DIR="$tmp/target"

@@ -141,6 +141,15 @@ fn plot_files_are_written() {
             .write_png(&dir.join("missing/a.png"), 320, 240)
             .is_err()
     );
+    // `write` picks the format from the extension.
+    line_plot().write(&dir.join("b.svg"), 320, 240).unwrap();
+    line_plot().write(&dir.join("b.png"), 320, 240).unwrap();
+    assert!(
+        std::fs::read_to_string(dir.join("b.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
+    assert_eq!(&std::fs::read(dir.join("b.png")).unwrap()[1..4], b"PNG");
 }
 
 fn track(id: u64, b: BBox) -> Track {

@@ -88,6 +88,51 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// A line plot of a look-back sweep: x = skip, one line per mode (in the order the modes first appear),
+/// y = `value` of each run (runs where it is `None` are left out). `percent` scales fractions to percent.
+///
+/// ```
+/// use kestrel::lookback::RunSummary;
+/// use kestrel::viz::plot::{Plot, sweep_plot};
+/// let run = |mode: &str, skip, lat| RunSummary { mode: mode.into(), skip, clock: "virtual".into(),
+///     latency_ms_mean: lat, latency_ms_p99: lat, latency_ms_max: lat, iou_tp: None, ncd_tp: None,
+///     fps: 30.0, hota: None, idf1: None, mota: None, detector_errors: 0 };
+/// let runs = [run("lookback", 0, 1.0), run("lookback", 1, 0.5), run("every-frame", 0, 30.0)];
+/// let Plot::Line(p) = sweep_plot(&runs, "Latency", "ms", false, |r| Some(r.latency_ms_mean)) else { panic!() };
+/// assert_eq!(p.series.len(), 2);
+/// assert_eq!(p.series[0].points, vec![(0.0, 1.0), (1.0, 0.5)]);
+/// ```
+pub fn sweep_plot(
+    runs: &[crate::lookback::RunSummary],
+    title: &str,
+    y_label: &str,
+    percent: bool,
+    value: impl Fn(&crate::lookback::RunSummary) -> Option<f64>,
+) -> Plot {
+    let mut series: Vec<Series> = Vec::new();
+    for r in runs {
+        let Some(v) = value(r) else { continue };
+        let v = if percent { 100.0 * v } else { v };
+        match series.iter_mut().find(|s| s.name == r.mode) {
+            Some(s) => s.points.push((r.skip as f64, v)),
+            None => series.push(Series {
+                name: r.mode.clone(),
+                points: vec![(r.skip as f64, v)],
+            }),
+        }
+    }
+    for s in &mut series {
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    Plot::Line(LinePlot {
+        title: title.to_string(),
+        x_label: "skip".into(),
+        y_label: y_label.to_string(),
+        series,
+        y_range: if percent { Some((0.0, 100.0)) } else { None },
+    })
+}
+
 fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
@@ -165,6 +210,18 @@ impl Plot {
     /// Writes the plot as an SVG file (atomically).
     pub fn write_svg(&self, path: &Path, width: u32, height: u32) -> Result<()> {
         write_atomic_bytes(path, self.to_svg(width, height)?.as_bytes())
+    }
+
+    /// Writes SVG when `path` ends in `.svg`, PNG otherwise.
+    pub fn write(&self, path: &Path, width: u32, height: u32) -> Result<()> {
+        let svg = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+        if svg {
+            self.write_svg(path, width, height)
+        } else {
+            self.write_png(path, width, height)
+        }
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>

@@ -180,7 +180,7 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-
 tr.group td { border-top: 2px solid #9aa3b5; }
 figure { margin: 1em 0; background: #fff; padding: 8px; border: 1px solid #e6e8ee; display: inline-block;
          vertical-align: top; }
-figure.plot { width: calc(50% - 24px); margin: 6px; }
+figure.plot { box-sizing: border-box; width: calc(50% - 16px); margin: 6px; }
 figure svg, figure img { max-width: 100%; height: auto; display: block; }
 figcaption { font-size: 0.9em; color: #556; margin-top: 4px; }
 pre { background: #1d2330; color: #e8ecf4; padding: 10px 14px; overflow-x: auto; border-radius: 4px; }
