@@ -116,6 +116,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=3, help="untimed first frames")
     ap.add_argument("--limit", type=int, help="use at most this many frames")
     ap.add_argument("--kestrel", help="kestrel binary to compare with (tract, and ort when available)")
+    ap.add_argument("--kestrel-ort", help="kestrel binary built with --features ort (default: --kestrel)")
     ap.add_argument("--json", help="write all figures here")
     args = ap.parse_args()
     files = sorted(f for e in ("jpg", "jpeg", "png", "bmp") for f in glob.glob(os.path.join(args.frames, "*." + e)))
@@ -128,8 +129,10 @@ def main():
     kestrel = {}
     if args.kestrel:
         kestrel["tract"] = bench_kestrel(args.kestrel, "tract", args)
-        if os.environ.get("ORT_DYLIB_PATH"):
-            kestrel["ort"] = bench_kestrel(args.kestrel, "ort", args)
+    if (args.kestrel or args.kestrel_ort) and os.environ.get("ORT_DYLIB_PATH"):
+        kestrel["ort"] = bench_kestrel(args.kestrel_ort or args.kestrel, "ort", args)
+    if args.kestrel:
+        kestrel["tract_again"] = bench_kestrel(args.kestrel, "tract", args)
     second = bench_ort(args.model, files, args.arch, args.threads, args.warmup)
     best = min(first["median"], second["median"])
     result["onnxruntime_python"] = {"median_ms": best, "runs": [first, second]}

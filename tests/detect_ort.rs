@@ -14,7 +14,9 @@ fn ort_available() -> bool {
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if std::path::Path::new(&p).is_file() => true,
         _ => {
-            common::skip("ORT_DYLIB_PATH does not name libonnxruntime.so (pip install onnxruntime)");
+            common::skip(
+                "ORT_DYLIB_PATH does not name libonnxruntime.so (pip install onnxruntime)",
+            );
             false
         }
     }
@@ -30,7 +32,9 @@ fn reference(data: &std::path::Path) -> Vec<Vec<f64>> {
 
 #[test]
 fn ort_yolox_matches_reference() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     if !ort_available() {
         return;
     }
@@ -38,7 +42,11 @@ fn ort_yolox_matches_reference() {
     let mut det = OnnxDetector::new(
         &data.join("models/yolox_nano.onnx"),
         Arch::Yolox,
-        &DetectorOptions { backend: Backend::Ort, classes: Some(vec![0]), ..DetectorOptions::default() },
+        &DetectorOptions {
+            backend: Backend::Ort,
+            classes: Some(vec![0]),
+            ..DetectorOptions::default()
+        },
     )
     .unwrap();
     assert_eq!(det.backend_name(), "ort");
@@ -58,7 +66,9 @@ fn ort_yolox_matches_reference() {
             n += 1;
         }
     }
-    eprintln!("ort: {n} boxes, largest score difference {worst_score:.2e}, coordinate {worst_coord:.2e} px");
+    eprintln!(
+        "ort: {n} boxes, largest score difference {worst_score:.2e}, coordinate {worst_coord:.2e} px"
+    );
     assert_eq!(n, 599);
     // The reference prints 4 decimals for boxes and 6 for scores.
     assert!(worst_score <= 1e-6 + 1e-9, "{worst_score}");
@@ -67,7 +77,9 @@ fn ort_yolox_matches_reference() {
 
 #[test]
 fn ort_osnet_matches_reference() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     if !ort_available() {
         return;
     }
@@ -81,7 +93,10 @@ fn ort_osnet_matches_reference() {
             .collect();
     let mut emb = OnnxEmbedder::new(
         &data.join("models/osnet_x0_25_msmt17.onnx"),
-        &EmbedderOptions { backend: Backend::Ort, ..EmbedderOptions::default() },
+        &EmbedderOptions {
+            backend: Backend::Ort,
+            ..EmbedderOptions::default()
+        },
     )
     .unwrap();
     let mut worst = 1f64;
@@ -89,7 +104,9 @@ fn ort_osnet_matches_reference() {
     for frame in 1..=10u32 {
         let img =
             source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
-        let idx: Vec<usize> = (0..dets.len()).filter(|&i| dets[i][0] as u32 == frame).collect();
+        let idx: Vec<usize> = (0..dets.len())
+            .filter(|&i| dets[i][0] as u32 == frame)
+            .collect();
         let boxes: Vec<BBox> = idx
             .iter()
             .map(|&i| BBox::from_tlwh(dets[i][2], dets[i][3], dets[i][4], dets[i][5]))

@@ -96,6 +96,7 @@ fn osnet_embeddings_match_onnxruntime() {
          largest difference {worst_rel:.2e} of the largest component"
     );
     assert_eq!(checked, 41);
-    assert!(worst_cos >= 0.999, "{worst_cos}");
+    // With bit-exact crops only the runtimes differ (the README measured 4.3e-8 between ORT settings).
+    assert!(worst_cos >= 0.9999, "{worst_cos}");
     assert!(worst_cos_l2 >= 0.999, "{worst_cos_l2}");
 }

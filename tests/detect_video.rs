@@ -15,13 +15,20 @@ fn ffmpeg() -> bool {
 }
 
 fn mean_abs_diff(a: &image::RgbImage, b: &image::RgbImage) -> f64 {
-    let s: u64 = a.as_raw().iter().zip(b.as_raw()).map(|(x, y)| x.abs_diff(*y) as u64).sum();
+    let s: u64 = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y) as u64)
+        .sum();
     s as f64 / a.as_raw().len() as f64
 }
 
 #[test]
 fn video_frames_come_in_order_and_match_the_extracted_jpegs() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     if !ffmpeg() {
         return;
     }
@@ -31,12 +38,20 @@ fn video_frames_come_in_order_and_match_the_extracted_jpegs() {
         assert_eq!(src.len_hint(), Some(795));
         // Only the first frames: dropping the source early must end ffmpeg, not hang.
         let frames: Vec<_> = src.take(3).map(|f| f.unwrap()).collect();
-        assert_eq!(frames.iter().map(|f| f.0).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert_eq!(
+            frames.iter().map(|f| f.0).collect::<Vec<_>>(),
+            vec![0, 1, 2]
+        );
         // video/vtest_frames are JPEGs of the same video: frame 1 is close (JPEG and codec noise only),
         // and frame 1 is closer to 000001.jpg than to 000003.jpg.
-        let jpg1 = kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000001.jpg")).unwrap();
-        let jpg3 = kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000003.jpg")).unwrap();
-        let (d1, d3) = (mean_abs_diff(&frames[0].1, &jpg1), mean_abs_diff(&frames[0].1, &jpg3));
+        let jpg1 =
+            kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000001.jpg")).unwrap();
+        let jpg3 =
+            kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000003.jpg")).unwrap();
+        let (d1, d3) = (
+            mean_abs_diff(&frames[0].1, &jpg1),
+            mean_abs_diff(&frames[0].1, &jpg3),
+        );
         eprintln!("{name}: frame 1 vs 000001.jpg {d1:.2}, vs 000003.jpg {d3:.2} mean abs levels");
         assert!(d1 < 6.0 && d1 < d3, "{d1} {d3}");
     }
@@ -44,14 +59,19 @@ fn video_frames_come_in_order_and_match_the_extracted_jpegs() {
 
 #[test]
 fn detector_runs_on_video_frames() {
-    let Some(data) = common::data_dir() else { return };
+    let Some(data) = common::data_dir() else {
+        return;
+    };
     if !ffmpeg() {
         return;
     }
     let mut det = OnnxDetector::new(
         &data.join("models/yolox_nano.onnx"),
         Arch::Yolox,
-        &DetectorOptions { classes: Some(vec![0]), ..DetectorOptions::default() },
+        &DetectorOptions {
+            classes: Some(vec![0]),
+            ..DetectorOptions::default()
+        },
     )
     .unwrap();
     let src = FrameSource::video(&data.join("video/vtest_h264.mp4"), 4).unwrap();
@@ -76,6 +96,8 @@ fn bad_video_is_a_clear_error() {
     }
     let e = FrameSource::open(&p, 2).unwrap_err().to_string();
     assert!(e.contains("broken.mp4"), "{e}");
-    let e = FrameSource::open(&dir.join("missing.avi"), 2).unwrap_err().to_string();
+    let e = FrameSource::open(&dir.join("missing.avi"), 2)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("missing.avi"), "{e}");
 }

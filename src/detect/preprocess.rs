@@ -229,37 +229,37 @@ pub fn stretch_geometry(src_w: u32, src_h: u32, dst_w: u32, dst_h: u32) -> Geome
 /// Source index and fixed-point weights of one output column or row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Tap {
-    src: usize,
+    src: isize,
     w0: i32,
     w1: i32,
 }
 
 /// OpenCV's INTER_LINEAR taps for resizing `src` samples to `dst` (`cv::hal::resize`, `resizeGeneric_`).
-fn linear_taps(src: usize, dst: usize, out: &mut Vec<Tap>) {
+///
+/// Columns (`clamp = true`) outside the image are moved onto the edge sample with weight 1; rows are not:
+/// OpenCV keeps the fractional weights and clips the row index instead, so a row above the image blends row
+/// 0 with itself (which rounds differently in fixed point).
+fn linear_taps(src: usize, dst: usize, clamp: bool, out: &mut Vec<Tap>) {
     out.clear();
     // OpenCV stores the inverse scale and inverts it again; keep the same double rounding.
     let inv_scale = dst as f64 / src as f64;
     let scale = 1.0 / inv_scale;
     for d in 0..dst {
         let mut f = ((d as f64 + 0.5) * scale - 0.5) as f32;
-        let mut s = f.floor() as i64;
+        let mut s = f.floor() as isize;
         f -= s as f32;
-        if s < 0 {
+        if clamp && s < 0 {
             s = 0;
             f = 0.0;
         }
-        if s >= src as i64 - 1 {
-            s = src as i64 - 1;
+        if clamp && s >= src as isize - 1 {
+            s = src as isize - 1;
             f = 0.0;
         }
         // saturate_cast<short>(float) rounds half to even (lrintf).
         let w0 = ((1.0f32 - f) * COEF_SCALE as f32).round_ties_even() as i32;
         let w1 = (f * COEF_SCALE as f32).round_ties_even() as i32;
-        out.push(Tap {
-            src: s as usize,
-            w0,
-            w1,
-        });
+        out.push(Tap { src: s, w0, w1 });
     }
 }
 
@@ -313,8 +313,8 @@ pub fn resize_linear(
         }
         return;
     }
-    linear_taps(src_w, dst_w, &mut ws.xtaps);
-    linear_taps(src_h, dst_h, &mut ws.ytaps);
+    linear_taps(src_w, dst_w, true, &mut ws.xtaps);
+    linear_taps(src_h, dst_h, false, &mut ws.ytaps);
     let width = dst_w * CN;
     for r in ws.rows.iter_mut() {
         r.clear();
@@ -323,7 +323,7 @@ pub fn resize_linear(
     ws.row_src = [usize::MAX; 2];
     let hfilter = |row: &[u8], out: &mut [i32], xtaps: &[Tap]| {
         for (x, t) in xtaps.iter().enumerate() {
-            let s0 = t.src * CN;
+            let s0 = t.src as usize * CN;
             let o = &mut out[x * CN..x * CN + CN];
             if t.w1 != 0 {
                 for c in 0..CN {
@@ -338,7 +338,11 @@ pub fn resize_linear(
     };
     for y in 0..dst_h {
         let t = ws.ytaps[y];
-        let srows = [t.src, (t.src + 1).min(src_h - 1)];
+        let last = src_h as isize - 1;
+        let srows = [
+            t.src.clamp(0, last) as usize,
+            (t.src + 1).clamp(0, last) as usize,
+        ];
         // Slot 0 must hold source row srows[0] and slot 1 srows[1]; moving down the image, the previous
         // slot 1 usually becomes the new slot 0.
         if ws.row_src[0] != srows[0] {
@@ -539,7 +543,7 @@ mod tests {
     fn taps_match_opencv_by_hand() {
         // 4 -> 2: scale 2, fx = (d + 0.5) * 2 - 0.5 = 0.5, 2.5 -> weights 1024/1024.
         let mut t = Vec::new();
-        linear_taps(4, 2, &mut t);
+        linear_taps(4, 2, true, &mut t);
         assert_eq!(
             t,
             vec![
@@ -557,7 +561,7 @@ mod tests {
         );
         // 2 -> 4 (upscale): fx = (d + 0.5) / 2 - 0.5 = -0.25, 0.25, 0.75, 1.25:
         // clamped to (0, 0), then 0.25, 0.75, then src 1 clamped to the last sample.
-        linear_taps(2, 4, &mut t);
+        linear_taps(2, 4, true, &mut t);
         assert_eq!(
             t[0],
             Tap {
@@ -590,6 +594,47 @@ mod tests {
                 w1: 0
             }
         );
+        // Rows keep their weights: row -1 / row 0 at 0.25 / 0.75 (OpenCV clips the row index instead).
+        linear_taps(2, 4, false, &mut t);
+        let t0 = Tap {
+            src: -1,
+            w0: 512,
+            w1: 1536,
+        };
+        let t3 = Tap {
+            src: 1,
+            w0: 1536,
+            w1: 512,
+        };
+        assert_eq!((t[0], t[3]), (t0, t3));
+    }
+
+    #[test]
+    fn rows_outside_the_image_blend_with_themselves() {
+        // A 3x2 image (one value per row, 3 channels equal) upscaled to 3x3: row 0 of the output has
+        // fy = 0.5 * 2/3 - 0.5 = -1/6, so OpenCV blends source row "-1" (= row 0) with row 0 at weights
+        // 341 / 1707 instead of taking row 0 at 2048. Columns 3 -> 3: weight 2048 on each column.
+        // Source value 7 -> S = 7 * 2048 = 14336, S >> 4 = 896; 896 * 341 >> 16 = 4, 896 * 1707 >> 16 = 23,
+        // (4 + 23 + 2) >> 2 = 7 (the same as 2048 would give: 896 * 2048 >> 16 = 28, (28 + 2) >> 2 = 7).
+        let src = [[7u8; 9], [9u8; 9]].concat();
+        let mut dst = [0u8; 27];
+        resize_linear(
+            &src,
+            3,
+            2,
+            9,
+            &mut dst,
+            3,
+            3,
+            9,
+            &mut ResizeWorkspace::default(),
+        );
+        assert_eq!(&dst[..9], &[7; 9]);
+        // Middle row: fy = 1.5 * 2/3 - 0.5 = 0.5 -> rows 0 and 1 at 1024 / 1024:
+        // (896 * 1024 >> 16) + (1152 * 1024 >> 16) = 14 + 18 = 32, (32 + 2) >> 2 = 8.
+        assert_eq!(&dst[9..18], &[8; 9]);
+        // Last row: fy = 2.5 * 2/3 - 0.5 = 1.1667 -> row 1 with row "2" (= row 1): 9.
+        assert_eq!(&dst[18..], &[9; 9]);
     }
 
     #[test]
