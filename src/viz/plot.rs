@@ -88,6 +88,51 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// A line plot of a look-back sweep: x = skip, one line per mode (in the order the modes first appear),
+/// y = `value` of each run (runs where it is `None` are left out). `percent` scales fractions to percent.
+///
+/// ```
+/// use kestrel::lookback::RunSummary;
+/// use kestrel::viz::plot::{Plot, sweep_plot};
+/// let run = |mode: &str, skip, lat| RunSummary { mode: mode.into(), skip, clock: "virtual".into(),
+///     latency_ms_mean: lat, latency_ms_p99: lat, latency_ms_max: lat, iou_tp: None, ncd_tp: None,
+///     fps: 30.0, hota: None, idf1: None, mota: None, detector_errors: 0 };
+/// let runs = [run("lookback", 0, 1.0), run("lookback", 1, 0.5), run("every-frame", 0, 30.0)];
+/// let Plot::Line(p) = sweep_plot(&runs, "Latency", "ms", false, |r| Some(r.latency_ms_mean)) else { panic!() };
+/// assert_eq!(p.series.len(), 2);
+/// assert_eq!(p.series[0].points, vec![(0.0, 1.0), (1.0, 0.5)]);
+/// ```
+pub fn sweep_plot(
+    runs: &[crate::lookback::RunSummary],
+    title: &str,
+    y_label: &str,
+    percent: bool,
+    value: impl Fn(&crate::lookback::RunSummary) -> Option<f64>,
+) -> Plot {
+    let mut series: Vec<Series> = Vec::new();
+    for r in runs {
+        let Some(v) = value(r) else { continue };
+        let v = if percent { 100.0 * v } else { v };
+        match series.iter_mut().find(|s| s.name == r.mode) {
+            Some(s) => s.points.push((r.skip as f64, v)),
+            None => series.push(Series {
+                name: r.mode.clone(),
+                points: vec![(r.skip as f64, v)],
+            }),
+        }
+    }
+    for s in &mut series {
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    Plot::Line(LinePlot {
+        title: title.to_string(),
+        x_label: "skip".into(),
+        y_label: y_label.to_string(),
+        series,
+        y_range: if percent { Some((0.0, 100.0)) } else { None },
+    })
+}
+
 fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
@@ -167,6 +212,18 @@ impl Plot {
         write_atomic_bytes(path, self.to_svg(width, height)?.as_bytes())
     }
 
+    /// Writes SVG when `path` ends in `.svg`, PNG otherwise.
+    pub fn write(&self, path: &Path, width: u32, height: u32) -> Result<()> {
+        let svg = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+        if svg {
+            self.write_svg(path, width, height)
+        } else {
+            self.write_png(path, width, height)
+        }
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
     where
         DB::ErrorType: 'static,
@@ -178,6 +235,32 @@ impl Plot {
             Plot::Bar(b) => draw_bar_chart(root, b),
         }
     }
+}
+
+/// The legend corner with the fewest data points near it, so the legend hides as little as possible.
+fn emptiest_corner(points: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let count = |right: bool, top: bool| {
+        points
+            .iter()
+            .filter(|p| {
+                let fx = (p.0 - x.0) / (x.1 - x.0);
+                let fy = (p.1 - y.0) / (y.1 - y.0);
+                (if right { fx > 0.55 } else { fx < 0.45 })
+                    && (if top { fy > 0.55 } else { fy < 0.45 })
+            })
+            .count()
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, count(true, true)),
+        (SeriesLabelPosition::LowerLeft, count(false, false)),
+        (SeriesLabelPosition::LowerRight, count(true, false)),
+        (SeriesLabelPosition::UpperLeft, count(false, true)),
+    ];
+    corners
+        .into_iter()
+        .min_by_key(|c| c.1)
+        .map(|c| c.0)
+        .unwrap_or(SeriesLabelPosition::UpperRight)
 }
 
 fn draw_line_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &LinePlot) -> Result<()>
@@ -193,6 +276,13 @@ where
             true,
         )
     });
+    let all: Vec<(f64, f64)> = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .collect();
+    // Whole-number x values (skips) are labelled without decimals.
+    let integer_x = !all.is_empty() && all.iter().all(|q| q.0.fract() == 0.0);
     let mut chart = ChartBuilder::on(root)
         .caption(&p.title, (font, 18))
         .margin(12)
@@ -200,8 +290,20 @@ where
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
+    let x_fmt = |v: &f64| {
+        if integer_x {
+            if (v - v.round()).abs() < 1e-9 {
+                format!("{}", v.round())
+            } else {
+                String::new()
+            }
+        } else {
+            format!("{v}")
+        }
+    };
     chart
         .configure_mesh()
+        .x_label_formatter(&x_fmt)
         .x_desc(&p.x_label)
         .y_desc(&p.y_label)
         .label_style((font, 12))
@@ -232,7 +334,7 @@ where
             .label_font((font, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(emptiest_corner(&all, (x0, x1), (y0, y1)))
             .draw()
             .map_err(draw_err)?;
     }
@@ -325,6 +427,20 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn legend_goes_where_the_data_is_not() {
+        // Lines falling from the top left to the bottom right leave the lower left empty.
+        let pts: Vec<(f64, f64)> = (0..10)
+            .map(|i| (i as f64, 100.0 - 10.0 * i as f64))
+            .collect();
+        let mut more = pts.clone();
+        more.extend((0..10).map(|i| (i as f64, 95.0)));
+        assert!(matches!(
+            emptiest_corner(&more, (0.0, 9.0), (0.0, 100.0)),
+            SeriesLabelPosition::LowerLeft
+        ));
+    }
 
     #[test]
     fn fit_range_pads_and_starts_at_zero() {
