@@ -244,3 +244,67 @@ fn bad_parameters_and_input_fail_cleanly() {
     let o = kestrel(&["track", "--tracker", "sort"]);
     assert!(!o.status.success());
 }
+
+/// OC-SORT through the CLI on MOT17 val-half with the original driver's settings (det_thresh 0.6 and
+/// the other defaults, output filter w*h > 100 and not w/h > 1.6, `%.2f`, conf 1): every sequence's
+/// file equals the original OC-SORT's (`reference/trackers/MOT17-val_half/ocsort_original`), ids
+/// included, up to line order.
+#[test]
+fn ocsort_split_equals_reference_files() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let out = common::temp_dir("cli_track_ocsort");
+    let res = out.join("results");
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "ocsort",
+        "--mot-dir",
+        s(&data.join("MOT17/val_half")),
+        "--out-dir",
+        s(&res),
+        "--set",
+        "det_thresh=0.6",
+        "--min-box-area",
+        "100",
+        "--max-aspect-ratio",
+        "1.6",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.starts_with("ocsort: 7 sequence(s)"), "{stdout}");
+    for seq in ["02", "04", "05", "09", "10", "11", "13"] {
+        let name = format!("MOT17-{seq}-FRCNN.txt");
+        let reference = data
+            .join("reference/trackers/MOT17-val_half/ocsort_original")
+            .join(&name);
+        assert_eq!(
+            sorted_lines(&res.join(&name)),
+            sorted_lines(&reference),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn ocsort_list_params_shows_its_defaults() {
+    let o = kestrel(&["track", "--tracker", "ocsort", "--list-params"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for (name, default) in [
+        ("det_thresh", "0.6"),
+        ("max_age", "30"),
+        ("min_hits", "3"),
+        ("iou_threshold", "0.3"),
+        ("delta_t", "3"),
+        ("inertia", "0.2"),
+        ("use_byte", "false"),
+    ] {
+        assert!(
+            text.lines()
+                .any(|l| l.contains(name) && l.contains(&format!("default {default}"))),
+            "{name} {default}\n{text}"
+        );
+    }
+}

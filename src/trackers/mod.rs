@@ -2,6 +2,7 @@
 //!
 //! - [`Sort`]: SORT (Bewley et al. 2016), the original `abewley/sort` behaviour.
 //! - [`ByteTrack`]: ByteTrack (Zhang et al. 2022), the original `ifzhang/ByteTrack` tracker.
+//! - [`OcSort`]: OC-SORT (Cao et al. 2023), the original `noahcao/OC_SORT` tracker.
 //!
 //! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
 //!
@@ -28,6 +29,7 @@ pub mod params;
 pub mod sort;
 
 pub use bytetrack::ByteTrack;
+pub use ocsort::{OcSort, OcSortParams};
 pub use params::{ByteTrackParams, Params, SortParams};
 pub use sort::Sort;
 
@@ -144,6 +146,9 @@ pub enum TrackerKind {
     /// ByteTrack (track_thresh, match_thresh, track_buffer, ...).
     #[value(name = "bytetrack")]
     ByteTrack,
+    /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
+    #[value(name = "ocsort")]
+    OcSort,
 }
 
 impl TrackerKind {
@@ -152,6 +157,7 @@ impl TrackerKind {
         match self {
             TrackerKind::Sort => SortParams::TRACKER,
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
+            TrackerKind::OcSort => OcSortParams::TRACKER,
         }
     }
 }
@@ -163,6 +169,8 @@ pub enum TrackerConfig {
     Sort(SortParams),
     /// ByteTrack.
     ByteTrack(ByteTrackParams),
+    /// OC-SORT.
+    OcSort(OcSortParams),
 }
 
 impl TrackerConfig {
@@ -171,6 +179,7 @@ impl TrackerConfig {
         match kind {
             TrackerKind::Sort => TrackerConfig::Sort(SortParams::default()),
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
+            TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
         }
     }
 
@@ -179,6 +188,7 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(_) => TrackerKind::Sort,
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
+            TrackerConfig::OcSort(_) => TrackerKind::OcSort,
         }
     }
 
@@ -187,6 +197,7 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(p) => p.set(key, value),
             TrackerConfig::ByteTrack(p) => p.set(key, value),
+            TrackerConfig::OcSort(p) => p.set(key, value),
         }
     }
 
@@ -195,6 +206,7 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(p) => p.apply_toml_file(path),
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
+            TrackerConfig::OcSort(p) => p.apply_toml_file(path),
         }
     }
 
@@ -203,6 +215,7 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(p) => params::describe(p),
             TrackerConfig::ByteTrack(p) => params::describe(p),
+            TrackerConfig::OcSort(p) => params::describe(p),
         }
     }
 
@@ -218,14 +231,15 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(p) => Box::new(Sort::new(p.clone())),
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
+            TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
         }
     }
 
     /// Whether result files carry the track's score in the confidence column (ByteTrack's output files
-    /// do); otherwise it is 1, as in SORT's own output files.
+    /// do); otherwise it is 1, as in SORT's and OC-SORT's own output files.
     pub fn reports_scores(&self) -> bool {
         match self {
-            TrackerConfig::Sort(_) => false,
+            TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
             TrackerConfig::ByteTrack(_) => true,
         }
     }
