@@ -1,4 +1,5 @@
-//! `kestrel track`: run a tracker over MOTChallenge detections, one file or a whole split.
+//! `kestrel track`: run a tracker over MOTChallenge detections (one file or a whole split), or end to end
+//! over a video / image folder with an ONNX detector (decode -> detect -> track, see [`video`]).
 //!
 //! The flags become a [`TrackerConfig`] (tracker kind + parameters) and a [`Source`] (where the detections
 //! come from); each sequence is then a [`Job`] run by [`run_job`], which times the tracker's `update`
@@ -20,29 +21,35 @@ use std::collections::HashSet;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+pub mod video;
+
 /// Flags of `kestrel track`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     kestrel track --tracker sort --dets MOT15/train/TUD-Campus/det/det.txt --out TUD-Campus.txt\n  \
     kestrel track --tracker bytetrack --mot-dir MOT17/val_half --out-dir results/ \\\n      \
     --set track_thresh=0.6 --set match_thresh=0.9 --set min_box_area=100\n  \
-    kestrel track --tracker bytetrack --list-params")]
+    kestrel track --tracker bytetrack --list-params\n  \
+    kestrel track --video vtest.mp4 --model yolox_nano.onnx --arch yolox --classes person \\\n      \
+    --tracker lookback --out tracks.txt --render out.mp4 --jsonl -")]
 pub struct Args {
-    /// The tracker to run.
+    /// The tracker to run. `lookback` / `lookback-plus` need --video or --frames: the detector runs in its
+    /// own thread and the look-back tracker answers every frame from optical flow meanwhile.
     #[arg(long, value_enum)]
-    tracker: TrackerKind,
+    tracker: TrackerChoice,
 
     /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track.
     #[arg(
         long,
         value_name = "FILE",
-        conflicts_with = "mot_dir",
+        conflicts_with_all = ["mot_dir", "video", "frames"],
         requires = "out"
     )]
     dets: Option<PathBuf>,
 
-    /// Result file to write for --dets (MOTChallenge rows, written atomically).
-    #[arg(long, value_name = "FILE", requires = "dets")]
+    /// Result file to write for --dets, --video or --frames (MOTChallenge rows, 1-based pixels, written
+    /// atomically).
+    #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 
     /// The sequence's seqinfo.ini for --dets: its frameRate sets the tracker's frame rate and its
@@ -51,7 +58,7 @@ pub struct Args {
     seqinfo: Option<PathBuf>,
 
     /// A MOTChallenge split folder: tracks every <DIR>/<SEQ>/det/<det-name>, reading <SEQ>/seqinfo.ini.
-    #[arg(long, value_name = "DIR", requires = "out_dir")]
+    #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"])]
     mot_dir: Option<PathBuf>,
 
     /// Output folder for --mot-dir: one <SEQ>.txt per sequence (TrackEval's tracker layout).
@@ -97,6 +104,74 @@ pub struct Args {
     /// Write {"frames": N, "assoc_seconds": S, "fps": F} (association-only timing) to this file.
     #[arg(long, value_name = "FILE")]
     timing_json: Option<PathBuf>,
+
+    /// Output filter on result rows: drop boxes with w * h <= AREA (OC-SORT's and SORT's MOT17 drivers
+    /// use 100; ByteTrack has its own min_box_area parameter).
+    #[arg(long, value_name = "AREA")]
+    min_box_area: Option<f64>,
+
+    /// Output filter on result rows: drop boxes with w / h > RATIO (the MOT17 drivers use 1.6).
+    #[arg(long, value_name = "RATIO")]
+    max_aspect_ratio: Option<f64>,
+
+    #[command(flatten)]
+    video: video::VideoArgs,
+}
+
+/// `--tracker`: a tracker by detection, or the look-back pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrackerChoice {
+    /// SORT (max_age, min_hits, iou_threshold).
+    Sort,
+    /// ByteTrack (track_thresh, match_thresh, track_buffer, ...).
+    #[value(name = "bytetrack")]
+    ByteTrack,
+    /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
+    #[value(name = "ocsort")]
+    OcSort,
+    /// Look-back tracking (YOLBO): concurrent detector, optical flow every frame (--video/--frames only).
+    Lookback,
+    /// kestrel's improved look-back (--video/--frames only).
+    #[value(name = "lookback-plus")]
+    LookbackPlus,
+}
+
+impl TrackerChoice {
+    /// The tracker-by-detection kind, `None` for the look-back modes.
+    pub fn kind(self) -> Option<TrackerKind> {
+        match self {
+            TrackerChoice::Sort => Some(TrackerKind::Sort),
+            TrackerChoice::ByteTrack => Some(TrackerKind::ByteTrack),
+            TrackerChoice::OcSort => Some(TrackerKind::OcSort),
+            TrackerChoice::Lookback | TrackerChoice::LookbackPlus => None,
+        }
+    }
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackerChoice::Lookback => "lookback",
+            TrackerChoice::LookbackPlus => "lookback-plus",
+            _ => self.kind().map_or("?", TrackerKind::name),
+        }
+    }
+}
+
+/// The output filter of `--min-box-area` / `--max-aspect-ratio` (kept when both hold).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OutputFilter {
+    /// Keep `w * h > min_area`.
+    pub min_area: Option<f64>,
+    /// Keep `!(w / h > max_aspect)`.
+    pub max_aspect: Option<f64>,
+}
+
+impl OutputFilter {
+    /// Whether a box passes, with the drivers' comparisons (`>`, and `not w / h > r`).
+    pub fn keep(&self, b: &kestrel::BBox) -> bool {
+        let [_, _, w, h] = b.tlwh();
+        self.min_area.is_none_or(|a| w * h > a) && self.max_aspect.is_none_or(|r| !(w / h > r))
+    }
 }
 
 /// Where the detections come from.
@@ -152,11 +227,40 @@ pub struct Stats {
 
 /// Runs `kestrel track`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let filter = OutputFilter {
+        min_area: args.min_box_area,
+        max_aspect: args.max_aspect_ratio,
+    };
     if args.list_params {
+        if args.tracker.kind().is_none() {
+            print!("{}", video::describe_lookback());
+            return Ok(());
+        }
         let cfg = tracker_config(&args, None)?;
         print!("{}", cfg.describe());
         return Ok(());
     }
+    if args.video.is_set() {
+        if args.tracker.kind().is_some() {
+            // Check the parameters once up front, so a typo fails before the model loads.
+            tracker_config(&args, None)?;
+        } else if !args.set.is_empty() || args.config.is_some() {
+            bail!(
+                "--set/--config apply to sort, bytetrack and ocsort; the look-back tracker takes its defaults"
+            );
+        }
+        let out = args
+            .out
+            .clone()
+            .context("--video/--frames need --out FILE (the tracks)")?;
+        return video::run(&args, &out, filter);
+    }
+    let Some(kind) = args.tracker.kind() else {
+        bail!(
+            "--tracker {} runs on frames: give --video FILE or --frames DIR with --model and --arch",
+            args.tracker.name()
+        );
+    };
     let source = match (&args.dets, &args.mot_dir) {
         (Some(dets), None) => Source::DetFile {
             dets: dets.clone(),
@@ -172,7 +276,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             det_name: args.det_name.clone(),
         },
         _ => bail!(
-            "give either --dets FILE --out FILE or --mot-dir DIR --out-dir DIR (or --list-params)"
+            "give --dets FILE --out FILE, --mot-dir DIR --out-dir DIR, or --video FILE / --frames DIR \
+             --model FILE --arch ARCH --out FILE (or --list-params)"
         ),
     };
     // Check the parameters once up front, so a typo fails before any work.
@@ -209,7 +314,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for job in &jobs {
         bar.set_message(job.name.clone());
         let cfg = tracker_config(&args, job.frame_rate)?;
-        let (rows, stats) = run_job(&cfg, job, args.start_frame, &bar);
+        let (mut rows, stats) = run_job(&cfg, job, args.start_frame, &bar);
+        rows.retain(|r| filter.keep(&r.bbox));
+        let stats = Stats {
+            rows: rows.len() as u64,
+            ..stats
+        };
         let opts = WriteOptions {
             decimals: Some(args.decimals),
             conf_decimals: cfg.reports_scores().then_some(args.decimals),
@@ -231,7 +341,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     println!(
         "{}: {} sequence(s), {} frames, {} tracks, {} rows; association {:.4} s = {:.0} frames/s",
-        args.tracker.name(),
+        kind.name(),
         jobs.len(),
         total.frames,
         total.tracks,
@@ -253,8 +363,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// Defaults, then the sequence's frame rate, then --config, then --set, then --frame-rate: later wins.
-fn tracker_config(args: &Args, seq_frame_rate: Option<f64>) -> anyhow::Result<TrackerConfig> {
-    let mut cfg = TrackerConfig::defaults(args.tracker);
+pub(crate) fn tracker_config(args: &Args, seq_frame_rate: Option<f64>) -> anyhow::Result<TrackerConfig> {
+    let kind = args
+        .tracker
+        .kind()
+        .context("the look-back tracker has no --set/--config parameters")?;
+    let mut cfg = TrackerConfig::defaults(kind);
     if let Some(fps) = seq_frame_rate {
         cfg.set_frame_rate(fps);
     }

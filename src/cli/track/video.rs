@@ -1,0 +1,616 @@
+//! `kestrel track --video FILE | --frames DIR --model FILE --arch ARCH`: decode -> detect -> track.
+//!
+//! Every stage is a library call: frames come from [`kestrel::detect::source::FrameSource`] (an image
+//! folder, or a video through the `ffmpeg` command), boxes from [`OnnxDetector`], tracks from a
+//! [`kestrel::trackers::Tracker`] (sort, bytetrack, ocsort: the detector runs on every frame, in the
+//! frame loop) or from the look-back pipeline [`kestrel::lookback::run_real`] (the detector runs in its
+//! own thread on the newest frame it can take, optical flow answers every frame meanwhile). Annotated
+//! frames are drawn by [`kestrel::viz::draw::Annotator`] and encoded by [`VideoWriter`]; `--jsonl`
+//! records go through [`JsonlWriter`].
+//!
+//! Latency of a frame is measured from the moment the frame loop receives the decoded frame (its
+//! "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds; drawing,
+//! encoding and writing are outside it.
+
+use super::{Args, OutputFilter, TrackerChoice, tracker_config};
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::detect::classes::ClassNames;
+use kestrel::detect::source::FrameSource;
+use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector};
+use kestrel::io::atomic::AtomicFile;
+use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
+use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
+use kestrel::lookback::{Clock, DetectorSource, LookbackParams, Mode, RunConfig, run_real};
+use kestrel::types::{Detection, Track};
+use kestrel::viz::draw::Annotator;
+use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Frames decoded ahead of the frame loop.
+const QUEUE: usize = 4;
+/// Trail length drawn behind each track, in frames.
+const TRAIL: usize = 12;
+
+/// The flags of the video / frames input.
+#[derive(Debug, clap::Args)]
+pub struct VideoArgs {
+    /// Video file to track (decoded by the `ffmpeg` command; apt install ffmpeg). Needs --model, --arch.
+    #[arg(long, value_name = "FILE", conflicts_with = "frames", requires_all = ["model", "arch"])]
+    video: Option<PathBuf>,
+    /// Folder of frames (.jpg/.jpeg/.png/.bmp, in file-name order) to track. Needs --model, --arch.
+    #[arg(long, value_name = "DIR", requires_all = ["model", "arch"])]
+    frames: Option<PathBuf>,
+    /// Process at most this many frames (the first ones).
+    #[arg(long, value_name = "N")]
+    max_frames: Option<usize>,
+    /// ONNX detector file (e.g. yolox_nano.onnx).
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// Detector family (preprocessing and output decoding): yolox, yolov5, yolov8, fastestdet.
+    #[arg(long, value_parser = parse_arch)]
+    arch: Option<Arch>,
+    /// ONNX runtime: tract (pure Rust, built in) or ort (needs the `ort` cargo feature and ORT_DYLIB_PATH).
+    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    backend: Backend,
+    /// Network input size, `N` or `WxH`; default: the size fixed in the model.
+    #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
+    input_size: Option<(u32, u32)>,
+    /// Keep detections whose score (objectness x class) is above this.
+    #[arg(long, default_value_t = 0.3)]
+    conf: f32,
+    /// NMS IoU threshold of the detector.
+    #[arg(long, default_value_t = 0.45)]
+    nms: f64,
+    /// Classes to keep, comma-separated names (from --names) or 0-based indices, e.g. `person`; default:
+    /// all.
+    #[arg(long, value_name = "LIST")]
+    classes: Option<String>,
+    /// Class names file, one per line, in model order; default: the built-in COCO-80 list.
+    #[arg(long, value_name = "FILE")]
+    names: Option<PathBuf>,
+    /// Write the frames with boxes, ids (a stable colour per id), trails and a latency/FPS overlay to this
+    /// video (encoded by ffmpeg; PNG frames in `<name>_frames/` when ffmpeg is not available).
+    #[arg(long, value_name = "FILE.mp4")]
+    render: Option<PathBuf>,
+    /// The ffmpeg program used by --render (a name on PATH or a path).
+    #[arg(long, value_name = "PROGRAM", default_value = "ffmpeg")]
+    ffmpeg: PathBuf,
+    /// Write one JSON object per frame (frame, tracks, capture_ms, emit_ms, latency_ms) to FILE, or to
+    /// standard output with `-` (streamed, one flushed line per frame; the summary then goes to stderr).
+    #[arg(long, value_name = "FILE|-")]
+    jsonl: Option<String>,
+    /// Look-back: offer every (N+1)-th frame to the detector (0: whenever it is free, the newest frame).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    skip: u32,
+    /// Read frames at the video's frame rate (a live camera) instead of as fast as they decode.
+    #[arg(long)]
+    realtime: bool,
+}
+
+impl VideoArgs {
+    /// Whether the frames input was asked for.
+    pub fn is_set(&self) -> bool {
+        self.video.is_some() || self.frames.is_some()
+    }
+}
+
+fn parse_arch(s: &str) -> Result<Arch, String> {
+    Arch::parse(s).map_err(|e| e.to_string())
+}
+
+fn parse_backend(s: &str) -> Result<Backend, String> {
+    Backend::parse(s).map_err(|e| e.to_string())
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("`{s}` is not a size: expected N or WxH with positive integers"))
+    };
+    match s.split_once(['x', 'X']) {
+        Some((w, h)) => Ok((parse(w)?, parse(h)?)),
+        None => {
+            let n = parse(s)?;
+            Ok((n, n))
+        }
+    }
+}
+
+/// The `--list-params` text of the look-back modes (their defaults; `kestrel lookback` sets them).
+pub fn describe_lookback() -> String {
+    let p = LookbackParams::default();
+    format!(
+        "lookback parameters (defaults; not settable from `kestrel track`):\n  \
+         keep_alive = {}\n  roi_growth = {}\n  lock_points = {}\n  iou_threshold = {}\n  \
+         speed_adaptive = {}\n  history = {}\n  lk.win_size = {}\n  lk.max_level = {}\n",
+        p.keep_alive,
+        p.roi_growth,
+        p.lock_points,
+        p.iou_threshold,
+        p.speed_adaptive,
+        p.history,
+        p.lk.win_size,
+        p.lk.max_level
+    )
+}
+
+/// The detector behind the look-back pipeline's [`DetectorSource`].
+struct OnnxSource(OnnxDetector);
+
+impl DetectorSource for OnnxSource {
+    fn detect(
+        &mut self,
+        _frame_index: usize,
+        image: &image::RgbImage,
+    ) -> kestrel::Result<Vec<Detection>> {
+        self.0.detect(image)
+    }
+}
+
+fn load_detector(v: &VideoArgs) -> anyhow::Result<OnnxDetector> {
+    let model = v.model.as_deref().context("--video/--frames need --model FILE")?;
+    let arch = v.arch.context("--video/--frames need --arch")?;
+    let classes = match &v.classes {
+        None => None,
+        Some(spec) => {
+            let names = match &v.names {
+                Some(p) => ClassNames::read(p)?,
+                None => ClassNames::coco80(),
+            };
+            Some(names.parse_filter(spec)?)
+        }
+    };
+    let opts = DetectorOptions {
+        backend: v.backend,
+        input_size: v.input_size,
+        conf: v.conf,
+        nms: v.nms,
+        classes,
+        ..DetectorOptions::default()
+    };
+    let t = Instant::now();
+    let det = OnnxDetector::new(model, arch, &opts)
+        .with_context(|| format!("loading {}", model.display()))?;
+    let (w, h) = det.input_size();
+    eprintln!(
+        "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
+        model.display(),
+        arch.name(),
+        det.backend_name(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(det)
+}
+
+/// The video's frame rate from ffprobe (`r_frame_rate`, e.g. `10/1`), when it says.
+fn probe_fps(path: &Path) -> Option<f64> {
+    let out = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .args(["stream=r_frame_rate", "-of", "default=nw=1:nk=1"])
+        .arg(path)
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().next()?.trim();
+    let fps = match line.split_once('/') {
+        Some((a, b)) => a.parse::<f64>().ok()? / b.parse::<f64>().ok()?,
+        None => line.parse().ok()?,
+    };
+    (fps.is_finite() && fps > 0.0).then_some(fps)
+}
+
+/// Where `--jsonl` goes.
+enum Jsonl {
+    Stdout(JsonlWriter<std::io::Stdout>),
+    File(JsonlWriter<AtomicFile>),
+}
+
+impl Jsonl {
+    fn open(spec: &str) -> anyhow::Result<Jsonl> {
+        Ok(if spec == "-" {
+            Jsonl::Stdout(JsonlWriter::stdout())
+        } else {
+            Jsonl::File(JsonlWriter::create(Path::new(spec))?)
+        })
+    }
+    fn write(&mut self, rec: &FrameRecord) -> kestrel::Result<()> {
+        match self {
+            Jsonl::Stdout(w) => w.write(rec),
+            Jsonl::File(w) => w.write(rec),
+        }
+    }
+    fn finish(self) -> kestrel::Result<()> {
+        match self {
+            Jsonl::Stdout(_) => Ok(()),
+            Jsonl::File(w) => w.finish(),
+        }
+    }
+}
+
+/// The annotated output (`--render`), opened at the first frame (its size).
+struct Render {
+    path: PathBuf,
+    opts: VideoOptions,
+    writer: Option<VideoWriter>,
+    annotator: Option<Annotator>,
+}
+
+impl Render {
+    fn new(path: PathBuf, fps: f64, ffmpeg: PathBuf) -> Render {
+        Render {
+            path,
+            opts: VideoOptions {
+                fps,
+                ffmpeg,
+                ..VideoOptions::default()
+            },
+            writer: None,
+            annotator: None,
+        }
+    }
+
+    fn frame(
+        &mut self,
+        mut img: image::RgbImage,
+        tracks: &[Track],
+        overlay: &[String],
+    ) -> anyhow::Result<()> {
+        if self.writer.is_none() {
+            let w = VideoWriter::create(&self.path, img.width(), img.height(), &self.opts)?;
+            if let Some(n) = w.notice() {
+                eprintln!("note: {n}");
+            }
+            self.writer = Some(w);
+            self.annotator = Some(Annotator::for_width(TRAIL, img.width()));
+        }
+        let (Some(w), Some(a)) = (self.writer.as_mut(), self.annotator.as_mut()) else {
+            unreachable!("opened above");
+        };
+        a.annotate(&mut img, tracks, overlay);
+        w.write_frame(&img)?;
+        Ok(())
+    }
+
+    fn finish(self) -> anyhow::Result<Option<VideoOutput>> {
+        self.writer.map(|w| w.finish()).transpose().map_err(Into::into)
+    }
+}
+
+/// Everything one frame produced, for the outputs.
+struct Emitted {
+    /// 0-based frame index.
+    index: usize,
+    tracks: Vec<Track>,
+    capture_ms: Option<f64>,
+    emit_ms: Option<f64>,
+    latency_ms: f64,
+}
+
+fn open_source(v: &VideoArgs) -> anyhow::Result<FrameSource> {
+    Ok(match (&v.video, &v.frames) {
+        (Some(p), _) => FrameSource::video(p, QUEUE)?,
+        (None, Some(d)) => {
+            let mut files = kestrel::io::frames::list_images(d)?;
+            if let Some(n) = v.max_frames {
+                files.truncate(n);
+            }
+            FrameSource::image_files(files, QUEUE, d.display().to_string())?
+        }
+        (None, None) => bail!("give --video FILE or --frames DIR"),
+    })
+}
+
+fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = match len {
+        Some(n) => ProgressBar::new(n as u64),
+        None => ProgressBar::no_length(),
+    };
+    bar.with_style(
+        ProgressStyle::with_template("tracking [{bar:40}] {pos}/{len} frames {per_sec} ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    )
+}
+
+fn mean_p99(lat: &[f64]) -> (f64, f64) {
+    if lat.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mean = lat.iter().sum::<f64>() / lat.len() as f64;
+    let mut s = lat.to_vec();
+    s.sort_by(f64::total_cmp);
+    // Nearest-rank percentile.
+    let rank = ((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len());
+    (mean, s[rank - 1])
+}
+
+/// Runs decode -> detect -> track and writes the outputs.
+pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> {
+    let v = &args.video;
+    let fps = args
+        .frame_rate
+        .or_else(|| v.video.as_deref().and_then(probe_fps))
+        .unwrap_or(30.0);
+    if !(fps.is_finite() && fps > 0.0) {
+        bail!("--frame-rate must be a positive number, found {fps}");
+    }
+    let quiet = v.jsonl.as_deref() == Some("-");
+    let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
+    let mut render = v
+        .render
+        .clone()
+        .map(|p| Render::new(p, fps, v.ffmpeg.clone()));
+    let rendering = render.is_some();
+    let detector = load_detector(v)?;
+    let start = Instant::now();
+    let mut emitted = Vec::new();
+    let mut frames_seen = 0usize;
+    let mut overlay = Vec::with_capacity(3);
+    let mut on_frame = |e: Emitted,
+                        img: Option<image::RgbImage>,
+                        fps_now: f64|
+     -> anyhow::Result<()> {
+        if let Some(j) = jsonl.as_mut() {
+            j.write(&FrameRecord {
+                frame: e.index as u32 + 1,
+                tracks: e.tracks.clone(),
+                capture_ms: e.capture_ms,
+                emit_ms: e.emit_ms,
+                latency_ms: Some(e.latency_ms),
+            })?;
+        }
+        if let (Some(r), Some(img)) = (render.as_mut(), img) {
+            overlay.clear();
+            overlay.push(format!("{}  frame {}", args.tracker.name(), e.index + 1));
+            overlay.push(format!("latency {:.1} ms", e.latency_ms));
+            overlay.push(format!("{fps_now:.1} FPS"));
+            r.frame(img, &e.tracks, &overlay)?;
+        }
+        emitted.push(e);
+        Ok(())
+    };
+
+    let (wall, detector_frames) = match args.tracker {
+        TrackerChoice::Lookback | TrackerChoice::LookbackPlus => {
+            let mode = if args.tracker == TrackerChoice::Lookback {
+                Mode::Lookback
+            } else {
+                Mode::LookbackPlus
+            };
+            // The pipeline reads frame files; a video is decoded to PNG frames in a temporary folder first
+            // (outside the timing).
+            let tmp = TempDir::new()?;
+            let paths = match (&v.video, &v.frames) {
+                (Some(_), _) => {
+                    let src = open_source(v)?;
+                    let bar = progress(src.len_hint(), quiet);
+                    bar.set_message("decoding");
+                    let mut paths = Vec::new();
+                    for item in src.take(v.max_frames.unwrap_or(usize::MAX)) {
+                        let (i, img) = item?;
+                        let p = tmp.0.join(format!("{:06}.png", i + 1));
+                        img.save(&p)
+                            .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", p.display()))?;
+                        paths.push(p);
+                        bar.inc(1);
+                    }
+                    bar.finish_and_clear();
+                    paths
+                }
+                (None, Some(d)) => {
+                    let mut files = kestrel::io::frames::list_images(d)?;
+                    if let Some(n) = v.max_frames {
+                        files.truncate(n);
+                    }
+                    files
+                }
+                (None, None) => bail!("give --video FILE or --frames DIR"),
+            };
+            if !quiet {
+                eprintln!(
+                    "look-back over {} frames (the detector runs in its own thread)...",
+                    paths.len()
+                );
+            }
+            let mut cfg = RunConfig::new(
+                mode,
+                v.skip,
+                Clock::Real {
+                    fps: v.realtime.then_some(fps),
+                    detector_ms: None,
+                },
+            );
+            cfg.frame_rate = fps;
+            let res = run_real(&paths, Box::new(OnnxSource(detector)), &cfg)?;
+            for e in &res.detector_errors {
+                eprintln!("warning: detector: {e}");
+            }
+            // The outputs are written after the run (the pipeline returns them all), re-reading the frames
+            // for --render through the same frame source.
+            let mut images = if rendering {
+                Some(FrameSource::image_files(
+                    paths.clone(),
+                    QUEUE,
+                    "frames".into(),
+                )?)
+            } else {
+                None
+            };
+            let bar = progress(Some(res.frames.len()), quiet || !rendering);
+            for fo in res.frames {
+                let img = match images.as_mut() {
+                    Some(src) => Some(
+                        src.next()
+                            .context("the frame folder ended early")??
+                            .1,
+                    ),
+                    None => None,
+                };
+                on_frame(
+                    Emitted {
+                        index: fo.frame,
+                        tracks: fo.tracks,
+                        capture_ms: None,
+                        emit_ms: None,
+                        latency_ms: fo.latency_ms,
+                    },
+                    img,
+                    res.fps,
+                )?;
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            frames_seen = paths.len();
+            (res.wall_seconds, res.detector_frames.len())
+        }
+        _ => {
+            let cfg = tracker_config(args, Some(fps))?;
+            let mut tracker = cfg.build();
+            let mut detector = detector;
+            let src = open_source(v)?;
+            let bar = progress(
+                src.len_hint()
+                    .map(|n| n.min(v.max_frames.unwrap_or(usize::MAX))),
+                quiet,
+            );
+            let mut dets = Vec::new();
+            let t_loop = Instant::now();
+            for item in src.take(v.max_frames.unwrap_or(usize::MAX)) {
+                let (index, img) = item?;
+                let capture = start.elapsed();
+                dets.clear();
+                detector
+                    .detect_into(&img, &mut dets)
+                    .with_context(|| format!("detecting in frame {}", index + 1))?;
+                let tracks = tracker.update(&dets).to_vec();
+                let emit = start.elapsed();
+                let latency_ms = (emit - capture).as_secs_f64() * 1000.0;
+                frames_seen += 1;
+                let fps_now = frames_seen as f64 / t_loop.elapsed().as_secs_f64().max(1e-9);
+                on_frame(
+                    Emitted {
+                        index,
+                        tracks,
+                        capture_ms: Some(capture.as_secs_f64() * 1000.0),
+                        emit_ms: Some(emit.as_secs_f64() * 1000.0),
+                        latency_ms,
+                    },
+                    rendering.then_some(img),
+                    fps_now,
+                )?;
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            (t_loop.elapsed().as_secs_f64(), frames_seen)
+        }
+    };
+
+    // The tracks file: MOTChallenge rows, 1-based frames and pixels.
+    let tracker_cfg = args
+        .tracker
+        .kind()
+        .map(|_| tracker_config(args, Some(fps)))
+        .transpose()?;
+    let mut rows = Vec::new();
+    let mut ids = HashSet::new();
+    let mut lat = Vec::with_capacity(emitted.len());
+    for e in &emitted {
+        lat.push(e.latency_ms);
+        for t in &e.tracks {
+            let [x, y, w, h] = t.bbox.tlwh();
+            let b = kestrel::BBox::from_tlwh(x + 1.0, y + 1.0, w, h);
+            if !filter.keep(&b) {
+                continue;
+            }
+            ids.insert(t.id);
+            let conf = tracker_cfg.as_ref().map_or(t.score, |c| c.result_conf(t));
+            rows.push(MotRow::result(e.index as u32 + 1, t.id as i64, b, conf));
+        }
+    }
+    let wopts = WriteOptions {
+        decimals: Some(args.decimals),
+        conf_decimals: Some(args.decimals),
+    };
+    write_results_with(out, &rows, &wopts).with_context(|| format!("writing {}", out.display()))?;
+    if let Some(j) = jsonl {
+        j.finish()?;
+    }
+    let video_out = match render {
+        Some(r) => r.finish()?,
+        None => None,
+    };
+    let (mean, p99) = mean_p99(&lat);
+    let fps_out = if wall > 0.0 {
+        emitted.len() as f64 / wall
+    } else {
+        0.0
+    };
+    let summary = format!(
+        "{}: {} frames, {} detector runs, {} tracks, {} rows -> {}; {:.2} s = {:.1} FPS; latency per frame \
+         mean {:.1} ms, p99 {:.1} ms",
+        args.tracker.name(),
+        frames_seen,
+        detector_frames,
+        ids.len(),
+        rows.len(),
+        out.display(),
+        wall,
+        fps_out,
+        mean,
+        p99
+    );
+    let where_ = match video_out {
+        Some(VideoOutput::Video { path, frames }) => {
+            Some(format!("rendered {frames} frames to {}", path.display()))
+        }
+        Some(VideoOutput::Frames { dir, frames }) => Some(format!(
+            "rendered {frames} PNG frames to {}",
+            dir.display()
+        )),
+        None => None,
+    };
+    if quiet {
+        eprintln!("{summary}");
+        if let Some(w) = where_ {
+            eprintln!("{w}");
+        }
+    } else {
+        println!("{summary}");
+        if let Some(w) = where_ {
+            println!("{w}");
+        }
+    }
+    Ok(())
+}
+
+/// A temporary folder removed on drop.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new() -> anyhow::Result<TempDir> {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let p = std::env::temp_dir().join(format!(
+            "kestrel-track-{}-{nanos}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&p).with_context(|| format!("creating {}", p.display()))?;
+        Ok(TempDir(p))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

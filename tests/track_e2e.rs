@@ -1,0 +1,294 @@
+//! `kestrel track --frames DIR | --video FILE --model ... --arch yolox`: decode -> detect -> track on the
+//! first frames of vtest (YOLOX-Nano, persons), with the tracks file, `--jsonl` and `--render` checked.
+//!
+//! Known answer: OC-SORT reports a matched track's detection box itself, so tracking the live detector's
+//! boxes must give the same tracks as tracking onnxruntime's reference detections of the same frames
+//! (`reference/yolox_vtest/vtest_dets.txt`, through `--dets`), up to the detectors' tiny differences.
+mod common;
+
+use kestrel::BBox;
+use kestrel::io::jsonl::{parse_jsonl, read_jsonl};
+use kestrel::io::mot::{MotRow, read_rows};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Frames used (of 100): enough for tracks to be confirmed and to move, small for test time.
+const N: u32 = 16;
+
+fn kestrel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(args)
+        .output()
+        .expect("run kestrel")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+struct Data {
+    frames: PathBuf,
+    model: PathBuf,
+    dets: PathBuf,
+}
+
+fn data() -> Option<Data> {
+    Some(Data {
+        frames: common::data("video/vtest_frames")?,
+        model: common::data("models/yolox_nano.onnx")?,
+        dets: common::data("reference/yolox_vtest/vtest_dets.txt")?,
+    })
+}
+
+fn track_frames(d: &Data, tracker: &str, out: &Path, extra: &[&str]) -> Output {
+    let n = N.to_string();
+    let mut args = vec![
+        "track",
+        "--frames",
+        s(&d.frames),
+        "--max-frames",
+        &n,
+        "--model",
+        s(&d.model),
+        "--arch",
+        "yolox",
+        "--classes",
+        "person",
+        "--tracker",
+        tracker,
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    let o = kestrel(&args);
+    assert!(
+        o.status.success(),
+        "{tracker}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// A valid MOTChallenge result file: frames in 1..=N, one row per id and frame, positive sizes, boxes
+/// overlapping the 768x576 frame (1-based pixels).
+fn check_results(path: &Path) -> Vec<MotRow> {
+    let rows = read_rows(path).unwrap();
+    assert!(!rows.is_empty(), "{}: no tracks", path.display());
+    let mut seen = HashSet::new();
+    for r in &rows {
+        assert!((1..=N).contains(&r.frame), "{r:?}");
+        assert!(r.id >= 1, "{r:?}");
+        assert!(seen.insert((r.frame, r.id)), "duplicate id in a frame: {r:?}");
+        let [x, y, w, h] = r.bbox.tlwh();
+        assert!(w > 0.0 && h > 0.0, "{r:?}");
+        assert!(x < 769.0 && y < 577.0 && x + w > 1.0 && y + h > 1.0, "{r:?}");
+    }
+    rows
+}
+
+#[test]
+fn ocsort_on_frames_matches_tracking_the_reference_detections() {
+    let Some(d) = data() else { return };
+    let dir = common::temp_dir("track_e2e_ocsort");
+    // The reference detections of the same frames, tracked from the file.
+    let text = std::fs::read_to_string(&d.dets).unwrap();
+    let subset: String = text
+        .lines()
+        .filter(|l| l.split(',').next().unwrap().parse::<u32>().unwrap() <= N)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let ref_dets = dir.join("dets.txt");
+    std::fs::write(&ref_dets, subset).unwrap();
+    let ref_out = dir.join("ref.txt");
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "ocsort",
+        "--dets",
+        s(&ref_dets),
+        "--out",
+        s(&ref_out),
+        "--decimals",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.join("tracks.txt");
+    let o = track_frames(&d, "ocsort", &out, &["--decimals", "4"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains(&format!("{N} frames")), "{stdout}");
+    assert!(stdout.contains("FPS") && stdout.contains("p99"), "{stdout}");
+    let got = check_results(&out);
+    let want = read_rows(&ref_out).unwrap();
+    // The reference file holds 0-based pixels; the live run writes MOTChallenge's 1-based ones.
+    let mut matched = 0;
+    for w in &want {
+        let wb = w.bbox.translated(1.0, 1.0);
+        if got.iter().any(|g| {
+            g.frame == w.frame && g.id == w.id && g.bbox.iou(&wb, Default::default()) >= 0.98
+        }) {
+            matched += 1;
+        }
+    }
+    eprintln!("{matched} of {} reference rows matched ({} live rows)", want.len(), got.len());
+    assert!(want.len() >= 40, "{}", want.len());
+    assert!(matched as f64 >= 0.95 * want.len() as f64, "{matched} of {}", want.len());
+    assert!((got.len() as f64) <= 1.05 * want.len() as f64, "{}", got.len());
+}
+
+#[test]
+fn bytetrack_on_frames_writes_jsonl_and_png_frames() {
+    let Some(d) = data() else { return };
+    let dir = common::temp_dir("track_e2e_bytetrack");
+    let out = dir.join("tracks.txt");
+    let jsonl = dir.join("tracks.jsonl");
+    let render = dir.join("out.mp4");
+    // No ffmpeg program: the renderer falls back to PNG frames in out_frames/.
+    track_frames(
+        &d,
+        "bytetrack",
+        &out,
+        &[
+            "--jsonl",
+            s(&jsonl),
+            "--render",
+            s(&render),
+            "--ffmpeg",
+            "/nonexistent/ffmpeg",
+        ],
+    );
+    let rows = check_results(&out);
+    let recs = read_jsonl(&jsonl).unwrap();
+    assert_eq!(recs.len(), N as usize);
+    for (k, r) in recs.iter().enumerate() {
+        assert_eq!(r.frame, k as u32 + 1);
+        let (c, e, l) = (
+            r.capture_ms.unwrap(),
+            r.emit_ms.unwrap(),
+            r.latency_ms.unwrap(),
+        );
+        assert!(c >= 0.0 && e >= c && l > 0.0, "{r:?}");
+        assert!((e - c - l).abs() < 1e-6, "{r:?}");
+        // The JSON tracks are the tracks file's rows (0-based there, 1-based in the file).
+        let in_file: Vec<&MotRow> = rows.iter().filter(|m| m.frame == r.frame).collect();
+        assert_eq!(in_file.len(), r.tracks.len(), "frame {}", r.frame);
+        for t in &r.tracks {
+            let m = in_file.iter().find(|m| m.id == t.id as i64).unwrap();
+            let b: BBox = t.bbox.translated(1.0, 1.0);
+            assert!((m.bbox.x1 - b.x1).abs() < 0.006 && (m.bbox.y2 - b.y2).abs() < 0.011);
+        }
+    }
+    assert!(!render.exists());
+    let pngs = kestrel::io::frames::list_images(&dir.join("out_frames")).unwrap();
+    assert_eq!(pngs.len(), N as usize);
+    let first = image::open(&pngs[0]).unwrap();
+    assert_eq!((first.width(), first.height()), (768, 576));
+}
+
+#[test]
+fn lookback_streams_jsonl_to_stdout() {
+    let Some(d) = data() else { return };
+    let dir = common::temp_dir("track_e2e_lookback");
+    let out = dir.join("tracks.txt");
+    // Paced like a 10 fps camera, so the detector (its own thread) answers during the run.
+    let o = track_frames(
+        &d,
+        "lookback",
+        &out,
+        &["--jsonl", "-", "--realtime", "--frame-rate", "10"],
+    );
+    check_results(&out);
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    let recs = parse_jsonl(&stdout, Path::new("<stdout>")).unwrap();
+    assert_eq!(recs.len(), N as usize, "one line per frame");
+    assert_eq!(stdout.lines().count(), N as usize);
+    let frames: Vec<u32> = recs.iter().map(|r| r.frame).collect();
+    assert_eq!(frames, (1..=N).collect::<Vec<_>>());
+    assert!(recs.iter().all(|r| r.latency_ms.is_some_and(|l| l >= 0.0)));
+    // The look-back tracker answers every frame from the detector's first answer on (tracks survive 10
+    // frames without a fresh answer; a slow, loaded machine may let a few lapse).
+    let first = recs.iter().position(|r| !r.tracks.is_empty()).expect("some tracks");
+    let with = recs[first..].iter().filter(|r| !r.tracks.is_empty()).count();
+    assert!(2 * with >= recs.len() - first, "{first} {with}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("lookback:") && stderr.contains("FPS"), "{stderr}");
+}
+
+#[test]
+fn video_renders_mp4_with_every_frame() {
+    let Some(d) = data() else { return };
+    let Some(video) = common::data("video/vtest_h264.mp4") else {
+        return;
+    };
+    if !kestrel::viz::video::ffmpeg_available(Path::new("ffmpeg")) {
+        common::skip("ffmpeg is not installed (apt-get install ffmpeg)");
+        return;
+    }
+    let dir = common::temp_dir("track_e2e_video");
+    let out = dir.join("tracks.txt");
+    let render = dir.join("out.mp4");
+    let n = N.to_string();
+    let o = kestrel(&[
+        "track",
+        "--video",
+        s(&video),
+        "--max-frames",
+        &n,
+        "--model",
+        s(&d.model),
+        "--arch",
+        "yolox",
+        "--classes",
+        "person",
+        "--tracker",
+        "sort",
+        "--out",
+        s(&out),
+        "--render",
+        s(&render),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    check_results(&out);
+    assert_eq!(
+        kestrel::viz::video::probe_frame_count(&render).unwrap(),
+        N as u64
+    );
+}
+
+#[test]
+fn bad_input_fails_cleanly() {
+    let Some(d) = data() else { return };
+    let dir = common::temp_dir("track_e2e_bad");
+    // The look-back tracker needs frames.
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "lookback",
+        "--dets",
+        s(&d.dets),
+        "--out",
+        s(&dir.join("x.txt")),
+    ]);
+    assert!(!o.status.success());
+    // A missing model is named.
+    let o = kestrel(&[
+        "track",
+        "--frames",
+        s(&d.frames),
+        "--model",
+        "/nonexistent/model.onnx",
+        "--arch",
+        "yolox",
+        "--tracker",
+        "sort",
+        "--out",
+        s(&dir.join("x.txt")),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("/nonexistent/model.onnx"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!dir.join("x.txt").exists());
+}
