@@ -79,10 +79,16 @@ fn check_results(path: &Path) -> Vec<MotRow> {
     for r in &rows {
         assert!((1..=N).contains(&r.frame), "{r:?}");
         assert!(r.id >= 1, "{r:?}");
-        assert!(seen.insert((r.frame, r.id)), "duplicate id in a frame: {r:?}");
+        assert!(
+            seen.insert((r.frame, r.id)),
+            "duplicate id in a frame: {r:?}"
+        );
         let [x, y, w, h] = r.bbox.tlwh();
         assert!(w > 0.0 && h > 0.0, "{r:?}");
-        assert!(x < 769.0 && y < 577.0 && x + w > 1.0 && y + h > 1.0, "{r:?}");
+        assert!(
+            x < 769.0 && y < 577.0 && x + w > 1.0 && y + h > 1.0,
+            "{r:?}"
+        );
     }
     rows
 }
@@ -130,10 +136,22 @@ fn ocsort_on_frames_matches_tracking_the_reference_detections() {
             matched += 1;
         }
     }
-    eprintln!("{matched} of {} reference rows matched ({} live rows)", want.len(), got.len());
+    eprintln!(
+        "{matched} of {} reference rows matched ({} live rows)",
+        want.len(),
+        got.len()
+    );
     assert!(want.len() >= 40, "{}", want.len());
-    assert!(matched as f64 >= 0.95 * want.len() as f64, "{matched} of {}", want.len());
-    assert!((got.len() as f64) <= 1.05 * want.len() as f64, "{}", got.len());
+    assert!(
+        matched as f64 >= 0.95 * want.len() as f64,
+        "{matched} of {}",
+        want.len()
+    );
+    assert!(
+        (got.len() as f64) <= 1.05 * want.len() as f64,
+        "{}",
+        got.len()
+    );
 }
 
 #[test]
@@ -207,11 +225,20 @@ fn lookback_streams_jsonl_to_stdout() {
     assert!(recs.iter().all(|r| r.latency_ms.is_some_and(|l| l >= 0.0)));
     // The look-back tracker answers every frame from the detector's first answer on (tracks survive 10
     // frames without a fresh answer; a slow, loaded machine may let a few lapse).
-    let first = recs.iter().position(|r| !r.tracks.is_empty()).expect("some tracks");
-    let with = recs[first..].iter().filter(|r| !r.tracks.is_empty()).count();
+    let first = recs
+        .iter()
+        .position(|r| !r.tracks.is_empty())
+        .expect("some tracks");
+    let with = recs[first..]
+        .iter()
+        .filter(|r| !r.tracks.is_empty())
+        .count();
     assert!(2 * with >= recs.len() - first, "{first} {with}");
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains("lookback:") && stderr.contains("FPS"), "{stderr}");
+    assert!(
+        stderr.contains("lookback:") && stderr.contains("FPS"),
+        "{stderr}"
+    );
 }
 
 #[test]

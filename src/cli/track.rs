@@ -114,8 +114,9 @@ pub struct Args {
     #[arg(long, value_name = "RATIO")]
     max_aspect_ratio: Option<f64>,
 
+    // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
     #[command(flatten)]
-    video: video::VideoArgs,
+    video: Box<video::VideoArgs>,
 }
 
 /// `--tracker`: a tracker by detection, or the look-back pipeline.
@@ -170,7 +171,10 @@ impl OutputFilter {
     /// Whether a box passes, with the drivers' comparisons (`>`, and `not w / h > r`).
     pub fn keep(&self, b: &kestrel::BBox) -> bool {
         let [_, _, w, h] = b.tlwh();
-        self.min_area.is_none_or(|a| w * h > a) && self.max_aspect.is_none_or(|r| !(w / h > r))
+        // `not w / h > r`, so a NaN ratio is kept as the drivers keep it.
+        let too_wide =
+            |r: f64| matches!((w / h).partial_cmp(&r), Some(std::cmp::Ordering::Greater));
+        self.min_area.is_none_or(|a| w * h > a) && self.max_aspect.is_none_or(|r| !too_wide(r))
     }
 }
 
@@ -363,7 +367,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// Defaults, then the sequence's frame rate, then --config, then --set, then --frame-rate: later wins.
-pub(crate) fn tracker_config(args: &Args, seq_frame_rate: Option<f64>) -> anyhow::Result<TrackerConfig> {
+pub(crate) fn tracker_config(
+    args: &Args,
+    seq_frame_rate: Option<f64>,
+) -> anyhow::Result<TrackerConfig> {
     let kind = args
         .tracker
         .kind()

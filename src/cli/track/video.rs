@@ -154,7 +154,10 @@ impl DetectorSource for OnnxSource {
 }
 
 fn load_detector(v: &VideoArgs) -> anyhow::Result<OnnxDetector> {
-    let model = v.model.as_deref().context("--video/--frames need --model FILE")?;
+    let model = v
+        .model
+        .as_deref()
+        .context("--video/--frames need --model FILE")?;
     let arch = v.arch.context("--video/--frames need --arch")?;
     let classes = match &v.classes {
         None => None,
@@ -278,7 +281,10 @@ impl Render {
     }
 
     fn finish(self) -> anyhow::Result<Option<VideoOutput>> {
-        self.writer.map(|w| w.finish()).transpose().map_err(Into::into)
+        self.writer
+            .map(|w| w.finish())
+            .transpose()
+            .map_err(Into::into)
     }
 }
 
@@ -355,29 +361,27 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
     let mut emitted = Vec::new();
     let mut frames_seen = 0usize;
     let mut overlay = Vec::with_capacity(3);
-    let mut on_frame = |e: Emitted,
-                        img: Option<image::RgbImage>,
-                        fps_now: f64|
-     -> anyhow::Result<()> {
-        if let Some(j) = jsonl.as_mut() {
-            j.write(&FrameRecord {
-                frame: e.index as u32 + 1,
-                tracks: e.tracks.clone(),
-                capture_ms: e.capture_ms,
-                emit_ms: e.emit_ms,
-                latency_ms: Some(e.latency_ms),
-            })?;
-        }
-        if let (Some(r), Some(img)) = (render.as_mut(), img) {
-            overlay.clear();
-            overlay.push(format!("{}  frame {}", args.tracker.name(), e.index + 1));
-            overlay.push(format!("latency {:.1} ms", e.latency_ms));
-            overlay.push(format!("{fps_now:.1} FPS"));
-            r.frame(img, &e.tracks, &overlay)?;
-        }
-        emitted.push(e);
-        Ok(())
-    };
+    let mut on_frame =
+        |e: Emitted, img: Option<image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
+            if let Some(j) = jsonl.as_mut() {
+                j.write(&FrameRecord {
+                    frame: e.index as u32 + 1,
+                    tracks: e.tracks.clone(),
+                    capture_ms: e.capture_ms,
+                    emit_ms: e.emit_ms,
+                    latency_ms: Some(e.latency_ms),
+                })?;
+            }
+            if let (Some(r), Some(img)) = (render.as_mut(), img) {
+                overlay.clear();
+                overlay.push(format!("{}  frame {}", args.tracker.name(), e.index + 1));
+                overlay.push(format!("latency {:.1} ms", e.latency_ms));
+                overlay.push(format!("{fps_now:.1} FPS"));
+                r.frame(img, &e.tracks, &overlay)?;
+            }
+            emitted.push(e);
+            Ok(())
+        };
 
     let (wall, detector_frames) = match args.tracker {
         TrackerChoice::Lookback | TrackerChoice::LookbackPlus => {
@@ -448,11 +452,7 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
             let bar = progress(Some(res.frames.len()), quiet || !rendering);
             for fo in res.frames {
                 let img = match images.as_mut() {
-                    Some(src) => Some(
-                        src.next()
-                            .context("the frame folder ended early")??
-                            .1,
-                    ),
+                    Some(src) => Some(src.next().context("the frame folder ended early")??.1),
                     None => None,
                 };
                 on_frame(
@@ -572,10 +572,9 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
         Some(VideoOutput::Video { path, frames }) => {
             Some(format!("rendered {frames} frames to {}", path.display()))
         }
-        Some(VideoOutput::Frames { dir, frames }) => Some(format!(
-            "rendered {frames} PNG frames to {}",
-            dir.display()
-        )),
+        Some(VideoOutput::Frames { dir, frames }) => {
+            Some(format!("rendered {frames} PNG frames to {}", dir.display()))
+        }
         None => None,
     };
     if quiet {
@@ -600,10 +599,7 @@ impl TempDir {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());
-        let p = std::env::temp_dir().join(format!(
-            "kestrel-track-{}-{nanos}",
-            std::process::id()
-        ));
+        let p = std::env::temp_dir().join(format!("kestrel-track-{}-{nanos}", std::process::id()));
         std::fs::create_dir_all(&p).with_context(|| format!("creating {}", p.display()))?;
         Ok(TempDir(p))
     }
