@@ -222,6 +222,24 @@ pub fn corners_masked(
 
 /// Steps 1-2: the corner response of every pixel into `ws.eig`.
 fn response(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected at run time.
+        unsafe { response_avx2(img, params, ws) };
+        return;
+    }
+    response_impl(img, params, ws);
+}
+
+/// [`response`] compiled with AVX2 enabled (same loops, wider vectors).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn response_avx2(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
+    response_impl(img, params, ws);
+}
+
+#[inline(always)]
+fn response_impl(img: &GrayImage, params: &CornerParams, ws: &mut CornerWorkspace) {
     let (w, h) = (img.width, img.height);
     let bs = params.block_size;
     let CornerWorkspace {

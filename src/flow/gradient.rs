@@ -50,6 +50,44 @@ pub fn derivs_by_row(
     side: i16,
     center: i16,
     scratch: &mut DerivScratch,
+    sink: impl FnMut(usize, &[i16], &[i16]),
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected at run time.
+        unsafe { derivs_by_row_avx2(src, stride, w, h, side, center, scratch, sink) };
+        return;
+    }
+    derivs_by_row_impl(src, stride, w, h, side, center, scratch, sink);
+}
+
+/// [`derivs_by_row`] compiled with AVX2 enabled: the same loops, vectorised 16 lanes wide.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn derivs_by_row_avx2(
+    src: &[u8],
+    stride: usize,
+    w: usize,
+    h: usize,
+    side: i16,
+    center: i16,
+    scratch: &mut DerivScratch,
+    sink: impl FnMut(usize, &[i16], &[i16]),
+) {
+    derivs_by_row_impl(src, stride, w, h, side, center, scratch, sink);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn derivs_by_row_impl(
+    src: &[u8],
+    stride: usize,
+    w: usize,
+    h: usize,
+    side: i16,
+    center: i16,
+    scratch: &mut DerivScratch,
     mut sink: impl FnMut(usize, &[i16], &[i16]),
 ) {
     if w == 0 || h == 0 {
@@ -104,17 +142,40 @@ pub fn derivs_by_row(
     }
 }
 
+/// Interleaves `dx` and `dy` into `out` as `(dx[i], dy[i])` pairs (`out.len() >= 2 * dx.len()`).
+pub fn interleave(dx: &[i16], dy: &[i16], out: &mut [i16]) {
+    let n = dx.len().min(dy.len());
+    assert!(out.len() >= 2 * n, "interleave: output too short");
+    let mut i = 0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        while i + 8 <= n {
+            // SAFETY: i + 8 <= n elements of dx / dy and 2 * (i + 8) <= out.len() (asserted above);
+            // unaligned loads and stores; SSE2 is part of the x86-64 baseline.
+            unsafe {
+                let a = _mm_loadu_si128(dx.as_ptr().add(i) as *const __m128i);
+                let b = _mm_loadu_si128(dy.as_ptr().add(i) as *const __m128i);
+                let o = out.as_mut_ptr().add(2 * i) as *mut __m128i;
+                _mm_storeu_si128(o, _mm_unpacklo_epi16(a, b));
+                _mm_storeu_si128(o.add(1), _mm_unpackhi_epi16(a, b));
+            }
+            i += 8;
+        }
+    }
+    for k in i..n {
+        out[2 * k] = dx[k];
+        out[2 * k + 1] = dy[k];
+    }
+}
+
 /// Scharr derivatives of a whole image as OpenCV's LK computes them: interleaved `(dI/dx, dI/dy)` pairs, `i16`,
 /// unscaled (the kernel sums to 32 in magnitude), reflect-101 borders. `out` is resized to `2 * w * h`.
 pub fn scharr_deriv(img: &GrayImage, out: &mut Vec<i16>, scratch: &mut DerivScratch) {
     let w = img.width;
     out.resize(2 * w * img.height, 0);
     derivs_by_row(&img.data, w, w, img.height, 3, 10, scratch, |y, dx, dy| {
-        let row = &mut out[2 * w * y..2 * w * (y + 1)];
-        for ((pair, &gx), &gy) in row.chunks_exact_mut(2).zip(dx).zip(dy) {
-            pair[0] = gx;
-            pair[1] = gy;
-        }
+        interleave(dx, dy, &mut out[2 * w * y..2 * w * (y + 1)]);
     });
 }
 

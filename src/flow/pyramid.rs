@@ -7,7 +7,7 @@
 //! OpenCV's. A pyramid is built once per frame and shared by every consumer (corners use the base level, LK the
 //! whole stack, and the frame's pyramid serves as "next" in one pair and "prev" in the following one).
 
-use super::gradient::{DerivScratch, derivs_by_row, reflect101};
+use super::gradient::{DerivScratch, derivs_by_row, interleave, reflect101};
 use super::gray::GrayImage;
 
 /// Border (pixels) kept around each level by [`Pyramid::build`]; LK windows up to this size read exactly
@@ -105,11 +105,7 @@ impl Level {
         let deriv = &mut self.deriv;
         derivs_by_row(img, stride, w, h, 3, 10, scratch, |y, dx, dy| {
             let o = 2 * ((y + b) * stride + b);
-            let row = &mut deriv[o..o + 2 * w];
-            for ((pair, &gx), &gy) in row.chunks_exact_mut(2).zip(dx).zip(dy) {
-                pair[0] = gx;
-                pair[1] = gy;
-            }
+            interleave(dx, dy, &mut deriv[o..o + 2 * w]);
         });
     }
 }
@@ -256,6 +252,46 @@ pub fn pyr_down(src: &GrayImage, dst: &mut GrayImage) {
 /// Integer-exact: each output is `(sum of the 25 weighted inputs + 128) >> 8`.
 #[allow(clippy::too_many_arguments)]
 fn pyr_down_raw(
+    src: &[u8],
+    ss: usize,
+    sw: usize,
+    sh: usize,
+    dst: &mut [u8],
+    ds: usize,
+    dw: usize,
+    dh: usize,
+    col: &mut Vec<u16>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected at run time.
+        unsafe { pyr_down_avx2(src, ss, sw, sh, dst, ds, dw, dh, col) };
+        return;
+    }
+    pyr_down_impl(src, ss, sw, sh, dst, ds, dw, dh, col);
+}
+
+/// [`pyr_down_raw`] compiled with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn pyr_down_avx2(
+    src: &[u8],
+    ss: usize,
+    sw: usize,
+    sh: usize,
+    dst: &mut [u8],
+    ds: usize,
+    dw: usize,
+    dh: usize,
+    col: &mut Vec<u16>,
+) {
+    pyr_down_impl(src, ss, sw, sh, dst, ds, dw, dh, col);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pyr_down_impl(
     src: &[u8],
     ss: usize,
     sw: usize,
