@@ -273,3 +273,23 @@ fn two_virtual_sweeps_give_bit_identical_json() {
     assert_eq!(a, b);
     assert!(a.contains("\"mode\":\"lookback-plus\""));
 }
+
+#[test]
+fn track_rows_writes_one_based_results() {
+    let frames = write_frames("lb_track_rows", 12);
+    let dir = common::temp_dir("lb_track_rows_det");
+    let det = dir.join("det.txt");
+    let text: String = (0..12)
+        .map(|k| {
+            let [x, y, w, h] = obj(k).tlwh();
+            format!("{},-1,{x},{y},{w},{h},0.9,-1,-1,-1\n", k + 1)
+        })
+        .collect();
+    std::fs::write(&det, text).unwrap();
+    let rows = kestrel::lookback::track_rows(&frames, &det, Mode::Lookback, 1, 30.0).unwrap();
+    // The first answer (frame 1) is usable at frame 3 (skip 1): rows for frames 3..=12, one track.
+    assert_eq!(rows.first().map(|r| r.frame), Some(3));
+    assert_eq!(rows.len(), 10);
+    assert!(rows.iter().all(|r| r.id == 1));
+    kestrel::io::mot::write_results(&dir.join("out.txt"), &rows).unwrap();
+}

@@ -55,7 +55,7 @@ pub use clock::{Clock, DetectorSim, VirtualSchedule};
 pub use detectors::{DetectorSource, FileDetector, SimulatedDetector, SimulatedParams};
 pub use pipeline::{
     FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
-    run, run_real, run_virtual,
+    run, run_real, run_virtual, track_rows,
 };
 pub use plus::PlusParams;
 pub use sweep::{

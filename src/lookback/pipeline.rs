@@ -666,3 +666,30 @@ pub fn run_real(
     };
     Ok(out)
 }
+
+/// One look-back configuration over a frame folder and a detection file of every frame, as MOTChallenge
+/// result rows (1-based frames, ready for `io::mot::write_results`) — what `kestrel track --tracker
+/// lookback` runs (virtual clock, deterministic).
+pub fn track_rows(
+    frames: &[PathBuf],
+    dets: &std::path::Path,
+    mode: Mode,
+    skip: u32,
+    fps: f64,
+) -> Result<Vec<crate::io::mot::MotRow>> {
+    let det = super::detectors::FileDetector::from_file(dets)?;
+    let cfg = RunConfig::new(
+        mode,
+        skip,
+        Clock::Virtual {
+            fps,
+            detector_ms: None,
+        },
+    );
+    let out = run(frames, Box::new(det), &cfg)?;
+    let mut rows = Vec::new();
+    for f in &out.frames {
+        crate::io::mot::tracks_to_rows(f.frame as u32 + 1, &f.tracks, &mut rows);
+    }
+    Ok(rows)
+}

@@ -11,8 +11,14 @@
 //! - **Robust motion** ([`PlusParams::median`]): the component-wise median of the point displacements
 //!   instead of the mean, so background points caught in the ROI and points that slipped do not drag the
 //!   box.
-//! - **Forward-backward check** ([`PlusParams::fb_threshold`]): a point is dropped when tracking it back
-//!   does not return to where it started.
+//! - **Birth catch-up** ([`PlusParams::birth_catch_up`]): a new object's stale box is carried once from
+//!   its detector frame to the present through the cached pyramids, with points picked inside the fresh
+//!   box itself, instead of being shown stale through an L phase (the published tracker's largest loss on
+//!   a shaking camera).
+//! - **Size smoothing** ([`PlusParams::size_smoothing`]): the box size blends the track's previous size
+//!   with the detector's, damping single blurred, oversized detections.
+//! - A forward-backward check ([`PlusParams::fb_threshold`]) is available but off: it dropped correct
+//!   points on blurred frames and lowered accuracy.
 //!
 //! Each of these can be switched off to measure it (`docs/lookback.md` lists what helped and what did not).
 
