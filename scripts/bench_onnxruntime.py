@@ -87,7 +87,8 @@ def bench_ort(model, files, arch, threads, warmup):
         sess.run(None, {inp.name: x})
         times.append((time.perf_counter() - t) * 1e3)
     t = np.array(times[warmup:])
-    return {"median": float(np.median(t)), "p95": float(np.percentile(t, 95)), "frames": len(t)}
+    return {"median": float(np.median(t)), "min": float(t.min()), "p95": float(np.percentile(t, 95)),
+            "frames": len(t)}
 
 
 def bench_kestrel(binary, backend, args):
@@ -135,16 +136,21 @@ def main():
         kestrel["tract_again"] = bench_kestrel(args.kestrel, "tract", args)
     second = bench_ort(args.model, files, args.arch, args.threads, args.warmup)
     best = min(first["median"], second["median"])
-    result["onnxruntime_python"] = {"median_ms": best, "runs": [first, second]}
+    best_min = min(first["min"], second["min"])
+    result["onnxruntime_python"] = {"median_ms": best, "min_ms": best_min, "runs": [first, second]}
     print(f"onnxruntime {ort.__version__} (Python), {args.threads} thread(s): median inference "
-          f"{best:.3f} ms (runs: {first['median']:.3f}, {second['median']:.3f}; p95 {first['p95']:.3f})")
+          f"{best:.3f} ms (runs: {first['median']:.3f}, {second['median']:.3f}; p95 {first['p95']:.3f}; "
+          f"fastest frame {best_min:.3f} ms)")
     for backend, k in kestrel.items():
         if k is None:
             continue
         ratio = k["inference_ms"] / best
-        result[f"kestrel_{backend}"] = {"median_ms": k["inference_ms"], "ratio": ratio, "bench": k}
-        print(f"kestrel {backend:<5}: median inference {k['inference_ms']:.3f} ms  ratio {ratio:.3f}x  "
-              f"(preprocess {k['preprocess_ms']:.3f} ms, postprocess {k['postprocess_ms']:.3f} ms)")
+        kmin = k.get("min", {}).get("inference_ms", float("nan"))
+        result[f"kestrel_{backend}"] = {"median_ms": k["inference_ms"], "ratio": ratio, "min_ms": kmin,
+                                        "min_ratio": kmin / best_min, "bench": k}
+        print(f"kestrel {backend:<11}: median inference {k['inference_ms']:.3f} ms  ratio {ratio:.3f}x  "
+              f"(fastest frame {kmin:.3f} ms, ratio {kmin / best_min:.3f}x; "
+              f"preprocess {k['preprocess_ms']:.3f} ms, postprocess {k['postprocess_ms']:.3f} ms)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)

@@ -295,7 +295,8 @@ pub struct BenchArgs {
     /// Frames run before timing starts.
     #[arg(long, default_value_t = 3, value_name = "N")]
     warmup: usize,
-    /// Write the medians as JSON: {"frames", "decode_ms", "preprocess_ms", "inference_ms", "postprocess_ms", ...}.
+    /// Write the medians as JSON: {"frames", "decode_ms", "preprocess_ms", "inference_ms", "postprocess_ms",
+    /// "min": {..}, "p95": {..}, ...}.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
 }
@@ -345,6 +346,12 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
             "preprocess_ms": quantile(&s.pre, 0.5),
             "inference_ms": quantile(&s.infer, 0.5),
             "postprocess_ms": quantile(&s.post, 0.5),
+            "min": {
+                "decode_ms": quantile(&s.decode, 0.0),
+                "preprocess_ms": quantile(&s.pre, 0.0),
+                "inference_ms": quantile(&s.infer, 0.0),
+                "postprocess_ms": quantile(&s.post, 0.0),
+            },
             "p95": {
                 "decode_ms": quantile(&s.decode, 0.95),
                 "preprocess_ms": quantile(&s.pre, 0.95),
