@@ -52,15 +52,18 @@ pub struct ModelArgs {
     threads: usize,
 }
 
-fn parse_arch(s: &str) -> Result<Arch, String> {
+/// Parses `--arch` (shared by every command that loads a detector).
+pub(crate) fn parse_arch(s: &str) -> Result<Arch, String> {
     Arch::parse(s).map_err(|e| e.to_string())
 }
 
-fn parse_backend(s: &str) -> Result<Backend, String> {
+/// Parses `--backend`.
+pub(crate) fn parse_backend(s: &str) -> Result<Backend, String> {
     Backend::parse(s).map_err(|e| e.to_string())
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+/// Parses `--input-size` as `N` or `WxH`.
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let parse = |v: &str| {
         v.trim()
             .parse::<u32>()

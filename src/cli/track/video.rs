@@ -13,6 +13,7 @@
 //! encoding and writing are outside it.
 
 use super::{Args, OutputFilter, TrackerChoice, tracker_config};
+use crate::cli::detect::{parse_arch, parse_backend, parse_size};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::detect::classes::ClassNames;
@@ -94,31 +95,6 @@ impl VideoArgs {
     /// Whether the frames input was asked for.
     pub fn is_set(&self) -> bool {
         self.video.is_some() || self.frames.is_some()
-    }
-}
-
-fn parse_arch(s: &str) -> Result<Arch, String> {
-    Arch::parse(s).map_err(|e| e.to_string())
-}
-
-fn parse_backend(s: &str) -> Result<Backend, String> {
-    Backend::parse(s).map_err(|e| e.to_string())
-}
-
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let parse = |v: &str| {
-        v.trim()
-            .parse::<u32>()
-            .ok()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| format!("`{s}` is not a size: expected N or WxH with positive integers"))
-    };
-    match s.split_once(['x', 'X']) {
-        Some((w, h)) => Ok((parse(w)?, parse(h)?)),
-        None => {
-            let n = parse(s)?;
-            Ok((n, n))
-        }
     }
 }
 
