@@ -1,5 +1,6 @@
 //! `kestrel demo`: the end-to-end demo on a generated scene (no downloads, no data from elsewhere).
 
+use super::lookback::SimArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::lookback::{Mode, parse_skips};
 use kestrel::viz::demo::{DemoConfig, DemoProgress, run_demo, table_text};
@@ -44,15 +45,9 @@ pub struct Args {
     /// Detector time D in milliseconds.
     #[arg(long, default_value_t = 30.0)]
     pub det_ms: f64,
-    /// Simulated detector: box noise as a fraction of the box size.
-    #[arg(long, default_value_t = 0.03)]
-    pub sim_noise: f64,
-    /// Simulated detector: probability of missing an object in a frame.
-    #[arg(long, default_value_t = 0.05)]
-    pub sim_miss: f64,
-    /// Simulated detector: expected false positives per frame.
-    #[arg(long, default_value_t = 0.2)]
-    pub sim_fp: f64,
+    /// Simulated-detector noise, misses and false positives.
+    #[command(flatten)]
+    pub sim: SimArgs,
     /// The skip shown in the annotated preview.
     #[arg(long)]
     pub preview_skip: Option<u32>,
@@ -125,9 +120,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cfg.preview_skip = p;
     }
     cfg.detector_ms = args.det_ms;
-    cfg.detector.noise = args.sim_noise;
-    cfg.detector.miss_rate = args.sim_miss;
-    cfg.detector.false_positives = args.sim_fp;
+    let sim = args.sim.params();
+    cfg.detector.noise = sim.noise;
+    cfg.detector.miss_rate = sim.miss_rate;
+    cfg.detector.false_positives = sim.false_positives;
     cfg.video = !args.no_video;
 
     let bars = Bars {

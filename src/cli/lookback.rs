@@ -31,6 +31,32 @@ pub enum GtFormat {
     Mot,
 }
 
+/// The simulated detector's error model, shared by `kestrel lookback --sim-from-gt` and `kestrel demo`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// Simulated detector: box noise as a fraction of the box size.
+    #[arg(long, default_value_t = 0.03)]
+    pub sim_noise: f64,
+    /// Simulated detector: probability of missing an object in a frame.
+    #[arg(long, default_value_t = 0.05)]
+    pub sim_miss: f64,
+    /// Simulated detector: expected false positives per frame.
+    #[arg(long, default_value_t = 0.2)]
+    pub sim_fp: f64,
+}
+
+impl SimArgs {
+    /// The library's parameters with these rates (other fields at their defaults).
+    pub fn params(&self) -> SimulatedParams {
+        SimulatedParams {
+            noise: self.sim_noise,
+            miss_rate: self.sim_miss,
+            false_positives: self.sim_fp,
+            ..SimulatedParams::default()
+        }
+    }
+}
+
 /// Flags of `kestrel lookback`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -47,15 +73,9 @@ pub struct Args {
     /// Use the ground truth with seeded noise, misses and false positives as the detector.
     #[arg(long, requires = "gt")]
     pub sim_from_gt: bool,
-    /// Simulated detector: box noise as a fraction of the box size.
-    #[arg(long, default_value_t = 0.03)]
-    pub sim_noise: f64,
-    /// Simulated detector: probability of missing an object in a frame.
-    #[arg(long, default_value_t = 0.05)]
-    pub sim_miss: f64,
-    /// Simulated detector: expected false positives per frame.
-    #[arg(long, default_value_t = 0.2)]
-    pub sim_fp: f64,
+    /// Simulated-detector noise, misses and false positives.
+    #[command(flatten)]
+    pub sim: SimArgs,
     /// Simulated detector: seed.
     #[arg(long, default_value_t = 7)]
     pub sim_seed: u64,
@@ -182,11 +202,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let dets_path = args.dets.clone();
     let sim = SimulatedParams {
-        noise: args.sim_noise,
-        miss_rate: args.sim_miss,
-        false_positives: args.sim_fp,
         seed: args.sim_seed,
-        ..SimulatedParams::default()
+        ..args.sim.params()
     };
     let file_dets = match &dets_path {
         Some(p) => Some(FileDetector::from_file(p)?),
