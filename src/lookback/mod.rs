@@ -14,7 +14,9 @@
 //!   from the first frame read at or after `j / fps + D`) or real time (a detector thread and the frame
 //!   loop, wall-clock latencies).
 //! - [`run`] / [`run_virtual`] / [`run_real`]: the pipeline over a folder of frames and a
-//!   [`DetectorSource`] ([`FileDetector`], [`SimulatedDetector`], or an ONNX detector).
+//!   [`DetectorSource`] ([`FileDetector`], [`SimulatedDetector`], or an ONNX detector);
+//!   [`run_real_from`]: real time over any frame source (a decoded video), each frame's output handed to
+//!   a callback ([`FrameEvent`]) as soon as it is ready.
 //! - [`sweep`]: modes x skips with latency and accuracy figures, written as JSON.
 //!
 //! The detector's stale answer is shown as it arrives by `motion-off`; the other modes march it:
@@ -54,8 +56,8 @@ mod tracker;
 pub use clock::{Clock, DetectorSim, VirtualSchedule};
 pub use detectors::{DetectorSource, FileDetector, SimulatedDetector, SimulatedParams};
 pub use pipeline::{
-    FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
-    run, run_real, run_virtual, track_rows,
+    FrameEvent, FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig,
+    RunOutput, run, run_real, run_real_from, run_virtual, track_rows,
 };
 pub use plus::PlusParams;
 pub use sweep::{

@@ -498,13 +498,147 @@ struct Job {
 
 type Answer = (usize, Result<Vec<Detection>>);
 
-/// Real time: a detector thread and the frame loop. Frames are paced at `fps` when the clock says so;
-/// latency is measured from the moment a frame is read to the moment its output is ready.
+/// One frame's output, handed to the `on_frame` callback of [`run_real_from`] the moment it is ready.
+///
+/// Times are wall-clock milliseconds since the run started (just before the first frame was asked for).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameEvent<'a> {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// Tracks reported for the frame (the same as this frame's [`FrameOutput::tracks`]).
+    pub tracks: &'a [Track],
+    /// When the frame was read: the moment the frame loop took it from its source.
+    pub capture_ms: f64,
+    /// When the frame's tracks were ready (before the callback runs).
+    pub emit_ms: f64,
+    /// `emit_ms - capture_ms` (the frame's [`FrameOutput::latency_ms`]).
+    pub latency_ms: f64,
+    /// The frame's decoded image. `None` only for frames whose output comes later than the frame loop's
+    /// next read (`interp-delayed`, which waits for a detector answer): the loop keeps no images for them.
+    pub image: Option<&'a image::RgbImage>,
+}
+
+/// Real time over a folder of frames: [`run_real_from`] on the files, decoded one by one in the frame loop
+/// (a frame is read once its file is decoded), without a per-frame callback.
 pub fn run_real(
     frames: &[PathBuf],
     detector: Box<dyn DetectorSource>,
     cfg: &RunConfig,
 ) -> Result<RunOutput> {
+    let files = frames
+        .iter()
+        .enumerate()
+        .map(|(k, p)| load_rgb(p).map(|img| (k, img)));
+    run_real_from(files, Some(frames.len()), detector, cfg, |_| Ok(()))
+}
+
+/// Timing of the frames between their read and their output.
+struct Emitter {
+    start: Instant,
+    /// Read instant of every frame read so far, by index.
+    read_at: Vec<Instant>,
+    /// Output instant (seconds since `start`) of every frame output so far, in output order.
+    out_times: Vec<f64>,
+}
+
+impl Emitter {
+    /// Reports every frame in `emitted` as ready now: to `on_frame`, then into `out`. `current` is the frame
+    /// just read, whose image the callback may see.
+    fn emit(
+        &mut self,
+        emitted: &mut Vec<(usize, Vec<Track>)>,
+        current: Option<(usize, &image::RgbImage)>,
+        out: &mut RunOutput,
+        on_frame: &mut dyn FnMut(&FrameEvent<'_>) -> Result<()>,
+    ) -> Result<()> {
+        if emitted.is_empty() {
+            return Ok(());
+        }
+        let now = Instant::now();
+        let emit_s = now.duration_since(self.start).as_secs_f64();
+        for (f, tracks) in emitted.drain(..) {
+            let capture_ms = self
+                .read_at
+                .get(f)
+                .map_or(emit_s, |r| r.duration_since(self.start).as_secs_f64())
+                * 1000.0;
+            let emit_ms = emit_s * 1000.0;
+            // Both times come from the same clock readings, so latency is exactly their difference.
+            let latency_ms = (emit_ms - capture_ms).max(0.0);
+            on_frame(&FrameEvent {
+                frame: f,
+                tracks: &tracks,
+                capture_ms,
+                emit_ms,
+                latency_ms,
+                image: current.filter(|(c, _)| *c == f).map(|(_, im)| im),
+            })?;
+            out.frames.push(FrameOutput {
+                frame: f,
+                tracks,
+                latency_ms,
+            });
+            self.out_times.push(emit_s);
+        }
+        Ok(())
+    }
+}
+
+/// Real time from any frame source: a detector thread and the frame loop, each frame's output handed to
+/// `on_frame` as soon as it is ready (and all of them returned in the [`RunOutput`]).
+///
+/// `frames` yields `(index, image)` with consecutive 0-based indices (a
+/// [`FrameSource`](crate::detect::source::FrameSource) over a video or a folder, or anything else); an
+/// item that is an error, or an index out of order, ends the run with that error. `len_hint` (the number
+/// of frames, when known) only sizes buffers.
+///
+/// The frame loop asks the source for frame `k` at once, or, when the clock is `Clock::Real { fps: Some(f) }`,
+/// not before `k / f` seconds after the start (pacing, like a live camera). A frame is *read* (its
+/// `capture_ms`) the moment the loop takes it, decoded, from the source, so decoding is outside the
+/// latency whether a background thread did it (`FrameSource::video`) or the source's `next` (the files of
+/// [`run_real`]), as it is outside for a camera. Its output is *ready* (`emit_ms`) right after the engine's step for the
+/// frame (for `interp-delayed`, once the detector answer it waits for is in); latency is the difference.
+/// `on_frame` runs in the frame loop after the output is ready: whatever it does (writing, drawing) is
+/// outside that frame's latency but delays the reading of the next frame, and an error from it stops the
+/// run and is returned.
+///
+/// The frame loop never waits for the detector (except in `every-frame`, which reads the next frame only
+/// once the current one is answered): the detector thread takes the newest frame offered (every
+/// `skip + 1`-th) when it is free; its answers come back through a bounded channel polled every frame.
+/// Images are held only for the frame in hand and the one waiting in the detector's mailbox.
+///
+/// ```
+/// use kestrel::lookback::{Clock, DetectorSource, Mode, RunConfig, run_real_from};
+/// use kestrel::types::Detection;
+/// struct Nothing;
+/// impl DetectorSource for Nothing {
+///     fn detect(&mut self, _k: usize, _img: &image::RgbImage) -> kestrel::Result<Vec<Detection>> {
+///         Ok(Vec::new())
+///     }
+/// }
+/// let frames = (0..5).map(|k| Ok((k, image::RgbImage::new(64, 48))));
+/// let cfg = RunConfig::new(Mode::Lookback, 1, Clock::Real { fps: None, detector_ms: None });
+/// let mut seen = Vec::new();
+/// let out = run_real_from(frames, Some(5), Box::new(Nothing), &cfg, |ev| {
+///     assert!(ev.capture_ms <= ev.emit_ms && ev.image.is_some());
+///     seen.push(ev.frame);
+///     Ok(())
+/// })?;
+/// assert_eq!(seen, vec![0, 1, 2, 3, 4]);
+/// assert_eq!(out.frames.len(), 5);
+/// # Ok::<(), kestrel::Error>(())
+/// ```
+pub fn run_real_from<I, F>(
+    frames: I,
+    len_hint: Option<usize>,
+    detector: Box<dyn DetectorSource>,
+    cfg: &RunConfig,
+    mut on_frame: F,
+) -> Result<RunOutput>
+where
+    I: IntoIterator<Item = Result<(usize, image::RgbImage)>>,
+    F: FnMut(&FrameEvent<'_>) -> Result<()>,
+{
     cfg.validate()?;
     let (pace, pad_ms) = match cfg.clock {
         Clock::Real { fps, detector_ms } => (fps, detector_ms),
@@ -512,7 +646,7 @@ pub fn run_real(
     };
     let needs_image = detector.needs_image();
     let history = Engine::history_frames(cfg.mode, cfg.skip).max(16);
-    let mut src = FrameFolder::new(frames.to_vec(), pyramid_levels(&cfg.params), history, false);
+    let mut src = FrameFolder::new(Vec::new(), pyramid_levels(&cfg.params), history, false);
     let mut engine = Engine::new(cfg.mode, cfg.params.clone(), cfg.frame_rate);
     let slot = Arc::new(LatestSlot::<Job>::new());
     let (tx, rx) = sync_channel::<Answer>(4);
@@ -542,14 +676,12 @@ pub fn run_real(
             .map_err(|e| Error::Other(format!("cannot start the detector thread: {e}")))?
     };
 
-    let n = frames.len();
+    let cap = len_hint.unwrap_or(0);
     let stride = cfg.skip as usize + 1;
     let mut out = RunOutput::default();
+    out.frames.reserve(cap);
     let mut emitted = Vec::new();
-    let mut read_at: Vec<Option<Instant>> = vec![None; n];
-    let mut out_times: Vec<f64> = Vec::with_capacity(n);
     let mut worker_gone = false;
-    let start = Instant::now();
     let handle = |a: Answer, engine: &mut Engine, src: &FrameFolder, out: &mut RunOutput| {
         let (j, res) = a;
         out.detector_frames.push(j);
@@ -558,23 +690,16 @@ pub fn run_real(
             Err(e) => out.detector_errors.push(format!("frame {j}: {e}")),
         }
     };
-    let emit = |emitted: &mut Vec<(usize, Vec<Track>)>,
-                read_at: &[Option<Instant>],
-                out: &mut RunOutput,
-                out_times: &mut Vec<f64>| {
-        let now = Instant::now();
-        for (f, tracks) in emitted.drain(..) {
-            let lat = read_at[f].map_or(0.0, |r| (now - r).as_secs_f64() * 1000.0);
-            out.frames.push(FrameOutput {
-                frame: f,
-                tracks,
-                latency_ms: lat,
-            });
-            out_times.push((now - start).as_secs_f64());
-        }
+    let mut frames = frames.into_iter();
+    let start = Instant::now();
+    let mut em = Emitter {
+        start,
+        read_at: Vec::with_capacity(cap),
+        out_times: Vec::with_capacity(cap),
     };
     let mut result = Ok(());
-    for k in 0..n {
+    let mut k = 0usize;
+    loop {
         if let Some(fps) = pace {
             let target = start + Duration::from_secs_f64(k as f64 / fps);
             let now = Instant::now();
@@ -582,19 +707,30 @@ pub fn run_real(
                 std::thread::sleep(target - now);
             }
         }
-        read_at[k] = Some(Instant::now());
-        let rgb = match load_rgb(&frames[k]) {
-            Ok(r) => r,
+        let Some(item) = frames.next() else { break };
+        let read = Instant::now();
+        let rgb = match item {
+            Ok((index, rgb)) if index == k => rgb,
+            Ok((index, _)) => {
+                result = Err(Error::Other(format!(
+                    "the frame source gave frame index {index} where {k} was next \
+                     (expected consecutive 0-based indices)"
+                )));
+                break;
+            }
             Err(e) => {
                 result = Err(e);
                 break;
             }
         };
+        em.read_at.push(read);
         src.ingest(k, &rgb);
+        // Shared with the detector thread when it is offered, and with the callback.
+        let rgb = Arc::new(rgb);
         engine.begin_frame(k, &src);
         let offer = cfg.mode == Mode::EveryFrame || k % stride == 0;
-        let image = (offer && needs_image).then(|| Arc::new(rgb));
         if offer && !worker_gone {
+            let image = needs_image.then(|| rgb.clone());
             slot.put(Job { frame: k, image });
             engine.detector_frame(k);
         }
@@ -632,10 +768,16 @@ pub fn run_real(
             }
         }
         engine.end_frame(k, &src, &mut emitted);
-        emit(&mut emitted, &read_at, &mut out, &mut out_times);
+        if let Err(e) = em.emit(&mut emitted, Some((k, &*rgb)), &mut out, &mut on_frame) {
+            result = Err(e);
+            break;
+        }
+        k += 1;
     }
+    // The source ends here (a video decoder thread stops) before waiting for the last answers.
+    drop(frames);
     // Frames still waiting for an answer (interp-delayed) get the detector's last answers.
-    let last = n.checked_sub(1);
+    let last = k.checked_sub(1);
     while engine.waiting() && !worker_gone && result.is_ok() {
         match rx.recv_timeout(Duration::from_secs(30)) {
             Ok(a) => {
@@ -643,7 +785,9 @@ pub fn run_real(
                 if let Some(l) = last {
                     engine.end_frame(l, &src, &mut emitted);
                 }
-                emit(&mut emitted, &read_at, &mut out, &mut out_times);
+                if let Err(e) = em.emit(&mut emitted, None, &mut out, &mut on_frame) {
+                    result = Err(e);
+                }
             }
             Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => break,
         }
@@ -655,9 +799,8 @@ pub fn run_real(
     }
     result?;
     engine.finish(&src, &mut emitted);
-    emit(&mut emitted, &read_at, &mut out, &mut out_times);
-    out.wall_seconds = start.elapsed().as_secs_f64();
-    finish_output(&mut out, &out_times, pace.unwrap_or(cfg.frame_rate));
+    em.emit(&mut emitted, None, &mut out, &mut on_frame)?;
+    finish_output(&mut out, &em.out_times, pace.unwrap_or(cfg.frame_rate));
     out.wall_seconds = start.elapsed().as_secs_f64();
     out.fps = if out.wall_seconds > 0.0 {
         out.frames.len() as f64 / out.wall_seconds
