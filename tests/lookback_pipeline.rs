@@ -6,7 +6,8 @@ mod common;
 use kestrel::BBox;
 use kestrel::lookback::{
     Clock, DetectorSource, Mode, NcdThreshold, PreparedFrames, RunConfig, SimulatedDetector,
-    SimulatedParams, SweepConfig, SweepGroundTruth, run, summaries_to_json, sweep_prepared,
+    SimulatedParams, SweepConfig, SweepGroundTruth, run, run_real, run_real_from,
+    summaries_to_json, sweep_prepared,
 };
 use kestrel::types::Detection;
 use std::path::PathBuf;
@@ -19,29 +20,38 @@ fn obj(k: usize) -> BBox {
     BBox::from_tlwh(20.0 + 2.0 * k as f64, 40.0, 30.0, 24.0)
 }
 
-/// Writes `n` PNG frames: a textured box moving right by 2 px per frame on a flat background.
+/// Frame `k`: a textured box moving right by 2 px per frame on a flat background.
+fn frame_image(k: usize) -> image::RgbImage {
+    let b = obj(k);
+    image::RgbImage::from_fn(W, H, |x, y| {
+        let (xf, yf) = (x as f64, y as f64);
+        if xf >= b.x1 && xf < b.x2 && yf >= b.y1 && yf < b.y2 {
+            let u = (xf - b.x1) as u32 / 3;
+            let v = (yf - b.y1) as u32 / 3;
+            let h = (u.wrapping_mul(2_654_435_761) ^ v.wrapping_mul(40_503)) >> 7;
+            let g = 50 + (h % 180) as u8;
+            image::Rgb([g, g, g])
+        } else {
+            image::Rgb([25, 25, 25])
+        }
+    })
+}
+
+/// Writes `n` PNG frames of [`frame_image`].
 fn write_frames(name: &str, n: usize) -> Vec<PathBuf> {
     let dir = common::temp_dir(name);
     (0..n)
         .map(|k| {
-            let b = obj(k);
-            let img = image::RgbImage::from_fn(W, H, |x, y| {
-                let (xf, yf) = (x as f64, y as f64);
-                if xf >= b.x1 && xf < b.x2 && yf >= b.y1 && yf < b.y2 {
-                    let u = (xf - b.x1) as u32 / 3;
-                    let v = (yf - b.y1) as u32 / 3;
-                    let h = (u.wrapping_mul(2_654_435_761) ^ v.wrapping_mul(40_503)) >> 7;
-                    let g = 50 + (h % 180) as u8;
-                    image::Rgb([g, g, g])
-                } else {
-                    image::Rgb([25, 25, 25])
-                }
-            });
             let p = dir.join(format!("{:06}.png", k + 1));
-            img.save(&p).unwrap();
+            frame_image(k).save(&p).unwrap();
             p
         })
         .collect()
+}
+
+/// The same frames as an in-memory source, as a decoder would hand them over.
+fn image_source(n: usize) -> impl Iterator<Item = kestrel::Result<(usize, image::RgbImage)>> {
+    (0..n).map(|k| Ok((k, frame_image(k))))
 }
 
 /// A detector that records the frames it was given; the score of its one box encodes the frame.
@@ -292,4 +302,166 @@ fn track_rows_writes_one_based_results() {
     assert_eq!(rows.len(), 10);
     assert!(rows.iter().all(|r| r.id == 1));
     kestrel::io::mot::write_results(&dir.join("out.txt"), &rows).unwrap();
+}
+
+/// One callback record: frame, tracks, capture, emit, latency, whether an image came with it.
+type Seen = (usize, Vec<kestrel::types::Track>, f64, f64, f64, bool);
+
+#[test]
+fn real_clock_callback_sees_every_frame_in_order_as_it_is_ready() {
+    let n = 24;
+    for mode in [Mode::Lookback, Mode::InterpDelayed] {
+        let (det, _) = recording(None);
+        let clock = Clock::Real {
+            fps: Some(200.0),
+            detector_ms: Some(40.0),
+        };
+        let cfg = RunConfig::new(mode, 3, clock);
+        let mut seen: Vec<Seen> = Vec::new();
+        let out = run_real_from(image_source(n), Some(n), det, &cfg, |ev| {
+            if let Some(img) = ev.image {
+                // The image handed over is the frame's own.
+                assert_eq!(img.get_pixel(0, 0), &image::Rgb([25, 25, 25]));
+                assert_eq!(img.dimensions(), (W, H));
+            }
+            seen.push((
+                ev.frame,
+                ev.tracks.to_vec(),
+                ev.capture_ms,
+                ev.emit_ms,
+                ev.latency_ms,
+                ev.image.is_some(),
+            ));
+            Ok(())
+        })
+        .unwrap();
+        let order: Vec<usize> = seen.iter().map(|s| s.0).collect();
+        assert_eq!(order, (0..n).collect::<Vec<_>>(), "{mode}: once per frame");
+        assert_eq!(out.frames.len(), n);
+        let mut last_emit = 0.0;
+        for ((f, tracks, c, e, l, _), fo) in seen.iter().zip(&out.frames) {
+            assert!(0.0 <= *c && c <= e, "{mode} frame {f}: {c} {e}");
+            assert!(
+                (e - c - l).abs() < 1e-9,
+                "{mode} frame {f}: {e} - {c} != {l}"
+            );
+            assert!(*e >= last_emit, "{mode}: emit times never go back");
+            last_emit = *e;
+            assert_eq!(fo.frame, *f);
+            assert_eq!(
+                &fo.tracks, tracks,
+                "{mode} frame {f}: the callback's tracks"
+            );
+            assert_eq!(fo.latency_ms, *l);
+        }
+        // Paced at 5 ms a frame, frame k is read no earlier than 5k ms after the start.
+        for (f, _, c, ..) in &seen {
+            assert!(
+                *c >= 5.0 * *f as f64 - 1e-6,
+                "{mode} frame {f}: read at {c} ms"
+            );
+        }
+        let with_image = seen.iter().filter(|s| s.5).count();
+        match mode {
+            Mode::Lookback => assert_eq!(with_image, n, "output at once, with the frame's image"),
+            // Delayed frames come out after later frames were read: no image is kept for them.
+            _ => {
+                assert!(
+                    with_image < n / 2,
+                    "{mode}: {with_image} frames out at once"
+                );
+                for (f, _, _, e, _, img) in &seen {
+                    if !img && *f + 1 < n {
+                        assert!(
+                            *e >= 5.0 * (*f + 1) as f64 - 1e-6,
+                            "{mode} frame {f}: out at {e}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn images_from_an_iterator_run_like_the_same_frames_from_files() {
+    let n = 20;
+    let files = write_frames("lb_iter_vs_folder", n);
+    // Every-frame: the loop waits for each answer, so schedule and tracks are the same on any machine.
+    let clock = Clock::Real {
+        fps: None,
+        detector_ms: None,
+    };
+    let cfg = RunConfig::new(Mode::EveryFrame, 0, clock);
+    let (det, log_files) = recording(None);
+    let from_files = run_real(&files, det, &cfg).unwrap();
+    let (det, log_iter) = recording(None);
+    let from_iter = run_real_from(image_source(n), None, det, &cfg, |_| Ok(())).unwrap();
+    let all: Vec<usize> = (0..n).collect();
+    assert_eq!(*log_files.lock().unwrap(), all);
+    assert_eq!(*log_iter.lock().unwrap(), all);
+    assert_eq!(from_iter.detector_frames, from_files.detector_frames);
+    let tracks = |o: &kestrel::lookback::RunOutput| -> Vec<Vec<kestrel::types::Track>> {
+        o.frames.iter().map(|f| f.tracks.clone()).collect()
+    };
+    assert_eq!(tracks(&from_iter), tracks(&from_files));
+    assert_eq!(from_iter.frames[7].tracks[0].bbox, obj(7));
+    // Look-back at skip 3, paced at 50 fps, an instant detector: free at every offer, so it takes
+    // frames 0, 4, 8, ... from either source.
+    let clock = Clock::Real {
+        fps: Some(50.0),
+        detector_ms: None,
+    };
+    let cfg = RunConfig::new(Mode::Lookback, 3, clock);
+    let (det, log_files) = recording(None);
+    let from_files = run_real(&files, det, &cfg).unwrap();
+    let (det, log_iter) = recording(None);
+    let from_iter = run_real_from(image_source(n), Some(n), det, &cfg, |_| Ok(())).unwrap();
+    let every_4th: Vec<usize> = (0..n).step_by(4).collect();
+    assert_eq!(*log_files.lock().unwrap(), every_4th);
+    assert_eq!(*log_iter.lock().unwrap(), every_4th);
+    assert_eq!(from_files.frames.len(), n);
+    assert_eq!(from_iter.frames.len(), n);
+}
+
+#[test]
+fn source_and_callback_errors_end_the_run() {
+    let cfg = RunConfig::new(
+        Mode::Lookback,
+        0,
+        Clock::Real {
+            fps: None,
+            detector_ms: None,
+        },
+    );
+    // A decode error from the source is the run's error.
+    let frames = image_source(5).chain(std::iter::once(Err(kestrel::Error::Other(
+        "clip.mp4: ffmpeg stopped in the middle of frame 6".into(),
+    ))));
+    let (det, _) = recording(None);
+    let e = run_real_from(frames, None, det, &cfg, |_| Ok(()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("clip.mp4: ffmpeg stopped"), "{e}");
+    // Indices must follow each other.
+    let frames = image_source(3).chain(std::iter::once(Ok((5, frame_image(5)))));
+    let (det, _) = recording(None);
+    let e = run_real_from(frames, None, det, &cfg, |_| Ok(()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("frame index 5 where 3 was next"), "{e}");
+    // An output that fails stops the loop at that frame.
+    let (det, _) = recording(None);
+    let mut calls = 0;
+    let e = run_real_from(image_source(10), Some(10), det, &cfg, |ev| {
+        calls += 1;
+        if ev.frame == 2 {
+            return Err(kestrel::Error::Other("<stdout>: broken pipe".into()));
+        }
+        Ok(())
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("broken pipe"), "{e}");
+    assert_eq!(calls, 3);
 }
