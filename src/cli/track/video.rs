@@ -1,16 +1,18 @@
 //! `kestrel track --video FILE | --frames DIR --model FILE --arch ARCH`: decode -> detect -> track.
 //!
 //! Every stage is a library call: frames come from [`kestrel::detect::source::FrameSource`] (an image
-//! folder, or a video through the `ffmpeg` command), boxes from [`OnnxDetector`], tracks from a
-//! [`kestrel::trackers::Tracker`] (sort, bytetrack, ocsort: the detector runs on every frame, in the
-//! frame loop) or from the look-back pipeline [`kestrel::lookback::run_real`] (the detector runs in its
-//! own thread on the newest frame it can take, optical flow answers every frame meanwhile). Annotated
-//! frames are drawn by [`kestrel::viz::draw::Annotator`] and encoded by [`VideoWriter`]; `--jsonl`
-//! records go through [`JsonlWriter`].
+//! folder, or a video through the `ffmpeg` command, decoded in a background thread a few frames ahead), boxes
+//! from [`OnnxDetector`], tracks from a [`kestrel::trackers::Tracker`] (sort, bytetrack, ocsort: the
+//! detector runs on every frame, in the frame loop) or from the look-back pipeline
+//! [`kestrel::lookback::run_real_from`] (the detector runs in its own thread on the newest frame it can
+//! take, optical flow answers every frame meanwhile). Both write their outputs per frame as soon as the
+//! frame's tracks are ready: annotated frames drawn by [`kestrel::viz::draw::Annotator`] and encoded by
+//! [`VideoWriter`], `--jsonl` records through [`JsonlWriter`]; the tracks file is written, atomically, at
+//! the end.
 //!
-//! Latency of a frame is measured from the moment the frame loop receives the decoded frame (its
-//! "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds; drawing,
-//! encoding and writing are outside it.
+//! Latency of a frame is measured from the moment the frame loop takes the decoded frame from the source
+//! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
+//! loop started; drawing, encoding and writing are outside it.
 
 use super::{Args, OutputFilter, TrackerChoice, tracker_config};
 use crate::cli::detect::{parse_arch, parse_backend, parse_size};
@@ -22,7 +24,7 @@ use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector};
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
-use kestrel::lookback::{Clock, DetectorSource, LookbackParams, Mode, RunConfig, run_real};
+use kestrel::lookback::{Clock, DetectorSource, LookbackParams, Mode, RunConfig, run_real_from};
 use kestrel::types::{Detection, Track};
 use kestrel::viz::draw::Annotator;
 use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
@@ -218,6 +220,8 @@ struct Render {
     opts: VideoOptions,
     writer: Option<VideoWriter>,
     annotator: Option<Annotator>,
+    /// The frame being drawn on (the source's image stays untouched), reused from frame to frame.
+    canvas: image::RgbImage,
 }
 
 impl Render {
@@ -231,12 +235,13 @@ impl Render {
             },
             writer: None,
             annotator: None,
+            canvas: image::RgbImage::new(0, 0),
         }
     }
 
     fn frame(
         &mut self,
-        mut img: image::RgbImage,
+        img: &image::RgbImage,
         tracks: &[Track],
         overlay: &[String],
     ) -> anyhow::Result<()> {
@@ -251,8 +256,13 @@ impl Render {
         let (Some(w), Some(a)) = (self.writer.as_mut(), self.annotator.as_mut()) else {
             unreachable!("opened above");
         };
-        a.annotate(&mut img, tracks, overlay);
-        w.write_frame(&img)?;
+        if self.canvas.dimensions() == img.dimensions() {
+            self.canvas.copy_from_slice(img);
+        } else {
+            self.canvas = img.clone();
+        }
+        a.annotate(&mut self.canvas, tracks, overlay);
+        w.write_frame(&self.canvas)?;
         Ok(())
     }
 
@@ -338,7 +348,7 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
     let mut frames_seen = 0usize;
     let mut overlay = Vec::with_capacity(3);
     let mut on_frame =
-        |e: Emitted, img: Option<image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
+        |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
             if let Some(j) = jsonl.as_mut() {
                 j.write(&FrameRecord {
                     frame: e.index as u32 + 1,
@@ -366,39 +376,13 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
             } else {
                 Mode::LookbackPlus
             };
-            // The pipeline reads frame files; a video is decoded to PNG frames in a temporary folder first
-            // (outside the timing).
-            let tmp = TempDir::new()?;
-            let paths = match (&v.video, &v.frames) {
-                (Some(_), _) => {
-                    let src = open_source(v)?;
-                    let bar = progress(src.len_hint(), quiet);
-                    bar.set_message("decoding");
-                    let mut paths = Vec::new();
-                    for item in src.take(v.max_frames.unwrap_or(usize::MAX)) {
-                        let (i, img) = item?;
-                        let p = tmp.0.join(format!("{:06}.png", i + 1));
-                        img.save(&p)
-                            .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", p.display()))?;
-                        paths.push(p);
-                        bar.inc(1);
-                    }
-                    bar.finish_and_clear();
-                    paths
-                }
-                (None, Some(d)) => {
-                    let mut files = kestrel::io::frames::list_images(d)?;
-                    if let Some(n) = v.max_frames {
-                        files.truncate(n);
-                    }
-                    files
-                }
-                (None, None) => bail!("give --video FILE or --frames DIR"),
-            };
+            let src = open_source(v)?;
+            let limit = v.max_frames.unwrap_or(usize::MAX);
+            let len = src.len_hint().map(|n| n.min(limit));
             if !quiet {
                 eprintln!(
-                    "look-back over {} frames (the detector runs in its own thread)...",
-                    paths.len()
+                    "look-back over {} (the detector runs in its own thread)...",
+                    src.description()
                 );
             }
             let mut cfg = RunConfig::new(
@@ -410,42 +394,45 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
                 },
             );
             cfg.frame_rate = fps;
-            let res = run_real(&paths, Box::new(OnnxSource(detector)), &cfg)?;
+            let bar = progress(len, quiet);
+            // The outputs are written as each frame's tracks are ready, inside the pipeline's frame loop.
+            // An output error stops the run; the pipeline only carries a message, so the error itself
+            // (with its context) is kept here.
+            let mut output_error = None;
+            let mut outputs = 0usize;
+            let res = run_real_from(
+                src.take(limit),
+                len,
+                Box::new(OnnxSource(detector)),
+                &cfg,
+                |ev| {
+                    outputs += 1;
+                    let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
+                    let e = Emitted {
+                        index: ev.frame,
+                        tracks: ev.tracks.to_vec(),
+                        capture_ms: Some(ev.capture_ms),
+                        emit_ms: Some(ev.emit_ms),
+                        latency_ms: ev.latency_ms,
+                    };
+                    on_frame(e, ev.image, fps_now).map_err(|err| {
+                        let msg = format!("{err:#}");
+                        output_error = Some(err);
+                        kestrel::Error::Other(msg)
+                    })?;
+                    bar.inc(1);
+                    Ok(())
+                },
+            );
+            bar.finish_and_clear();
+            let res = match res {
+                Ok(r) => r,
+                Err(e) => return Err(output_error.unwrap_or_else(|| e.into())),
+            };
             for e in &res.detector_errors {
                 eprintln!("warning: detector: {e}");
             }
-            // The outputs are written after the run (the pipeline returns them all), re-reading the frames
-            // for --render through the same frame source.
-            let mut images = if rendering {
-                Some(FrameSource::image_files(
-                    paths.clone(),
-                    QUEUE,
-                    "frames".into(),
-                )?)
-            } else {
-                None
-            };
-            let bar = progress(Some(res.frames.len()), quiet || !rendering);
-            for fo in res.frames {
-                let img = match images.as_mut() {
-                    Some(src) => Some(src.next().context("the frame folder ended early")??.1),
-                    None => None,
-                };
-                on_frame(
-                    Emitted {
-                        index: fo.frame,
-                        tracks: fo.tracks,
-                        capture_ms: None,
-                        emit_ms: None,
-                        latency_ms: fo.latency_ms,
-                    },
-                    img,
-                    res.fps,
-                )?;
-                bar.inc(1);
-            }
-            bar.finish_and_clear();
-            frames_seen = paths.len();
+            frames_seen = res.frames.len();
             (res.wall_seconds, res.detector_frames.len())
         }
         _ => {
@@ -480,7 +467,7 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
                         emit_ms: Some(emit.as_secs_f64() * 1000.0),
                         latency_ms,
                     },
-                    rendering.then_some(img),
+                    rendering.then_some(&img),
                     fps_now,
                 )?;
                 bar.inc(1);
@@ -565,24 +552,4 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
         }
     }
     Ok(())
-}
-
-/// A temporary folder removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new() -> anyhow::Result<TempDir> {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos());
-        let p = std::env::temp_dir().join(format!("kestrel-track-{}-{nanos}", std::process::id()));
-        std::fs::create_dir_all(&p).with_context(|| format!("creating {}", p.display()))?;
-        Ok(TempDir(p))
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
