@@ -7,11 +7,13 @@
 mod common;
 
 use kestrel::BBox;
-use kestrel::io::jsonl::{parse_jsonl, read_jsonl};
+use kestrel::io::jsonl::{FrameRecord, parse_jsonl, read_jsonl};
 use kestrel::io::mot::{MotRow, read_rows};
 use std::collections::HashSet;
+use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
+use std::time::Instant;
 
 /// Frames used (of 100): enough for tracks to be confirmed and to move, small for test time.
 const N: u32 = 16;
@@ -73,11 +75,16 @@ fn track_frames(d: &Data, tracker: &str, out: &Path, extra: &[&str]) -> Output {
 /// A valid MOTChallenge result file: frames in 1..=N, one row per id and frame, positive sizes, boxes
 /// overlapping the 768x576 frame (1-based pixels).
 fn check_results(path: &Path) -> Vec<MotRow> {
+    check_results_n(path, N)
+}
+
+/// [`check_results`] for a run over the first `n` frames.
+fn check_results_n(path: &Path, n: u32) -> Vec<MotRow> {
     let rows = read_rows(path).unwrap();
     assert!(!rows.is_empty(), "{}: no tracks", path.display());
     let mut seen = HashSet::new();
     for r in &rows {
-        assert!((1..=N).contains(&r.frame), "{r:?}");
+        assert!((1..=n).contains(&r.frame), "{r:?}");
         assert!(r.id >= 1, "{r:?}");
         assert!(
             seen.insert((r.frame, r.id)),
@@ -203,6 +210,21 @@ fn bytetrack_on_frames_writes_jsonl_and_png_frames() {
     assert_eq!((first.width(), first.height()), (768, 576));
 }
 
+/// Every record has its capture and emit times (ms since the start, emit at or after capture, latency
+/// their difference), emitted in frame order, so emit times never go back.
+fn check_timing(recs: &[FrameRecord]) {
+    let mut last_emit = 0.0;
+    for r in recs {
+        let (Some(c), Some(e), Some(l)) = (r.capture_ms, r.emit_ms, r.latency_ms) else {
+            panic!("frame {}: a timing field is missing: {r:?}", r.frame);
+        };
+        assert!(c >= 0.0 && e >= c && l >= 0.0, "{r:?}");
+        assert!((e - c - l).abs() < 1e-6, "{r:?}");
+        assert!(e >= last_emit, "{r:?}");
+        last_emit = e;
+    }
+}
+
 #[test]
 fn lookback_streams_jsonl_to_stdout() {
     let Some(d) = data() else { return };
@@ -222,7 +244,7 @@ fn lookback_streams_jsonl_to_stdout() {
     assert_eq!(stdout.lines().count(), N as usize);
     let frames: Vec<u32> = recs.iter().map(|r| r.frame).collect();
     assert_eq!(frames, (1..=N).collect::<Vec<_>>());
-    assert!(recs.iter().all(|r| r.latency_ms.is_some_and(|l| l >= 0.0)));
+    check_timing(&recs);
     // The look-back tracker answers every frame from the detector's first answer on (tracks survive 10
     // frames without a fresh answer; a slow, loaded machine may let a few lapse).
     let first = recs
@@ -237,6 +259,80 @@ fn lookback_streams_jsonl_to_stdout() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
         stderr.contains("lookback:") && stderr.contains("FPS"),
+        "{stderr}"
+    );
+}
+
+/// Look-back straight from the video (no frame files): one timed JSON line per frame on stdout, each
+/// written as its frame is done, and the tracks file at the end.
+#[test]
+fn lookback_on_video_streams_timed_jsonl_and_writes_tracks() {
+    let Some(d) = data() else { return };
+    let Some(video) = common::data("video/vtest_h264.mp4") else {
+        return;
+    };
+    if !kestrel::viz::video::ffmpeg_available(Path::new("ffmpeg")) {
+        common::skip("ffmpeg is not installed (apt-get install ffmpeg)");
+        return;
+    }
+    const FRAMES: u32 = 30;
+    let dir = common::temp_dir("track_e2e_lookback_video");
+    let out = dir.join("tracks.txt");
+    let n = FRAMES.to_string();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args([
+            "track",
+            "--video",
+            s(&video),
+            "--max-frames",
+            &n,
+            "--model",
+            s(&d.model),
+        ])
+        .args([
+            "--arch",
+            "yolox",
+            "--classes",
+            "person",
+            "--tracker",
+            "lookback",
+        ])
+        .args(["--jsonl", "-", "--out", s(&out)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run kestrel");
+    // Read line by line as the lines come, noting when each arrived.
+    let mut lines = Vec::new();
+    let mut arrived = Vec::new();
+    for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        lines.push(line.unwrap());
+        arrived.push(Instant::now());
+    }
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    let recs = parse_jsonl(&text, Path::new("<stdout>")).unwrap();
+    assert_eq!(recs.len(), FRAMES as usize, "one line per frame");
+    let frames: Vec<u32> = recs.iter().map(|r| r.frame).collect();
+    assert_eq!(frames, (1..=FRAMES).collect::<Vec<_>>());
+    check_timing(&recs);
+    // Streamed: the lines reached the pipe about as far apart as the frames were emitted (a run that
+    // printed everything at the end would deliver them all at once).
+    let span_emit = recs.last().unwrap().emit_ms.unwrap() - recs[0].emit_ms.unwrap();
+    let span_seen = (arrived[arrived.len() - 1] - arrived[0]).as_secs_f64() * 1000.0;
+    assert!(
+        span_emit > 0.0 && span_seen >= 0.5 * span_emit,
+        "emitted over {span_emit:.1} ms, received over {span_seen:.1} ms"
+    );
+    assert!(recs.iter().any(|r| !r.tracks.is_empty()), "some tracks");
+    // The tracks file holds the same tracks (1-based pixels there).
+    let rows = check_results_n(&out, FRAMES);
+    let in_jsonl: usize = recs.iter().map(|r| r.tracks.len()).sum();
+    assert_eq!(rows.len(), in_jsonl);
+    assert!(
+        stderr.contains(&format!("lookback: {FRAMES} frames")) && stderr.contains("p99"),
         "{stderr}"
     );
 }
