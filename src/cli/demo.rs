@@ -48,6 +48,10 @@ pub struct Args {
     /// Simulated-detector noise, misses and false positives.
     #[command(flatten)]
     pub sim: SimArgs,
+    /// Set a look-back parameter for every mode (repeatable), e.g. `--set plus.points=50`; the names are
+    /// those of `kestrel lookback --list-params`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// The skip shown in the annotated preview.
     #[arg(long)]
     pub preview_skip: Option<u32>,
@@ -115,6 +119,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(s) = &args.baseline_skips {
         cfg.baseline_skips = parse_skips(s)?;
+    }
+    for a in &args.set {
+        let (k, v) = kestrel::trackers::params::split_assignment(a)?;
+        cfg.params.set(k, v)?;
     }
     if let Some(p) = args.preview_skip {
         cfg.preview_skip = p;

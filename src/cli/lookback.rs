@@ -61,8 +61,8 @@ impl SimArgs {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Folder of frames (.jpg/.png/.bmp), read in file-name order.
-    #[arg(long)]
-    pub frames: PathBuf,
+    #[arg(long, required_unless_present = "list_params")]
+    pub frames: Option<PathBuf>,
     /// MOTChallenge detection file with the detector's boxes for every frame (frame 1 = first image).
     #[arg(long, conflicts_with = "sim_from_gt")]
     pub dets: Option<PathBuf>,
@@ -108,6 +108,12 @@ pub struct Args {
     /// Frames a track survives without a matched detection.
     #[arg(long, default_value_t = 10)]
     pub keep_alive: u32,
+    /// Set a look-back parameter (repeatable), e.g. `--set plus.points=50`; see --list-params.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print every look-back parameter with its default and exit.
+    #[arg(long)]
+    pub list_params: bool,
     /// Fixed NCD TP threshold (default: calibrated as in the papers, same TP count as IoU at skip 0).
     #[arg(long)]
     pub ncd_threshold: Option<f64>,
@@ -120,6 +126,19 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The look-back parameters: the defaults, `keep_alive`, then every `--set key=value` in order.
+pub fn lookback_params(keep_alive: u32, sets: &[String]) -> anyhow::Result<LookbackParams> {
+    let mut p = LookbackParams {
+        keep_alive,
+        ..LookbackParams::default()
+    };
+    for s in sets {
+        let (k, v) = kestrel::trackers::params::split_assignment(s)?;
+        p.set(k, v)?;
+    }
+    Ok(p)
 }
 
 /// Reads an OTB ground truth for `n` frames: 1-based boxes shifted to 0-based; rows past the last frame
@@ -164,15 +183,18 @@ fn gt_per_frame_mot(rows: &[MotRow], n: usize) -> Vec<Vec<BBox>> {
 
 /// Runs `kestrel lookback`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut frames = list_images(&args.frames)?;
+    if args.list_params {
+        print!("{}", LookbackParams::default().describe());
+        return Ok(());
+    }
+    let params = lookback_params(args.keep_alive, &args.set)?;
+    let dir = args.frames.clone().context("--frames DIR is required")?;
+    let mut frames = list_images(&dir)?;
     if let Some(m) = args.max_frames {
         frames.truncate(m);
     }
     if frames.is_empty() {
-        anyhow::bail!(
-            "{}: no frames (.jpg/.png/.bmp) found",
-            args.frames.display()
-        );
+        anyhow::bail!("{}: no frames (.jpg/.png/.bmp) found", dir.display());
     }
     let n = frames.len();
     let modes = Mode::parse_list(&args.modes)?;
@@ -220,10 +242,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let frames = sim_frames.clone().unwrap_or_default();
         Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))
-    };
-    let params = LookbackParams {
-        keep_alive: args.keep_alive,
-        ..LookbackParams::default()
     };
     let cfg = SweepConfig {
         modes,

@@ -46,6 +46,7 @@
 mod baselines;
 mod clock;
 mod detectors;
+mod params;
 mod pipeline;
 mod plus;
 mod sweep;
@@ -53,6 +54,7 @@ mod tracker;
 
 pub use clock::{Clock, DetectorSim, VirtualSchedule};
 pub use detectors::{DetectorSource, FileDetector, SimulatedDetector, SimulatedParams};
+pub use params::{LOOKBACK_KEYS, LookbackParams};
 pub use pipeline::{
     FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
     run, run_real, run_virtual, track_rows,
@@ -62,7 +64,7 @@ pub use sweep::{
     NcdThreshold, RunSummary, SweepConfig, SweepGroundTruth, SweepResult, summaries_to_json, sweep,
     sweep_prepared,
 };
-pub use tracker::{Engine, LookbackParams, Phase, speed_adaptive_roi};
+pub use tracker::{Engine, Phase, speed_adaptive_roi};
 
 use crate::error::{Error, Result};
 use std::fmt;

@@ -10,7 +10,8 @@
 use super::Mode;
 use super::clock::{Clock, DetectorSim, VirtualSchedule};
 use super::detectors::DetectorSource;
-use super::tracker::{Engine, LookbackParams};
+use super::params::LookbackParams;
+use super::tracker::Engine;
 use crate::error::{Error, Result};
 use crate::flow::{GrayImage, Pyramid, rgb_to_gray};
 use crate::io::frames::load_rgb;

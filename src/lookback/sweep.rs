@@ -13,8 +13,8 @@
 use super::Mode;
 use super::clock::Clock;
 use super::detectors::DetectorSource;
+use super::params::LookbackParams;
 use super::pipeline::{PreparedFrames, RunConfig, RunOutput, run_real, run_virtual};
-use super::tracker::LookbackParams;
 use crate::error::{Error, Result};
 use crate::eval::otb::{best_iou_box, evaluate_otb, ncd};
 use crate::eval::{Benchmark, SequenceInput, evaluate_mot_sequence};

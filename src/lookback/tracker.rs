@@ -24,76 +24,17 @@
 
 use super::Mode;
 use super::baselines;
+use super::params::LookbackParams;
 use super::pipeline::PyramidHistory;
-use super::plus::{self, PlusParams};
+use super::plus;
 use crate::assignment::{Assignment, LapSolver};
 use crate::flow::{
-    CornerParams, CornerWorkspace, GrayImage, LkParams, LkResult, LkWorkspace, Point2, Pyramid,
+    CornerParams, CornerWorkspace, GrayImage, LkResult, LkWorkspace, Point2, Pyramid,
     good_features_to_track, track_points,
 };
 use crate::geometry::{BBox, Matrix, PixelConvention, iou_matrix_into};
 use crate::types::{Detection, Track, TrackState};
 use std::collections::VecDeque;
-
-/// Parameters shared by every mode (one definition each, with the papers' values as defaults).
-#[derive(Debug, Clone, PartialEq)]
-pub struct LookbackParams {
-    /// Frames a track survives without a matched detection (10 in both papers).
-    pub keep_alive: u32,
-    /// ROI growth of a stale box in L mode (1.2 in both papers).
-    pub roi_growth: f64,
-    /// Shi-Tomasi points picked in L mode (15 in YOLBO).
-    pub lock_points: usize,
-    /// Minimum IoU to associate a detection with a track (tracklet association).
-    pub iou_threshold: f64,
-    /// Speed-adaptive search region (antelope paper 3.4.2): ROI margin `r = v / framerate` per elapsed
-    /// frame, never below the `roi_growth` margin.
-    pub speed_adaptive: bool,
-    /// Frames of per-track motion log kept (bounds how stale an answer can be marched exactly).
-    pub history: usize,
-    /// Lucas-Kanade parameters for every flow call.
-    pub lk: LkParams,
-    /// Corner detector parameters (`max_corners` is set per call).
-    pub corners: CornerParams,
-    /// Glimpse-like ROI margin in pixels (YOLBO VI.E: 10).
-    pub roi_margin_px: f64,
-    /// Points per object for `roi-every-frame`.
-    pub roi_points: usize,
-    /// Corners over the whole frame for `full-frame-flow`.
-    pub full_frame_points: usize,
-    /// Settings of `lookback-plus`.
-    pub plus: PlusParams,
-}
-
-impl Default for LookbackParams {
-    fn default() -> Self {
-        let corners = CornerParams {
-            max_corners: 15,
-            quality_level: 0.01,
-            min_distance: 3.0,
-            ..CornerParams::default()
-        };
-        LookbackParams {
-            keep_alive: 10,
-            roi_growth: 1.2,
-            lock_points: 15,
-            iou_threshold: 0.3,
-            speed_adaptive: true,
-            history: 64,
-            // A 31 px window (OpenCV's default is 21): BlurCar2's shaking, blurred frames lose the
-            // single centroid point with 21 px (IoU TP at skip 4: 84.0 % with 21, 92.5 % with 31 or 41).
-            lk: LkParams {
-                win_size: 31,
-                ..LkParams::default()
-            },
-            corners,
-            roi_margin_px: 10.0,
-            roi_points: 50,
-            full_frame_points: 400,
-            plus: PlusParams::default(),
-        }
-    }
-}
 
 /// Track mode of the published tracker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -299,6 +240,9 @@ pub struct Engine {
     arrived: VecDeque<(usize, Vec<Detection>)>,
     /// Last frame seen by `begin_frame` (the newest frame read).
     newest: Option<usize>,
+    /// Frame at which the latest detector answer was applied, and the frames since the one before it.
+    last_answer: Option<usize>,
+    answer_interval: usize,
 }
 
 impl Engine {
@@ -316,6 +260,8 @@ impl Engine {
             sent: VecDeque::new(),
             arrived: VecDeque::new(),
             newest: None,
+            last_answer: None,
+            answer_interval: 0,
         }
     }
 
@@ -405,6 +351,10 @@ impl Engine {
     fn associate_and_update(&mut self, j: usize, dets: &[Detection], hist: &dyn PyramidHistory) {
         let now = self.now;
         let t_now = now.unwrap_or(j);
+        if let Some(prev) = self.last_answer.filter(|&a| a < t_now) {
+            self.answer_interval = t_now - prev;
+        }
+        self.last_answer = Some(t_now);
         self.s.det_boxes.clear();
         self.s.det_boxes.extend(dets.iter().map(|d| d.bbox));
         self.s.trk_boxes.clear();
@@ -651,7 +601,10 @@ impl Engine {
     }
 
     fn finish_frame(&mut self, k: usize) {
-        let keep = self.p.keep_alive as usize;
+        let mut keep = self.p.keep_alive as usize;
+        if self.mode == Mode::LookbackPlus {
+            keep = keep.max(self.p.plus.keep_alive_answers as usize * self.answer_interval);
+        }
         let history = self.p.history.max(2);
         self.tracks.retain_mut(|t| {
             if k.saturating_sub(t.last_match) > keep {
