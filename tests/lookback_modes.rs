@@ -210,6 +210,34 @@ fn miss_keeps_track_alive_for_keep_alive_frames_then_ends_it() {
 }
 
 #[test]
+fn lookback_plus_keeps_a_track_through_one_missed_answer_at_high_skip() {
+    // Skip 5: answers every 6 frames, so the published keep-alive of 10 frames is less than two answers.
+    // The answer for frame 18 (applied at 24) misses the object; the one for frame 24 (at 30) has it.
+    let fr = frames(40, false, false);
+    let dets = |j: usize| {
+        if j == 18 { vec![] } else { vec![det(gt(j))] }
+    };
+    let (lb, _) = replay(Mode::Lookback, 5, &fr, &dets);
+    let first = lb[10][0].id;
+    // Published: last match at 18, ended after frame 28; frame 24's answer starts a new track.
+    assert_eq!(lb[28].len(), 1);
+    assert!(lb[29].is_empty(), "lookback frame 29: ended by keep-alive");
+    assert_eq!(lb[30].len(), 1);
+    assert_ne!(lb[30][0].id, first, "lookback: a new id after the gap");
+
+    // lookback-plus survives two answers (12 frames here): the same track takes frame 24's answer.
+    let (plus, _) = replay(Mode::LookbackPlus, 5, &fr, &dets);
+    let id = plus[10][0].id;
+    for k in 24..40 {
+        assert_eq!(plus[k].len(), 1, "lookback-plus frame {k}");
+        assert_eq!(plus[k][0].id, id, "lookback-plus frame {k}: same id");
+    }
+    assert_eq!(plus[29][0].time_since_update, 11);
+    assert_eq!(plus[30][0].time_since_update, 0);
+    assert_close(&plus[30][0].bbox, &gt(30), 0.25, "lookback-plus frame 30");
+}
+
+#[test]
 fn iou_association_keeps_ids_and_starts_new_ones() {
     let fr = frames(30, true, false);
     // The second object is only detected from frame 9 on.

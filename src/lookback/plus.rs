@@ -17,6 +17,16 @@
 //!   a shaking camera).
 //! - **Size smoothing** ([`PlusParams::size_smoothing`]): the box size blends the track's previous size
 //!   with the detector's, damping single blurred, oversized detections.
+//! - **Exclusive points** ([`PlusParams::exclusive_points`]): points are picked, and selected against a
+//!   fresh box, only where no other box of the same answer (or no other track) lies, so that a crossing
+//!   object's points do not carry the box they overlap.
+//! - **Error filter** ([`PlusParams::error_filter`]): each frame's displacement is the median over the
+//!   points whose Lucas-Kanade residual is at most the frame's median residual (MedianFlow's filter, with
+//!   the window's mean intensity difference standing in for NCC): points being covered by an occluder
+//!   match badly and drop out of the estimate.
+//! - **Keep-alive in answers** ([`PlusParams::keep_alive_answers`]): a track survives that many detector
+//!   answers without a match, and never fewer than the keep-alive frames; at high skips a single missed
+//!   answer no longer ends a track (keep-alive frames alone are one answer at skip 9).
 //! - A forward-backward check ([`PlusParams::fb_threshold`]) is available but off: it dropped correct
 //!   points on blurred frames and lowered accuracy.
 //!
@@ -51,6 +61,12 @@ pub struct PlusParams {
     /// Weight of the track's previous box size when a fresh box is applied (0: the detector's size as
     /// is); damps single blurred, oversized detections.
     pub size_smoothing: f64,
+    /// Pick and select points only outside the other boxes of the answer (and the other tracks' boxes).
+    pub exclusive_points: bool,
+    /// Estimate each frame's displacement from the points whose LK residual is at most the median one.
+    pub error_filter: bool,
+    /// Detector answers a track survives without a match (0: keep-alive frames only).
+    pub keep_alive_answers: u32,
 }
 
 impl Default for PlusParams {
@@ -65,6 +81,9 @@ impl Default for PlusParams {
             refill_fraction: 0.0,
             birth_catch_up: true,
             size_smoothing: 0.5,
+            exclusive_points: true,
+            error_filter: true,
+            keep_alive_answers: 2,
         }
     }
 }
@@ -116,6 +135,19 @@ pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
         track_points(prev, next, &s.pts, &lk, &mut s.lk, &mut s.res);
         s.dx.clear();
         s.dy.clear();
+        let err_cut = if pp.error_filter {
+            // The residuals go through `dx` once to find their median (it is refilled below).
+            s.dx.extend(s.res.iter().filter(|r| r.found).map(|r| r.err as f64));
+            let cut = if s.dx.len() >= 4 {
+                median(&mut s.dx)
+            } else {
+                f64::INFINITY
+            };
+            s.dx.clear();
+            cut
+        } else {
+            f64::INFINITY
+        };
         let mut r = s.res.iter();
         for (p, ok) in tr.points.iter_mut().zip(tr.ok.iter_mut()) {
             if !*ok {
@@ -123,8 +155,10 @@ pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
             }
             let res = r.next().expect("one result per point");
             if res.found {
-                s.dx.push((res.point.x - p.x) as f64);
-                s.dy.push((res.point.y - p.y) as f64);
+                if res.err as f64 <= err_cut {
+                    s.dx.push((res.point.x - p.x) as f64);
+                    s.dy.push((res.point.y - p.y) as f64);
+                }
                 *p = res.point;
             } else {
                 *ok = false;
@@ -163,7 +197,17 @@ fn refill(e: &mut Engine, tr: &mut LbTrack, pyr: &Pyramid) {
         ..e.p.corners.clone()
     };
     roi_corners(pyr.base(), &params, &roi, &mut e.s);
-    tr.points.extend_from_slice(&e.s.corners);
+    if e.p.plus.exclusive_points {
+        // `tr` is out of the list while it is updated (a placeholder with id 0 stands in for it).
+        let others = &e.tracks;
+        tr.points.extend(e.s.corners.iter().copied().filter(|p| {
+            !others
+                .iter()
+                .any(|o| o.id != 0 && o.id != tr.id && o.bbox.contains(p.x as f64, p.y as f64))
+        }));
+    } else {
+        tr.points.extend_from_slice(&e.s.corners);
+    }
     tr.ok.resize(tr.points.len(), true);
 }
 
@@ -182,6 +226,7 @@ pub(crate) fn matched(
     let c_j = tr.cum_at(j, now);
     let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
     let relock = pp.relock_every_answer || tr.phase != Phase::Tracking;
+    let fresh = det;
     let prev_size = (tr.bbox.width(), tr.bbox.height());
     let a = pp.size_smoothing;
     let det = if a > 0.0 && tr.phase == Phase::Tracking {
@@ -204,9 +249,19 @@ pub(crate) fn matched(
     e.s.dx.clear();
     e.s.dy.clear();
     e.s.pts.clear();
+    // The other boxes of this answer (`det_boxes` holds them all while the answer is applied).
+    let exclusive = |x: f64, y: f64| {
+        !pp.exclusive_points
+            || !e
+                .s
+                .det_boxes
+                .iter()
+                .any(|o| *o != fresh && o.contains(x, y))
+    };
     if let Some(snap) = tr.snaps.iter().find(|s| s.frame == j) {
         for ((p0, p), ok) in snap.points.iter().zip(&tr.points).zip(&tr.ok) {
-            if *ok && det.contains(p0.x as f64, p0.y as f64) {
+            let (x0, y0) = (p0.x as f64, p0.y as f64);
+            if *ok && det.contains(x0, y0) && exclusive(x0, y0) {
                 e.s.dx.push((p.x - p0.x) as f64);
                 e.s.dy.push((p.y - p0.y) as f64);
                 e.s.pts.push(*p);
@@ -252,7 +307,9 @@ pub(crate) fn matched(
 
 /// Carries `det` (a box of frame `j`) to frame `t` through the cached pyramids with points picked inside
 /// it in frame `j`; on success the track holds those points (positions at `t`) and is in T. `None` when
-/// the cache no longer holds the frames or no point survives.
+/// the cache no longer holds the frames or too few points survive. Points are not made exclusive here:
+/// dropping the points under the answer's other boxes lost the front object of a crossing pair and
+/// lowered the demo's IoU TP at skip 4 from 86.5 % to 82.5 %.
 pub(crate) fn catch_up(
     e: &mut Engine,
     tr: &mut LbTrack,
