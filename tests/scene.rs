@@ -251,6 +251,8 @@ fn boxes_are_clipped_to_the_image_and_fully_hidden_objects_are_flagged() {
     let gt = scene.gt(0);
     assert_eq!(gt.iter().map(|g| g.id).collect::<Vec<_>>(), vec![1, 2, 3]);
     assert_eq!(gt[0].bbox, BBox::new(0.0, 10.0, 20.0, 50.0));
+    // 20 of its 50 columns are inside the image: the border cuts visibility as occlusion does.
+    assert_eq!(gt[0].visibility, 0.4);
     assert_eq!(gt[1].visibility, 0.0);
     let rows = scene.gt_rows();
     let hidden = rows.iter().find(|r| r.frame == 1 && r.id == 2).unwrap();

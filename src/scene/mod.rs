@@ -10,7 +10,9 @@
 //! [`render_scene`] number them from 1 as MOTChallenge does (`img1/000001.jpg` and gt frame 1 are `frame(0)`).
 //!
 //! Ground-truth boxes are the objects' extents in the image, clipped to the image; `visibility` is the
-//! fraction of that clipped box not covered by nearer objects (computed exactly on the rectangles).
+//! fraction of the object's whole box that is seen: inside the image and not covered by nearer objects
+//! (computed exactly on the rectangles), so that an object cut by the image border counts as partly
+//! visible, as MOTChallenge's visibility ratio does.
 //!
 //! ```
 //! use kestrel::scene::{Scene, SceneConfig};
@@ -267,7 +269,8 @@ pub struct GtBox {
     pub id: u64,
     /// Extent in the image, clipped to the image.
     pub bbox: BBox,
-    /// Fraction of `bbox` not hidden by nearer objects, in `[0, 1]`.
+    /// Fraction of the object's whole (unclipped) box that is seen: inside the image and not hidden by
+    /// nearer objects, in `[0, 1]`.
     pub visibility: f64,
 }
 
@@ -473,25 +476,28 @@ impl Scene {
     /// high, in id order, with its visibility.
     pub fn gt(&self, k: u32) -> Vec<GtBox> {
         // Clipped boxes in drawing order (far to near).
-        let drawn: Vec<(usize, BBox)> = self
+        let drawn: Vec<(usize, BBox, f64)> = self
             .order
             .iter()
-            .filter_map(|&i| Some((i, self.clip(&self.image_box(i, k)?)?)))
+            .filter_map(|&i| {
+                let whole = self.image_box(i, k)?;
+                Some((i, self.clip(&whole)?, whole.width() * whole.height()))
+            })
             .collect();
         let mut out: Vec<GtBox> = drawn
             .iter()
             .enumerate()
-            .map(|(pos, (i, b))| {
+            .map(|(pos, (i, b, whole_area))| {
                 let front: Vec<BBox> = drawn[pos + 1..]
                     .iter()
-                    .filter_map(|(_, f)| intersect(b, f))
+                    .filter_map(|(_, f, _)| intersect(b, f))
                     .collect();
                 let hidden = union_area(&front);
-                let area = b.width() * b.height();
+                let seen = b.width() * b.height() - hidden;
                 GtBox {
                     id: self.objects[*i].id,
                     bbox: *b,
-                    visibility: ((area - hidden) / area).clamp(0.0, 1.0),
+                    visibility: (seen / whole_area).clamp(0.0, 1.0),
                 }
             })
             .collect();

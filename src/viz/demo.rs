@@ -12,8 +12,9 @@
 //!    (`(s + 1) / D` frames per second, the papers' set-up), and its answer for frame `j` is usable from
 //!    frame `j + s + 1`. `every-frame` waits for the detector on every frame, so it does not depend on the
 //!    skip and runs once.
-//! 4. Each run is scored: latency and FPS from the pipeline; IoU TP and NCD TP over every visible
-//!    ground-truth box (the best-overlapping output box per box, as the papers do per OTB frame; the NCD
+//! 4. Each run is scored: latency and FPS from the pipeline; IoU TP and NCD TP over every ground-truth
+//!    box at least `min_visibility` visible, the boxes a detector can see (the best-overlapping output box
+//!    per box, as the papers do per OTB frame, where frames with the target out of view carry no box; the NCD
 //!    threshold calibrated so that the reference run, every-frame, has as many NCD as IoU TPs); HOTA,
 //!    IDF1 and MOTA with the TrackEval-exact evaluator (MOT17 rules).
 //! 5. The table, `results.json`, plots (PNG and SVG), an annotated side-by-side video and a
@@ -316,9 +317,13 @@ fn p99(v: &[f64]) -> f64 {
     s[((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1]
 }
 
-/// Per ground-truth box (visible at all), the best output box of its frame: the papers' per-frame OTB
-/// reduction applied to every object. Returns the flattened ground truth and predictions.
-pub fn per_box_predictions(gt: &[Vec<GtBox>], out: &RunOutput) -> (Vec<BBox>, Vec<Option<BBox>>) {
+/// Per ground-truth box at least `min_visibility` visible, the best output box of its frame: the papers'
+/// per-frame OTB reduction applied to every object. Returns the flattened ground truth and predictions.
+pub fn per_box_predictions(
+    gt: &[Vec<GtBox>],
+    out: &RunOutput,
+    min_visibility: f64,
+) -> (Vec<BBox>, Vec<Option<BBox>>) {
     let mut by_frame: Vec<Vec<BBox>> = vec![Vec::new(); gt.len()];
     for f in &out.frames {
         if f.frame < gt.len() {
@@ -327,7 +332,10 @@ pub fn per_box_predictions(gt: &[Vec<GtBox>], out: &RunOutput) -> (Vec<BBox>, Ve
     }
     let (mut g, mut p) = (Vec::new(), Vec::new());
     for (k, boxes) in gt.iter().enumerate() {
-        for b in boxes.iter().filter(|b| b.visibility > 0.0) {
+        for b in boxes
+            .iter()
+            .filter(|b| b.visibility > 0.0 && b.visibility >= min_visibility)
+        {
             g.push(b.bbox);
             p.push(best_iou_box(&b.bbox, &by_frame[k]));
         }
@@ -443,7 +451,7 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
         pairs[ref_index].1
     );
     let ncd_threshold = {
-        let (g, p) = per_box_predictions(&gt, &outs[ref_index].0);
+        let (g, p) = per_box_predictions(&gt, &outs[ref_index].0, cfg.min_visibility);
         let m = evaluate_otb(&g, &p, 0.0);
         calibrate_ncd(&g, &p, (m.iou_tp * m.frames as f64).round() as usize)
     };
@@ -452,7 +460,7 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
         .par_iter()
         .zip(outs.par_iter())
         .map(|(&(mode, skip), (out, compute))| {
-            let (g, p) = per_box_predictions(&gt, out);
+            let (g, p) = per_box_predictions(&gt, out, cfg.min_visibility);
             let otb = evaluate_otb(&g, &p, ncd_threshold);
             let rows = rows_of(out);
             let mot = evaluate_mot_sequence(
