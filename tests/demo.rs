@@ -143,3 +143,62 @@ fn bad_flags_are_errors_with_a_non_zero_exit() {
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("detector time"));
 }
+
+/// The full-size scene (the README's demo) under the virtual clock, which makes every figure the same on
+/// every run: the papers' shape, as docs/demo.md reports it.
+#[test]
+fn full_scene_shows_the_papers_shape() {
+    let out = common::temp_dir("demo-full-shape");
+    let run = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["demo", "--quiet", "--no-video", "--out"])
+        .arg(&out)
+        .args([
+            "--modes",
+            "lookback,lookback-plus,motion-off,every-frame",
+            "--skips",
+            "0,1,2,4,9",
+        ])
+        .output()
+        .expect("running kestrel");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    let get = |mode: &str, skip: u64, key: &str| {
+        runs.iter()
+            .find(|r| r["mode"] == mode && r["skip"] == skip)
+            .unwrap_or_else(|| panic!("no run {mode} {skip}"))[key]
+            .as_f64()
+            .unwrap()
+    };
+    // Look-back answers every frame without waiting for the detector; every-frame waits D = 30 ms.
+    assert!((get("every-frame", 0, "wait_ms_mean") - 30.0).abs() < 1e-6);
+    for s in [0, 1, 2, 4, 9] {
+        for m in ["lookback", "lookback-plus"] {
+            assert_eq!(get(m, s, "wait_ms_mean"), 0.0, "{m} skip {s}");
+        }
+    }
+    // Motion-off falls below look-back once its boxes are stale; lookback-plus is above both from skip 1.
+    for s in [2, 4, 9] {
+        let off = get("motion-off", s, "iou_tp");
+        assert!(off < get("lookback", s, "iou_tp"), "skip {s}");
+    }
+    for s in [1, 2, 4, 9] {
+        let plus = get("lookback-plus", s, "iou_tp");
+        assert!(plus > get("motion-off", s, "iou_tp"), "skip {s}");
+        assert!(plus >= get("lookback", s, "iou_tp"), "skip {s}");
+    }
+    // Accuracy falls gradually: lookback-plus loses under 4 points of IoU TP per skip over 0..9, while
+    // motion-off loses over 8.
+    let per_skip = |m: &str| (get(m, 0, "iou_tp") - get(m, 9, "iou_tp")) / 9.0;
+    assert!(
+        per_skip("lookback-plus") < 0.04,
+        "{}",
+        per_skip("lookback-plus")
+    );
+    assert!(per_skip("motion-off") > 0.08, "{}", per_skip("motion-off"));
+}
