@@ -1,6 +1,6 @@
 //! `kestrel detect`, `kestrel embed` and `kestrel bench detect`: flags to [`kestrel::detect`] options.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
@@ -11,16 +11,18 @@ use kestrel::detect::source::FrameSource;
 use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector, StageTimes};
 use kestrel::io::atomic::write_atomic;
 
-/// Model flags shared by the commands that run a detector.
+/// Model flags shared by the commands that run a detector (`detect`, `bench detect`, `lookback`). `--model`
+/// and `--arch` are checked by [`ModelArgs::load`], so that commands with other detector sources (a
+/// detection file) can take the same flags.
 #[derive(Debug, clap::Args)]
 pub struct ModelArgs {
-    /// ONNX detector file (e.g. yolox_nano.onnx).
+    /// ONNX detector file (e.g. yolox_nano.onnx); `detect` and `bench detect` need it.
     #[arg(long, value_name = "FILE")]
-    model: PathBuf,
+    pub model: Option<PathBuf>,
     /// Detector family, which fixes preprocessing and output decoding: yolox, yolov5 (also v7), yolov8 (also
-    /// v11), fastestdet.
+    /// v11), fastestdet. Needed with --model.
     #[arg(long, value_parser = parse_arch)]
-    arch: Arch,
+    arch: Option<Arch>,
     /// ONNX runtime: tract (pure Rust, built in) or ort (onnxruntime; needs the `ort` cargo feature and
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
@@ -105,16 +107,30 @@ impl ModelArgs {
         })
     }
 
-    fn load(&self) -> anyhow::Result<OnnxDetector> {
+    /// The model file and family; an error naming the missing flag when either is not given.
+    pub fn model_and_arch(&self) -> anyhow::Result<(&Path, Arch)> {
+        let model = self
+            .model
+            .as_deref()
+            .context("a detector is needed: give --model FILE.onnx")?;
+        let arch = self
+            .arch
+            .context("--model needs --arch: yolox, yolov5, yolov8 or fastestdet")?;
+        Ok((model, arch))
+    }
+
+    /// Loads the detector (and says on stderr what was loaded and how long it took).
+    pub fn load(&self) -> anyhow::Result<OnnxDetector> {
+        let (model, arch) = self.model_and_arch()?;
         let opts = self.options()?;
         let t = Instant::now();
-        let det = OnnxDetector::new(&self.model, self.arch, &opts)
-            .with_context(|| format!("loading {}", self.model.display()))?;
+        let det = OnnxDetector::new(model, arch, &opts)
+            .with_context(|| format!("loading {}", model.display()))?;
         let (w, h) = det.input_size();
         eprintln!(
             "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
-            self.model.display(),
-            self.arch.name(),
+            model.display(),
+            arch.name(),
             det.backend_name(),
             t.elapsed().as_secs_f64()
         );
@@ -333,10 +349,11 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     let s = stages.skip(args.warmup);
     let n = s.infer.len();
+    let (model, arch) = args.model.model_and_arch()?;
     eprintln!(
         "{} ({}, {}, {} thread(s)): {n} frames after {} warm-up",
-        args.model.model.display(),
-        args.model.arch.name(),
+        model.display(),
+        arch.name(),
         det.backend_name(),
         args.model.threads,
         args.warmup
@@ -362,8 +379,8 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
                 "postprocess_ms": quantile(&s.post, 0.95),
             },
             "backend": det.backend_name(),
-            "arch": args.model.arch.name(),
-            "model": args.model.model.display().to_string(),
+            "arch": arch.name(),
+            "model": model.display().to_string(),
             "threads": args.model.threads,
             "input_size": [det.input_size().0, det.input_size().1],
         });

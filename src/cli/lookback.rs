@@ -7,9 +7,9 @@ use kestrel::geometry::BBox;
 use kestrel::io::frames::list_images;
 use kestrel::io::mot::{MotRow, read_rows};
 use kestrel::lookback::{
-    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, SimulatedDetector,
-    SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips, summaries_to_json,
-    sweep,
+    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, OnnxSource,
+    SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips,
+    summaries_to_json, sweep,
 };
 use std::path::{Path, PathBuf};
 
@@ -66,6 +66,12 @@ pub struct Args {
     /// MOTChallenge detection file with the detector's boxes for every frame (frame 1 = first image).
     #[arg(long, conflicts_with = "sim_from_gt")]
     pub dets: Option<PathBuf>,
+    /// An ONNX detector run on the frames (with --arch, and the other detector flags of `kestrel detect`).
+    /// Virtual clock: it runs once on every frame before the sweep and the clock decides when each answer
+    /// is seen (D from --det-ms, or (skip + 1) / fps); real clock: it runs in the detector thread, and
+    /// latencies include its real inference time.
+    #[command(flatten)]
+    pub model: super::detect::ModelArgs,
     /// Simulated detector time in ms. Real clock: every inference is padded to this. Virtual clock: the
     /// detector time D (default: (skip + 1) / fps, so that skip s means "answer usable s + 1 frames later").
     #[arg(long)]
@@ -227,18 +233,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.sim_seed,
         ..args.sim.params()
     };
+    let sources = [
+        args.dets.is_some(),
+        args.model.model.is_some(),
+        args.sim_from_gt,
+    ];
+    match sources.iter().filter(|s| **s).count() {
+        1 => {}
+        0 => anyhow::bail!(
+            "give a detector: --dets FILE (detections of every frame), --model FILE.onnx --arch NAME, \
+             or --sim-from-gt with --gt"
+        ),
+        _ => anyhow::bail!("give only one of --dets, --model and --sim-from-gt"),
+    }
     let file_dets = match &dets_path {
         Some(p) => Some(FileDetector::from_file(p)?),
         None => None,
     };
-    if file_dets.is_none() && !args.sim_from_gt {
-        anyhow::bail!(
-            "give a detector: --dets FILE (detections of every frame) or --sim-from-gt with --gt"
-        );
-    }
+    let model_check = args
+        .model
+        .model
+        .is_some()
+        .then(|| args.model.load())
+        .transpose()?;
+    let model_slot = std::sync::Mutex::new(model_check);
     let make = || -> kestrel::Result<Box<dyn DetectorSource>> {
         if let Some(fd) = &file_dets {
             return Ok(Box::new(fd.clone()));
+        }
+        if args.model.model.is_some() {
+            // The first run takes the detector loaded above; later runs (real clock: one per mode and
+            // skip) load their own, so that no run inherits another's state.
+            let loaded = model_slot.lock().unwrap_or_else(|e| e.into_inner()).take();
+            let det = match loaded {
+                Some(d) => d,
+                None => args
+                    .model
+                    .load()
+                    .map_err(|e| kestrel::Error::Other(format!("{e:#}")))?,
+            };
+            return Ok(Box::new(OnnxSource(det)));
         }
         let frames = sim_frames.clone().unwrap_or_default();
         Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))

@@ -21,6 +21,20 @@ pub trait DetectorSource: Send {
     }
 }
 
+/// An ONNX detector run on the frame itself, as a pipeline detector: what `kestrel lookback --model` and
+/// `kestrel track --tracker lookback` hand to the detector thread. (A wrapper rather than a second `detect`
+/// on [`crate::detect::OnnxDetector`], whose own [`crate::detect::Detector::detect`] would then be
+/// ambiguous.)
+pub struct OnnxSource(pub crate::detect::OnnxDetector);
+
+impl DetectorSource for OnnxSource {
+    fn detect(&mut self, _frame_index: usize, image: &image::RgbImage) -> Result<Vec<Detection>> {
+        let mut out = Vec::new();
+        self.0.detect_into(image, &mut out)?;
+        Ok(out)
+    }
+}
+
 /// Detections read from a MOTChallenge detection file covering every frame; the clock decides when the
 /// pipeline may see them. Frame `k` of the folder is file frame `k + first_frame` (1 by default).
 #[derive(Debug, Clone)]

@@ -53,7 +53,7 @@ mod sweep;
 mod tracker;
 
 pub use clock::{Clock, DetectorSim, VirtualSchedule};
-pub use detectors::{DetectorSource, FileDetector, SimulatedDetector, SimulatedParams};
+pub use detectors::{DetectorSource, FileDetector, OnnxSource, SimulatedDetector, SimulatedParams};
 pub use params::{LOOKBACK_KEYS, LookbackParams};
 pub use pipeline::{
     FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig, RunOutput,
