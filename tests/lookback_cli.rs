@@ -1,0 +1,222 @@
+//! `kestrel lookback` through the built binary: the sweep's JSON and plot, parameters by name, the ONNX
+//! detector as a source, and errors for bad flags.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn kestrel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(args)
+        .output()
+        .expect("running kestrel")
+}
+
+fn text(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn runs(json: &Path) -> Vec<serde_json::Value> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    v["runs"].as_array().unwrap().clone()
+}
+
+fn field(runs: &[serde_json::Value], mode: &str, skip: u64, key: &str) -> f64 {
+    runs.iter()
+        .find(|r| r["mode"] == mode && r["skip"] == skip)
+        .unwrap_or_else(|| panic!("no run {mode} skip {skip}"))[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{mode} skip {skip}: {key} is not a number"))
+}
+
+#[test]
+fn blurcar2_sweep_writes_json_and_plot_with_the_library_figures() {
+    let (Some(seq), Some(dets)) = (
+        common::data("OTB/BlurCar2"),
+        common::data("reference/yolox_blurcar2/dets.txt"),
+    ) else {
+        return;
+    };
+    let out = common::temp_dir("lookback-cli-blurcar2");
+    let (json, png) = (out.join("sweep.json"), out.join("sweep.png"));
+    let run = kestrel(&[
+        "lookback",
+        "--quiet",
+        "--frames",
+        text(&seq.join("img")),
+        "--dets",
+        text(&dets),
+        "--gt",
+        text(&seq.join("groundtruth_rect.txt")),
+        "--modes",
+        "lookback,motion-off",
+        "--skips",
+        "0,4",
+        "--json",
+        text(&json),
+        "--plot",
+        text(&png),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // The table has one row per mode and skip; the JSON the fields.
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.starts_with("lookback ") || l.starts_with("motion-off "))
+            .count(),
+        4
+    );
+    let r = runs(&json);
+    assert_eq!(r.len(), 4);
+    for row in &r {
+        for key in [
+            "mode",
+            "skip",
+            "clock",
+            "latency_ms_mean",
+            "latency_ms_p99",
+            "latency_ms_max",
+            "iou_tp",
+            "ncd_tp",
+            "fps",
+            "hota",
+            "idf1",
+        ] {
+            assert!(row.get(key).is_some(), "missing {key}");
+        }
+        assert_eq!(row["clock"], "virtual");
+        assert!(
+            row["hota"].is_null(),
+            "single-target ground truth has no HOTA"
+        );
+    }
+    // The figures of the library sweep (tests/lookback_blurcar2.rs): 99.0 % and 92.5 % (198 and 185 of
+    // 200 frames).
+    assert_eq!(field(&r, "lookback", 0, "iou_tp"), 0.99);
+    assert_eq!(field(&r, "lookback", 4, "iou_tp"), 0.925);
+    assert!(field(&r, "motion-off", 4, "iou_tp") < 0.5);
+    let img = image::open(&png).unwrap();
+    assert!(img.width() >= 400 && img.height() >= 300);
+}
+
+#[test]
+fn parameters_by_name() {
+    let run = kestrel(&["lookback", "--list-params"]);
+    assert!(run.status.success());
+    let listed = String::from_utf8_lossy(&run.stdout);
+    for (k, _, _) in kestrel::lookback::LOOKBACK_KEYS {
+        assert!(listed.contains(k), "--list-params lacks {k}");
+    }
+
+    // A parameter changes the run: with keep-alive 0 every track ends on its first missed frame.
+    let (Some(seq), Some(dets)) = (
+        common::data("OTB/BlurCar2"),
+        common::data("reference/yolox_blurcar2/dets.txt"),
+    ) else {
+        return;
+    };
+    let out = common::temp_dir("lookback-cli-set");
+    let json = out.join("s.json");
+    let (img, gt) = (seq.join("img"), seq.join("groundtruth_rect.txt"));
+    let base = [
+        "lookback",
+        "--quiet",
+        "--frames",
+        text(&img),
+        "--dets",
+        text(&dets),
+        "--gt",
+        text(&gt),
+        "--modes",
+        "lookback",
+        "--skips",
+        "4",
+        "--json",
+        text(&json),
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--set", "keep_alive=0"]);
+    assert!(kestrel(&args).status.success());
+    let short = field(&runs(&json), "lookback", 4, "iou_tp");
+    assert!(kestrel(&base).status.success());
+    let default = field(&runs(&json), "lookback", 4, "iou_tp");
+    assert!(short < default, "keep_alive=0: {short} vs {default}");
+}
+
+#[test]
+fn bad_flags_are_errors() {
+    let frames = common::data("OTB/BlurCar2/img");
+    let dir = frames.as_deref().unwrap_or(Path::new("."));
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["--set", "plus.nope=1"],
+            "unknown look-back parameter `plus.nope`",
+        ),
+        (&["--set", "lk.win_size=4"], "must be an odd number"),
+        (&["--set", "keep_alive"], "--set expects key=value"),
+        (
+            &["--dets", "a.txt", "--model", "b.onnx", "--arch", "yolox"],
+            "give only one of --dets, --model and --sim-from-gt",
+        ),
+    ];
+    for (extra, message) in cases {
+        let mut args = vec!["lookback", "--quiet", "--frames", text(dir)];
+        args.extend_from_slice(extra);
+        let run = kestrel(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{extra:?} succeeded");
+        assert!(stderr.contains(message), "{extra:?}: {stderr}");
+    }
+    let run = kestrel(&["lookback", "--quiet", "--frames", text(dir)]);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("give a detector"));
+}
+
+#[test]
+fn onnx_detector_as_the_source() {
+    let (Some(seq), Some(model)) = (
+        common::data("OTB/BlurCar2"),
+        common::data("models/yolox_nano.onnx"),
+    ) else {
+        return;
+    };
+    let out = common::temp_dir("lookback-cli-model");
+    let json = out.join("m.json");
+    let run = kestrel(&[
+        "lookback",
+        "--quiet",
+        "--frames",
+        text(&seq.join("img")),
+        "--max-frames",
+        "20",
+        "--model",
+        text(&model),
+        "--arch",
+        "yolox",
+        "--classes",
+        "car",
+        "--gt",
+        text(&seq.join("groundtruth_rect.txt")),
+        "--modes",
+        "lookback,every-frame",
+        "--skips",
+        "0",
+        "--json",
+        text(&json),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // yolox_nano finds the car in 199 of the first 200 frames (reference/yolox_blurcar2/README.md); the
+    // every-frame run sees every frame's answer, so all 20 frames here are hits.
+    assert_eq!(field(&runs(&json), "every-frame", 0, "iou_tp"), 1.0);
+    assert!(field(&runs(&json), "lookback", 0, "iou_tp") >= 0.9);
+}
