@@ -415,3 +415,80 @@ fn bad_input_fails_cleanly() {
     );
     assert!(!dir.join("x.txt").exists());
 }
+
+/// `--frames` with `--dets` and a look-back tracker replays the detection file under the virtual clock:
+/// the rows are the library's (`kestrel::lookback::track_rows`, which tests/lookback_pipeline.rs checks),
+/// and look-back parameters are set by name.
+#[test]
+fn lookback_replays_a_detection_file_like_the_library() {
+    let Some(d) = data() else { return };
+    let dir = common::temp_dir("track_e2e_replay");
+    let out = dir.join("replay.txt");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "track",
+            "--tracker",
+            "lookback-plus",
+            "--frames",
+            s(&d.frames),
+            "--dets",
+            s(&d.dets),
+            "--frame-rate",
+            "10",
+            "--skip",
+            "4",
+            "--out",
+            s(&out),
+        ];
+        args.extend_from_slice(extra);
+        kestrel(&args)
+    };
+    let o = run(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let frames = kestrel::io::frames::list_images(&d.frames).unwrap();
+    let lib = kestrel::lookback::track_rows(
+        &frames,
+        &d.dets,
+        kestrel::lookback::Mode::LookbackPlus,
+        4,
+        10.0,
+    )
+    .unwrap();
+    let cli = read_rows(&out).unwrap();
+    assert_eq!(cli.len(), lib.len());
+    for (a, b) in cli.iter().zip(&lib) {
+        assert_eq!((a.frame, a.id), (b.frame, b.id));
+        let (p, q) = (a.bbox.tlwh(), b.bbox.tlwh());
+        // The file keeps 2 decimals.
+        assert!(
+            p.iter().zip(q).all(|(x, y)| (x - y).abs() <= 0.006),
+            "{a:?} vs {b:?}"
+        );
+    }
+    // A look-back parameter by name changes the run; a wrong name is an error naming it.
+    let o = run(&[
+        "--set",
+        "plus.keep_alive_answers=0",
+        "--set",
+        "keep_alive=0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ne!(read_rows(&out).unwrap().len(), lib.len());
+    let o = run(&["--set", "plus.points_typo=3"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("plus.points_typo"));
+    // A tracker by detection with --frames and --dets is refused with the reason.
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--frames",
+        s(&d.frames),
+        "--dets",
+        s(&d.dets),
+        "--out",
+        s(&dir.join("sort.txt")),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("give --dets FILE alone"));
+}

@@ -15,6 +15,7 @@ use kestrel::io::mot::{
     DetOptions, FrameDets, MotRow, WriteOptions, read_detections, write_results_with,
 };
 use kestrel::io::seqinfo::SeqInfo;
+use kestrel::lookback::LookbackParams;
 use kestrel::trackers::params::split_assignment;
 use kestrel::trackers::{TrackerConfig, TrackerKind};
 use std::collections::HashSet;
@@ -38,11 +39,13 @@ pub struct Args {
     #[arg(long, value_enum)]
     tracker: TrackerChoice,
 
-    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track.
+    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track. With --frames and
+    /// a look-back tracker, it stands in for the detector: the run replays it under the virtual clock
+    /// (frame j's detections are seen at frame j + skip + 1), which is deterministic.
     #[arg(
         long,
         value_name = "FILE",
-        conflicts_with_all = ["mot_dir", "video", "frames"],
+        conflicts_with_all = ["mot_dir", "video"],
         requires = "out"
     )]
     dets: Option<PathBuf>,
@@ -229,6 +232,25 @@ pub struct Stats {
     pub assoc: Duration,
 }
 
+/// The look-back parameters from `--set` (the look-back trackers' names, `kestrel lookback --list-params`);
+/// the defaults for the other trackers, whose `--set` goes to [`tracker_config`].
+fn lookback_params(args: &Args) -> anyhow::Result<LookbackParams> {
+    let mut p = LookbackParams::default();
+    if args.tracker.kind().is_some() {
+        return Ok(p);
+    }
+    if args.config.is_some() {
+        bail!(
+            "--config applies to sort, bytetrack and ocsort; set look-back parameters with --set"
+        );
+    }
+    for a in &args.set {
+        let (k, v) = split_assignment(a)?;
+        p.set(k, v)?;
+    }
+    Ok(p)
+}
+
 /// Runs `kestrel track`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let filter = OutputFilter {
@@ -237,7 +259,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     if args.list_params {
         if args.tracker.kind().is_none() {
-            print!("{}", video::describe_lookback());
+            print!("{}", lookback_params(&args)?.describe());
             return Ok(());
         }
         let cfg = tracker_config(&args, None)?;
@@ -245,19 +267,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     if args.video.is_set() {
+        // Check the parameters once up front, so a typo fails before the model loads.
+        let params = lookback_params(&args)?;
         if args.tracker.kind().is_some() {
-            // Check the parameters once up front, so a typo fails before the model loads.
             tracker_config(&args, None)?;
-        } else if !args.set.is_empty() || args.config.is_some() {
-            bail!(
-                "--set/--config apply to sort, bytetrack and ocsort; the look-back tracker takes its defaults"
-            );
+            if args.dets.is_some() {
+                bail!(
+                    "--dets with --frames replays a detection file through the look-back trackers; \
+                     for {} give --dets FILE alone",
+                    args.tracker.name()
+                );
+            }
         }
         let out = args
             .out
             .clone()
             .context("--video/--frames need --out FILE (the tracks)")?;
-        return video::run(&args, &out, filter);
+        return video::run(&args, &out, filter, &params);
     }
     let Some(kind) = args.tracker.kind() else {
         bail!(

@@ -15,17 +15,17 @@
 //! loop started; drawing, encoding and writing are outside it.
 
 use super::{Args, OutputFilter, TrackerChoice, tracker_config};
-use crate::cli::detect::{parse_arch, parse_backend, parse_size};
+use crate::cli::detect::ModelArgs;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use kestrel::detect::classes::ClassNames;
 use kestrel::detect::source::FrameSource;
-use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector};
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
-use kestrel::lookback::{Clock, DetectorSource, LookbackParams, Mode, RunConfig, run_real_from};
-use kestrel::types::{Detection, Track};
+use kestrel::lookback::{
+    Clock, FileDetector, LookbackParams, Mode, OnnxSource, RunConfig, run_real_from,
+};
+use kestrel::types::Track;
 use kestrel::viz::draw::Annotator;
 use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
 use std::collections::HashSet;
@@ -41,39 +41,17 @@ const TRAIL: usize = 12;
 #[derive(Debug, clap::Args)]
 pub struct VideoArgs {
     /// Video file to track (decoded by the `ffmpeg` command; apt install ffmpeg). Needs --model, --arch.
-    #[arg(long, value_name = "FILE", conflicts_with = "frames", requires_all = ["model", "arch"])]
+    #[arg(long, value_name = "FILE", conflicts_with = "frames")]
     video: Option<PathBuf>,
     /// Folder of frames (.jpg/.jpeg/.png/.bmp, in file-name order) to track. Needs --model, --arch.
-    #[arg(long, value_name = "DIR", requires_all = ["model", "arch"])]
+    #[arg(long, value_name = "DIR")]
     frames: Option<PathBuf>,
     /// Process at most this many frames (the first ones).
     #[arg(long, value_name = "N")]
     max_frames: Option<usize>,
-    /// ONNX detector file (e.g. yolox_nano.onnx).
-    #[arg(long, value_name = "FILE")]
-    model: Option<PathBuf>,
-    /// Detector family (preprocessing and output decoding): yolox, yolov5, yolov8, fastestdet.
-    #[arg(long, value_parser = parse_arch)]
-    arch: Option<Arch>,
-    /// ONNX runtime: tract (pure Rust, built in) or ort (needs the `ort` cargo feature and ORT_DYLIB_PATH).
-    #[arg(long, default_value = "tract", value_parser = parse_backend)]
-    backend: Backend,
-    /// Network input size, `N` or `WxH`; default: the size fixed in the model.
-    #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
-    input_size: Option<(u32, u32)>,
-    /// Keep detections whose score (objectness x class) is above this.
-    #[arg(long, default_value_t = 0.3)]
-    conf: f32,
-    /// NMS IoU threshold of the detector.
-    #[arg(long, default_value_t = 0.45)]
-    nms: f64,
-    /// Classes to keep, comma-separated names (from --names) or 0-based indices, e.g. `person`; default:
-    /// all.
-    #[arg(long, value_name = "LIST")]
-    classes: Option<String>,
-    /// Class names file, one per line, in model order; default: the built-in COCO-80 list.
-    #[arg(long, value_name = "FILE")]
-    names: Option<PathBuf>,
+    /// The detector (--model FILE --arch NAME and the detector flags of `kestrel detect`).
+    #[command(flatten)]
+    model: ModelArgs,
     /// Write the frames with boxes, ids (a stable colour per id), trails and a latency/FPS overlay to this
     /// video (encoded by ffmpeg; PNG frames in `<name>_frames/` when ffmpeg is not available).
     #[arg(long, value_name = "FILE.mp4")]
@@ -100,75 +78,6 @@ impl VideoArgs {
     }
 }
 
-/// The `--list-params` text of the look-back modes (their defaults; `kestrel lookback` sets them).
-pub fn describe_lookback() -> String {
-    let p = LookbackParams::default();
-    format!(
-        "lookback parameters (defaults; not settable from `kestrel track`):\n  \
-         keep_alive = {}\n  roi_growth = {}\n  lock_points = {}\n  iou_threshold = {}\n  \
-         speed_adaptive = {}\n  history = {}\n  lk.win_size = {}\n  lk.max_level = {}\n",
-        p.keep_alive,
-        p.roi_growth,
-        p.lock_points,
-        p.iou_threshold,
-        p.speed_adaptive,
-        p.history,
-        p.lk.win_size,
-        p.lk.max_level
-    )
-}
-
-/// The detector behind the look-back pipeline's [`DetectorSource`].
-struct OnnxSource(OnnxDetector);
-
-impl DetectorSource for OnnxSource {
-    fn detect(
-        &mut self,
-        _frame_index: usize,
-        image: &image::RgbImage,
-    ) -> kestrel::Result<Vec<Detection>> {
-        self.0.detect(image)
-    }
-}
-
-fn load_detector(v: &VideoArgs) -> anyhow::Result<OnnxDetector> {
-    let model = v
-        .model
-        .as_deref()
-        .context("--video/--frames need --model FILE")?;
-    let arch = v.arch.context("--video/--frames need --arch")?;
-    let classes = match &v.classes {
-        None => None,
-        Some(spec) => {
-            let names = match &v.names {
-                Some(p) => ClassNames::read(p)?,
-                None => ClassNames::coco80(),
-            };
-            Some(names.parse_filter(spec)?)
-        }
-    };
-    let opts = DetectorOptions {
-        backend: v.backend,
-        input_size: v.input_size,
-        conf: v.conf,
-        nms: v.nms,
-        classes,
-        ..DetectorOptions::default()
-    };
-    let t = Instant::now();
-    let det = OnnxDetector::new(model, arch, &opts)
-        .with_context(|| format!("loading {}", model.display()))?;
-    let (w, h) = det.input_size();
-    eprintln!(
-        "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
-        model.display(),
-        arch.name(),
-        det.backend_name(),
-        t.elapsed().as_secs_f64()
-    );
-    Ok(det)
-}
-
 /// The video's frame rate from ffprobe (`r_frame_rate`, e.g. `10/1`), when it says.
 fn probe_fps(path: &Path) -> Option<f64> {
     let out = std::process::Command::new("ffprobe")
@@ -188,27 +97,43 @@ fn probe_fps(path: &Path) -> Option<f64> {
 
 /// Where `--jsonl` goes.
 enum Jsonl {
-    Stdout(JsonlWriter<std::io::Stdout>),
+    /// Standard output, and whether the reader has gone (`--jsonl - | head`).
+    Stdout(JsonlWriter<std::io::Stdout>, bool),
     File(JsonlWriter<AtomicFile>),
 }
 
 impl Jsonl {
     fn open(spec: &str) -> anyhow::Result<Jsonl> {
         Ok(if spec == "-" {
-            Jsonl::Stdout(JsonlWriter::stdout())
+            Jsonl::Stdout(JsonlWriter::stdout(), false)
         } else {
             Jsonl::File(JsonlWriter::create(Path::new(spec))?)
         })
     }
     fn write(&mut self, rec: &FrameRecord) -> kestrel::Result<()> {
         match self {
-            Jsonl::Stdout(w) => w.write(rec),
+            Jsonl::Stdout(_, true) => Ok(()),
+            Jsonl::Stdout(w, gone) => match w.write(rec) {
+                // The reader closed the pipe: the run and its other outputs go on, the lines stop.
+                Err(kestrel::Error::Io { source, .. })
+                    if source.kind() == std::io::ErrorKind::BrokenPipe =>
+                {
+                    *gone = true;
+                    Ok(())
+                }
+                other => other,
+            },
             Jsonl::File(w) => w.write(rec),
         }
     }
     fn finish(self) -> kestrel::Result<()> {
         match self {
-            Jsonl::Stdout(_) => Ok(()),
+            Jsonl::Stdout(_, gone) => {
+                if gone {
+                    eprintln!("note: standard output was closed; the JSON lines stopped there");
+                }
+                Ok(())
+            }
             Jsonl::File(w) => w.finish(),
         }
     }
@@ -325,8 +250,14 @@ fn mean_p99(lat: &[f64]) -> (f64, f64) {
     (mean, s[rank - 1])
 }
 
-/// Runs decode -> detect -> track and writes the outputs.
-pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> {
+/// Runs decode -> detect -> track and writes the outputs. With `--dets` (look-back trackers and `--frames`
+/// only) the detection file stands in for the detector and the run replays it under the virtual clock.
+pub fn run(
+    args: &Args,
+    out: &Path,
+    filter: OutputFilter,
+    params: &LookbackParams,
+) -> anyhow::Result<()> {
     let v = &args.video;
     let fps = args
         .frame_rate
@@ -342,7 +273,11 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
         .clone()
         .map(|p| Render::new(p, fps, v.ffmpeg.clone()));
     let rendering = render.is_some();
-    let detector = load_detector(v)?;
+    let replay = args.dets.clone();
+    let detector = match &replay {
+        Some(_) => None,
+        None => Some(v.model.load()?),
+    };
     let start = Instant::now();
     let mut emitted = Vec::new();
     let mut frames_seen = 0usize;
@@ -376,69 +311,140 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
             } else {
                 Mode::LookbackPlus
             };
-            let src = open_source(v)?;
-            let limit = v.max_frames.unwrap_or(usize::MAX);
-            let len = src.len_hint().map(|n| n.min(limit));
-            if !quiet {
+            if let Some(dets) = &replay {
+                let dir = v
+                    .frames
+                    .as_deref()
+                    .context("--dets with a look-back tracker needs --frames DIR")?;
+                let mut frames = kestrel::io::frames::list_images(dir)?;
+                if let Some(n) = v.max_frames {
+                    frames.truncate(n);
+                }
+                let cfg = RunConfig {
+                    mode,
+                    skip: v.skip,
+                    clock: Clock::Virtual {
+                        fps,
+                        detector_ms: None,
+                    },
+                    params: params.clone(),
+                    frame_rate: fps,
+                };
                 eprintln!(
-                    "look-back over {} (the detector runs in its own thread)...",
-                    src.description()
+                    "replaying {} through {} under the virtual clock (skip {}, {fps} fps: frame j's \
+                     detections are seen at frame j + {})",
+                    dets.display(),
+                    args.tracker.name(),
+                    v.skip,
+                    v.skip + 1
                 );
-            }
-            let mut cfg = RunConfig::new(
-                mode,
-                v.skip,
-                Clock::Real {
-                    fps: v.realtime.then_some(fps),
-                    detector_ms: None,
-                },
-            );
-            cfg.frame_rate = fps;
-            let bar = progress(len, quiet);
-            // The outputs are written as each frame's tracks are ready, inside the pipeline's frame loop.
-            // An output error stops the run; the pipeline only carries a message, so the error itself
-            // (with its context) is kept here.
-            let mut output_error = None;
-            let mut outputs = 0usize;
-            let res = run_real_from(
-                src.take(limit),
-                len,
-                Box::new(OnnxSource(detector)),
-                &cfg,
-                |ev| {
-                    outputs += 1;
-                    let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
-                    let e = Emitted {
-                        index: ev.frame,
-                        tracks: ev.tracks.to_vec(),
-                        capture_ms: Some(ev.capture_ms),
-                        emit_ms: Some(ev.emit_ms),
-                        latency_ms: ev.latency_ms,
+                let res = kestrel::lookback::run(
+                    &frames,
+                    Box::new(FileDetector::from_file(dets)?),
+                    &cfg,
+                )?;
+                // The replay's times are the virtual clock's: frame k is read at k / fps and output
+                // after the modelled wait (none for look-back).
+                let mut images = if rendering {
+                    Some(FrameSource::image_files(
+                        frames.clone(),
+                        QUEUE,
+                        dir.display().to_string(),
+                    )?)
+                } else {
+                    None
+                };
+                let bar = progress(Some(res.frames.len()), quiet);
+                for fo in &res.frames {
+                    let img = match images.as_mut() {
+                        Some(src) => Some(src.next().context("the frame folder ended early")??.1),
+                        None => None,
                     };
-                    on_frame(e, ev.image, fps_now).map_err(|err| {
-                        let msg = format!("{err:#}");
-                        output_error = Some(err);
-                        kestrel::Error::Other(msg)
-                    })?;
+                    let capture = fo.frame as f64 / fps * 1000.0;
+                    on_frame(
+                        Emitted {
+                            index: fo.frame,
+                            tracks: fo.tracks.clone(),
+                            capture_ms: Some(capture),
+                            emit_ms: Some(capture + fo.latency_ms),
+                            latency_ms: fo.latency_ms,
+                        },
+                        img.as_ref(),
+                        fps,
+                    )?;
                     bar.inc(1);
-                    Ok(())
-                },
-            );
-            bar.finish_and_clear();
-            let res = match res {
-                Ok(r) => r,
-                Err(e) => return Err(output_error.unwrap_or_else(|| e.into())),
-            };
-            for e in &res.detector_errors {
-                eprintln!("warning: detector: {e}");
+                }
+                bar.finish_and_clear();
+                frames_seen = res.frames.len();
+                let wall = frames_seen.saturating_sub(1) as f64 / fps;
+                (wall, res.detector_frames.len())
+            } else {
+                let detector = detector.context("a detector is needed: give --model FILE.onnx")?;
+                let src = open_source(v)?;
+                let limit = v.max_frames.unwrap_or(usize::MAX);
+                let len = src.len_hint().map(|n| n.min(limit));
+                if !quiet {
+                    eprintln!(
+                        "look-back over {} (the detector runs in its own thread)...",
+                        src.description()
+                    );
+                }
+                let mut cfg = RunConfig::new(
+                    mode,
+                    v.skip,
+                    Clock::Real {
+                        fps: v.realtime.then_some(fps),
+                        detector_ms: None,
+                    },
+                );
+                cfg.frame_rate = fps;
+                cfg.params = params.clone();
+                let bar = progress(len, quiet);
+                // The outputs are written as each frame's tracks are ready, inside the pipeline's frame loop.
+                // An output error stops the run; the pipeline only carries a message, so the error itself
+                // (with its context) is kept here.
+                let mut output_error = None;
+                let mut outputs = 0usize;
+                let res = run_real_from(
+                    src.take(limit),
+                    len,
+                    Box::new(OnnxSource(detector)),
+                    &cfg,
+                    |ev| {
+                        outputs += 1;
+                        let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
+                        let e = Emitted {
+                            index: ev.frame,
+                            tracks: ev.tracks.to_vec(),
+                            capture_ms: Some(ev.capture_ms),
+                            emit_ms: Some(ev.emit_ms),
+                            latency_ms: ev.latency_ms,
+                        };
+                        on_frame(e, ev.image, fps_now).map_err(|err| {
+                            let msg = format!("{err:#}");
+                            output_error = Some(err);
+                            kestrel::Error::Other(msg)
+                        })?;
+                        bar.inc(1);
+                        Ok(())
+                    },
+                );
+                bar.finish_and_clear();
+                let res = match res {
+                    Ok(r) => r,
+                    Err(e) => return Err(output_error.unwrap_or_else(|| e.into())),
+                };
+                for e in &res.detector_errors {
+                    eprintln!("warning: detector: {e}");
+                }
+                frames_seen = res.frames.len();
+                (res.wall_seconds, res.detector_frames.len())
             }
-            frames_seen = res.frames.len();
-            (res.wall_seconds, res.detector_frames.len())
         }
         _ => {
             let cfg = tracker_config(args, Some(fps))?;
             let mut tracker = cfg.build();
-            let mut detector = detector;
+            let mut detector = detector.context("a detector is needed: give --model FILE.onnx")?;
             let src = open_source(v)?;
             let bar = progress(
                 src.len_hint()
@@ -477,7 +483,9 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
         }
     };
 
-    // The tracks file: MOTChallenge rows, 1-based frames and pixels.
+    // The tracks file: MOTChallenge rows, 1-based frames and pixels. The detector's boxes are 0-based; a
+    // replayed detection file's are written in its own convention, as `kestrel track --dets` does.
+    let shift = if replay.is_some() { 0.0 } else { 1.0 };
     let tracker_cfg = args
         .tracker
         .kind()
@@ -490,7 +498,7 @@ pub fn run(args: &Args, out: &Path, filter: OutputFilter) -> anyhow::Result<()> 
         lat.push(e.latency_ms);
         for t in &e.tracks {
             let [x, y, w, h] = t.bbox.tlwh();
-            let b = kestrel::BBox::from_tlwh(x + 1.0, y + 1.0, w, h);
+            let b = kestrel::BBox::from_tlwh(x + shift, y + shift, w, h);
             if !filter.keep(&b) {
                 continue;
             }
