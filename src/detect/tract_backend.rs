@@ -2,7 +2,7 @@
 //!
 //! The model is specialised once at load: the input fact gets a concrete shape (or a symbolic batch only,
 //! for re-identification), then `into_optimized` (operator fusion, layout choices, constant folding) and
-//! `into_runnable`. One [`SimpleState`](tract_onnx::prelude::SimpleState) is kept and reused, and the input
+//! `into_runnable`. One `SimpleState` is kept and reused, and the input
 //! tensor's allocation is recovered after each run.
 
 use std::path::Path;
