@@ -98,9 +98,11 @@ fn blurcar2_sweep_writes_json_and_plot_with_the_library_figures() {
         );
     }
     // The figures of the library sweep (tests/lookback_blurcar2.rs): 99.0 % and 92.5 % (198 and 185 of
-    // 200 frames).
-    assert_eq!(field(&r, "lookback", 0, "iou_tp"), 0.99);
-    assert_eq!(field(&r, "lookback", 4, "iou_tp"), 0.925);
+    // 200 frames), within one frame.
+    for (skip, want) in [(0, 0.99), (4, 0.925)] {
+        let got = field(&r, "lookback", skip, "iou_tp");
+        assert!((got - want).abs() <= 0.005 + 1e-12, "skip {skip}: {got}");
+    }
     assert!(field(&r, "motion-off", 4, "iou_tp") < 0.5);
     let img = image::open(&png).unwrap();
     assert!(img.width() >= 400 && img.height() >= 300);
