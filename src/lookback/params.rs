@@ -82,151 +82,86 @@ impl Default for LookbackParams {
     }
 }
 
-/// Every name [`LookbackParams::set`] takes, with its type and what it sets (for `--help` and errors).
-pub const LOOKBACK_KEYS: &[(&str, &str, &str)] = &[
-    (
-        "keep_alive",
-        "integer",
-        "frames a track survives without a matched detection",
-    ),
-    ("roi_growth", "float", "ROI growth of a stale box in L mode"),
-    (
-        "lock_points",
-        "integer",
-        "Shi-Tomasi points picked in L mode",
-    ),
-    (
-        "iou_threshold",
-        "float",
-        "minimum IoU of a tracklet association",
-    ),
-    (
-        "speed_adaptive",
-        "bool",
-        "speed-adaptive search region (antelope paper)",
-    ),
-    ("history", "integer", "frames of per-track motion log"),
-    (
-        "lk.win_size",
-        "integer",
-        "Lucas-Kanade window side in pixels",
-    ),
-    ("lk.max_level", "integer", "Lucas-Kanade top pyramid level"),
-    ("corners.quality_level", "float", "Shi-Tomasi quality level"),
-    (
-        "corners.min_distance",
-        "float",
-        "minimum distance between corners",
-    ),
-    (
-        "roi_margin_px",
-        "float",
-        "roi-every-frame: ROI margin in pixels",
-    ),
-    (
-        "roi_points",
-        "integer",
-        "roi-every-frame: points per object",
-    ),
-    (
-        "full_frame_points",
-        "integer",
-        "full-frame-flow: corners over the frame",
-    ),
-    ("plus.points", "integer", "lookback-plus: points per track"),
-    (
-        "plus.fb_threshold",
-        "float|none",
-        "lookback-plus: forward-backward limit in pixels",
-    ),
-    (
-        "plus.median",
-        "bool",
-        "lookback-plus: median instead of mean displacement",
-    ),
-    (
-        "plus.relock_every_answer",
-        "bool",
-        "lookback-plus: select points against every fresh box",
-    ),
-    (
-        "plus.seed_shrink",
-        "float",
-        "lookback-plus: new points inside the box scaled by this",
-    ),
-    (
-        "plus.min_points",
-        "integer",
-        "lookback-plus: fewer points fall back to the motion log",
-    ),
-    (
-        "plus.refill_fraction",
-        "float",
-        "lookback-plus: refill while coasting below this fraction",
-    ),
-    (
-        "plus.birth_catch_up",
-        "bool",
-        "lookback-plus: catch new objects up through the cache",
-    ),
-    (
-        "plus.size_smoothing",
-        "float",
-        "lookback-plus: weight of the previous box size",
-    ),
-    (
-        "plus.exclusive_points",
-        "bool",
-        "lookback-plus: points only outside the other boxes",
-    ),
-    (
-        "plus.error_filter",
-        "bool",
-        "lookback-plus: displacement from the better-matching half",
-    ),
-    (
-        "plus.keep_alive_answers",
-        "integer",
-        "lookback-plus: answers a track survives unmatched",
-    ),
-];
+/// The settable parameters, each listed once: its name, the field it sets, its type and what it does.
+/// Generates [`LOOKBACK_KEYS`], [`LookbackParams::set`] and [`LookbackParams::get`].
+macro_rules! lookback_keys {
+    ($( $name:literal => $($field:ident).+ : $ty:ty, $doc:literal; )*) => {
+        /// Every name [`LookbackParams::set`] takes, with its type and what it sets (for `--list-params`
+        /// and errors).
+        pub const LOOKBACK_KEYS: &[(&str, &str, &str)] =
+            &[$( ($name, <$ty as ParamValue>::KIND, $doc), )*];
+
+        impl LookbackParams {
+            /// Sets one parameter by name (see [`LOOKBACK_KEYS`]); unknown names and bad values are
+            /// errors that name the parameter and what was expected.
+            pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+                match key {
+                    $( $name => {
+                        self.$($field).+ = <$ty as ParamValue>::parse_str(value).map_err(|why| {
+                            Error::config(format!("look-back parameter `{key}`: {why}"))
+                        })?;
+                    } )*
+                    _ => {
+                        let known: Vec<&str> = LOOKBACK_KEYS.iter().map(|k| k.0).collect();
+                        return Err(Error::config(format!(
+                            "unknown look-back parameter `{key}`; known: {}",
+                            known.join(", ")
+                        )));
+                    }
+                }
+                self.validate()
+            }
+
+            /// The current value of a parameter as text (`None` for an unknown name).
+            pub fn get(&self, key: &str) -> Option<String> {
+                match key {
+                    $( $name => Some(ParamValue::to_text(&self.$($field).+)), )*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+lookback_keys! {
+    "keep_alive" => keep_alive: u32, "frames a track survives without a matched detection";
+    "roi_growth" => roi_growth: f64, "ROI growth of a stale box in L mode";
+    "lock_points" => lock_points: usize, "Shi-Tomasi points picked in L mode";
+    "iou_threshold" => iou_threshold: f64, "minimum IoU of a tracklet association";
+    "speed_adaptive" => speed_adaptive: bool, "speed-adaptive search region (antelope paper)";
+    "history" => history: usize, "frames of per-track motion log";
+    "lk.win_size" => lk.win_size: usize, "Lucas-Kanade window side in pixels";
+    "lk.max_level" => lk.max_level: usize, "Lucas-Kanade top pyramid level";
+    "corners.quality_level" => corners.quality_level: f64, "Shi-Tomasi quality level";
+    "corners.min_distance" => corners.min_distance: f64, "minimum distance between corners";
+    "roi_margin_px" => roi_margin_px: f64, "roi-every-frame: ROI margin in pixels";
+    "roi_points" => roi_points: usize, "roi-every-frame: points per object";
+    "full_frame_points" => full_frame_points: usize, "full-frame-flow: corners over the frame";
+    "plus.points" => plus.points: usize, "lookback-plus: points per track";
+    "plus.fb_threshold" => plus.fb_threshold: Option<f32>,
+        "lookback-plus: forward-backward limit in pixels";
+    "plus.median" => plus.median: bool, "lookback-plus: median instead of mean displacement";
+    "plus.relock_every_answer" => plus.relock_every_answer: bool,
+        "lookback-plus: select points against every fresh box";
+    "plus.seed_shrink" => plus.seed_shrink: f64,
+        "lookback-plus: new points inside the box scaled by this";
+    "plus.min_points" => plus.min_points: usize,
+        "lookback-plus: fewer points fall back to the motion log";
+    "plus.refill_fraction" => plus.refill_fraction: f64,
+        "lookback-plus: refill while coasting below this fraction";
+    "plus.birth_catch_up" => plus.birth_catch_up: bool,
+        "lookback-plus: catch new objects up through the cache";
+    "plus.size_smoothing" => plus.size_smoothing: f64,
+        "lookback-plus: weight of the previous box size";
+    "plus.exclusive_points" => plus.exclusive_points: bool,
+        "lookback-plus: points only outside the other boxes";
+    "plus.error_filter" => plus.error_filter: bool,
+        "lookback-plus: displacement from the better-matching half";
+    "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
+        "lookback-plus: answers a track survives unmatched";
+}
 
 impl LookbackParams {
-    /// The current value of a parameter as text (`None` for an unknown name).
-    pub fn get(&self, key: &str) -> Option<String> {
-        Some(match key {
-            "keep_alive" => self.keep_alive.to_string(),
-            "roi_growth" => self.roi_growth.to_string(),
-            "lock_points" => self.lock_points.to_string(),
-            "iou_threshold" => self.iou_threshold.to_string(),
-            "speed_adaptive" => self.speed_adaptive.to_string(),
-            "history" => self.history.to_string(),
-            "lk.win_size" => self.lk.win_size.to_string(),
-            "lk.max_level" => self.lk.max_level.to_string(),
-            "corners.quality_level" => self.corners.quality_level.to_string(),
-            "corners.min_distance" => self.corners.min_distance.to_string(),
-            "roi_margin_px" => self.roi_margin_px.to_string(),
-            "roi_points" => self.roi_points.to_string(),
-            "full_frame_points" => self.full_frame_points.to_string(),
-            "plus.points" => self.plus.points.to_string(),
-            "plus.fb_threshold" => self
-                .plus
-                .fb_threshold
-                .map_or_else(|| "none".into(), |v| v.to_string()),
-            "plus.median" => self.plus.median.to_string(),
-            "plus.relock_every_answer" => self.plus.relock_every_answer.to_string(),
-            "plus.seed_shrink" => self.plus.seed_shrink.to_string(),
-            "plus.min_points" => self.plus.min_points.to_string(),
-            "plus.refill_fraction" => self.plus.refill_fraction.to_string(),
-            "plus.birth_catch_up" => self.plus.birth_catch_up.to_string(),
-            "plus.size_smoothing" => self.plus.size_smoothing.to_string(),
-            "plus.exclusive_points" => self.plus.exclusive_points.to_string(),
-            "plus.error_filter" => self.plus.error_filter.to_string(),
-            "plus.keep_alive_answers" => self.plus.keep_alive_answers.to_string(),
-            _ => return None,
-        })
-    }
-
     /// The `--list-params` text: every parameter with its type, value and meaning.
     pub fn describe(&self) -> String {
         let mut out = String::from("look-back parameters (--set KEY=VALUE):\n");
@@ -238,53 +173,7 @@ impl LookbackParams {
         out
     }
 
-    /// Sets one parameter by name (see [`LOOKBACK_KEYS`]); unknown names and bad values are errors that
-    /// name the parameter and what was expected.
-    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        fn parse<T: ParamValue>(key: &str, value: &str) -> Result<T> {
-            T::parse_str(value)
-                .map_err(|why| Error::config(format!("look-back parameter `{key}`: {why}")))
-        }
-        let size = |v: &str| parse::<u32>(key, v).map(|n| n as usize);
-        match key {
-            "keep_alive" => self.keep_alive = parse(key, value)?,
-            "roi_growth" => self.roi_growth = parse(key, value)?,
-            "lock_points" => self.lock_points = size(value)?,
-            "iou_threshold" => self.iou_threshold = parse(key, value)?,
-            "speed_adaptive" => self.speed_adaptive = parse(key, value)?,
-            "history" => self.history = size(value)?,
-            "lk.win_size" => self.lk.win_size = size(value)?,
-            "lk.max_level" => self.lk.max_level = size(value)?,
-            "corners.quality_level" => self.corners.quality_level = parse(key, value)?,
-            "corners.min_distance" => self.corners.min_distance = parse(key, value)?,
-            "roi_margin_px" => self.roi_margin_px = parse(key, value)?,
-            "roi_points" => self.roi_points = size(value)?,
-            "full_frame_points" => self.full_frame_points = size(value)?,
-            "plus.points" => self.plus.points = size(value)?,
-            "plus.fb_threshold" => {
-                self.plus.fb_threshold = match value.trim() {
-                    "none" | "off" => None,
-                    v => Some(parse::<f64>(key, v)? as f32),
-                }
-            }
-            "plus.median" => self.plus.median = parse(key, value)?,
-            "plus.relock_every_answer" => self.plus.relock_every_answer = parse(key, value)?,
-            "plus.seed_shrink" => self.plus.seed_shrink = parse(key, value)?,
-            "plus.min_points" => self.plus.min_points = size(value)?,
-            "plus.refill_fraction" => self.plus.refill_fraction = parse(key, value)?,
-            "plus.birth_catch_up" => self.plus.birth_catch_up = parse(key, value)?,
-            "plus.size_smoothing" => self.plus.size_smoothing = parse(key, value)?,
-            "plus.exclusive_points" => self.plus.exclusive_points = parse(key, value)?,
-            "plus.error_filter" => self.plus.error_filter = parse(key, value)?,
-            "plus.keep_alive_answers" => self.plus.keep_alive_answers = parse(key, value)?,
-            _ => {
-                let known: Vec<&str> = LOOKBACK_KEYS.iter().map(|k| k.0).collect();
-                return Err(Error::config(format!(
-                    "unknown look-back parameter `{key}`; known: {}",
-                    known.join(", ")
-                )));
-            }
-        }
+    fn validate(&self) -> Result<()> {
         if self.lk.win_size < 3 || self.lk.win_size % 2 == 0 {
             return Err(Error::config(format!(
                 "look-back parameter `lk.win_size` must be an odd number >= 3, found {}",

@@ -39,9 +39,14 @@ pub trait ParamValue: Sized {
     fn parse_str(s: &str) -> std::result::Result<Self, String>;
     /// Converts a TOML value.
     fn from_toml(v: &toml::Value) -> std::result::Result<Self, String>;
+    /// The value as `--set` takes it and `--list-params` shows it.
+    fn to_text(&self) -> String;
 }
 
 impl ParamValue for f64 {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
     const KIND: &'static str = "float";
     fn parse_str(s: &str) -> std::result::Result<Self, String> {
         match s.trim().parse::<f64>() {
@@ -59,6 +64,9 @@ impl ParamValue for f64 {
 }
 
 impl ParamValue for u32 {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
     const KIND: &'static str = "integer";
     fn parse_str(s: &str) -> std::result::Result<Self, String> {
         s.trim()
@@ -73,7 +81,48 @@ impl ParamValue for u32 {
     }
 }
 
+impl ParamValue for usize {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
+    const KIND: &'static str = "integer";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("expected a non-negative integer, found {s:?}"))
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Integer(i) if *i >= 0 => Ok(*i as usize),
+            other => Err(format!("expected a non-negative integer, found {other}")),
+        }
+    }
+}
+
+/// An optional limit: a number, or `none` / `off` for no limit.
+impl ParamValue for Option<f32> {
+    fn to_text(&self) -> String {
+        self.map_or_else(|| "none".into(), |v| v.to_string())
+    }
+    const KIND: &'static str = "float|none";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim() {
+            "none" | "off" => Ok(None),
+            v => f64::parse_str(v).map(|x| Some(x as f32)),
+        }
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::String(s) => Self::parse_str(s),
+            other => f64::from_toml(other).map(|x| Some(x as f32)),
+        }
+    }
+}
+
 impl ParamValue for bool {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
     const KIND: &'static str = "bool";
     fn parse_str(s: &str) -> std::result::Result<Self, String> {
         match s.trim() {
