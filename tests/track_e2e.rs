@@ -72,6 +72,17 @@ fn track_frames(d: &Data, tracker: &str, out: &Path, extra: &[&str]) -> Output {
     o
 }
 
+/// [`data`] and the shared video, when ffmpeg is there to decode it (skipped with the reason otherwise).
+fn video_data() -> Option<(Data, PathBuf)> {
+    let d = data()?;
+    let video = common::data("video/vtest_h264.mp4")?;
+    if !kestrel::viz::video::ffmpeg_available(Path::new("ffmpeg")) {
+        common::skip("ffmpeg is not installed (apt-get install ffmpeg)");
+        return None;
+    }
+    Some((d, video))
+}
+
 /// A valid MOTChallenge result file: frames in 1..=N, one row per id and frame, positive sizes, boxes
 /// overlapping the 768x576 frame (1-based pixels).
 fn check_results(path: &Path) -> Vec<MotRow> {
@@ -267,14 +278,9 @@ fn lookback_streams_jsonl_to_stdout() {
 /// written as its frame is done, and the tracks file at the end.
 #[test]
 fn lookback_on_video_streams_timed_jsonl_and_writes_tracks() {
-    let Some(d) = data() else { return };
-    let Some(video) = common::data("video/vtest_h264.mp4") else {
+    let Some((d, video)) = video_data() else {
         return;
     };
-    if !kestrel::viz::video::ffmpeg_available(Path::new("ffmpeg")) {
-        common::skip("ffmpeg is not installed (apt-get install ffmpeg)");
-        return;
-    }
     const FRAMES: u32 = 30;
     let dir = common::temp_dir("track_e2e_lookback_video");
     let out = dir.join("tracks.txt");
@@ -339,14 +345,9 @@ fn lookback_on_video_streams_timed_jsonl_and_writes_tracks() {
 
 #[test]
 fn video_renders_mp4_with_every_frame() {
-    let Some(d) = data() else { return };
-    let Some(video) = common::data("video/vtest_h264.mp4") else {
+    let Some((d, video)) = video_data() else {
         return;
     };
-    if !kestrel::viz::video::ffmpeg_available(Path::new("ffmpeg")) {
-        common::skip("ffmpeg is not installed (apt-get install ffmpeg)");
-        return;
-    }
     let dir = common::temp_dir("track_e2e_video");
     let out = dir.join("tracks.txt");
     let render = dir.join("out.mp4");
