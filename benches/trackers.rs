@@ -33,7 +33,11 @@ struct Seq {
 fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("KESTREL_SHARED_DATA")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+        .unwrap_or_else(|| {
+            std::env::var_os("CARGO_MANIFEST_DIR")
+                .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+                .join("../shared/data")
+        });
     dir.join("MANIFEST.md").is_file().then_some(dir)
 }
 

@@ -31,7 +31,7 @@ use std::process::Command;
 
 /// Runs scripts/trackeval_run.py and returns its JSON.
 fn trackeval(python: &Path, args: &[&str], out: &Path) -> Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/trackeval_run.py");
+    let script = common::repo_dir().join("scripts/trackeval_run.py");
     let status = Command::new(python)
         .arg(&script)
         .args(args)

@@ -10,7 +10,9 @@ use kestrel::io::seqinfo::SeqInfo;
 use std::path::PathBuf;
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // Run-time value first: a binary reused from a build cache made in another checkout reads this one's.
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
         .join("tests/fixtures/malformed")
         .join(name)
 }

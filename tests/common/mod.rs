@@ -11,12 +11,21 @@ fn required() -> bool {
     std::env::var("KESTREL_REQUIRE_DATA").is_ok_and(|v| v == "1")
 }
 
+/// The repository root. Read at run time (cargo sets it for every test process), so that a test binary
+/// reused from a build cache made in another checkout still looks beside *this* checkout; the compile-time
+/// value is the fallback for a binary run by hand.
+pub fn repo_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 /// The shared data root: `$KESTREL_SHARED_DATA`, else `<repo>/../shared/data`. `None` (with a printed
 /// reason) when it is missing; a panic instead when `KESTREL_REQUIRE_DATA=1`.
 pub fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("KESTREL_SHARED_DATA")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+        .unwrap_or_else(|| repo_dir().join("../shared/data"));
     if dir.join("MANIFEST.md").is_file() {
         return Some(dir);
     }
