@@ -364,26 +364,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
 
     let secs = total.assoc.as_secs_f64();
-    let fps = if secs > 0.0 {
-        total.frames as f64 / secs
-    } else {
-        f64::INFINITY
-    };
+    // An empty input has no rate to report (not "inf frames/s").
+    let fps = (secs > 0.0).then(|| total.frames as f64 / secs);
+    let rate = fps.map_or_else(String::new, |f| format!(" = {f:.0} frames/s"));
     println!(
-        "{}: {} sequence(s), {} frames, {} tracks, {} rows; association {:.4} s = {:.0} frames/s",
+        "{}: {} sequence(s), {} frames, {} tracks, {} rows; association {:.4} s{rate}",
         kind.name(),
         jobs.len(),
         total.frames,
         total.tracks,
         total.rows,
         secs,
-        fps
     );
     if let Some(path) = &args.timing_json {
         let json = serde_json::json!({
             "frames": total.frames,
             "assoc_seconds": secs,
-            "fps": if fps.is_finite() { serde_json::json!(fps) } else { serde_json::Value::Null },
+            "fps": fps,
         });
         write_atomic(path, |w| {
             writeln!(w, "{json}").map_err(|e| kestrel::Error::io(path, e))
