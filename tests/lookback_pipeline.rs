@@ -5,9 +5,9 @@ mod common;
 
 use kestrel::BBox;
 use kestrel::lookback::{
-    Clock, DetectorSource, Mode, NcdThreshold, PreparedFrames, RunConfig, SimulatedDetector,
-    SimulatedParams, SweepConfig, SweepGroundTruth, run, run_real, run_real_from,
-    summaries_to_json, sweep_prepared,
+    Clock, DetectorSource, FrameFolder, Mode, NcdThreshold, PreparedFrames, RunConfig,
+    SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, run, run_real,
+    run_real_from, run_virtual_with, summaries_to_json, sweep_prepared,
 };
 use kestrel::types::Detection;
 use std::path::PathBuf;
@@ -464,4 +464,76 @@ fn source_and_callback_errors_end_the_run() {
     .to_string();
     assert!(e.contains("broken pipe"), "{e}");
     assert_eq!(calls, 3);
+}
+
+#[test]
+fn virtual_clock_callback_sees_the_run_output_frame_by_frame_with_images() {
+    let n = 20;
+    let files = write_frames("lb_virtual_callback", n);
+    let clock = Clock::Virtual {
+        fps: 30.0,
+        detector_ms: None,
+    };
+    for mode in [Mode::Lookback, Mode::LookbackPlus, Mode::InterpDelayed] {
+        let cfg = RunConfig::new(mode, 3, clock);
+        let (mut det, _) = recording(None);
+        let mut src = FrameFolder::for_config(files.clone(), &cfg, true);
+        let mut seen = Vec::new();
+        let out = run_virtual_with(&mut src, det.as_mut(), &cfg, &mut |ev| {
+            // The frame just read is held, so every mode but the delayed one draws on its own frame.
+            if mode == Mode::InterpDelayed {
+                assert!(
+                    ev.frame == n - 1 || ev.image.is_none(),
+                    "frame {}",
+                    ev.frame
+                );
+            } else {
+                assert_eq!(ev.image.map(|im| im.dimensions()), Some((W, H)));
+            }
+            seen.push((
+                ev.frame,
+                ev.tracks.to_vec(),
+                ev.capture_ms,
+                ev.emit_ms,
+                ev.latency_ms,
+            ));
+            Ok(())
+        })
+        .unwrap();
+        // The callback saw exactly the run's output, in frame order, with the virtual clock's times:
+        // frame k read at k / fps, and (interp-delayed) output when the answer after it arrives.
+        let from_out: Vec<_> = out
+            .frames
+            .iter()
+            .map(|f| {
+                (
+                    f.frame,
+                    f.tracks.clone(),
+                    f.capture_ms,
+                    f.emit_ms,
+                    f.latency_ms,
+                )
+            })
+            .collect();
+        assert_eq!(seen, from_out, "{mode:?}");
+        for f in &out.frames {
+            assert!((f.capture_ms - f.frame as f64 * 1000.0 / 30.0).abs() < 1e-9);
+            assert!((f.emit_ms - f.capture_ms - f.latency_ms).abs() < 1e-9);
+        }
+        // Same figures as the plain run over the files.
+        let (det, _) = recording(None);
+        assert_eq!(run(&files, det, &cfg).unwrap().frames, out.frames);
+    }
+    // An error from the callback ends the run with it.
+    let cfg = RunConfig::new(Mode::Lookback, 1, clock);
+    let (mut det, _) = recording(None);
+    let mut src = FrameFolder::for_config(files, &cfg, false);
+    let e = run_virtual_with(&mut src, det.as_mut(), &cfg, &mut |ev| {
+        if ev.frame == 4 {
+            return Err(kestrel::Error::Other("<stdout>: broken pipe".into()));
+        }
+        Ok(())
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("broken pipe"), "{e}");
 }

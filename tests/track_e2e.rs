@@ -466,6 +466,40 @@ fn lookback_replays_a_detection_file_like_the_library() {
             "{a:?} vs {b:?}"
         );
     }
+    // Streaming outputs of the replay: JSON lines with the virtual clock's times (frame k read at
+    // k / 10 s, output at once) and one drawn frame per frame (PNG frames: no ffmpeg here).
+    let jsonl = dir.join("replay.jsonl");
+    let render = dir.join("replay.mp4");
+    let o = run(&[
+        "--max-frames",
+        "12",
+        "--jsonl",
+        s(&jsonl),
+        "--render",
+        s(&render),
+        "--ffmpeg",
+        "/nonexistent/ffmpeg",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&jsonl).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 12);
+    for (k, v) in lines.iter().enumerate() {
+        assert_eq!(v["frame"], k as u64 + 1);
+        let capture = v["capture_ms"].as_f64().unwrap();
+        assert!((capture - 100.0 * k as f64).abs() < 1e-9, "{v}");
+        assert_eq!(v["emit_ms"].as_f64().unwrap(), capture);
+        assert_eq!(v["latency_ms"].as_f64().unwrap(), 0.0);
+    }
+    let pngs = kestrel::io::frames::list_images(&dir.join("replay_frames")).unwrap();
+    assert_eq!(pngs.len(), 12);
+    assert_eq!(
+        image::image_dimensions(&pngs[0]).unwrap(),
+        image::image_dimensions(&frames[0]).unwrap()
+    );
     // A look-back parameter by name changes the run; a wrong name is an error naming it.
     let o = run(&[
         "--set",

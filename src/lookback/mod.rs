@@ -16,7 +16,8 @@
 //! - [`run`] / [`run_virtual`] / [`run_real`]: the pipeline over a folder of frames and a
 //!   [`DetectorSource`] ([`FileDetector`], [`SimulatedDetector`], or an ONNX detector);
 //!   [`run_real_from`]: real time over any frame source (a decoded video), each frame's output handed to
-//!   a callback ([`FrameEvent`]) as soon as it is ready.
+//!   a callback ([`FrameEvent`]) as soon as it is ready; [`run_virtual_with`]: the same callback under the
+//!   virtual clock.
 //! - [`sweep`]: modes x skips with latency and accuracy figures, written as JSON.
 //!
 //! The detector's stale answer is shown as it arrives by `motion-off`; the other modes march it:
@@ -59,7 +60,7 @@ pub use detectors::{DetectorSource, FileDetector, OnnxSource, SimulatedDetector,
 pub use params::{LOOKBACK_KEYS, LookbackParams};
 pub use pipeline::{
     FrameEvent, FrameFolder, FrameOutput, FrameProvider, PreparedFrames, PyramidHistory, RunConfig,
-    RunOutput, run, run_real, run_real_from, run_virtual, track_rows,
+    RunOutput, run, run_real, run_real_from, run_virtual, run_virtual_with, track_rows,
 };
 pub use plus::PlusParams;
 pub use sweep::{

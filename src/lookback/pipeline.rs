@@ -49,7 +49,11 @@ pub struct FrameOutput {
     pub frame: usize,
     /// Tracks reported for the frame.
     pub tracks: Vec<Track>,
-    /// Frame read to output, milliseconds (modelled waits under the virtual clock).
+    /// When the frame was read, milliseconds since the run started (`k / fps` under the virtual clock).
+    pub capture_ms: f64,
+    /// When the frame's tracks were ready, milliseconds since the run started.
+    pub emit_ms: f64,
+    /// Frame read to output, `emit_ms - capture_ms` (modelled waits under the virtual clock).
     pub latency_ms: f64,
 }
 
@@ -159,6 +163,18 @@ impl FrameFolder {
             keep_image,
             image: None,
         }
+    }
+
+    /// A source over `paths` sized for `cfg`: its pyramid levels and the history its mode reads. With
+    /// `keep_image`, the frame just read stays available as colour (for a detector that reads pixels, or a
+    /// [`run_virtual_with`] callback that draws).
+    pub fn for_config(paths: Vec<PathBuf>, cfg: &RunConfig, keep_image: bool) -> Self {
+        FrameFolder::new(
+            paths,
+            pyramid_levels(&cfg.params),
+            Engine::history_frames(cfg.mode, cfg.skip),
+            keep_image,
+        )
     }
 
     /// Builds frame `k`'s pyramid from an already decoded image.
@@ -288,13 +304,7 @@ pub fn run(
     cfg.validate()?;
     match cfg.clock {
         Clock::Virtual { .. } => {
-            let history = Engine::history_frames(cfg.mode, cfg.skip);
-            let mut src = FrameFolder::new(
-                frames.to_vec(),
-                pyramid_levels(&cfg.params),
-                history,
-                detector.needs_image(),
-            );
+            let mut src = FrameFolder::for_config(frames.to_vec(), cfg, detector.needs_image());
             let mut detector = detector;
             run_virtual(&mut src, detector.as_mut(), cfg)
         }
@@ -317,6 +327,19 @@ pub fn run_virtual(
     frames: &mut dyn FrameProvider,
     detector: &mut dyn DetectorSource,
     cfg: &RunConfig,
+) -> Result<RunOutput> {
+    run_virtual_with(frames, detector, cfg, &mut |_| Ok(()))
+}
+
+/// [`run_virtual`], handing each frame's output to `on_frame` as soon as the virtual clock emits it (in
+/// emit order, which is frame order for every mode), with the frame's image when `frames` still holds it
+/// (a [`FrameFolder`] made with `keep_image` holds the frame just read, which is the frame being output
+/// in every mode but `interp-delayed`). An error from `on_frame` ends the run with that error.
+pub fn run_virtual_with(
+    frames: &mut dyn FrameProvider,
+    detector: &mut dyn DetectorSource,
+    cfg: &RunConfig,
+    on_frame: &mut dyn FnMut(&FrameEvent<'_>) -> Result<()>,
 ) -> Result<RunOutput> {
     cfg.validate()?;
     let fps = match cfg.clock {
@@ -343,20 +366,35 @@ pub fn run_virtual(
                 }
             }
         };
-    let push = |emitted: &mut Vec<(usize, Vec<Track>)>,
-                at: f64,
-                read_time: &[f64],
-                out: &mut RunOutput,
-                out_times: &mut Vec<f64>| {
+    let mut push = |emitted: &mut Vec<(usize, Vec<Track>)>,
+                    at: f64,
+                    frames: &dyn FrameProvider,
+                    read_time: &[f64],
+                    out: &mut RunOutput,
+                    out_times: &mut Vec<f64>|
+     -> Result<()> {
         for (f, tracks) in emitted.drain(..) {
-            let lat = ((at - read_time[f]) * 1000.0).max(0.0);
+            let capture_ms = read_time[f] * 1000.0;
+            let emit_ms = at * 1000.0;
+            let latency_ms = ((at - read_time[f]) * 1000.0).max(0.0);
+            on_frame(&FrameEvent {
+                frame: f,
+                tracks: &tracks,
+                capture_ms,
+                emit_ms,
+                latency_ms,
+                image: frames.image(f),
+            })?;
             out.frames.push(FrameOutput {
                 frame: f,
                 tracks,
-                latency_ms: lat,
+                capture_ms,
+                emit_ms,
+                latency_ms,
             });
             out_times.push(at);
         }
+        Ok(())
     };
 
     if cfg.mode == Mode::EveryFrame {
@@ -374,7 +412,14 @@ pub fn run_virtual(
             out.detector_frames.push(k);
             free_at = t + d;
             engine.end_frame(k, frames, &mut emitted);
-            push(&mut emitted, free_at, &read_time, &mut out, &mut out_times);
+            push(
+                &mut emitted,
+                free_at,
+                frames,
+                &read_time,
+                &mut out,
+                &mut out_times,
+            )?;
         }
     } else {
         let stride = cfg.skip as usize + 1;
@@ -398,7 +443,14 @@ pub fn run_virtual(
                 engine.detector_frame(k);
             }
             engine.end_frame(k, frames, &mut emitted);
-            push(&mut emitted, t, &read_time, &mut out, &mut out_times);
+            push(
+                &mut emitted,
+                t,
+                frames,
+                &read_time,
+                &mut out,
+                &mut out_times,
+            )?;
         }
         // Frames still waiting for an answer (interp-delayed) get it when the detector finishes.
         while engine.waiting() && sim.busy() {
@@ -409,12 +461,26 @@ pub fn run_virtual(
                 if let Some(last) = n.checked_sub(1) {
                     engine.end_frame(last, frames, &mut emitted);
                 }
-                push(&mut emitted, done, &read_time, &mut out, &mut out_times);
+                push(
+                    &mut emitted,
+                    done,
+                    frames,
+                    &read_time,
+                    &mut out,
+                    &mut out_times,
+                )?;
             }
         }
         let end = out_times.last().copied().unwrap_or(0.0);
         engine.finish(frames, &mut emitted);
-        push(&mut emitted, end, &read_time, &mut out, &mut out_times);
+        push(
+            &mut emitted,
+            end,
+            frames,
+            &read_time,
+            &mut out,
+            &mut out_times,
+        )?;
     }
     finish_output(&mut out, &out_times, fps);
     Ok(out)
@@ -514,8 +580,9 @@ pub struct FrameEvent<'a> {
     pub emit_ms: f64,
     /// `emit_ms - capture_ms` (the frame's [`FrameOutput::latency_ms`]).
     pub latency_ms: f64,
-    /// The frame's decoded image. `None` only for frames whose output comes later than the frame loop's
-    /// next read (`interp-delayed`, which waits for a detector answer): the loop keeps no images for them.
+    /// The frame's decoded image. In real time, `None` only for frames whose output comes later than the
+    /// frame loop's next read (`interp-delayed`, which waits for a detector answer): the loop keeps no
+    /// images for them. Under the virtual clock, whatever the [`FrameProvider`] still holds.
     pub image: Option<&'a image::RgbImage>,
 }
 
@@ -577,6 +644,8 @@ impl Emitter {
             out.frames.push(FrameOutput {
                 frame: f,
                 tracks,
+                capture_ms,
+                emit_ms,
                 latency_ms,
             });
             self.out_times.push(emit_s);

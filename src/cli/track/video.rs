@@ -23,7 +23,8 @@ use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, LookbackParams, Mode, OnnxSource, RunConfig, run_real_from,
+    Clock, FileDetector, FrameFolder, FrameProvider, LookbackParams, Mode, OnnxSource, RunConfig,
+    run_real_from, run_virtual_with,
 };
 use kestrel::types::Track;
 use kestrel::viz::draw::Annotator;
@@ -338,42 +339,33 @@ pub fn run(
                     v.skip,
                     v.skip + 1
                 );
-                let res = kestrel::lookback::run(
-                    &frames,
-                    Box::new(FileDetector::from_file(dets)?),
-                    &cfg,
-                )?;
                 // The replay's times are the virtual clock's: frame k is read at k / fps and output
-                // after the modelled wait (none for look-back).
-                let mut images = if rendering {
-                    Some(FrameSource::image_files(
-                        frames.clone(),
-                        QUEUE,
-                        dir.display().to_string(),
-                    )?)
-                } else {
-                    None
-                };
-                let bar = progress(Some(res.frames.len()), quiet);
-                for fo in &res.frames {
-                    let img = match images.as_mut() {
-                        Some(src) => Some(src.next().context("the frame folder ended early")??.1),
-                        None => None,
+                // after the modelled wait (none for look-back). Each frame is decoded once, for the run
+                // and (with --render) for drawing.
+                let mut detector = FileDetector::from_file(dets)?;
+                let mut src = FrameFolder::for_config(frames, &cfg, rendering);
+                let bar = progress(Some(src.len()), quiet);
+                let mut output_error = None;
+                let res = run_virtual_with(&mut src, &mut detector, &cfg, &mut |ev| {
+                    let e = Emitted {
+                        index: ev.frame,
+                        tracks: ev.tracks.to_vec(),
+                        capture_ms: Some(ev.capture_ms),
+                        emit_ms: Some(ev.emit_ms),
+                        latency_ms: ev.latency_ms,
                     };
-                    let capture = fo.frame as f64 / fps * 1000.0;
-                    on_frame(
-                        Emitted {
-                            index: fo.frame,
-                            tracks: fo.tracks.clone(),
-                            capture_ms: Some(capture),
-                            emit_ms: Some(capture + fo.latency_ms),
-                            latency_ms: fo.latency_ms,
-                        },
-                        img.as_ref(),
-                        fps,
-                    )?;
+                    on_frame(e, ev.image, fps).map_err(|err| {
+                        let msg = format!("{err:#}");
+                        output_error = Some(err);
+                        kestrel::Error::Other(msg)
+                    })?;
                     bar.inc(1);
-                }
+                    Ok(())
+                });
+                let res = match res {
+                    Ok(r) => r,
+                    Err(e) => return Err(output_error.unwrap_or_else(|| e.into())),
+                };
                 bar.finish_and_clear();
                 frames_seen = res.frames.len();
                 let wall = frames_seen.saturating_sub(1) as f64 / fps;
