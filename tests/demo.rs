@@ -109,6 +109,8 @@ fn small_demo_writes_a_table_and_outputs_that_parse() {
             && html.matches("<svg").count() >= 5
             && html.contains("class=\"anim\"")
     );
+    // The preview's panels are the modes that were run, stale answers first.
+    assert!(html.contains("Left to right: motion-off, lookback."));
     assert!(
         !html.contains("src=\"http"),
         "the report must not load anything from the network"

@@ -63,11 +63,11 @@ pub struct DemoConfig {
     pub min_visibility: f64,
     /// Tracker parameters shared by every mode.
     pub params: LookbackParams,
-    /// The skip shown in the annotated preview (motion-off beside look-back).
+    /// The skip shown in the annotated preview (motion-off, look-back and look-back-plus side by side).
     pub preview_skip: u32,
     /// At most this many frames in the report's animated preview (evenly picked).
     pub preview_frames: usize,
-    /// Width of the report's preview frames in pixels.
+    /// Width of one panel of the report's preview frames, in pixels.
     pub preview_width: u32,
     /// Write the annotated video (`preview.mp4`, or PNG frames without ffmpeg).
     pub video: bool,
@@ -92,7 +92,7 @@ impl DemoConfig {
             params: LookbackParams::default(),
             preview_skip: 4,
             preview_frames: 75,
-            preview_width: 960,
+            preview_width: 480,
             video: true,
         }
     }
@@ -109,7 +109,7 @@ impl DemoConfig {
         c.baseline_skips = vec![0, 2];
         c.preview_skip = 2;
         c.preview_frames = 30;
-        c.preview_width = 512;
+        c.preview_width = 256;
         c
     }
 
@@ -510,7 +510,8 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
         svgs.push(text);
     }
 
-    // The preview: motion-off and look-back side by side at the preview skip.
+    // The preview at the preview skip: what the stale answers alone give, the published tracker, and
+    // the improved one, side by side (each panel only when its mode was run).
     let find = |mode: Mode| {
         pairs
             .iter()
@@ -518,8 +519,11 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
             .or_else(|| pairs.iter().position(|&(m, _)| m == mode))
     };
     let left = find(Mode::MotionOff).or_else(|| find(Mode::EveryFrame));
-    let right = find(Mode::Lookback).or_else(|| find(Mode::LookbackPlus));
-    let panels: Vec<usize> = [left, right].into_iter().flatten().collect();
+    let panels: Vec<usize> = [left, find(Mode::Lookback), find(Mode::LookbackPlus)]
+        .into_iter()
+        .flatten()
+        .collect();
+    let panel_names: Vec<&str> = panels.iter().map(|&i| pairs[i].0.name()).collect();
     let mut video_path = None;
     let mut video_notice = None;
     let mut anim_frames = Vec::new();
@@ -613,11 +617,16 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
         None
     } else {
         let fps = cfg.scene.fps / (paths.len().div_ceil(cfg.preview_frames.max(1)).max(1)) as f64;
+        let caption = format!(
+            "Left to right: {}. Ground truth dashed white; tracker boxes, ids and trails in each id's \
+             colour.",
+            panel_names.join(", ")
+        );
         Some(Animation::from_frames(
-            "Ground truth dashed white; tracker boxes, ids and trails in each id's colour.",
+            &caption,
             &anim_frames,
             fps,
-            cfg.preview_width,
+            cfg.preview_width * panels.len() as u32,
             75,
         )?)
     };
@@ -803,7 +812,7 @@ pub fn build_report(
     )));
     if let Some(a) = anim {
         rep.push(Block::Heading(format!(
-            "Preview: motion-off (left) and look-back (right) at skip {}",
+            "Preview at skip {}",
             cfg.preview_skip
         )));
         rep.push(Block::Animation(a));
