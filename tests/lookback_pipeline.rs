@@ -490,32 +490,13 @@ fn virtual_clock_callback_sees_the_run_output_frame_by_frame_with_images() {
             } else {
                 assert_eq!(ev.image.map(|im| im.dimensions()), Some((W, H)));
             }
-            seen.push((
-                ev.frame,
-                ev.tracks.to_vec(),
-                ev.capture_ms,
-                ev.emit_ms,
-                ev.latency_ms,
-            ));
+            seen.push(ev.to_output());
             Ok(())
         })
         .unwrap();
         // The callback saw exactly the run's output, in frame order, with the virtual clock's times:
         // frame k read at k / fps, and (interp-delayed) output when the answer after it arrives.
-        let from_out: Vec<_> = out
-            .frames
-            .iter()
-            .map(|f| {
-                (
-                    f.frame,
-                    f.tracks.clone(),
-                    f.capture_ms,
-                    f.emit_ms,
-                    f.latency_ms,
-                )
-            })
-            .collect();
-        assert_eq!(seen, from_out, "{mode:?}");
+        assert_eq!(seen, out.frames, "{mode:?}");
         for f in &out.frames {
             assert!((f.capture_ms - f.frame as f64 * 1000.0 / 30.0).abs() < 1e-9);
             assert!((f.emit_ms - f.capture_ms - f.latency_ms).abs() < 1e-9);

@@ -57,6 +57,20 @@ pub struct FrameOutput {
     pub latency_ms: f64,
 }
 
+impl FrameOutput {
+    /// This output as the event a run's callback sees, with the frame's image when there is one.
+    pub fn event<'a>(&'a self, image: Option<&'a image::RgbImage>) -> FrameEvent<'a> {
+        FrameEvent {
+            frame: self.frame,
+            tracks: &self.tracks,
+            capture_ms: self.capture_ms,
+            emit_ms: self.emit_ms,
+            latency_ms: self.latency_ms,
+            image,
+        }
+    }
+}
+
 /// Everything a run produced.
 #[derive(Debug, Clone, Default)]
 pub struct RunOutput {
@@ -376,22 +390,15 @@ pub fn run_virtual_with(
         for (f, tracks) in emitted.drain(..) {
             let capture_ms = read_time[f] * 1000.0;
             let emit_ms = at * 1000.0;
-            let latency_ms = ((at - read_time[f]) * 1000.0).max(0.0);
-            on_frame(&FrameEvent {
-                frame: f,
-                tracks: &tracks,
-                capture_ms,
-                emit_ms,
-                latency_ms,
-                image: frames.image(f),
-            })?;
-            out.frames.push(FrameOutput {
+            let fo = FrameOutput {
                 frame: f,
                 tracks,
                 capture_ms,
                 emit_ms,
-                latency_ms,
-            });
+                latency_ms: ((at - read_time[f]) * 1000.0).max(0.0),
+            };
+            on_frame(&fo.event(frames.image(f)))?;
+            out.frames.push(fo);
             out_times.push(at);
         }
         Ok(())
@@ -586,6 +593,19 @@ pub struct FrameEvent<'a> {
     pub image: Option<&'a image::RgbImage>,
 }
 
+impl FrameEvent<'_> {
+    /// The event's output, owned (what the run also returns for this frame in [`RunOutput::frames`]).
+    pub fn to_output(&self) -> FrameOutput {
+        FrameOutput {
+            frame: self.frame,
+            tracks: self.tracks.to_vec(),
+            capture_ms: self.capture_ms,
+            emit_ms: self.emit_ms,
+            latency_ms: self.latency_ms,
+        }
+    }
+}
+
 /// Real time over a folder of frames: [`run_real_from`] on the files, decoded one by one in the frame loop
 /// (a frame is read once its file is decoded), without a per-frame callback.
 pub fn run_real(
@@ -632,22 +652,15 @@ impl Emitter {
                 * 1000.0;
             let emit_ms = emit_s * 1000.0;
             // Both times come from the same clock readings, so latency is exactly their difference.
-            let latency_ms = (emit_ms - capture_ms).max(0.0);
-            on_frame(&FrameEvent {
-                frame: f,
-                tracks: &tracks,
-                capture_ms,
-                emit_ms,
-                latency_ms,
-                image: current.filter(|(c, _)| *c == f).map(|(_, im)| im),
-            })?;
-            out.frames.push(FrameOutput {
+            let fo = FrameOutput {
                 frame: f,
                 tracks,
                 capture_ms,
                 emit_ms,
-                latency_ms,
-            });
+                latency_ms: (emit_ms - capture_ms).max(0.0),
+            };
+            on_frame(&fo.event(current.filter(|(c, _)| *c == f).map(|(_, im)| im)))?;
+            out.frames.push(fo);
             self.out_times.push(emit_s);
         }
         Ok(())

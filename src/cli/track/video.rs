@@ -23,8 +23,8 @@ use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameFolder, FrameProvider, LookbackParams, Mode, OnnxSource, RunConfig,
-    run_real_from, run_virtual_with,
+    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, Mode, OnnxSource,
+    RunConfig, run_real_from, run_virtual_with,
 };
 use kestrel::types::Track;
 use kestrel::viz::draw::Annotator;
@@ -210,6 +210,27 @@ struct Emitted {
     latency_ms: f64,
 }
 
+impl Emitted {
+    /// A look-back frame event (either clock) as an output.
+    fn from_event(ev: &FrameEvent<'_>) -> Self {
+        Emitted {
+            index: ev.frame,
+            tracks: ev.tracks.to_vec(),
+            capture_ms: Some(ev.capture_ms),
+            emit_ms: Some(ev.emit_ms),
+            latency_ms: ev.latency_ms,
+        }
+    }
+}
+
+/// An output error inside a look-back callback: the pipeline only carries a message, so the error itself
+/// (with its context) is kept in `slot` to be returned in place of the pipeline's.
+fn keep_output_error(slot: &mut Option<anyhow::Error>, err: anyhow::Error) -> kestrel::Error {
+    let msg = format!("{err:#}");
+    *slot = Some(err);
+    kestrel::Error::Other(msg)
+}
+
 fn open_source(v: &VideoArgs) -> anyhow::Result<FrameSource> {
     Ok(match (&v.video, &v.frames) {
         (Some(p), _) => FrameSource::video(p, QUEUE)?,
@@ -347,18 +368,8 @@ pub fn run(
                 let bar = progress(Some(src.len()), quiet);
                 let mut output_error = None;
                 let res = run_virtual_with(&mut src, &mut detector, &cfg, &mut |ev| {
-                    let e = Emitted {
-                        index: ev.frame,
-                        tracks: ev.tracks.to_vec(),
-                        capture_ms: Some(ev.capture_ms),
-                        emit_ms: Some(ev.emit_ms),
-                        latency_ms: ev.latency_ms,
-                    };
-                    on_frame(e, ev.image, fps).map_err(|err| {
-                        let msg = format!("{err:#}");
-                        output_error = Some(err);
-                        kestrel::Error::Other(msg)
-                    })?;
+                    on_frame(Emitted::from_event(ev), ev.image, fps)
+                        .map_err(|err| keep_output_error(&mut output_error, err))?;
                     bar.inc(1);
                     Ok(())
                 });
@@ -392,9 +403,8 @@ pub fn run(
                 cfg.frame_rate = fps;
                 cfg.params = params.clone();
                 let bar = progress(len, quiet);
-                // The outputs are written as each frame's tracks are ready, inside the pipeline's frame loop.
-                // An output error stops the run; the pipeline only carries a message, so the error itself
-                // (with its context) is kept here.
+                // The outputs are written as each frame's tracks are ready, inside the pipeline's frame loop;
+                // an output error stops the run.
                 let mut output_error = None;
                 let mut outputs = 0usize;
                 let res = run_real_from(
@@ -405,18 +415,8 @@ pub fn run(
                     |ev| {
                         outputs += 1;
                         let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
-                        let e = Emitted {
-                            index: ev.frame,
-                            tracks: ev.tracks.to_vec(),
-                            capture_ms: Some(ev.capture_ms),
-                            emit_ms: Some(ev.emit_ms),
-                            latency_ms: ev.latency_ms,
-                        };
-                        on_frame(e, ev.image, fps_now).map_err(|err| {
-                            let msg = format!("{err:#}");
-                            output_error = Some(err);
-                            kestrel::Error::Other(msg)
-                        })?;
+                        on_frame(Emitted::from_event(ev), ev.image, fps_now)
+                            .map_err(|err| keep_output_error(&mut output_error, err))?;
                         bar.inc(1);
                         Ok(())
                     },
