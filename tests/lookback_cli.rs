@@ -222,3 +222,69 @@ fn onnx_detector_as_the_source() {
     assert_eq!(field(&runs(&json), "every-frame", 0, "iou_tp"), 1.0);
     assert!(field(&runs(&json), "lookback", 0, "iou_tp") >= 0.9);
 }
+
+#[test]
+fn bench_lookback_times_every_mode_beside_every_frame() {
+    let (Some(seq), Some(dets)) = (
+        common::data("OTB/BlurCar2/img"),
+        common::data("reference/yolox_blurcar2/dets.txt"),
+    ) else {
+        return;
+    };
+    let out = common::temp_dir("lookback-cli-bench");
+    let json = out.join("bench.json");
+    // A short run: 12 frames paced at 100 fps, inference padded to 20 ms, two rounds.
+    let o = kestrel(&[
+        "bench",
+        "lookback",
+        "--frames",
+        text(&seq),
+        "--dets",
+        text(&dets),
+        "--max-frames",
+        "12",
+        "--fps",
+        "100",
+        "--det-ms",
+        "20",
+        "--skip",
+        "2",
+        "--repeat",
+        "2",
+        "--json",
+        text(&json),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("12 frames paced at 100 fps, skip 2, detector padded to 20 ms"));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(
+        (doc["frames"].as_u64(), doc["rounds"].as_u64()),
+        (Some(12), Some(2))
+    );
+    let runs = doc["runs"].as_array().unwrap();
+    let modes: Vec<&str> = runs.iter().map(|r| r["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["every-frame", "lookback", "lookback-plus"]);
+    // every-frame waits for one padded inference on every frame, so its mean is at least 20 ms, and
+    // every ratio is taken against it.
+    let every = &runs[0];
+    assert!(
+        every["latency_ms_mean"].as_f64().unwrap() >= 20.0,
+        "{every}"
+    );
+    assert_eq!(every["mean_vs_every_frame"].as_f64(), Some(1.0));
+    for r in runs {
+        let (mean, p99) = (
+            r["latency_ms_mean"].as_f64().unwrap(),
+            r["latency_ms_p99"].as_f64().unwrap(),
+        );
+        assert!(mean > 0.0 && p99 >= mean, "{r}");
+        let ratio = r["mean_vs_every_frame"].as_f64().unwrap();
+        assert!((ratio - mean / every["latency_ms_mean"].as_f64().unwrap()).abs() < 1e-12);
+    }
+    // A detector is required, and only one.
+    let o = kestrel(&["bench", "lookback", "--frames", text(&seq)]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("give a detector"));
+}

@@ -17,6 +17,8 @@ enum What {
     Eval(super::eval::BenchArgs),
     /// Detector stage timings (decode, preprocess, inference, postprocess).
     Detect(super::detect::BenchArgs),
+    /// Real-time latency of the look-back modes against detecting every frame, side by side.
+    Lookback(super::lookback::BenchArgs),
 }
 
 /// Runs the chosen benchmark.
@@ -25,5 +27,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Flow(a) => super::flow::run_bench(a),
         What::Eval(a) => super::eval::run_bench(a),
         What::Detect(a) => super::detect::run_bench(a),
+        What::Lookback(a) => super::lookback::run_bench(a),
     }
 }

@@ -64,8 +64,8 @@ pub use pipeline::{
 };
 pub use plus::PlusParams;
 pub use sweep::{
-    NcdThreshold, RunSummary, SweepConfig, SweepGroundTruth, SweepResult, summaries_to_json, sweep,
-    sweep_prepared,
+    NcdThreshold, RunSummary, SweepConfig, SweepGroundTruth, SweepResult, latency_stats,
+    summaries_to_json, sweep, sweep_prepared,
 };
 pub use tracker::{Engine, Phase, speed_adaptive_roi};
 

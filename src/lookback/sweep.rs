@@ -112,7 +112,13 @@ pub fn summaries_to_json(result: &SweepResult) -> serde_json::Value {
     })
 }
 
-fn latency_stats(l: &[f64]) -> (f64, f64, f64) {
+/// `(mean, p99, max)` of per-frame latencies (p99 by nearest rank); zeros for an empty list.
+///
+/// ```
+/// let l: Vec<f64> = (1..=200).map(f64::from).collect();
+/// assert_eq!(kestrel::lookback::latency_stats(&l), (100.5, 198.0, 200.0));
+/// ```
+pub fn latency_stats(l: &[f64]) -> (f64, f64, f64) {
     if l.is_empty() {
         return (0.0, 0.0, 0.0);
     }
