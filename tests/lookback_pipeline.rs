@@ -474,7 +474,7 @@ fn virtual_clock_callback_sees_the_run_output_frame_by_frame_with_images() {
         fps: 30.0,
         detector_ms: None,
     };
-    for mode in [Mode::Lookback, Mode::LookbackPlus, Mode::InterpDelayed] {
+    for mode in Mode::ALL {
         let cfg = RunConfig::new(mode, 3, clock);
         let (mut det, _) = recording(None);
         let mut src = FrameFolder::for_config(files.clone(), &cfg, true);
@@ -495,10 +495,16 @@ fn virtual_clock_callback_sees_the_run_output_frame_by_frame_with_images() {
         })
         .unwrap();
         // The callback saw exactly the run's output, in frame order, with the virtual clock's times:
-        // frame k read at k / fps, and (interp-delayed) output when the answer after it arrives.
+        // frame k read at k / fps (every-frame: once the previous frame is answered), and output at
+        // once, or (every-frame, interp-delayed) when the answer it waits for arrives.
         assert_eq!(seen, out.frames, "{mode:?}");
         for f in &out.frames {
-            assert!((f.capture_ms - f.frame as f64 * 1000.0 / 30.0).abs() < 1e-9);
+            let read = f.frame as f64 * 1000.0 / 30.0;
+            if mode == Mode::EveryFrame {
+                assert!(f.capture_ms >= read - 1e-9, "{mode:?} {f:?}");
+            } else {
+                assert!((f.capture_ms - read).abs() < 1e-9, "{mode:?} {f:?}");
+            }
             assert!((f.emit_ms - f.capture_ms - f.latency_ms).abs() < 1e-9);
         }
         // Same figures as the plain run over the files.

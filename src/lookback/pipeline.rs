@@ -49,7 +49,9 @@ pub struct FrameOutput {
     pub frame: usize,
     /// Tracks reported for the frame.
     pub tracks: Vec<Track>,
-    /// When the frame was read, milliseconds since the run started (`k / fps` under the virtual clock).
+    /// When the frame was read, milliseconds since the run started (under the virtual clock `k / fps`, or
+    /// for every-frame, which reads a frame only once the last one is answered, the later of that and
+    /// the answer).
     pub capture_ms: f64,
     /// When the frame's tracks were ready, milliseconds since the run started.
     pub emit_ms: f64,
