@@ -87,11 +87,12 @@ fn motion_off_worse_than_lookback_from_skip_1() {
 }
 
 /// The bound: lookback's IoU TP at skip 4 at most 6 points below skip 0 (the papers: 68.88 ->
-/// 62.91 with YOLOv3). Measured here: 99.0 % -> 92.5 % (6.5 points): 5 frames are lost before the first
-/// answer arrives and 5 more in the published L phase, where the stale box is shown unmarched, against 1 + 1
-/// at skip 0; BlurCar2's camera shake (18.6 px per frame on average) makes those L frames misses. This
-/// test pins the measured figure with the published tracker as built; `lookback-plus` meets the 6-point
-/// bound (checked below).
+/// 62.91 with YOLOv3). Measured here: 99.0 % -> 92.5 % (6.5 points). At skip 4 the misses are frames 0-4
+/// (no answer yet), 5-9 (the published L phase shows frame 0's box while the car and the shaking camera
+/// move on) and 145-149 (the detector's flat, blurred box of frame 140, shown until the next answer); at
+/// skip 0 they are frame 0 and frame 141 (the same box, shown once). The start-up alone costs 4.5 points
+/// even with perfect detections (next test). This test pins the measured figure with the published
+/// tracker as built; `lookback-plus` meets the 6-point bound (checked below).
 #[test]
 fn lookback_skip_4_drop_as_measured_and_plus_within_6_points() {
     let Some(r) = sweep() else { return };
@@ -102,4 +103,51 @@ fn lookback_skip_4_drop_as_measured_and_plus_within_6_points() {
         drop_plus <= 0.06,
         "lookback-plus skip 0 -> 4 drop {drop_plus}"
     );
+}
+
+/// The floor under the bound above: with a perfect detector (the ground-truth box of every frame), the
+/// published design still loses, at skip 4, frames 0-4 (the answer for frame 0 arrives at frame 5) and 5-9
+/// (the L phase shows frame 0's box until the answer for frame 5 locks the points), against frame 0 alone
+/// at skip 0: 4.5 points of IoU TP on this 200-frame clip, before any detector error.
+#[test]
+fn perfect_detections_leave_the_published_start_up_as_the_only_loss() {
+    use kestrel::geometry::PixelConvention;
+    use kestrel::lookback::{DetectorSource, RunConfig, run};
+    use kestrel::types::Detection;
+    let Some(seq) = common::data("OTB/BlurCar2") else {
+        return;
+    };
+    let frames = kestrel::io::frames::list_images(&seq.join("img")).unwrap();
+    let gt: Vec<_> = kestrel::io::otb::read_otb(&seq.join("groundtruth_rect.txt")).unwrap()[..200]
+        .iter()
+        .map(|b| b.translated(-1.0, -1.0))
+        .collect();
+    struct Oracle(Vec<kestrel::BBox>);
+    impl DetectorSource for Oracle {
+        fn detect(&mut self, k: usize, _: &image::RgbImage) -> kestrel::Result<Vec<Detection>> {
+            Ok(vec![Detection::new(self.0[k], 1.0)])
+        }
+        fn needs_image(&self) -> bool {
+            false
+        }
+    }
+    let misses = |skip: u32| -> Vec<usize> {
+        let clock = Clock::Virtual {
+            fps: 30.0,
+            detector_ms: None,
+        };
+        let cfg = RunConfig::new(Mode::Lookback, skip, clock);
+        let out = run(&frames, Box::new(Oracle(gt.clone())), &cfg).unwrap();
+        out.frames
+            .iter()
+            .filter(|f| {
+                !f.tracks
+                    .iter()
+                    .any(|t| t.bbox.iou(&gt[f.frame], PixelConvention::Continuous) > 0.5)
+            })
+            .map(|f| f.frame)
+            .collect()
+    };
+    assert_eq!(misses(0), vec![0]);
+    assert_eq!(misses(4), (0..10).collect::<Vec<_>>());
 }
