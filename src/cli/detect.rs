@@ -384,8 +384,7 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
             "threads": args.model.threads,
             "input_size": [det.input_size().0, det.input_size().1],
         });
-        let text = serde_json::to_string_pretty(&j)? + "\n";
-        kestrel::io::atomic::write_atomic_bytes(path, text.as_bytes())?;
+        super::write_json(path, &j)?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())

@@ -1,5 +1,6 @@
 //! `kestrel eval` (MOTChallenge / KITTI with TrackEval's numbers, `otb`, `det`) and `kestrel bench eval`.
 
+use super::write_json;
 use anyhow::{Context, bail};
 use clap::Subcommand;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -10,7 +11,6 @@ use kestrel::eval::{
     Benchmark, MetricSet, MotFiles, MotJob, MotMetrics, SequenceInput, combine, evaluate_mot_files,
     evaluate_mot_sequence_with, results_json, table,
 };
-use kestrel::io::atomic::write_atomic;
 use kestrel::io::mot::{MotRow, read_rows};
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -209,15 +209,6 @@ fn thread_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
     Ok(rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?)
-}
-
-fn write_json(path: &Path, v: &Value) -> anyhow::Result<()> {
-    write_atomic(path, |w| {
-        serde_json::to_writer_pretty(&mut *w, v)
-            .map_err(|e| kestrel::Error::Other(e.to_string()))?;
-        w.write_all(b"\n").map_err(|e| kestrel::Error::io(path, e))
-    })?;
-    Ok(())
 }
 
 struct MotOutput {

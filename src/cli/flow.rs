@@ -366,8 +366,7 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&json)?);
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&json)? + "\n";
-        kestrel::io::atomic::write_atomic_bytes(path, text.as_bytes())?;
+        super::write_json(path, &json)?;
     }
     Ok(())
 }

@@ -311,12 +311,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(p) = &args.json {
-        let doc = summaries_to_json(&result);
-        kestrel::io::atomic::write_atomic(p, |w| {
-            serde_json::to_writer_pretty(&mut *w, &doc)
-                .map_err(|e| kestrel::Error::Other(e.to_string()))?;
-            writeln!(w).map_err(|e| kestrel::Error::io(p, e))
-        })?;
+        super::write_json(p, &summaries_to_json(&result))?;
         eprintln!("wrote {}", p.display());
     }
     if let Some(p) = &args.plot {
@@ -589,11 +584,7 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
             "frames": frames.len(), "fps": args.fps, "skip": args.skip, "detector_ms": det_ms,
             "rounds": repeat, "runs": rows,
         });
-        kestrel::io::atomic::write_atomic(p, |w| {
-            serde_json::to_writer_pretty(&mut *w, &doc)
-                .map_err(|e| kestrel::Error::Other(e.to_string()))?;
-            writeln!(w).map_err(|e| kestrel::Error::io(p, e))
-        })?;
+        super::write_json(p, &doc)?;
         eprintln!("wrote {}", p.display());
     }
     Ok(())

@@ -55,3 +55,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(a) => bench::run(a),
     }
 }
+
+/// Writes `v` as pretty JSON and a newline to `path`, atomically (no half-written file on error).
+pub fn write_json(path: &std::path::Path, v: &serde_json::Value) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(v)? + "\n";
+    kestrel::io::atomic::write_atomic_bytes(path, text.as_bytes())?;
+    Ok(())
+}
