@@ -85,8 +85,19 @@ fn replay(
     fr: &Frames,
     dets: &dyn Fn(usize) -> Vec<Detection>,
 ) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
+    replay_with(mode, skip, fr, dets, LookbackParams::default())
+}
+
+/// [`replay`] with other parameters.
+fn replay_with(
+    mode: Mode,
+    skip: usize,
+    fr: &Frames,
+    dets: &dyn Fn(usize) -> Vec<Detection>,
+    params: LookbackParams,
+) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
     let n = fr.0.len();
-    let mut e = Engine::new(mode, LookbackParams::default(), 30.0);
+    let mut e = Engine::new(mode, params, 30.0);
     let mut outs = vec![Vec::new(); n];
     let mut phases = Vec::new();
     let mut emitted = Vec::new();
@@ -273,4 +284,54 @@ fn no_corners_leaves_track_untracked_with_its_box() {
     // The next answer re-locks (still no corners on a flat image): the fresh box, unmoved.
     assert_eq!(phases[6], vec![(1, Phase::Untracked)]);
     assert_eq!(outs[7][0].bbox, gt(3));
+}
+
+/// A fast object: 40 x 30 moving (16, 12) px per answer interval at skip 2, so that a stale box and the
+/// next answer overlap by IoU 0.22 (< 0.3) while the answer's centre lies well inside the stale box grown
+/// 1.2x: the IoU association starts a new id, the centre association keeps the track.
+#[test]
+fn centre_association_keeps_a_fast_object_that_iou_loses() {
+    let fast = |k: usize| {
+        BBox::from_tlwh(
+            40.0 + 16.0 / 3.0 * k as f64,
+            20.0 + 4.0 * k as f64,
+            40.0,
+            30.0,
+        )
+    };
+    let n = 20;
+    let fr = Frames(
+        (0..n)
+            .map(|k| {
+                let mut p = Pyramid::new();
+                p.build(&render(k, &[(fast(k), 1)], false), 3);
+                p
+            })
+            .collect(),
+    );
+    assert!(fast(0).iou(&fast(3), Default::default()) < 0.3);
+    let dets = |j: usize| vec![det(fast(j))];
+    let ids = |outs: &[Vec<Track>]| -> Vec<Vec<u64>> {
+        outs.iter()
+            .map(|o| o.iter().map(|t| t.id).collect())
+            .collect()
+    };
+    // The papers' IoU association: the answer for frame 3 (applied at frame 6) starts id 2.
+    let (outs, _) = replay(Mode::Lookback, 2, &fr, &dets);
+    assert_eq!(ids(&outs)[5], vec![1]);
+    assert!(ids(&outs)[6].contains(&2), "{:?}", ids(&outs)[6]);
+    // With the centre association the track keeps id 1 throughout, alone.
+    let params = LookbackParams {
+        centre_association: true,
+        ..LookbackParams::default()
+    };
+    let (outs, _) = replay_with(Mode::Lookback, 2, &fr, &dets, params);
+    for k in 3..n {
+        assert_eq!(ids(&outs)[k], vec![1], "frame {k}");
+    }
+    // lookback-plus has it on by default.
+    let (outs, _) = replay(Mode::LookbackPlus, 2, &fr, &dets);
+    for k in 3..n {
+        assert_eq!(ids(&outs)[k], vec![1], "lookback-plus frame {k}");
+    }
 }

@@ -36,6 +36,11 @@ pub struct LookbackParams {
     /// Speed-adaptive search region (antelope paper 3.4.2): ROI margin `r = v / framerate` per elapsed
     /// frame, never below the `roi_growth` margin.
     pub speed_adaptive: bool,
+    /// After the IoU association, match a remaining detection to a remaining track whose search region
+    /// (the speed-adaptive ROI of its box at the answer's frame) holds the detection's centre, nearest
+    /// first. Off by default: the papers associate by IoU alone. `lookback-plus` reads
+    /// [`PlusParams::centre_association`] instead (on by default).
+    pub centre_association: bool,
     /// Frames of per-track motion log kept (bounds how stale an answer can be marched exactly).
     pub history: usize,
     /// Lucas-Kanade parameters for every flow call.
@@ -66,6 +71,7 @@ impl Default for LookbackParams {
             lock_points: 15,
             iou_threshold: 0.3,
             speed_adaptive: true,
+            centre_association: false,
             history: 64,
             // A 31 px window (OpenCV's default is 21): BlurCar2's shaking, blurred frames lose the
             // single centroid point with 21 px (IoU TP at skip 4: 84.0 % with 21, 92.5 % with 31 or 41).
@@ -129,6 +135,8 @@ lookback_keys! {
     "lock_points" => lock_points: usize, "Shi-Tomasi points picked in L mode";
     "iou_threshold" => iou_threshold: f64, "minimum IoU of a tracklet association";
     "speed_adaptive" => speed_adaptive: bool, "speed-adaptive search region (antelope paper)";
+    "centre_association" => centre_association: bool,
+        "match what IoU left by centre in the search region (not lookback-plus)";
     "history" => history: usize, "frames of per-track motion log";
     "lk.win_size" => lk.win_size: usize, "Lucas-Kanade window side in pixels";
     "lk.max_level" => lk.max_level: usize, "Lucas-Kanade top pyramid level";
@@ -159,6 +167,8 @@ lookback_keys! {
         "lookback-plus: displacement from the better-matching half";
     "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
         "lookback-plus: answers a track survives unmatched";
+    "plus.centre_association" => plus.centre_association: bool,
+        "lookback-plus: match what IoU left by centre in the search region";
 }
 
 impl LookbackParams {

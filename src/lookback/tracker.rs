@@ -367,7 +367,15 @@ impl Engine {
             PixelConvention::Continuous,
             &mut self.s.ious,
         );
-        let pairs = associate(&mut self.s, self.p.iou_threshold);
+        let mut pairs = associate(&mut self.s, self.p.iou_threshold);
+        let centre = if self.mode == Mode::LookbackPlus {
+            self.p.plus.centre_association
+        } else {
+            self.p.centre_association
+        };
+        if centre {
+            self.centre_pairs(&mut pairs);
+        }
         let mut det_used = vec![false; dets.len()];
         for &(ti, di) in &pairs {
             det_used[di] = true;
@@ -382,6 +390,42 @@ impl Engine {
         for (di, det) in dets.iter().enumerate() {
             if !det_used[di] {
                 self.birth(det, j, t_now, hist);
+            }
+        }
+    }
+
+    /// Adds to `pairs` the (track, detection) pairs the IoU association left, when the detection's centre
+    /// lies in the track's search region (its box at the answer's frame, grown by `roi_growth` or by one
+    /// frame of its speed), nearest centres first.
+    fn centre_pairs(&self, pairs: &mut Vec<(usize, usize)>) {
+        let (trk, det) = (&self.s.trk_boxes, &self.s.det_boxes);
+        let mut trk_used = vec![false; trk.len()];
+        let mut det_used = vec![false; det.len()];
+        for &(t, d) in pairs.iter() {
+            trk_used[t] = true;
+            det_used[d] = true;
+        }
+        let mut cands = Vec::new();
+        for (ti, tb) in trk.iter().enumerate() {
+            if trk_used[ti] {
+                continue;
+            }
+            let speed = self.tracks[ti].speed(self.frame_rate);
+            let region = speed_adaptive_roi(tb, speed, self.frame_rate, 1, self.p.roi_growth);
+            let (tx, ty) = tb.center();
+            for (di, db) in det.iter().enumerate() {
+                let (cx, cy) = db.center();
+                if !det_used[di] && region.contains(cx, cy) {
+                    cands.push(((cx - tx).hypot(cy - ty), ti, di));
+                }
+            }
+        }
+        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        for (_, ti, di) in cands {
+            if !trk_used[ti] && !det_used[di] {
+                trk_used[ti] = true;
+                det_used[di] = true;
+                pairs.push((ti, di));
             }
         }
     }
