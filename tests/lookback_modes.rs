@@ -329,9 +329,15 @@ fn centre_association_keeps_a_fast_object_that_iou_loses() {
     for k in 3..n {
         assert_eq!(ids(&outs)[k], vec![1], "frame {k}");
     }
-    // lookback-plus has it on by default.
-    let (outs, _) = replay(Mode::LookbackPlus, 2, &fr, &dets);
-    for k in 3..n {
-        assert_eq!(ids(&outs)[k], vec![1], "lookback-plus frame {k}");
+    // lookback-plus's birth catch-up already carries the box to the present: one id either way.
+    for centre_association in [false, true] {
+        let params = LookbackParams {
+            centre_association,
+            ..LookbackParams::default()
+        };
+        let (outs, _) = replay_with(Mode::LookbackPlus, 2, &fr, &dets, params);
+        for k in 3..n {
+            assert_eq!(ids(&outs)[k], vec![1], "lookback-plus frame {k}");
+        }
     }
 }

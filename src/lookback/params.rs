@@ -36,10 +36,10 @@ pub struct LookbackParams {
     /// Speed-adaptive search region (antelope paper 3.4.2): ROI margin `r = v / framerate` per elapsed
     /// frame, never below the `roi_growth` margin.
     pub speed_adaptive: bool,
-    /// After the IoU association, match a remaining detection to a remaining track whose search region
-    /// (the speed-adaptive ROI of its box at the answer's frame) holds the detection's centre, nearest
-    /// first. Off by default: the papers associate by IoU alone. `lookback-plus` reads
-    /// [`PlusParams::centre_association`] instead (on by default).
+    /// lookback and lookback-plus: after the IoU association, match a remaining detection to a remaining
+    /// track whose search region (the speed-adaptive ROI of its box at the answer's frame) holds the
+    /// detection's centre, nearest first. Off by default: the papers associate by IoU alone, and
+    /// lookback-plus gains nothing from it (docs/lookback.md has the figures).
     pub centre_association: bool,
     /// Frames of per-track motion log kept (bounds how stale an answer can be marched exactly).
     pub history: usize,
@@ -136,7 +136,7 @@ lookback_keys! {
     "iou_threshold" => iou_threshold: f64, "minimum IoU of a tracklet association";
     "speed_adaptive" => speed_adaptive: bool, "speed-adaptive search region (antelope paper)";
     "centre_association" => centre_association: bool,
-        "match what IoU left by centre in the search region (not lookback-plus)";
+        "look-back modes: match what IoU left by centre in the search region";
     "history" => history: usize, "frames of per-track motion log";
     "lk.win_size" => lk.win_size: usize, "Lucas-Kanade window side in pixels";
     "lk.max_level" => lk.max_level: usize, "Lucas-Kanade top pyramid level";
@@ -167,8 +167,6 @@ lookback_keys! {
         "lookback-plus: displacement from the better-matching half";
     "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
         "lookback-plus: answers a track survives unmatched";
-    "plus.centre_association" => plus.centre_association: bool,
-        "lookback-plus: match what IoU left by centre in the search region";
 }
 
 impl LookbackParams {

@@ -67,11 +67,6 @@ pub struct PlusParams {
     pub error_filter: bool,
     /// Detector answers a track survives without a match (0: keep-alive frames only).
     pub keep_alive_answers: u32,
-    /// Centre association after the IoU one (see [`LookbackParams::centre_association`], which the other
-    /// modes read).
-    ///
-    /// [`LookbackParams::centre_association`]: super::LookbackParams::centre_association
-    pub centre_association: bool,
 }
 
 impl Default for PlusParams {
@@ -89,7 +84,6 @@ impl Default for PlusParams {
             exclusive_points: true,
             error_filter: true,
             keep_alive_answers: 2,
-            centre_association: true,
         }
     }
 }

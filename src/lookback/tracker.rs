@@ -368,12 +368,9 @@ impl Engine {
             &mut self.s.ious,
         );
         let mut pairs = associate(&mut self.s, self.p.iou_threshold);
-        let centre = if self.mode == Mode::LookbackPlus {
-            self.p.plus.centre_association
-        } else {
-            self.p.centre_association
-        };
-        if centre {
+        // The baselines associate as published, by IoU alone.
+        let look_back = matches!(self.mode, Mode::Lookback | Mode::LookbackPlus);
+        if look_back && self.p.centre_association {
             self.centre_pairs(&mut pairs);
         }
         let mut det_used = vec![false; dets.len()];
