@@ -283,8 +283,20 @@ fn bench_lookback_times_every_mode_beside_every_frame() {
         let ratio = r["mean_vs_every_frame"].as_f64().unwrap();
         assert!((ratio - mean / every["latency_ms_mean"].as_f64().unwrap()).abs() < 1e-12);
     }
-    // A detector is required, and only one.
+    // A detector is required, and at least one round.
     let o = kestrel(&["bench", "lookback", "--frames", text(&seq)]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("give a detector"));
+    let o = kestrel(&[
+        "bench",
+        "lookback",
+        "--frames",
+        text(&seq),
+        "--dets",
+        text(&dets),
+        "--repeat",
+        "0",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--repeat must be at least 1"));
 }

@@ -511,7 +511,10 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
             None => Box::new(OnnxSource(args.model.load()?)),
         })
     };
-    let repeat = args.repeat.max(1);
+    if args.repeat == 0 {
+        anyhow::bail!("--repeat must be at least 1");
+    }
+    let repeat = args.repeat;
     println!(
         "kestrel bench lookback: {} frames paced at {} fps, skip {}, detector {}, {repeat} round(s)",
         frames.len(),
