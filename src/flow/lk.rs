@@ -491,31 +491,58 @@ fn track_level(
     };
 }
 
-/// Cuts the previous-frame window (intensities with 5 fractional bits, interpolated derivatives) into the
-/// workspace and returns the exact gradient-matrix sums `(sum Ix^2, sum Ix Iy, sum Iy^2)`.
-#[inline]
-fn extract_window(
-    li: &Level,
-    ix: isize,
-    iy: isize,
-    win: usize,
-    wstride: usize,
-    w: (i32, i32, i32, i32),
-    ws: &mut LkWorkspace,
-) -> (i64, i64, i64) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: AVX2 was detected at run time.
-            return unsafe { extract_window_avx2(li, ix, iy, win, wstride, w, ws) };
+/// Defines a kernel `$name` that runs `$sse2` recompiled with AVX2 (`$avx2`, the same 128-bit algorithm with
+/// VEX encoding: three-operand instructions, unaligned memory operands) when the CPU has AVX2, `$sse2`
+/// otherwise on x86-64, and `$scalar` elsewhere. All three compute the same integers.
+macro_rules! simd_kernel {
+    ($(#[$doc:meta])* fn $name:ident: $avx2:ident | $sse2:ident | $scalar:ident, ws: $ws:ty => $ret:ty) => {
+        $(#[$doc])*
+        #[inline]
+        fn $name(
+            lv: &Level,
+            ix: isize,
+            iy: isize,
+            win: usize,
+            wstride: usize,
+            w: (i32, i32, i32, i32),
+            ws: $ws,
+        ) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 was detected at run time.
+                    return unsafe { $avx2(lv, ix, iy, win, wstride, w, ws) };
+                }
+                // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
+                unsafe { $sse2(lv, ix, iy, win, wstride, w, ws) }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                $scalar(lv, ix, iy, win, wstride, w, ws)
+            }
         }
-        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
-        unsafe { extract_window_sse2(li, ix, iy, win, wstride, w, ws) }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        extract_window_scalar(li, ix, iy, win, wstride, w, ws)
-    }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2(
+            lv: &Level,
+            ix: isize,
+            iy: isize,
+            win: usize,
+            wstride: usize,
+            w: (i32, i32, i32, i32),
+            ws: $ws,
+        ) -> $ret {
+            $sse2(lv, ix, iy, win, wstride, w, ws)
+        }
+    };
+}
+
+simd_kernel! {
+    /// Cuts the previous-frame window (intensities with 5 fractional bits, interpolated derivatives) into
+    /// the workspace and returns the exact gradient-matrix sums `(sum Ix^2, sum Ix Iy, sum Iy^2)`.
+    fn extract_window: extract_window_avx2 | extract_window_sse2 | extract_window_scalar,
+        ws: &mut LkWorkspace => (i64, i64, i64)
 }
 
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
@@ -706,30 +733,9 @@ fn interp(j0: &[u8], j1: &[u8], x: usize, w: (i32, i32, i32, i32)) -> i32 {
         >> (W_BITS - 5)
 }
 
-/// `b = sum (J(shifted) - I) * (Ix, Iy)` over the window, exact.
-#[inline]
-fn mismatch(
-    lj: &Level,
-    ix: isize,
-    iy: isize,
-    win: usize,
-    wstride: usize,
-    w: (i32, i32, i32, i32),
-    ws: &LkWorkspace,
-) -> (i64, i64) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: AVX2 was detected at run time.
-            return unsafe { mismatch_avx2(lj, ix, iy, win, wstride, w, ws) };
-        }
-        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
-        unsafe { mismatch_sse2(lj, ix, iy, win, wstride, w, ws) }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        mismatch_scalar(lj, ix, iy, win, wstride, w, ws)
-    }
+simd_kernel! {
+    /// `b = sum (J(shifted) - I) * (Ix, Iy)` over the window, exact.
+    fn mismatch: mismatch_avx2 | mismatch_sse2 | mismatch_scalar, ws: &LkWorkspace => (i64, i64)
 }
 
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
@@ -836,47 +842,6 @@ fn mismatch_sse2(
     (b1, b2)
 }
 
-/// The SSE2 kernels compiled again with AVX2 enabled (same 128-bit algorithm, VEX encoding: three-operand
-/// instructions and unaligned memory operands), chosen at run time when the CPU has AVX2.
-macro_rules! avx2_variant {
-    ($name:ident, $sse2:ident, $lv:ty, $ws:ty, $ret:ty) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $name(
-            lv: &Level,
-            ix: isize,
-            iy: isize,
-            win: usize,
-            wstride: usize,
-            w: (i32, i32, i32, i32),
-            ws: $ws,
-        ) -> $ret {
-            $sse2(lv, ix, iy, win, wstride, w, ws)
-        }
-    };
-}
-avx2_variant!(
-    extract_window_avx2,
-    extract_window_sse2,
-    Level,
-    &mut LkWorkspace,
-    (i64, i64, i64)
-);
-avx2_variant!(
-    mismatch_avx2,
-    mismatch_sse2,
-    Level,
-    &LkWorkspace,
-    (i64, i64)
-);
-avx2_variant!(
-    abs_diff_sum_avx2,
-    abs_diff_sum_sse2,
-    Level,
-    &LkWorkspace,
-    i64
-);
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse2")]
 #[inline]
@@ -887,28 +852,10 @@ fn hsum_epi32(v: std::arch::x86_64::__m128i) -> i32 {
     _mm_cvtsi128_si32(s)
 }
 
-fn abs_diff_sum(
-    lj: &Level,
-    ix: isize,
-    iy: isize,
-    win: usize,
-    wstride: usize,
-    w: (i32, i32, i32, i32),
-    ws: &LkWorkspace,
-) -> i64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: AVX2 was detected at run time.
-            return unsafe { abs_diff_sum_avx2(lj, ix, iy, win, wstride, w, ws) };
-        }
-        // SAFETY: SSE2 is part of the x86-64 baseline, so the target feature is always present.
-        unsafe { abs_diff_sum_sse2(lj, ix, iy, win, wstride, w, ws) }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        abs_diff_sum_scalar(lj, ix, iy, win, wstride, w, ws)
-    }
+simd_kernel! {
+    /// `sum |J(shifted) - I|` over the window (5 fractional bits); divided by `32 win^2` it is the error
+    /// LK reports.
+    fn abs_diff_sum: abs_diff_sum_avx2 | abs_diff_sum_sse2 | abs_diff_sum_scalar, ws: &LkWorkspace => i64
 }
 
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
