@@ -120,14 +120,7 @@ pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
     let pp = e.p.plus.clone();
     let s = &mut e.s;
     for tr in &mut e.tracks {
-        s.pts.clear();
-        s.pts.extend(
-            tr.points
-                .iter()
-                .zip(&tr.ok)
-                .filter(|(_, ok)| **ok)
-                .map(|(p, _)| *p),
-        );
+        tr.live_points_into(&mut s.pts);
         if s.pts.is_empty() {
             tr.moved((0.0, 0.0));
             continue;

@@ -177,6 +177,18 @@ impl LbTrack {
         }
     }
 
+    /// The followed points still marked ok, into `out` (cleared first): what a motion step tracks.
+    pub fn live_points_into(&self, out: &mut Vec<Point2>) {
+        out.clear();
+        out.extend(
+            self.points
+                .iter()
+                .zip(&self.ok)
+                .filter(|(_, ok)| **ok)
+                .map(|(p, _)| *p),
+        );
+    }
+
     /// Moves the box and the summed motion by `d`, and updates the smoothed velocity.
     pub fn moved(&mut self, d: (f64, f64)) {
         self.bbox = self.bbox.translated(d.0, d.1);
@@ -517,14 +529,7 @@ impl Engine {
         for tr in &mut self.tracks {
             let d = match tr.phase {
                 Phase::Locking => {
-                    s.pts.clear();
-                    s.pts.extend(
-                        tr.points
-                            .iter()
-                            .zip(&tr.ok)
-                            .filter(|(_, ok)| **ok)
-                            .map(|(p, _)| *p),
-                    );
+                    tr.live_points_into(&mut s.pts);
                     track_points(prev, next, &s.pts, &self.p.lk, &mut s.lk, &mut s.res);
                     let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
                     let mut r = s.res.iter();
