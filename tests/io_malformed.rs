@@ -1,6 +1,8 @@
 //! The corpus of malformed files in `tests/fixtures/malformed/`: each gives its documented error
 //! (docs/formats.md, "Errors"), naming file, line, field and what was expected — never a panic.
 
+mod common;
+
 use kestrel::io::jsonl::read_jsonl;
 use kestrel::io::kitti::{read_kitti, read_kitti_detections};
 use kestrel::io::layout::read_seqmap;
@@ -10,9 +12,7 @@ use kestrel::io::seqinfo::SeqInfo;
 use std::path::PathBuf;
 
 fn fixture(name: &str) -> PathBuf {
-    // Run-time value first: a binary reused from a build cache made in another checkout reads this one's.
-    std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+    common::repo_dir()
         .join("tests/fixtures/malformed")
         .join(name)
 }
