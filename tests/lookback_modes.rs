@@ -96,6 +96,19 @@ fn replay_with(
     dets: &dyn Fn(usize) -> Vec<Detection>,
     params: LookbackParams,
 ) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
+    replay_ordered(mode, skip, fr, dets, params, false)
+}
+
+/// [`replay_with`]; with `offer_first`, each frame is handed to the detector before that frame's answer
+/// is applied (the real-time loop's order) instead of after it (the virtual clock's).
+fn replay_ordered(
+    mode: Mode,
+    skip: usize,
+    fr: &Frames,
+    dets: &dyn Fn(usize) -> Vec<Detection>,
+    params: LookbackParams,
+    offer_first: bool,
+) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
     let n = fr.0.len();
     let mut e = Engine::new(mode, params, 30.0);
     let mut outs = vec![Vec::new(); n];
@@ -104,11 +117,15 @@ fn replay_with(
     let stride = skip + 1;
     for k in 0..n {
         e.begin_frame(k, fr);
+        let offer = k % stride == 0;
+        if offer && offer_first {
+            e.detector_frame(k);
+        }
         if k >= stride && (k - stride) % stride == 0 {
             let j = k - stride;
             e.apply_detections(j, &dets(j), fr);
         }
-        if k % stride == 0 {
+        if offer && !offer_first {
             e.detector_frame(k);
         }
         e.end_frame(k, fr, &mut emitted);
@@ -165,6 +182,102 @@ fn lookback_plus_marches_constant_speed_exactly() {
     let (outs, _) = replay(Mode::LookbackPlus, 2, &fr, &|j| vec![det(gt(j))]);
     for k in 6..30 {
         assert_close(&outs[k][0].bbox, &gt(k), 0.05, &format!("frame {k}"));
+    }
+}
+
+#[test]
+fn offering_a_frame_before_or_after_its_answer_gives_the_same_tracks() {
+    // Real time hands frame k to the detector before it polls the answers that came in, the virtual
+    // clock after; the tracks an answer starts or re-locks at frame k must still be snapshotted at k,
+    // so that the next answer (for frame k) selects their points against its fresh boxes.
+    let fr = frames(30, true, false);
+    let dets = |j: usize| vec![det(gt(j)), det(gt2(j))];
+    for mode in [Mode::Lookback, Mode::LookbackPlus] {
+        let p = LookbackParams::default();
+        let after = replay_ordered(mode, 2, &fr, &dets, p.clone(), false);
+        let before = replay_ordered(mode, 2, &fr, &dets, p, true);
+        assert_eq!(before, after, "{}", mode.name());
+        // Both objects are marched exactly from the hand-over on, under either order.
+        for k in 6..30 {
+            assert_eq!(after.0[k].len(), 2, "{} frame {k}", mode.name());
+            for t in &after.0[k] {
+                let want = if t.id == 1 { gt(k) } else { gt2(k) };
+                assert_close(&t.bbox, &want, 0.05, &format!("{} frame {k}", mode.name()));
+            }
+        }
+    }
+}
+
+#[test]
+fn offers_the_detector_never_took_do_not_change_the_tracks() {
+    // A detector five frames slow, offered every frame (real time at skip 0): it takes frames 0, 5,
+    // 10, ...; each offer in between waits in its one-frame mailbox until the next one replaces it. The
+    // replaced offers must not crowd out the snapshot of the frame it did take: the tracks equal those of
+    // a detector offered only the frames it takes.
+    let fr = frames(40, true, false);
+    let dets = |j: usize| vec![det(gt(j)), det(gt2(j))];
+    for mode in [Mode::Lookback, Mode::LookbackPlus] {
+        let p = LookbackParams::default();
+        let (only_taken, _) = replay_ordered(mode, 4, &fr, &dets, p.clone(), true);
+        let mut e = Engine::new(mode, p, 30.0);
+        let mut emitted = Vec::new();
+        let mut outs = vec![Vec::new(); fr.0.len()];
+        for k in 0..fr.0.len() {
+            e.begin_frame(k, &fr);
+            e.detector_frame(k);
+            if k >= 1 && (k - 1) % 5 != 0 {
+                e.offer_withdrawn(k - 1); // replaced by frame k while it waited
+            }
+            if k >= 5 && k % 5 == 0 {
+                e.apply_detections(k - 5, &dets(k - 5), &fr);
+            }
+            e.end_frame(k, &fr, &mut emitted);
+            for (f, t) in emitted.drain(..) {
+                outs[f] = t;
+            }
+        }
+        assert_eq!(outs, only_taken, "{}", mode.name());
+    }
+}
+
+#[test]
+fn answers_overtaken_by_the_next_offer_still_march_exactly() {
+    // Offered every 4th frame, five frames per inference: the detector takes 0, then 4 (waiting since
+    // frame 4) when 0's answer arrives at frame 5, then 8 at 10, 12 at 15. Each answer is applied after the
+    // next offer was handed over, so the points it re-locks or starts must keep their positions in that
+    // frame for the answer after it.
+    let fr = frames(20, true, false);
+    let dets = |j: usize| vec![det(gt(j)), det(gt2(j))];
+    for mode in [Mode::Lookback, Mode::LookbackPlus] {
+        let mut e = Engine::new(mode, LookbackParams::default(), 30.0);
+        let mut emitted = Vec::new();
+        let mut outs = vec![Vec::new(); fr.0.len()];
+        for k in 0..fr.0.len() {
+            e.begin_frame(k, &fr);
+            if k % 4 == 0 {
+                e.detector_frame(k);
+            }
+            if k >= 5 && k % 5 == 0 {
+                let j = (k / 5 - 1) * 4;
+                e.apply_detections(j, &dets(j), &fr);
+            }
+            e.end_frame(k, &fr, &mut emitted);
+            for (f, t) in emitted.drain(..) {
+                outs[f] = t;
+            }
+        }
+        // The published tracker's L points are picked at frame 5, after frame 4 went to the detector, so
+        // the answer for 4 finds no snapshot and is marched by the motion logged from 5: one frame short
+        // until the answer for 8 (T, the centroid log) comes at 15. lookback-plus's birth catch-up passes
+        // frame 4 on its way from 0 to 5 and keeps the points' positions there.
+        let start = if mode == Mode::Lookback { 15 } else { 5 };
+        for k in start..fr.0.len() {
+            assert_eq!(outs[k].len(), 2, "{} frame {k}", mode.name());
+            for t in &outs[k] {
+                let want = if t.id == 1 { gt(k) } else { gt2(k) };
+                assert_close(&t.bbox, &want, 0.05, &format!("{} frame {k}", mode.name()));
+            }
+        }
     }
 }
 

@@ -138,15 +138,15 @@ impl DetectorSim {
         }
     }
 
-    /// Offers frame `k`, read at `t` (after [`DetectorSim::poll`] for `t`). Returns true when the detector
-    /// takes it at once; otherwise it replaces any older pending offer.
-    pub fn offer(&mut self, k: usize, t: f64) -> bool {
+    /// Offers frame `k`, read at `t` (after [`DetectorSim::poll`] for `t`). The detector takes it at once
+    /// when free; otherwise it waits, replacing any older waiting offer, which is returned (the detector
+    /// will never take that frame).
+    pub fn offer(&mut self, k: usize, t: f64) -> Option<usize> {
         if self.in_flight.is_none() {
             self.in_flight = Some((k, t));
-            true
+            None
         } else {
-            self.pending = Some(k);
-            false
+            self.pending.replace(k)
         }
     }
 
@@ -209,7 +209,7 @@ mod tests {
         let sched = VirtualSchedule::new(1.0, 2.5);
         let mut sim = DetectorSim::new(2.5);
         let (mut fin, mut started) = (Vec::new(), Vec::new());
-        let mut taken = vec![];
+        let (mut taken, mut withdrawn) = (vec![], vec![]);
         for k in 0..8 {
             let t = sched.read_time(k);
             let before = fin.len();
@@ -217,10 +217,13 @@ mod tests {
             for &(j, _) in &fin[before..] {
                 taken.push((j, k));
             }
-            sim.offer(k, t);
+            withdrawn.extend(sim.offer(k, t));
         }
         assert_eq!(&taken[..2], &[(0, 3), (2, 5)]);
         assert_eq!(started[..2], [2, 4]);
+        // The offers replaced while they waited, which the detector never takes: 1 (by 2), 3 (by 4),
+        // then 5 and 6 while frame 4 runs from 5.0 to 7.5.
+        assert_eq!(withdrawn, [1, 3, 5, 6]);
     }
 
     #[test]

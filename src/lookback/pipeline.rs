@@ -447,7 +447,9 @@ pub fn run_virtual_with(
             }
             if k % stride == 0 {
                 let res = call(frames, k, &mut out);
-                sim.offer(k, t);
+                if let Some(old) = sim.offer(k, t) {
+                    engine.offer_withdrawn(old);
+                }
                 jobs.push((k, res));
                 engine.detector_frame(k);
             }
@@ -528,8 +530,8 @@ fn finish_output(out: &mut RunOutput, out_times: &[f64], fps: f64) {
     };
 }
 
-/// A one-frame mailbox: `put` replaces what is waiting (the detector always takes the newest frame),
-/// `take` blocks until a frame or `close`.
+/// A one-frame mailbox: `put` replaces what is waiting and returns it (the detector always takes the
+/// newest frame), `take` blocks until a frame or `close`.
 struct LatestSlot<T> {
     state: Mutex<(Option<T>, bool)>,
     ready: Condvar,
@@ -542,10 +544,11 @@ impl<T> LatestSlot<T> {
             ready: Condvar::new(),
         }
     }
-    fn put(&self, v: T) {
+    fn put(&self, v: T) -> Option<T> {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        s.0 = Some(v);
+        let old = s.0.replace(v);
         self.ready.notify_one();
+        old
     }
     fn take(&self) -> Option<T> {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
@@ -816,7 +819,9 @@ where
         let offer = cfg.mode == Mode::EveryFrame || k % stride == 0;
         if offer && !worker_gone {
             let image = needs_image.then(|| rgb.clone());
-            slot.put(Job { frame: k, image });
+            if let Some(old) = slot.put(Job { frame: k, image }) {
+                engine.offer_withdrawn(old.frame);
+            }
             engine.detector_frame(k);
         }
         if cfg.mode == Mode::EveryFrame && !worker_gone {

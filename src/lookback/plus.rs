@@ -33,7 +33,7 @@
 //! Each of these can be switched off to measure it (`docs/lookback.md` lists what helped and what did not).
 
 use super::pipeline::PyramidHistory;
-use super::tracker::{Engine, LbTrack, Phase, roi_corners};
+use super::tracker::{Engine, LbTrack, Phase, Snapshot, roi_corners};
 use crate::flow::{CornerParams, LkParams, Point2, Pyramid, track_points};
 use crate::geometry::BBox;
 
@@ -241,7 +241,6 @@ pub(crate) fn matched(
     // Points that lay inside the fresh box in frame j, and where they are now.
     e.s.dx.clear();
     e.s.dy.clear();
-    e.s.pts.clear();
     // The other boxes of this answer (`det_boxes` holds them all while the answer is applied).
     let exclusive = |x: f64, y: f64| {
         !pp.exclusive_points
@@ -251,13 +250,15 @@ pub(crate) fn matched(
                 .iter()
                 .any(|o| *o != fresh && o.contains(x, y))
     };
+    // Indices (into the track's points) of the points that carry the fresh box.
+    let mut sel = Vec::new();
     if let Some(snap) = tr.snaps.iter().find(|s| s.frame == j) {
-        for ((p0, p), ok) in snap.points.iter().zip(&tr.points).zip(&tr.ok) {
+        for (i, ((p0, p), ok)) in snap.points.iter().zip(&tr.points).zip(&tr.ok).enumerate() {
             let (x0, y0) = (p0.x as f64, p0.y as f64);
             if *ok && det.contains(x0, y0) && exclusive(x0, y0) {
                 e.s.dx.push((p.x - p0.x) as f64);
                 e.s.dy.push((p.y - p0.y) as f64);
-                e.s.pts.push(*p);
+                sel.push(i);
             }
         }
     }
@@ -275,27 +276,51 @@ pub(crate) fn matched(
                 return;
             }
         }
-        e.s.pts.clear();
+        sel.clear();
         precalc
     };
     tr.bbox = det.translated(d.0, d.1);
     tr.phase = Phase::Tracking;
     // The new point set: the selected points still inside the new box, topped up with fresh corners.
-    let kept: Vec<Point2> =
-        e.s.pts
-            .iter()
-            .copied()
-            .filter(|p| tr.bbox.contains(p.x as f64, p.y as f64))
-            .collect();
-    tr.points.clear();
-    tr.points.extend(kept);
+    sel.retain(|&i| {
+        let p = tr.points[i];
+        tr.bbox.contains(p.x as f64, p.y as f64)
+    });
+    e.s.pts.clear();
+    e.s.pts.extend(sel.iter().map(|&i| tr.points[i]));
+    std::mem::swap(&mut tr.points, &mut e.s.pts);
     tr.ok.clear();
     tr.ok.resize(tr.points.len(), true);
-    tr.snaps.clear();
     if let Some(pyr) = hist.get(t) {
         refill(e, &mut tr, pyr);
     }
+    carry_snapshots(&mut tr, j, t, &sel);
     e.tracks[ti] = tr;
+}
+
+/// A position not known in a snapshot (NaN: inside no box, so never selected).
+const UNKNOWN: Point2 = Point2 {
+    x: f32::NAN,
+    y: f32::NAN,
+};
+
+/// Re-indexes a re-locked track's snapshots to its new point set, where new point `i` is old point
+/// `kept[i]` and the rest were just picked at frame `t`. Snapshots up to `j` are done with; those of
+/// later frames were handed to the detector while this answer was on its way (real time, a detector slower
+/// than the frames it is offered), and keep the kept points' positions there, so that their answers can
+/// still select against a fresh box instead of falling back to a catch-up.
+fn carry_snapshots(tr: &mut LbTrack, j: usize, t: usize, kept: &[usize]) {
+    tr.snaps.retain(|s| s.frame > j);
+    for s in &mut tr.snaps {
+        if s.frame == t {
+            s.points.clone_from(&tr.points);
+            continue;
+        }
+        let old = std::mem::take(&mut s.points);
+        s.points
+            .extend(kept.iter().map(|&i| old.get(i).copied().unwrap_or(UNKNOWN)));
+        s.points.resize(tr.points.len(), UNKNOWN);
+    }
 }
 
 /// Carries `det` (a box of frame `j`) to frame `t` through the cached pyramids with points picked inside
@@ -330,6 +355,17 @@ pub(crate) fn catch_up(
     }
     let lk = lk_params(e);
     let mut pts = std::mem::take(&mut e.s.corners);
+    // Each live point's index among the corners picked in frame j.
+    let mut idx: Vec<usize> = (0..pts.len()).collect();
+    // Frames between j and t already handed to the detector: where the points pass through them becomes
+    // a snapshot, for those frames' answers to select against.
+    let pending: Vec<usize> = e
+        .offers
+        .iter()
+        .copied()
+        .filter(|&f| f > j && f < t)
+        .collect();
+    let mut at = vec![vec![UNKNOWN; pts.len()]; pending.len()];
     let mut b = det;
     for f in j..t {
         let (prev, next) = (hist.get(f)?, hist.get(f + 1)?);
@@ -343,10 +379,12 @@ pub(crate) fn catch_up(
                 e.s.dx.push((r.point.x - pts[i].x) as f64);
                 e.s.dy.push((r.point.y - pts[i].y) as f64);
                 pts[kept] = r.point;
+                idx[kept] = idx[i];
                 kept += 1;
             }
         }
         pts.truncate(kept);
+        idx.truncate(kept);
         if pts.len() < pp.min_points {
             e.s.corners = pts;
             return None;
@@ -356,16 +394,29 @@ pub(crate) fn catch_up(
             central(&mut e.s.dy, pp.median),
         );
         b = b.translated(d.0, d.1);
+        if let Some(pi) = pending.iter().position(|&p| p == f + 1) {
+            for (p, &i) in pts.iter().zip(&idx) {
+                at[pi][i] = *p;
+            }
+        }
     }
     tr.points.clear();
-    tr.points.extend(
-        pts.iter()
-            .copied()
-            .filter(|p| b.contains(p.x as f64, p.y as f64)),
-    );
+    tr.snaps.clear();
+    let mut final_idx = Vec::with_capacity(pts.len());
+    for (p, &i) in pts.iter().zip(&idx) {
+        if b.contains(p.x as f64, p.y as f64) {
+            tr.points.push(*p);
+            final_idx.push(i);
+        }
+    }
+    for (&frame, pos) in pending.iter().zip(&at) {
+        tr.snaps.push_back(Snapshot {
+            frame,
+            points: final_idx.iter().map(|&i| pos[i]).collect(),
+        });
+    }
     tr.ok.clear();
     tr.ok.resize(tr.points.len(), true);
-    tr.snaps.clear();
     tr.phase = Phase::Tracking;
     e.s.corners = pts;
     Some(b)

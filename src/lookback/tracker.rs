@@ -6,7 +6,10 @@
 //! 2. [`Engine::apply_detections`] for every detector answer that became usable at this frame (answers
 //!    for an older frame `j`: associated by IoU against the tracks' boxes *at frame j*, then marched);
 //! 3. [`Engine::detector_frame`] when this frame was handed to the detector (the look-back modes snapshot
-//!    their points there, so that the answer can be matched against them later);
+//!    their points there, so that the answer can be matched against them later), and
+//!    [`Engine::offer_withdrawn`] when an earlier offer was replaced before the detector took it. Steps 2
+//!    and 3 may come in either order: the real-time loop hands the frame over first, so the detector
+//!    starts at once, and the tracks an answer then starts or re-locks are snapshotted as well;
 //! 4. [`Engine::end_frame`] — keep-alive, the motion log, and the output of every finished frame.
 //!
 //! Track modes of the published tracker ([`Phase`]):
@@ -255,6 +258,8 @@ pub struct Engine {
     /// Frame at which the latest detector answer was applied, and the frames since the one before it.
     last_answer: Option<usize>,
     answer_interval: usize,
+    /// The latest frames handed to the detector (at most 4, as many as a track keeps snapshots).
+    pub(crate) offers: VecDeque<usize>,
 }
 
 impl Engine {
@@ -274,6 +279,7 @@ impl Engine {
             newest: None,
             last_answer: None,
             answer_interval: 0,
+            offers: VecDeque::new(),
         }
     }
 
@@ -329,16 +335,36 @@ impl Engine {
 
     /// Step 3: frame `k` was handed to the detector.
     pub fn detector_frame(&mut self, k: usize) {
+        if self.offers.len() >= 4 {
+            self.offers.pop_front();
+        }
+        self.offers.push_back(k);
         match self.mode {
-            Mode::Lookback | Mode::LookbackPlus => {
-                for t in &mut self.tracks {
-                    if t.phase == Phase::Locking || self.mode == Mode::LookbackPlus {
-                        push_snapshot(t, k);
-                    }
-                }
-            }
+            Mode::Lookback | Mode::LookbackPlus => self.snapshot_tracks(k),
             Mode::InterpDelayed => self.sent.push_back(k),
             _ => {}
+        }
+    }
+
+    /// Step 3b: frame `k`, handed to the detector earlier, was replaced by a newer frame before the
+    /// detector took it (its mailbox holds one frame), so no answer for it will come: its snapshots are
+    /// dropped, leaving room for the frames whose answers will.
+    pub fn offer_withdrawn(&mut self, k: usize) {
+        self.offers.retain(|&f| f != k);
+        for t in &mut self.tracks {
+            t.snaps.retain(|s| s.frame != k);
+        }
+    }
+
+    /// Snapshots, at detector frame `k`, the points of every track that selects against a fresh box
+    /// (all tracks in `lookback-plus`, those in L in `lookback`) and holds no snapshot of `k` yet.
+    fn snapshot_tracks(&mut self, k: usize) {
+        let all = self.mode == Mode::LookbackPlus;
+        for t in &mut self.tracks {
+            let has = t.snaps.back().is_some_and(|s| s.frame == k);
+            if (all || t.phase == Phase::Locking) && !has {
+                push_snapshot(t, k);
+            }
         }
     }
 
@@ -400,6 +426,13 @@ impl Engine {
             if !det_used[di] {
                 self.birth(det, j, t_now, hist);
             }
+        }
+        // The answer came in the frame just handed to the detector (real time: the offer goes out
+        // before the answers are polled, so the detector starts at once). The tracks it re-locked or
+        // started hold points of this frame that the snapshot missed; without one, the next answer
+        // could not select against its fresh box.
+        if look_back && self.offers.back() == Some(&t_now) {
+            self.snapshot_tracks(t_now);
         }
     }
 
