@@ -733,7 +733,11 @@ where
         Clock::Virtual { .. } => return Err(Error::config("run_real needs Clock::Real")),
     };
     let needs_image = detector.needs_image();
-    let history = Engine::history_frames(cfg.mode, cfg.skip).max(16);
+    // The modes that re-read cached frames keep 16 at least: in real time an answer can lag by more
+    // frames than the skip says (a detector slower than the frames it is offered). The others keep only
+    // the two they read, which also spares the first frames the page faults of new pyramids.
+    let need = Engine::history_frames(cfg.mode, cfg.skip);
+    let history = if need > 2 { need.max(16) } else { need };
     let mut src = FrameFolder::new(Vec::new(), pyramid_levels(&cfg.params), history, false);
     let mut engine = Engine::new(cfg.mode, cfg.params.clone(), cfg.frame_rate);
     let slot = Arc::new(LatestSlot::<Job>::new());
