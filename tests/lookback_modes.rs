@@ -109,14 +109,8 @@ fn replay_ordered(
     params: LookbackParams,
     offer_first: bool,
 ) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
-    let n = fr.0.len();
-    let mut e = Engine::new(mode, params, 30.0);
-    let mut outs = vec![Vec::new(); n];
-    let mut phases = Vec::new();
-    let mut emitted = Vec::new();
     let stride = skip + 1;
-    for k in 0..n {
-        e.begin_frame(k, fr);
+    drive(mode, params, fr, &mut |e, k| {
         let offer = k % stride == 0;
         if offer && offer_first {
             e.detector_frame(k);
@@ -128,6 +122,25 @@ fn replay_ordered(
         if offer && !offer_first {
             e.detector_frame(k);
         }
+    })
+}
+
+/// Runs an engine over `fr`: per frame the motion step, then `clock` (which hands frames to the detector
+/// and applies its answers), then the frame's end. Returns the output and the phases after every frame.
+fn drive(
+    mode: Mode,
+    params: LookbackParams,
+    fr: &Frames,
+    clock: &mut dyn FnMut(&mut Engine, usize),
+) -> (Vec<Vec<Track>>, Vec<Vec<(u64, Phase)>>) {
+    let n = fr.0.len();
+    let mut e = Engine::new(mode, params, 30.0);
+    let mut outs = vec![Vec::new(); n];
+    let mut phases = Vec::new();
+    let mut emitted = Vec::new();
+    for k in 0..n {
+        e.begin_frame(k, fr);
+        clock(&mut e, k);
         e.end_frame(k, fr, &mut emitted);
         for (f, t) in emitted.drain(..) {
             outs[f] = t;
@@ -219,11 +232,7 @@ fn offers_the_detector_never_took_do_not_change_the_tracks() {
     for mode in [Mode::Lookback, Mode::LookbackPlus] {
         let p = LookbackParams::default();
         let (only_taken, _) = replay_ordered(mode, 4, &fr, &dets, p.clone(), true);
-        let mut e = Engine::new(mode, p, 30.0);
-        let mut emitted = Vec::new();
-        let mut outs = vec![Vec::new(); fr.0.len()];
-        for k in 0..fr.0.len() {
-            e.begin_frame(k, &fr);
+        let (outs, _) = drive(mode, p, &fr, &mut |e, k| {
             e.detector_frame(k);
             if k >= 1 && (k - 1) % 5 != 0 {
                 e.offer_withdrawn(k - 1); // replaced by frame k while it waited
@@ -231,11 +240,7 @@ fn offers_the_detector_never_took_do_not_change_the_tracks() {
             if k >= 5 && k % 5 == 0 {
                 e.apply_detections(k - 5, &dets(k - 5), &fr);
             }
-            e.end_frame(k, &fr, &mut emitted);
-            for (f, t) in emitted.drain(..) {
-                outs[f] = t;
-            }
-        }
+        });
         assert_eq!(outs, only_taken, "{}", mode.name());
     }
 }
@@ -249,11 +254,7 @@ fn answers_overtaken_by_the_next_offer_still_march_exactly() {
     let fr = frames(20, true, false);
     let dets = |j: usize| vec![det(gt(j)), det(gt2(j))];
     for mode in [Mode::Lookback, Mode::LookbackPlus] {
-        let mut e = Engine::new(mode, LookbackParams::default(), 30.0);
-        let mut emitted = Vec::new();
-        let mut outs = vec![Vec::new(); fr.0.len()];
-        for k in 0..fr.0.len() {
-            e.begin_frame(k, &fr);
+        let (outs, _) = drive(mode, LookbackParams::default(), &fr, &mut |e, k| {
             if k % 4 == 0 {
                 e.detector_frame(k);
             }
@@ -261,11 +262,7 @@ fn answers_overtaken_by_the_next_offer_still_march_exactly() {
                 let j = (k / 5 - 1) * 4;
                 e.apply_detections(j, &dets(j), &fr);
             }
-            e.end_frame(k, &fr, &mut emitted);
-            for (f, t) in emitted.drain(..) {
-                outs[f] = t;
-            }
-        }
+        });
         // The published tracker's L points are picked at frame 5, after frame 4 went to the detector, so
         // the answer for 4 finds no snapshot and is marched by the motion logged from 5: one frame short
         // until the answer for 8 (T, the centroid log) comes at 15. lookback-plus's birth catch-up passes
