@@ -5,15 +5,7 @@
 
 mod common;
 
-use kestrel::lookback::{Clock, FileDetector, Mode, RunConfig, run};
-
-fn stats(l: &[f64]) -> (f64, f64, f64) {
-    let mean = l.iter().sum::<f64>() / l.len() as f64;
-    let mut s = l.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    let p99 = s[((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
-    (mean, p99, s[s.len() - 1])
-}
+use kestrel::lookback::{Clock, FileDetector, Mode, RunConfig, latency_stats, run};
 
 #[test]
 #[ignore = "wall-clock measurement (about 40 s); run explicitly, in release"]
@@ -42,8 +34,8 @@ fn lookback_latency_is_a_quarter_of_every_frame_at_150_ms() {
         &RunConfig::new(Mode::Lookback, 4, clock),
     )
     .unwrap();
-    let (em, ep, ex) = stats(&every.latency_ms);
-    let (lm, lp, lx) = stats(&lb.latency_ms);
+    let (em, ep, ex) = latency_stats(&every.latency_ms);
+    let (lm, lp, lx) = latency_stats(&lb.latency_ms);
     eprintln!(
         "every-frame: mean {em:.3} ms p99 {ep:.3} max {ex:.3} fps {:.2}",
         every.fps
