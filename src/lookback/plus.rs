@@ -442,3 +442,95 @@ pub(crate) fn birth(
     let n = e.p.plus.points;
     e.lock(tr, roi, t, hist, n);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flow::GrayImage;
+    use crate::lookback::{LookbackParams, Mode};
+
+    fn p(x: f32, y: f32) -> Point2 {
+        Point2 { x, y }
+    }
+
+    #[test]
+    fn carried_snapshots_follow_the_kept_points() {
+        let mut tr = LbTrack::placeholder();
+        // Four old points, snapshotted at frame 3 (this answer's frame), 6 (handed to the detector
+        // before old point 3 was added) and 8 (the current frame).
+        for (frame, pts) in [
+            (3, vec![p(0.0, 0.0); 4]),
+            (6, vec![p(1.0, 1.0), p(2.0, 2.0), p(3.0, 3.0)]),
+            (8, vec![p(9.0, 9.0); 4]),
+        ] {
+            tr.snaps.push_back(Snapshot { frame, points: pts });
+        }
+        // The new set: old points 2 and 3, then a corner just picked.
+        tr.points = vec![p(20.0, 20.0), p(30.0, 30.0), p(40.0, 40.0)];
+        carry_snapshots(&mut tr, 3, 8, &[2, 3]);
+        let frames: Vec<usize> = tr.snaps.iter().map(|s| s.frame).collect();
+        assert_eq!(frames, [6, 8]);
+        let at6 = &tr.snaps[0].points;
+        assert_eq!(at6.len(), 3);
+        assert_eq!(at6[0], p(3.0, 3.0));
+        assert!(at6[1].x.is_nan() && at6[2].x.is_nan(), "unknown at frame 6");
+        assert_eq!(tr.snaps[1].points, tr.points);
+    }
+
+    /// A 40 x 30 block of hashed 4x4 texture at (20 + 3k, 30 + k) on a flat 160 x 120 frame.
+    fn frame(k: usize) -> Pyramid {
+        let (w, h) = (160, 120);
+        let mut img = GrayImage::filled(w, h, 20);
+        let (x0, y0) = (20 + 3 * k, 30 + k);
+        for v in 0..30 {
+            for u in 0..40 {
+                let mut c = (u as u32 / 4).wrapping_mul(73_856_093)
+                    ^ (v as u32 / 4).wrapping_mul(19_349_663);
+                c ^= c >> 13;
+                c = c.wrapping_mul(0x5bd1_e995);
+                c ^= c >> 15;
+                img.data[(y0 + v) * w + x0 + u] = 40 + (c % 180) as u8;
+            }
+        }
+        let mut pyr = Pyramid::new();
+        pyr.build(&img, 3);
+        pyr
+    }
+
+    struct Frames(Vec<Pyramid>);
+
+    impl PyramidHistory for Frames {
+        fn get(&self, k: usize) -> Option<&Pyramid> {
+            self.0.get(k)
+        }
+    }
+
+    #[test]
+    fn catch_up_keeps_the_points_where_they_passed_a_waiting_offer() {
+        // The detector took frame 0; frame 4 was handed to it while that answer was on its way, and the
+        // answer is applied at frame 6. The caught-up points must be snapshotted where they were in
+        // frame 4, two frames of motion (3, 1) before where they are now.
+        let hist = Frames((0..7).map(frame).collect());
+        let mut e = Engine::new(Mode::LookbackPlus, LookbackParams::default(), 30.0);
+        e.detector_frame(0);
+        e.detector_frame(4);
+        let mut tr = LbTrack::placeholder();
+        let det = BBox::from_tlwh(20.0, 30.0, 40.0, 30.0);
+        let b = catch_up(&mut e, &mut tr, det, 0, 6, &hist).expect("caught up");
+        assert!(
+            (b.x1 - 38.0).abs() < 0.05 && (b.y1 - 36.0).abs() < 0.05,
+            "{b:?}"
+        );
+        assert_eq!(tr.snaps.len(), 1);
+        let snap = &tr.snaps[0];
+        assert_eq!(snap.frame, 4);
+        assert!(tr.points.len() >= 3);
+        assert_eq!(snap.points.len(), tr.points.len());
+        for (p4, p6) in snap.points.iter().zip(&tr.points) {
+            assert!(
+                (p6.x - p4.x - 6.0).abs() < 0.05 && (p6.y - p4.y - 2.0).abs() < 0.05,
+                "{p4:?} -> {p6:?}"
+            );
+        }
+    }
+}
