@@ -162,6 +162,17 @@ fn assert_close(a: &BBox, b: &BBox, tol: f64, what: &str) {
     );
 }
 
+/// From frame `from` on, the two objects of `frames(_, true, _)` (ids 1 and 2) are where they are.
+fn assert_both_marched(outs: &[Vec<Track>], from: usize, mode: Mode) {
+    for (k, out) in outs.iter().enumerate().skip(from) {
+        assert_eq!(out.len(), 2, "{} frame {k}", mode.name());
+        for t in out {
+            let want = if t.id == 1 { gt(k) } else { gt2(k) };
+            assert_close(&t.bbox, &want, 0.05, &format!("{} frame {k}", mode.name()));
+        }
+    }
+}
+
 #[test]
 fn lookback_u_l_t_and_constant_speed_marched_exactly() {
     let fr = frames(30, false, false);
@@ -211,13 +222,7 @@ fn offering_a_frame_before_or_after_its_answer_gives_the_same_tracks() {
         let before = replay_ordered(mode, 2, &fr, &dets, p, true);
         assert_eq!(before, after, "{}", mode.name());
         // Both objects are marched exactly from the hand-over on, under either order.
-        for k in 6..30 {
-            assert_eq!(after.0[k].len(), 2, "{} frame {k}", mode.name());
-            for t in &after.0[k] {
-                let want = if t.id == 1 { gt(k) } else { gt2(k) };
-                assert_close(&t.bbox, &want, 0.05, &format!("{} frame {k}", mode.name()));
-            }
-        }
+        assert_both_marched(&after.0, 6, mode);
     }
 }
 
@@ -267,14 +272,7 @@ fn answers_overtaken_by_the_next_offer_still_march_exactly() {
         // the answer for 4 finds no snapshot and is marched by the motion logged from 5: one frame short
         // until the answer for 8 (T, the centroid log) comes at 15. lookback-plus's birth catch-up passes
         // frame 4 on its way from 0 to 5 and keeps the points' positions there.
-        let start = if mode == Mode::Lookback { 15 } else { 5 };
-        for k in start..fr.0.len() {
-            assert_eq!(outs[k].len(), 2, "{} frame {k}", mode.name());
-            for t in &outs[k] {
-                let want = if t.id == 1 { gt(k) } else { gt2(k) };
-                assert_close(&t.bbox, &want, 0.05, &format!("{} frame {k}", mode.name()));
-            }
-        }
+        assert_both_marched(&outs, if mode == Mode::Lookback { 15 } else { 5 }, mode);
     }
 }
 
