@@ -250,8 +250,9 @@ pub(crate) fn matched(
                 .iter()
                 .any(|o| *o != fresh && o.contains(x, y))
     };
-    // Indices (into the track's points) of the points that carry the fresh box.
-    let mut sel = Vec::new();
+    // Indices (into the track's points) of the points that carry the fresh box (a reused buffer).
+    let mut sel = std::mem::take(&mut e.s.sel);
+    sel.clear();
     if let Some(snap) = tr.snaps.iter().find(|s| s.frame == j) {
         for (i, ((p0, p), ok)) in snap.points.iter().zip(&tr.points).zip(&tr.ok).enumerate() {
             let (x0, y0) = (p0.x as f64, p0.y as f64);
@@ -273,6 +274,7 @@ pub(crate) fn matched(
             if let Some(b) = catch_up(e, &mut tr, det, j, t, hist) {
                 tr.bbox = b;
                 e.tracks[ti] = tr;
+                e.s.sel = sel;
                 return;
             }
         }
@@ -296,6 +298,7 @@ pub(crate) fn matched(
     }
     carry_snapshots(&mut tr, j, t, &sel);
     e.tracks[ti] = tr;
+    e.s.sel = sel;
 }
 
 /// A position not known in a snapshot (NaN: inside no box, so never selected).

@@ -231,6 +231,8 @@ pub(crate) struct Scratch {
     pub trk_boxes: Vec<BBox>,
     pub dx: Vec<f64>,
     pub dy: Vec<f64>,
+    /// Point indices (lookback-plus: the points that carry a fresh box).
+    pub sel: Vec<usize>,
     pub crop: GrayImage,
     pub cost: Matrix,
     pub lap: LapSolver,
