@@ -146,6 +146,38 @@ fn virtual_explicit_detector_time_takes_newest_frame() {
 }
 
 #[test]
+fn adaptive_key_frames_follow_the_motion() {
+    // The box moves 2 px per frame and is 24 px high. With `drift` 0.3 (7.2 px) a frame is offered once
+    // the track has moved 4 frames (8 px) since the last offered frame; 3 frames (6 px) are not enough.
+    // D is just under one frame: the answer for frame j is applied at j + 1.
+    let frames = write_frames("lb_key_frames", 30);
+    let clock = Clock::Virtual {
+        fps: 10.0,
+        detector_ms: Some(99.0),
+    };
+    for mode in [Mode::Lookback, Mode::LookbackPlus] {
+        let mut cfg = RunConfig::new(mode, 0, clock);
+        cfg.params.set("key_frames.max_skip", "9").unwrap();
+        cfg.params.set("key_frames.drift", "0.3").unwrap();
+        let (det, _) = recording(None);
+        let out = run(&frames, det, &cfg).unwrap();
+        // Frame 0 has no track until its answer at frame 1, which starts the track there: the first
+        // motion counts from frame 1, so frame 5 is the first offered after 0.
+        assert_eq!(
+            out.detector_frames,
+            [0, 5, 9, 13, 17, 21, 25],
+            "{}: offered when the box had moved 8 px",
+            mode.name()
+        );
+        // A threshold the motion never reaches: the longest skip, every 10th frame.
+        cfg.params.set("key_frames.drift", "100").unwrap();
+        let (det, _) = recording(None);
+        let out = run(&frames, det, &cfg).unwrap();
+        assert_eq!(out.detector_frames, [0, 10, 20], "{}", mode.name());
+    }
+}
+
+#[test]
 fn every_frame_latency_is_d_and_interp_delayed_waits_for_its_answer() {
     let frames = write_frames("lb_latency_model", 20);
     let clock = Clock::Virtual {

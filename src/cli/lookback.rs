@@ -331,9 +331,10 @@ pub fn print_table(result: &SweepResult) {
         println!("NCD TP threshold: {:.2}%", t * 100.0);
     }
     println!(
-        "{:<16} {:>4} {:>10} {:>10} {:>10} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}",
+        "{:<16} {:>4} {:>6} {:>10} {:>10} {:>10} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}",
         "mode",
         "skip",
+        "infer",
         "lat_mean",
         "lat_p99",
         "lat_max",
@@ -346,9 +347,10 @@ pub fn print_table(result: &SweepResult) {
     );
     for r in &result.runs {
         println!(
-            "{:<16} {:>4} {:>10.3} {:>10.3} {:>10.3} {:>8} {:>8} {:>8.2} {:>7} {:>7} {:>7}",
+            "{:<16} {:>4} {:>6} {:>10.3} {:>10.3} {:>10.3} {:>8} {:>8} {:>8.2} {:>7} {:>7} {:>7}",
             r.mode,
             r.skip,
+            r.inferences,
             r.latency_ms_mean,
             r.latency_ms_p99,
             r.latency_ms_max,

@@ -161,6 +161,84 @@ impl DetectorSim {
     }
 }
 
+/// Adaptive key frames: which frames the detector is offered when its time per frame leaves room to
+/// choose. With `max_skip` above the run's skip, a frame is offered once `max_skip + 1` frames have
+/// passed since the last offer, or earlier (never before `skip + 1` frames) as soon as some track has
+/// moved more than `drift` times its box's shorter side since the last offered frame: the detector is
+/// spent where the flow has the most to carry, and saved while the scene is still. Measured against fixed
+/// strides with as many inferences, it is no better outside single-target clips (`docs/lookback.md`), so
+/// it is off by default.
+///
+/// ```
+/// use kestrel::lookback::{KeyFrameParams, KeyFrames};
+/// let p = KeyFrameParams { max_skip: 5, drift: 0.25 };
+/// let mut keys = KeyFrames::new(1, &p);
+/// // A still scene: every 6th frame.
+/// let still: Vec<usize> = (0..13).filter(|&k| keys.offer(k, |_| 0.0)).collect();
+/// assert_eq!(still, [0, 6, 12]);
+/// // Fast motion: every 2nd frame (the skip is the shortest gap).
+/// let mut keys = KeyFrames::new(1, &p);
+/// let fast: Vec<usize> = (0..7).filter(|&k| keys.offer(k, |_| 1.0)).collect();
+/// assert_eq!(fast, [0, 2, 4, 6]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyFrameParams {
+    /// The longest skip between two offers; at most the run's skip (the default, 0): a fixed stride of
+    /// `skip + 1` frames.
+    pub max_skip: u32,
+    /// Offer early once a track has moved this fraction of its box's shorter side since the last offer.
+    pub drift: f64,
+}
+
+impl Default for KeyFrameParams {
+    fn default() -> Self {
+        KeyFrameParams {
+            max_skip: 0,
+            drift: 0.25,
+        }
+    }
+}
+
+/// The frame loop's choice of the frames offered to the detector (both clocks): a fixed stride, or
+/// adaptive key frames ([`KeyFrameParams`]).
+#[derive(Debug, Clone)]
+pub struct KeyFrames {
+    min_gap: usize,
+    max_gap: usize,
+    drift: f64,
+    last: Option<usize>,
+}
+
+impl KeyFrames {
+    /// The policy of a run at `skip`.
+    pub fn new(skip: u32, p: &KeyFrameParams) -> Self {
+        let min_gap = skip as usize + 1;
+        KeyFrames {
+            min_gap,
+            max_gap: min_gap.max(p.max_skip as usize + 1),
+            drift: p.drift,
+            last: None,
+        }
+    }
+
+    /// Whether frame `k` (frames come in order) is offered; `drift_since(j)` is the tracks' largest
+    /// motion since frame `j` relative to their size ([`crate::lookback::Engine::drift_since`]), asked
+    /// only when the answer matters.
+    pub fn offer(&mut self, k: usize, drift_since: impl FnOnce(usize) -> f64) -> bool {
+        let offer = match self.last {
+            None => true,
+            Some(last) => {
+                let gap = k.saturating_sub(last);
+                gap >= self.max_gap || (gap >= self.min_gap && drift_since(last) > self.drift)
+            }
+        };
+        if offer {
+            self.last = Some(k);
+        }
+        offer
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -55,7 +55,7 @@ mod plus;
 mod sweep;
 mod tracker;
 
-pub use clock::{Clock, DetectorSim, VirtualSchedule};
+pub use clock::{Clock, DetectorSim, KeyFrameParams, KeyFrames, VirtualSchedule};
 pub use detectors::{DetectorSource, FileDetector, OnnxSource, SimulatedDetector, SimulatedParams};
 pub use params::{LOOKBACK_KEYS, LookbackParams};
 pub use pipeline::{

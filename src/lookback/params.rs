@@ -10,6 +10,8 @@
 //! assert_eq!((p.keep_alive, p.plus.error_filter, p.plus.fb_threshold), (20, false, Some(2.5)));
 //! assert!(p.set("keep_alive", "-1").is_err());
 //! assert!(p.set("plus.nope", "1").is_err());
+//! assert!(p.set("plus.position_fusion", "1.5").is_err());
+//! assert_eq!(p.plus.position_fusion, 0.5); // a refused value leaves the old one
 //! // Every listed name can be read back and set to its own value.
 //! for (k, _, _) in kestrel::lookback::LOOKBACK_KEYS {
 //!     let v = p.get(k).unwrap();
@@ -17,6 +19,7 @@
 //! }
 //! ```
 
+use super::clock::KeyFrameParams;
 use super::plus::PlusParams;
 use crate::error::{Error, Result};
 use crate::flow::{CornerParams, LkParams};
@@ -55,6 +58,9 @@ pub struct LookbackParams {
     pub full_frame_points: usize,
     /// Settings of `lookback-plus`.
     pub plus: PlusParams,
+    /// Which frames the detector is offered (fixed stride by default; adaptive key frames when
+    /// `key_frames.max_skip` is above the run's skip).
+    pub key_frames: KeyFrameParams,
 }
 
 impl Default for LookbackParams {
@@ -84,6 +90,7 @@ impl Default for LookbackParams {
             roi_points: 50,
             full_frame_points: 400,
             plus: PlusParams::default(),
+            key_frames: KeyFrameParams::default(),
         }
     }
 }
@@ -99,8 +106,10 @@ macro_rules! lookback_keys {
 
         impl LookbackParams {
             /// Sets one parameter by name (see [`LOOKBACK_KEYS`]); unknown names and bad values are
-            /// errors that name the parameter and what was expected.
+            /// errors that name the parameter and what was expected, and leave the parameters as they
+            /// were.
             pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+                let before = self.clone();
                 match key {
                     $( $name => {
                         self.$($field).+ = <$ty as ParamValue>::parse_str(value).map_err(|why| {
@@ -115,7 +124,7 @@ macro_rules! lookback_keys {
                         )));
                     }
                 }
-                self.validate()
+                self.validate().inspect_err(|_| *self = before)
             }
 
             /// The current value of a parameter as text (`None` for an unknown name).
@@ -161,12 +170,20 @@ lookback_keys! {
         "lookback-plus: catch new objects up through the cache";
     "plus.size_smoothing" => plus.size_smoothing: f64,
         "lookback-plus: weight of the previous box size";
+    "plus.position_fusion" => plus.position_fusion: f64,
+        "lookback-plus: weight of the followed position, 1 frame on";
+    "plus.position_gate" => plus.position_gate: f64,
+        "lookback-plus: larger innovations / box side skip the fusion";
     "plus.exclusive_points" => plus.exclusive_points: bool,
         "lookback-plus: points only outside the other boxes";
     "plus.error_filter" => plus.error_filter: bool,
         "lookback-plus: displacement from the better-matching half";
     "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
         "lookback-plus: answers a track survives unmatched";
+    "key_frames.max_skip" => key_frames.max_skip: u32,
+        "adaptive key frames: longest skip (<= --skip: fixed)";
+    "key_frames.drift" => key_frames.drift: f64,
+        "adaptive key frames: offer early past this motion / box side";
 }
 
 impl LookbackParams {
@@ -186,6 +203,24 @@ impl LookbackParams {
             return Err(Error::config(format!(
                 "look-back parameter `lk.win_size` must be an odd number >= 3, found {}",
                 self.lk.win_size
+            )));
+        }
+        let b = self.plus.position_fusion;
+        if !(0.0..=1.0).contains(&b) {
+            return Err(Error::config(format!(
+                "look-back parameter `plus.position_fusion` must be between 0 and 1, found {b}"
+            )));
+        }
+        if self.plus.position_gate < 0.0 {
+            return Err(Error::config(format!(
+                "look-back parameter `plus.position_gate` must be >= 0, found {}",
+                self.plus.position_gate
+            )));
+        }
+        let drift = self.key_frames.drift;
+        if !(drift.is_finite() && drift >= 0.0) {
+            return Err(Error::config(format!(
+                "look-back parameter `key_frames.drift` must be a number >= 0, found {drift}"
             )));
         }
         if self.lk.max_level > 8 {

@@ -8,7 +8,7 @@
 //! offer replaces an older one) and its answers come back through a bounded channel polled every frame.
 
 use super::Mode;
-use super::clock::{Clock, DetectorSim, VirtualSchedule};
+use super::clock::{Clock, DetectorSim, KeyFrames, VirtualSchedule};
 use super::detectors::DetectorSource;
 use super::params::LookbackParams;
 use super::tracker::Engine;
@@ -95,7 +95,8 @@ pub struct RunOutput {
 pub struct RunConfig {
     /// Which tracker.
     pub mode: Mode,
-    /// Every `(skip + 1)`-th frame is offered to the detector.
+    /// Every `(skip + 1)`-th frame is offered to the detector (with adaptive key frames,
+    /// [`LookbackParams::key_frames`], the shortest gap between two offers).
     pub skip: u32,
     /// Virtual or real time.
     pub clock: Clock,
@@ -119,6 +120,12 @@ impl RunConfig {
             params: LookbackParams::default(),
             frame_rate,
         }
+    }
+
+    /// The longest skip between two offers (the skip, or adaptive key frames' `max_skip`): what the
+    /// cached history must span.
+    pub fn longest_skip(&self) -> u32 {
+        self.skip.max(self.params.key_frames.max_skip)
     }
 
     fn validate(&self) -> Result<()> {
@@ -188,7 +195,7 @@ impl FrameFolder {
         FrameFolder::new(
             paths,
             pyramid_levels(&cfg.params),
-            Engine::history_frames(cfg.mode, cfg.skip),
+            Engine::history_frames(cfg.mode, cfg.longest_skip()),
             keep_image,
         )
     }
@@ -431,7 +438,7 @@ pub fn run_virtual_with(
             )?;
         }
     } else {
-        let stride = cfg.skip as usize + 1;
+        let mut keys = KeyFrames::new(cfg.skip, &cfg.params.key_frames);
         let mut sim = DetectorSim::new(d);
         let mut jobs: Vec<(usize, Option<Vec<Detection>>)> = Vec::new();
         let (mut fin, mut started) = (Vec::new(), Vec::new());
@@ -440,12 +447,14 @@ pub fn run_virtual_with(
             read_time[k] = t;
             frames.load(k)?;
             engine.begin_frame(k, frames);
+            // Decided on the motion alone, before any answer lands, as in the real-time loop.
+            let offer = keys.offer(k, |j| engine.drift_since(j));
             fin.clear();
             sim.poll(t, &mut fin, &mut started);
             for &(j, _) in &fin {
                 deliver(&mut engine, &mut jobs, j, frames, &mut out);
             }
-            if k % stride == 0 {
+            if offer {
                 let res = call(frames, k, &mut out);
                 if let Some(old) = sim.offer(k, t) {
                     engine.offer_withdrawn(old);
@@ -736,7 +745,7 @@ where
     // The modes that re-read cached frames keep 16 at least: in real time an answer can lag by more
     // frames than the skip says (a detector slower than the frames it is offered). The others keep only
     // the two they read, which also spares the first frames the page faults of new pyramids.
-    let need = Engine::history_frames(cfg.mode, cfg.skip);
+    let need = Engine::history_frames(cfg.mode, cfg.longest_skip());
     let history = if need > 2 { need.max(16) } else { need };
     let mut src = FrameFolder::new(Vec::new(), pyramid_levels(&cfg.params), history, false);
     let mut engine = Engine::new(cfg.mode, cfg.params.clone(), cfg.frame_rate);
@@ -769,7 +778,7 @@ where
     };
 
     let cap = len_hint.unwrap_or(0);
-    let stride = cfg.skip as usize + 1;
+    let mut keys = KeyFrames::new(cfg.skip, &cfg.params.key_frames);
     let mut out = RunOutput::default();
     out.frames.reserve(cap);
     let mut emitted = Vec::new();
@@ -820,7 +829,7 @@ where
         // Shared with the detector thread when it is offered, and with the callback.
         let rgb = Arc::new(rgb);
         engine.begin_frame(k, &src);
-        let offer = cfg.mode == Mode::EveryFrame || k % stride == 0;
+        let offer = cfg.mode == Mode::EveryFrame || keys.offer(k, |j| engine.drift_since(j));
         if offer && !worker_gone {
             let image = needs_image.then(|| rgb.clone());
             if let Some(old) = slot.put(Job { frame: k, image }) {

@@ -17,6 +17,11 @@
 //!   a shaking camera).
 //! - **Size smoothing** ([`PlusParams::size_smoothing`]): the box size blends the track's previous size
 //!   with the detector's, damping single blurred, oversized detections.
+//! - **Position fusion** ([`PlusParams::position_fusion`], [`PlusParams::position_gate`]): the marched
+//!   detection's centre is blended with the flow-followed one, with the weight a Kalman update would give
+//!   a position whose flow error grows every frame since the track's last answer; detector box noise is
+//!   damped right after an answer and hardly at all after a long skip. A difference larger than the gate
+//!   means the flow went wrong, and the detection is taken as it is.
 //! - **Exclusive points** ([`PlusParams::exclusive_points`]): points are picked, and selected against a
 //!   fresh box, only where no other box of the same answer (or no other track) lies, so that a crossing
 //!   object's points do not carry the box they overlap.
@@ -61,6 +66,13 @@ pub struct PlusParams {
     /// Weight of the track's previous box size when a fresh box is applied (0: the detector's size as
     /// is); damps single blurred, oversized detections.
     pub size_smoothing: f64,
+    /// Position fusion: the weight of the track's flow-followed position one frame after an answer, when
+    /// a fresh box is applied (0: the marched detection's position as is); it falls with the frames since
+    /// the track's last answer, as a Kalman gain would.
+    pub position_fusion: f64,
+    /// Position fusion is skipped (the detection taken as is) when the two positions differ by more than
+    /// this fraction of the box's shorter side.
+    pub position_gate: f64,
     /// Pick and select points only outside the other boxes of the answer (and the other tracks' boxes).
     pub exclusive_points: bool,
     /// Estimate each frame's displacement from the points whose LK residual is at most the median one.
@@ -81,6 +93,8 @@ impl Default for PlusParams {
             refill_fraction: 0.0,
             birth_catch_up: true,
             size_smoothing: 0.5,
+            position_fusion: 0.5,
+            position_gate: 0.3,
             exclusive_points: true,
             error_filter: true,
             keep_alive_answers: 2,
@@ -281,7 +295,12 @@ pub(crate) fn matched(
         sel.clear();
         precalc
     };
-    tr.bbox = det.translated(d.0, d.1);
+    let marched = det.translated(d.0, d.1);
+    tr.bbox = if tr.phase == Phase::Tracking {
+        fuse_position(&tr.bbox, &marched, t.saturating_sub(tr.last_match), &pp)
+    } else {
+        marched
+    };
     tr.phase = Phase::Tracking;
     // The new point set: the selected points still inside the new box, topped up with fresh corners.
     sel.retain(|&i| {
@@ -299,6 +318,28 @@ pub(crate) fn matched(
     carry_snapshots(&mut tr, j, t, &sel);
     e.tracks[ti] = tr;
     e.s.sel = sel;
+}
+
+/// Position fusion: the marched detection `marched` and the flow-followed box `followed`, carried `n`
+/// frames since the track's last answer, weighed as a Kalman update would weigh them if the flow's error
+/// grew by the same variance every frame and the last fix were exact: the followed position keeps the
+/// weight `b / (b + n (1 - b))` (`b` = [`PlusParams::position_fusion`], its weight after one frame). An
+/// innovation beyond [`PlusParams::position_gate`] times the box's shorter side means the flow went wrong
+/// (an occluder's texture, a lost object), and the detection is taken as it is. Sizes are the marched box's.
+fn fuse_position(followed: &BBox, marched: &BBox, n: usize, pp: &PlusParams) -> BBox {
+    let b = pp.position_fusion;
+    if b <= 0.0 {
+        return *marched;
+    }
+    let (fx, fy) = followed.center();
+    let (mx, my) = marched.center();
+    let side = marched.width().min(marched.height()).max(1.0);
+    if (fx - mx).hypot(fy - my) > pp.position_gate * side {
+        return *marched;
+    }
+    let n = n.max(1) as f64;
+    let w = b / (b + n * (1.0 - b));
+    marched.translated(w * (fx - mx), w * (fy - my))
 }
 
 /// A position not known in a snapshot (NaN: inside no box, so never selected).
@@ -454,6 +495,40 @@ mod tests {
 
     fn p(x: f32, y: f32) -> Point2 {
         Point2 { x, y }
+    }
+
+    #[test]
+    fn position_fusion_weighs_the_followed_box_by_the_frames_since_the_answer() {
+        let pp = PlusParams::default(); // weight 0.5 one frame on, gate 0.3
+        // A 100 x 50 box: the gate is 15 px. The followed box is 10 px right of the marched one.
+        let marched = BBox::from_tlwh(0.0, 0.0, 100.0, 50.0);
+        let followed = marched.translated(10.0, 0.0);
+        // n = 1: 0.5 / (0.5 + 0.5) = 1/2 of the way; n = 3: 0.5 / (0.5 + 1.5) = 1/4; n = 0 counts as 1.
+        assert_eq!(
+            fuse_position(&followed, &marched, 1, &pp),
+            marched.translated(5.0, 0.0)
+        );
+        assert_eq!(
+            fuse_position(&followed, &marched, 3, &pp),
+            marched.translated(2.5, 0.0)
+        );
+        assert_eq!(
+            fuse_position(&followed, &marched, 0, &pp),
+            marched.translated(5.0, 0.0)
+        );
+        // Beyond the gate (16 px > 15 px) the detection is taken as it is; so it is with fusion off.
+        let far = marched.translated(0.0, 16.0);
+        assert_eq!(fuse_position(&far, &marched, 1, &pp), marched);
+        let off = PlusParams {
+            position_fusion: 0.0,
+            ..PlusParams::default()
+        };
+        assert_eq!(fuse_position(&followed, &marched, 1, &off), marched);
+        // The size is always the marched box's.
+        let small = BBox::from_cxcywh(54.0, 25.0, 60.0, 30.0);
+        let fused = fuse_position(&small, &marched, 1, &pp);
+        assert_eq!((fused.width(), fused.height()), (100.0, 50.0));
+        assert_eq!(fused.center(), (52.0, 25.0));
     }
 
     #[test]

@@ -93,6 +93,8 @@ pub struct RunSummary {
     pub mota: Option<f64>,
     /// Detector errors during the run.
     pub detector_errors: usize,
+    /// Frames the detector answered (its inferences: the energy a skip, or adaptive key frames, save).
+    pub inferences: usize,
 }
 
 /// A sweep's table and the threshold used for NCD.
@@ -346,6 +348,7 @@ fn score(
             idf1: None,
             mota: None,
             detector_errors: o.detector_errors.len(),
+            inferences: o.detector_frames.len(),
         };
         let mot_gt: Option<(&[MotRow], Benchmark)> = match &cfg.gt {
             SweepGroundTruth::Otb(gt) => {

@@ -301,6 +301,20 @@ impl Engine {
         self.tracks.iter().map(|t| (t.id, t.phase)).collect()
     }
 
+    /// The largest motion of any track since frame `j`, as a fraction of the shorter side of its box (0
+    /// without tracks): how far the flow has carried the boxes since the detector last looked, which is
+    /// what adaptive key frames ([`super::KeyFrames`]) watch. A track born after `j` counts from birth.
+    pub fn drift_since(&self, j: usize) -> f64 {
+        self.tracks
+            .iter()
+            .map(|t| {
+                let c = t.cum_at(j, self.now);
+                let side = t.bbox.width().min(t.bbox.height()).max(1.0);
+                (t.cum.0 - c.0).hypot(t.cum.1 - c.1) / side
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// How many past frames' pyramids the mode reads (the frame loop keeps at least this many).
     pub fn history_frames(mode: Mode, skip: u32) -> usize {
         match mode {
