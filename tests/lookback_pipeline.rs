@@ -7,7 +7,7 @@ use kestrel::BBox;
 use kestrel::lookback::{
     Clock, DetectorSource, FrameFolder, Mode, NcdThreshold, PreparedFrames, RunConfig,
     SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, run, run_real,
-    run_real_from, run_virtual_with, summaries_to_json, sweep_prepared,
+    run_real_from, run_virtual, run_virtual_with, summaries_to_json, sweep_prepared,
 };
 use kestrel::types::Detection;
 use std::path::PathBuf;
@@ -174,6 +174,53 @@ fn adaptive_key_frames_follow_the_motion() {
         let (det, _) = recording(None);
         let out = run(&frames, det, &cfg).unwrap();
         assert_eq!(out.detector_frames, [0, 10, 20], "{}", mode.name());
+    }
+}
+
+#[test]
+fn a_slow_virtual_detector_streams_like_the_sweep_and_keeps_its_tracks() {
+    // D = 500 ms at 30 fps: the answer for frame j is usable at j + 15, far beyond what skip 0 alone
+    // would keep. The frame ring a run streams through must still hold every frame the modes that re-read
+    // cached frames need, so it gives what the sweep's all-frames-in-memory source gives.
+    let n = 40;
+    let files = write_frames("lb_slow_virtual", n);
+    let clock = Clock::Virtual {
+        fps: 30.0,
+        detector_ms: Some(500.0),
+    };
+    for mode in Mode::ALL {
+        let cfg = RunConfig::new(mode, 0, clock);
+        let (det, _) = recording(None);
+        let streamed = run(&files, det, &cfg).unwrap();
+        let (mut det, _) = recording(None);
+        let mut all = PreparedFrames::new(&files, cfg.params.lk.max_level, det.as_mut()).unwrap();
+        let mut cached = all.detector();
+        let held = run_virtual(&mut all, cached.as_mut(), &cfg).unwrap();
+        assert_eq!(streamed.frames, held.frames, "{}", mode.name());
+        if !matches!(mode, Mode::EveryFrame | Mode::InterpDelayed) {
+            // The detector takes 0, then 14 (the newest offer waiting when it is free at frame 15);
+            // interp-delayed also waits for the answers still out when the frames end.
+            assert_eq!(streamed.detector_frames, [0, 14], "{}", mode.name());
+        }
+        if mode == Mode::LookbackPlus {
+            // Caught up through the ring: frame 0's box carried to frame 15, where the object is.
+            let first = &streamed.frames[15].tracks;
+            assert_eq!(first.len(), 1);
+            assert!(
+                (first[0].bbox.x1 - obj(15).x1).abs() < 0.05,
+                "{:?}",
+                first[0].bbox
+            );
+            // Answers come 15 frames apart, more than the 10 keep-alive frames: the track is kept for
+            // two answers (its first answer's age standing in for the pace), so the second one, for
+            // frame 14 at frame 30, continues it instead of starting a new id.
+            let ids: Vec<u64> = streamed.frames[15..]
+                .iter()
+                .flat_map(|f| f.tracks.iter().map(|t| t.id))
+                .collect();
+            assert_eq!(ids.len(), n - 15);
+            assert!(ids.iter().all(|&id| id == 1), "{ids:?}");
+        }
     }
 }
 

@@ -122,10 +122,33 @@ impl RunConfig {
         }
     }
 
-    /// The longest skip between two offers (the skip, or adaptive key frames' `max_skip`): what the
-    /// cached history must span.
+    /// The longest skip the cached history must span: the skip, adaptive key frames' `max_skip`, or the
+    /// frames an explicit detector time lags behind (the virtual clock's `D`, the real clock's padding;
+    /// at most the motion log's `history`, beyond which an answer cannot be marched exactly anyway).
+    ///
+    /// ```
+    /// use kestrel::lookback::{Clock, Mode, RunConfig};
+    /// let clock = Clock::Virtual { fps: 30.0, detector_ms: Some(1000.0) };
+    /// // One second at 30 fps: the answer for frame j is usable at j + 30, a skip of 29.
+    /// assert_eq!(RunConfig::new(Mode::LookbackPlus, 4, clock).longest_skip(), 29);
+    /// let clock = Clock::Virtual { fps: 30.0, detector_ms: None };
+    /// assert_eq!(RunConfig::new(Mode::LookbackPlus, 4, clock).longest_skip(), 4);
+    /// ```
     pub fn longest_skip(&self) -> u32 {
-        self.skip.max(self.params.key_frames.max_skip)
+        let (ms, fps) = match self.clock {
+            Clock::Virtual { fps, detector_ms } => (detector_ms, fps),
+            Clock::Real { fps, detector_ms } => (detector_ms, fps.unwrap_or(self.frame_rate)),
+        };
+        let lag = match ms {
+            Some(ms) if (ms * fps).is_finite() => {
+                let frames = (ms / 1000.0 * fps)
+                    .ceil()
+                    .clamp(0.0, self.params.history as f64);
+                (frames as u32).saturating_sub(1)
+            }
+            _ => 0,
+        };
+        self.skip.max(self.params.key_frames.max_skip).max(lag)
     }
 
     fn validate(&self) -> Result<()> {

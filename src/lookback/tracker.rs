@@ -407,6 +407,9 @@ impl Engine {
         let t_now = now.unwrap_or(j);
         if let Some(prev) = self.last_answer.filter(|&a| a < t_now) {
             self.answer_interval = t_now - prev;
+        } else if self.answer_interval == 0 {
+            // Until a second answer comes, the first one's age is the best guess of the detector's pace.
+            self.answer_interval = t_now.saturating_sub(j);
         }
         self.last_answer = Some(t_now);
         self.s.det_boxes.clear();
