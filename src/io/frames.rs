@@ -1,6 +1,6 @@
 //! Folders of images: listing them in order and decoding them.
 //!
-//! Decoding is done by the `image` crate (PNG and JPEG are enabled). [`load_gray`] uses `image`'s own
+//! Decoding is done by the `image` crate (PNG, JPEG and BMP are enabled). [`load_gray`] uses `image`'s own
 //! luma conversion; the optical-flow code converts RGB with OpenCV's BT.601 rounding itself
 //! (`flow::rgb_to_gray`) when results must match OpenCV.
 
@@ -67,6 +67,7 @@ mod tests {
         let img = image::RgbImage::from_pixel(3, 2, image::Rgb([10, 200, 30]));
         img.save(d.join("000002.png")).unwrap();
         img.save(d.join("000001.PNG")).unwrap();
+        img.save(d.join("000004.bmp")).unwrap();
         std::fs::write(d.join("notes.txt"), "x").unwrap();
         std::fs::write(d.join("000003.jpg"), "not a jpeg").unwrap();
         let list = list_images(&d).unwrap();
@@ -74,8 +75,12 @@ mod tests {
             .iter()
             .map(|p| p.file_name().unwrap().to_str().unwrap())
             .collect();
-        assert_eq!(names, ["000001.PNG", "000002.png", "000003.jpg"]);
+        assert_eq!(
+            names,
+            ["000001.PNG", "000002.png", "000003.jpg", "000004.bmp"]
+        );
         assert_eq!(load_rgb(&list[0]).unwrap(), img);
+        assert_eq!(load_rgb(&list[3]).unwrap(), img);
         assert_eq!(load_gray(&list[1]).unwrap().dimensions(), (3, 2));
         let e = load_rgb(&list[2]).unwrap_err().to_string();
         assert!(e.contains("000003.jpg: cannot decode image"), "{e}");
