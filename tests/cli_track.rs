@@ -243,6 +243,62 @@ fn bad_parameters_and_input_fail_cleanly() {
     // Neither source given.
     let o = kestrel(&["track", "--tracker", "sort"]);
     assert!(!o.status.success());
+
+    // A filter value that would silently drop every row (NaN compares false) is refused by name.
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--min-box-area",
+        "nan",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--min-box-area") && err.contains("expected a finite number"),
+        "{err}"
+    );
+
+    // Every output path is checked before the work: a missing folder for --timing-json leaves no
+    // tracks file behind either.
+    let _ = std::fs::remove_file(&out);
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--timing-json",
+        s(&dir.join("no-such-dir/t.json")),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no-such-dir does not exist"), "{err}");
+    assert!(!out.exists());
+
+    // A look-back run over an empty frame folder is an error, not an empty result.
+    let empty = dir.join("empty-frames");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "lookback",
+        "--frames",
+        s(&empty),
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no frames (.jpg/.png/.bmp) found"));
+    assert!(!out.exists());
 }
 
 /// OC-SORT through the CLI on MOT17 val-half with the original driver's settings (det_thresh 0.6 and

@@ -208,5 +208,40 @@ fn errors_name_the_problem() {
         assert!(!o.status.success());
         assert!(String::from_utf8_lossy(&o.stderr).contains("built without the `ort` feature"));
     }
+    // A class-names file that does not exist is an error even when no --classes filter uses it.
+    let o = kestrel()
+        .args(["detect", "--arch", "yolox", "--model", "m.onnx", "--names"])
+        .arg(dir.join("no-names.txt"))
+        .arg("--frames")
+        .arg(&dir)
+        .arg("--out")
+        .arg(dir.join("d.txt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no-names.txt"));
+    // Option values that are not numbers in range fail at parsing, naming the option.
+    for (flag, value, needle) in [
+        ("--conf", "nan", "expected a finite number"),
+        ("--nms", "1.5", "expected a number between 0 and 1"),
+        ("--threads", "100000", "expected a thread count"),
+    ] {
+        let o = kestrel()
+            .args([
+                "detect", "--arch", "yolox", "--model", "m.onnx", flag, value,
+            ])
+            .arg("--frames")
+            .arg(&dir)
+            .arg("--out")
+            .arg(dir.join("d.txt"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{flag} {value}");
+        assert!(
+            err.contains(flag) && err.contains(needle),
+            "{flag} {value}: {err}"
+        );
+    }
     assert!(!dir.join("d.txt").exists());
 }

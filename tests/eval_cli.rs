@@ -284,6 +284,37 @@ fn documented_errors() {
 }
 
 #[test]
+fn repeated_sequences_and_unusable_outputs_are_refused_before_evaluating() {
+    let (gt, res) = split("eval_cli_guards", GT, RESULTS);
+    // Listed twice, the sequence would count twice in COMBINED.
+    let out = eval(&gt, &res, &["--seqs", "SEQ-01,SEQ-01"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--seqs: SEQ-01 is listed twice"), "{err}");
+    // The plot's folder is missing: nothing is evaluated or written, the JSON included.
+    let json = res.join("../out.json");
+    let plot = res.join("../missing/plot.png");
+    let out = eval(
+        &gt,
+        &res,
+        &[
+            "--json",
+            json.to_str().unwrap(),
+            "--plot",
+            plot.to_str().unwrap(),
+        ],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("missing does not exist"), "{err}");
+    assert!(!json.exists());
+    // A pool of 100,000 threads is refused instead of being started.
+    let out = eval(&gt, &res, &["--threads", "100000"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected a thread count 0..=1024"));
+}
+
+#[test]
 fn otb_and_det_subcommands() {
     let dir = common::temp_dir("eval_cli_otb");
     let gt = dir.join("groundtruth_rect.txt");
@@ -320,6 +351,55 @@ fn otb_and_det_subcommands() {
     assert_eq!(v["frames"], 4);
     assert_eq!(v["iou_tp"], 0.5);
     assert_eq!(v["precision_20"], 0.5);
+
+    // Rows past the ground truth's frames are named, not dropped unsaid; the scores are the same.
+    let long = dir.join("long.txt");
+    let mut rows = std::fs::read_to_string(&res).unwrap();
+    rows.push_str("7,1,100,100,40,20,1,-1,-1,-1\n");
+    std::fs::write(&long, rows).unwrap();
+    let out = kestrel(&[
+        "eval",
+        "otb",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--result",
+        long.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("1 row(s) lie past the 4 frames") && err.contains("are not scored"),
+        "{err}"
+    );
+    let otb_rows = dir.join("otb_rows.txt");
+    std::fs::write(&otb_rows, "100,100,40,20\n100,100,40,20\n").unwrap();
+    let out = kestrel(&[
+        "eval",
+        "otb",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--result",
+        otb_rows.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("has 2 rows for the 4 frames")
+            && err.contains("frames without a row are scored as misses"),
+        "{err}"
+    );
+    // A threshold that is not a number is refused by name.
+    let out = kestrel(&[
+        "eval",
+        "otb",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--result",
+        res.to_str().unwrap(),
+        "--ncd-threshold",
+        "nan",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--ncd-threshold"));
 
     let dgt = dir.join("gt.txt");
     std::fs::write(

@@ -4,7 +4,7 @@
 mod common;
 
 use kestrel::io::jsonl::read_jsonl;
-use kestrel::io::kitti::{read_kitti, read_kitti_detections};
+use kestrel::io::kitti::{read_kitti, read_kitti_detections, read_kitti_seqmap};
 use kestrel::io::layout::read_seqmap;
 use kestrel::io::mot::{DetOptions, read_detections, read_results, read_rows, write_results};
 use kestrel::io::otb::read_otb;
@@ -145,6 +145,12 @@ fn seqinfo() {
         SeqInfo::read,
         ":5: field `seqLength`: expected an integer, found \"six hundred\"",
     );
+    // A length that would size per-frame tables of tens of gigabytes is refused, not allocated.
+    check(
+        "seqinfo_huge_length.ini",
+        SeqInfo::read,
+        ":5: field `seqLength`: expected a number of frames 1..=50000000, found \"4000000000\"",
+    );
     check(
         "seqinfo_missing_key.ini",
         SeqInfo::read,
@@ -179,6 +185,11 @@ fn kitti() {
         "kitti_bad_occluded.txt",
         read_kitti,
         ":1: field `occluded`: expected an occlusion state -1, 0, 1, 2 or 3, found \"5\"",
+    );
+    check(
+        "kitti_seqmap_huge.txt",
+        read_kitti_seqmap,
+        ":2: field `last_frame`: expected a frame number >= first_frame and below 50000000, found \"4000000000\"",
     );
     check(
         "kitti_detection_wrong_column_count.txt",

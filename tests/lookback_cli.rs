@@ -180,6 +180,97 @@ fn bad_flags_are_errors() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("give a detector"));
 }
 
+/// Three textured 64x48 frames (a pattern shifted by one pixel per frame) in a new folder.
+fn tiny_frames(name: &str) -> std::path::PathBuf {
+    let dir = common::temp_dir(name);
+    for k in 0..3u32 {
+        let img = image::RgbImage::from_fn(64, 48, |x, y| {
+            let v = (((x + k) * 37 + y * 91) % 251) as u8;
+            image::Rgb([v, v, v])
+        });
+        img.save(dir.join(format!("{:06}.png", k + 1))).unwrap();
+    }
+    dir
+}
+
+#[test]
+fn numbers_that_would_misbehave_and_unusable_outputs_fail_before_the_sweep() {
+    let frames = tiny_frames("lookback-cli-guards");
+    let dets = frames.join("det.txt");
+    // Frames 1-3 plus one detection at frame 9, past the three frames.
+    std::fs::write(
+        &dets,
+        "1,-1,10,10,20,20,0.9\n2,-1,11,10,20,20,0.9\n3,-1,12,10,20,20,0.9\n9,-1,12,10,20,20,0.9\n",
+    )
+    .unwrap();
+    let base = [
+        "lookback",
+        "--quiet",
+        "--frames",
+        text(&frames),
+        "--dets",
+        text(&dets),
+    ];
+    let cases: [(&[&str], &str); 4] = [
+        // A range this long used to be expanded (16 GB) before anything was checked.
+        (
+            &["--skips", "0-4000000000"],
+            "a skip is at most 1000, found 4000000000",
+        ),
+        (&["--max-frames", "0"], "expected a whole number >= 1"),
+        (&["--sim-noise", "nan"], "expected a finite number"),
+        (
+            &["--set", "key_frames.max_skip=4000000000"],
+            "must be at most 1000",
+        ),
+    ];
+    for (extra, message) in cases {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        let run = kestrel(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{extra:?} succeeded");
+        assert!(stderr.contains(message), "{extra:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{extra:?}: {stderr}");
+    }
+
+    // The plot's folder is missing: refused before the sweep, and the JSON is not written either.
+    let json = frames.join("out.json");
+    let mut args = base.to_vec();
+    let plot = frames.join("missing/plot.png");
+    args.extend_from_slice(&["--skips", "0", "--json", text(&json), "--plot", text(&plot)]);
+    let run = kestrel(&args);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(stderr.contains("missing does not exist"), "{stderr}");
+    assert!(!json.exists());
+
+    // A detection past the last frame is reported, not left out unsaid.
+    let mut args = base.to_vec();
+    args.extend_from_slice(&["--skips", "0", "--modes", "lookback", "--json", text(&json)]);
+    let run = kestrel(&args);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("1 detection(s) in frames 9..=9 lie past the last of the 3 frames"),
+        "{stderr}"
+    );
+
+    let run = kestrel(&[
+        "bench",
+        "lookback",
+        "--frames",
+        text(&frames),
+        "--dets",
+        text(&dets),
+        "--skip",
+        "4000000000",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(stderr.contains("4000000000 is not in 0..=1000"), "{stderr}");
+}
+
 #[test]
 fn onnx_detector_as_the_source() {
     let (Some(seq), Some(model)) = (

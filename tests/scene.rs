@@ -97,6 +97,37 @@ fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
     assert_eq!(s1.frame(7).as_raw(), s2.frame(7).as_raw());
 }
 
+#[test]
+fn a_rerun_into_the_same_folder_leaves_only_its_own_frames() {
+    let dir = common::temp_dir("scene-rerun");
+    render_scene(&small(), &dir).unwrap();
+    std::fs::write(dir.join("img1/notes.txt"), "kept").unwrap();
+    // Fewer frames, then another format: the folder must list exactly seqLength frames each time.
+    let fewer = SceneConfig {
+        frames: 3,
+        ..small()
+    };
+    render_scene(&fewer, &dir).unwrap();
+    let listed = |d: &Path| kestrel::io::frames::list_images(&d.join("img1")).unwrap();
+    let names: Vec<String> = listed(&dir)
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["000001.jpg", "000002.jpg", "000003.jpg"]);
+    render_scene(
+        &SceneConfig {
+            format: FrameFormat::Png,
+            ..fewer
+        },
+        &dir,
+    )
+    .unwrap();
+    assert!(listed(&dir).iter().all(|p| p.extension().unwrap() == "png"));
+    assert_eq!(listed(&dir).len(), 3);
+    // Files not named like frames are not ours to remove.
+    assert!(dir.join("img1/notes.txt").exists());
+}
+
 /// The bounding rectangle of pixels that differ between two renders.
 fn diff_extent(a: &image::RgbImage, b: &image::RgbImage) -> Option<(u32, u32, u32, u32)> {
     let mut ext: Option<(u32, u32, u32, u32)> = None;

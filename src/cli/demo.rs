@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long)]
     pub baseline_skips: Option<String>,
     /// Detector time D in milliseconds.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
     pub det_ms: f64,
     /// Simulated-detector noise, misses and false positives.
     #[command(flatten)]

@@ -31,10 +31,10 @@ pub struct ModelArgs {
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
     input_size: Option<(u32, u32)>,
     /// Keep boxes whose score (objectness x class) is above this.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = crate::cli::finite_f32)]
     conf: f32,
     /// NMS IoU threshold: a box overlapping a higher-scoring box of its class by more than this is dropped.
-    #[arg(long, default_value_t = 0.45)]
+    #[arg(long, default_value_t = 0.45, value_parser = crate::cli::fraction)]
     nms: f64,
     /// Classes to keep, comma-separated names (from --names) or 0-based indices, e.g. `person,car`;
     /// default: all.
@@ -50,7 +50,7 @@ pub struct ModelArgs {
     #[arg(long, value_name = "N")]
     max_det: Option<usize>,
     /// Inference threads (tract runs on 1; ort uses this many intra-op threads).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
     threads: usize,
 }
 
@@ -84,15 +84,14 @@ pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 impl ModelArgs {
     fn options(&self) -> anyhow::Result<DetectorOptions> {
+        // Read even without --classes, so that a wrong path is an error rather than ignored.
+        let names = match &self.names {
+            Some(p) => ClassNames::read(p)?,
+            None => ClassNames::coco80(),
+        };
         let classes = match &self.classes {
             None => None,
-            Some(spec) => {
-                let names = match &self.names {
-                    Some(p) => ClassNames::read(p)?,
-                    None => ClassNames::coco80(),
-                };
-                Some(names.parse_filter(spec)?)
-            }
+            Some(spec) => Some(names.parse_filter(spec)?),
         };
         Ok(DetectorOptions {
             backend: self.backend,
@@ -261,6 +260,7 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 
 /// Runs `kestrel detect`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::check_outputs(&[Some(&args.out)])?;
     let mut det = args.model.load()?;
     let source = args.input.open(args.queue)?;
     let pb = progress(source.len_hint(), args.quiet);
@@ -322,6 +322,7 @@ pub struct BenchArgs {
 
 /// Runs `kestrel bench detect`: every stage timed on each frame in turn (decoding included, no overlap).
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[args.json.as_deref()])?;
     let mut det = args.model.load()?;
     let mut files = kestrel::io::frames::list_images(&args.frames)?;
     if let Some(l) = args.limit {
@@ -414,13 +415,13 @@ pub struct EmbedArgs {
     #[arg(long, default_value = "128x256", value_parser = parse_size, value_name = "WxH")]
     input_size: (u32, u32),
     /// Most crops per model run.
-    #[arg(long, default_value_t = 32, value_name = "N")]
+    #[arg(long, default_value_t = 32, value_name = "N", value_parser = crate::cli::at_least_one)]
     batch: usize,
     /// ONNX runtime: tract or ort.
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
     backend: Backend,
     /// Inference threads (ort only).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
     threads: usize,
     /// Frames decoded ahead.
     #[arg(long, default_value_t = 4, value_name = "N")]
@@ -432,6 +433,7 @@ pub struct EmbedArgs {
 
 /// Runs `kestrel embed`.
 pub fn run_embed(args: EmbedArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[Some(&args.out)])?;
     let dets = kestrel::io::mot::read_detections(&args.dets, &Default::default())?;
     let mut emb = OnnxEmbedder::new(
         &args.model,

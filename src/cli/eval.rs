@@ -71,7 +71,7 @@ pub struct MotArgs {
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
     /// Worker threads (0 = all cores).
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = crate::cli::threads)]
     threads: usize,
     /// Only print the COMBINED rows.
     #[arg(long)]
@@ -96,7 +96,7 @@ struct OtbArgs {
     #[arg(long, value_name = "FILE")]
     result: PathBuf,
     /// NCD threshold for the NCD TP rate.
-    #[arg(long, value_name = "X", default_value_t = 0.5)]
+    #[arg(long, value_name = "X", default_value_t = 0.5, value_parser = crate::cli::non_negative)]
     ncd_threshold: f64,
     /// Write the metrics as JSON here.
     #[arg(long, value_name = "FILE")]
@@ -124,10 +124,10 @@ struct DetArgs {
     #[arg(long)]
     per_class: bool,
     /// Score threshold of the TP / FP / FN counts.
-    #[arg(long, value_name = "S", default_value_t = 0.25)]
+    #[arg(long, value_name = "S", default_value_t = 0.25, value_parser = crate::cli::finite)]
     score_threshold: f64,
     /// IoU threshold of a TP (counts and AP@0.5).
-    #[arg(long, value_name = "IOU", default_value_t = 0.5)]
+    #[arg(long, value_name = "IOU", default_value_t = 0.5, value_parser = crate::cli::fraction)]
     iou_threshold: f64,
     /// Write the metrics as JSON here.
     #[arg(long, value_name = "FILE")]
@@ -141,6 +141,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(What::Det(a)) => run_det(a),
         None => {
             let a = args.mot;
+            super::check_outputs(&[a.json.as_deref(), a.plot.as_deref()])?;
+            if let Some(dup) = a
+                .seqs
+                .iter()
+                .enumerate()
+                .find_map(|(i, s)| a.seqs[..i].contains(s).then_some(s))
+            {
+                anyhow::bail!("--seqs: {dup} is listed twice");
+            }
             let pool = thread_pool(a.threads)?;
             let out = pool.install(|| run_mot(&a, true))?;
             if let Some(path) = &a.json {
@@ -473,19 +482,47 @@ fn run_kitti(
 }
 
 fn run_otb(a: OtbArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()])?;
     let gt = kestrel::io::otb::read_otb(&a.gt)?;
     // OTB format first; MOTChallenge rows (6+ columns) otherwise.
     let pred: Vec<Option<kestrel::BBox>> = match kestrel::io::otb::read_otb(&a.result) {
-        Ok(boxes) => boxes.into_iter().map(Some).collect(),
+        Ok(boxes) => {
+            if boxes.len() != gt.len() {
+                eprintln!(
+                    "note: {} has {} rows for the {} frames of {}: {}",
+                    a.result.display(),
+                    boxes.len(),
+                    gt.len(),
+                    a.gt.display(),
+                    if boxes.len() > gt.len() {
+                        "the rows past the last frame are not scored"
+                    } else {
+                        "the frames without a row are scored as misses"
+                    }
+                );
+            }
+            boxes.into_iter().map(Some).collect()
+        }
         Err(otb_err) => {
             let rows = kestrel::io::mot::read_rows(&a.result)
                 .map_err(|e| anyhow::anyhow!("{otb_err}\n(nor MOTChallenge rows: {e})"))?;
             let mut per_frame: Vec<Vec<kestrel::BBox>> = vec![Vec::new(); gt.len()];
+            let mut past = 0usize;
             for r in &rows {
                 let k = r.frame as usize;
                 if k >= 1 && k <= gt.len() {
                     per_frame[k - 1].push(r.bbox);
+                } else {
+                    past += 1;
                 }
+            }
+            if past > 0 {
+                eprintln!(
+                    "note: {}: {past} row(s) lie past the {} frames of {} and are not scored",
+                    a.result.display(),
+                    gt.len(),
+                    a.gt.display()
+                );
             }
             per_frame
                 .iter()
@@ -517,6 +554,7 @@ fn run_otb(a: OtbArgs) -> anyhow::Result<()> {
 }
 
 fn run_det(a: DetArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()])?;
     let gt_rows = kestrel::io::mot::read_rows(&a.gt)?;
     let det_rows = kestrel::io::mot::read_rows(&a.dets)?;
     let class = |c: i32| if a.per_class { c } else { 0 };
@@ -595,7 +633,7 @@ pub struct BenchArgs {
     #[command(flatten)]
     mot: Box<MotArgs>,
     /// Timed repetitions of kestrel's evaluation (the minimum and median are reported).
-    #[arg(long, value_name = "N", default_value_t = 5)]
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = crate::cli::at_least_one)]
     repeat: usize,
     /// Also time TrackEval on the same inputs with this Python (needs `trackeval` 1.3.0, numpy, scipy);
     /// defaults to $KESTREL_PYTHON when set.

@@ -14,8 +14,8 @@ use std::time::Instant;
 #[derive(Debug, Clone, clap::Args)]
 pub struct LkFlags {
     /// Side of the square LK window, pixels.
-    #[arg(long, default_value_t = 21)]
-    pub win_size: usize,
+    #[arg(long, default_value_t = 21, value_parser = clap::value_parser!(u16).range(3..=1001))]
+    pub win_size: u16,
     /// Pyramid levels above the base image (0 = no pyramid).
     #[arg(long, default_value_t = 3)]
     pub max_level: usize,
@@ -23,20 +23,20 @@ pub struct LkFlags {
     #[arg(long, default_value_t = 30)]
     pub max_iters: u32,
     /// Stop iterating when a step is shorter than this (pixels).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative)]
     pub epsilon: f64,
     /// Lose points whose gradient matrix' smaller eigenvalue / window area is below this.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = 1e-4, value_parser = crate::cli::non_negative)]
     pub min_eig: f64,
     /// Forward-backward check: lose points that do not come back within this many pixels (off by default).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::finite_f32)]
     pub fb_threshold: Option<f32>,
 }
 
 impl LkFlags {
     fn params(&self) -> LkParams {
         LkParams {
-            win_size: self.win_size,
+            win_size: self.win_size as usize,
             max_level: self.max_level,
             max_iters: self.max_iters,
             epsilon: self.epsilon,
@@ -50,19 +50,19 @@ impl LkFlags {
 #[derive(Debug, Clone, clap::Args)]
 pub struct CornerFlags {
     /// Minimum corner response relative to the strongest corner.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative)]
     pub quality: f64,
     /// Minimum distance between corners, pixels.
-    #[arg(long, default_value_t = 7.0)]
+    #[arg(long, default_value_t = 7.0, value_parser = crate::cli::non_negative)]
     pub min_distance: f64,
     /// Side of the box the structure tensor is summed over.
-    #[arg(long, default_value_t = 7)]
-    pub block_size: usize,
+    #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u16).range(1..=255))]
+    pub block_size: u16,
     /// Use the Harris response instead of Shi-Tomasi's minimum eigenvalue.
     #[arg(long)]
     pub harris: bool,
     /// Harris' k.
-    #[arg(long, default_value_t = 0.04)]
+    #[arg(long, default_value_t = 0.04, value_parser = crate::cli::finite)]
     pub harris_k: f64,
 }
 
@@ -72,7 +72,7 @@ impl CornerFlags {
             max_corners,
             quality_level: self.quality,
             min_distance: self.min_distance,
-            block_size: self.block_size,
+            block_size: self.block_size as usize,
             use_harris: self.harris,
             harris_k: self.harris_k,
         }
@@ -103,6 +103,7 @@ pub struct Args {
 
 /// Runs `kestrel flow`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::check_outputs(&[Some(&args.out)])?;
     let frames = kestrel::io::frames::list_images(&args.frames)?;
     if frames.len() < 2 {
         anyhow::bail!(
@@ -183,10 +184,10 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 500)]
     pub points: usize,
     /// Worker threads (1 = single-threaded, the setting compared with OpenCV's `setNumThreads(1)`).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
     pub threads: usize,
     /// Calls per pair; the fastest counts (OpenCV's reference was timed as best of 3).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one)]
     pub repeats: usize,
     /// Use at most this many pairs (default: all).
     #[arg(long)]
@@ -278,6 +279,7 @@ fn best_of(clock: Clock, repeats: usize, mut f: impl FnMut()) -> f64 {
 /// `calcOpticalFlowPyrLK(prevImg, nextImg, ...)` call does). Each is the best of `repeats` calls, then the
 /// median over pairs.
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[args.json.as_deref()])?;
     let threads = args.threads.max(1);
     if threads > 1 && args.clock == Clock::Cpu {
         anyhow::bail!("--clock cpu measures one thread; use it with --threads 1");

@@ -35,13 +35,13 @@ pub enum GtFormat {
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimArgs {
     /// Simulated detector: box noise as a fraction of the box size.
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, value_parser = crate::cli::non_negative)]
     pub sim_noise: f64,
     /// Simulated detector: probability of missing an object in a frame.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, value_parser = crate::cli::fraction)]
     pub sim_miss: f64,
     /// Simulated detector: expected false positives per frame.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, value_parser = crate::cli::non_negative)]
     pub sim_fp: f64,
 }
 
@@ -74,7 +74,7 @@ pub struct Args {
     pub model: super::detect::ModelArgs,
     /// Simulated detector time in ms. Real clock: every inference is padded to this. Virtual clock: the
     /// detector time D (default: (skip + 1) / fps, so that skip s means "answer usable s + 1 frames later").
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::finite)]
     pub det_ms: Option<f64>,
     /// Use the ground truth with seeded noise, misses and false positives as the detector.
     #[arg(long, requires = "gt")]
@@ -106,10 +106,10 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
     pub clock: ClockArg,
     /// Frame rate: the virtual clock's, or the pace of the real clock (real: unpaced when omitted).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::finite)]
     pub fps: Option<f64>,
     /// Use only the first N frames.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one)]
     pub max_frames: Option<usize>,
     /// Frames a track survives without a matched detection.
     #[arg(long, default_value_t = 10)]
@@ -121,7 +121,7 @@ pub struct Args {
     #[arg(long)]
     pub list_params: bool,
     /// Fixed NCD TP threshold (default: calibrated as in the papers, same TP count as IoU at skip 0).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::non_negative)]
     pub ncd_threshold: Option<f64>,
     /// Write the table here as JSON ({"runs": [...]}).
     #[arg(long)]
@@ -145,6 +145,18 @@ pub fn lookback_params(keep_alive: u32, sets: &[String]) -> anyhow::Result<Lookb
         p.set(k, v)?;
     }
     Ok(p)
+}
+
+/// Prints a notice when `det` (read from `path`) holds detections past the last of `frames` frames, which
+/// the run will not use.
+pub fn note_unused_dets(path: &Path, det: &FileDetector, frames: usize) {
+    if let (n, Some((first, last))) = det.unused_past(frames) {
+        eprintln!(
+            "note: {}: {n} detection(s) in frames {first}..={last} lie past the last of the {frames} \
+             frames and are not used",
+            path.display()
+        );
+    }
 }
 
 /// Reads an OTB ground truth for `n` frames: 1-based boxes shifted to 0-based; rows past the last frame
@@ -193,6 +205,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         print!("{}", LookbackParams::default().describe());
         return Ok(());
     }
+    super::check_outputs(&[args.json.as_deref(), args.plot.as_deref()])?;
     let params = lookback_params(args.keep_alive, &args.set)?;
     let dir = args.frames.clone().context("--frames DIR is required")?;
     let mut frames = list_images(&dir)?;
@@ -247,7 +260,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         _ => anyhow::bail!("give only one of --dets, --model and --sim-from-gt"),
     }
     let file_dets = match &dets_path {
-        Some(p) => Some(FileDetector::from_file(p)?),
+        Some(p) => {
+            let fd = FileDetector::from_file(p)?;
+            note_unused_dets(p, &fd, n);
+            Some(fd)
+        }
         None => None,
     };
     let model_check = args
@@ -299,7 +316,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         b
     };
-    let result = sweep(&frames, &make, &cfg, &|| bar.inc(1)).context("look-back sweep")?;
+    let result = sweep(&frames, &make, &cfg, &|| bar.inc(1)).with_context(|| match &args.gt {
+        // The multi-object scores read the ground truth in memory, so its errors name row numbers of
+        // a `<ground truth>`: say which file that is.
+        Some(p) => format!("look-back sweep (ground truth: {})", p.display()),
+        None => "look-back sweep".to_string(),
+    })?;
     bar.finish_and_clear();
     print_table(&result);
     for r in &result.runs {
@@ -438,22 +460,22 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub model: Box<super::detect::ModelArgs>,
     /// Pad every inference to this many ms (default: 150 with --dets, none with --model).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::finite)]
     pub det_ms: Option<f64>,
     /// Frames are read at this rate, like a live camera.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
     pub fps: f64,
     /// The detector is offered every (skip + 1)-th frame.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=kestrel::lookback::MAX_SKIP as i64))]
     pub skip: u32,
     /// Modes timed beside every-frame (comma-separated).
     #[arg(long, default_value = "lookback,lookback-plus")]
     pub modes: String,
     /// Rounds; each runs every mode once, in a rotated order, and the medians over rounds are reported.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one)]
     pub repeat: usize,
     /// Use only the first N frames.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one)]
     pub max_frames: Option<usize>,
     /// Set a look-back parameter (repeatable); see `kestrel lookback --list-params`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -474,6 +496,7 @@ fn median_of(mut v: Vec<f64>) -> f64 {
 /// mean latency to every-frame's and of its p99 to its mean.
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     use kestrel::lookback::{RunConfig, run_real};
+    super::check_outputs(&[args.json.as_deref()])?;
     let mut frames = list_images(&args.frames)?;
     if let Some(m) = args.max_frames {
         frames.truncate(m);
@@ -495,7 +518,11 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         }
     }
     let file_dets = match (&args.dets, &args.model.model) {
-        (Some(p), None) => Some(FileDetector::from_file(p)?),
+        (Some(p), None) => {
+            let fd = FileDetector::from_file(p)?;
+            note_unused_dets(p, &fd, frames.len());
+            Some(fd)
+        }
         (None, Some(_)) => None,
         (Some(_), Some(_)) => anyhow::bail!("give one of --dets and --model"),
         (None, None) => anyhow::bail!(
@@ -513,9 +540,6 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
             None => Box::new(OnnxSource(args.model.load()?)),
         })
     };
-    if args.repeat == 0 {
-        anyhow::bail!("--repeat must be at least 1");
-    }
     let repeat = args.repeat;
     println!(
         "kestrel bench lookback: {} frames paced at {} fps, skip {}, detector {}, {repeat} round(s)",

@@ -62,3 +62,92 @@ pub fn write_json(path: &std::path::Path, v: &serde_json::Value) -> anyhow::Resu
     kestrel::io::atomic::write_atomic_bytes(path, text.as_bytes())?;
     Ok(())
 }
+
+/// Checks every output path given (a directory that exists, not a directory itself) before a command
+/// starts its work; `-` (standard output) is skipped.
+pub fn check_outputs(paths: &[Option<&std::path::Path>]) -> anyhow::Result<()> {
+    for p in paths.iter().flatten() {
+        if p.as_os_str() != "-" {
+            kestrel::io::atomic::check_destination(p)?;
+        }
+    }
+    Ok(())
+}
+
+/// `value_parser` for a float option: any finite number (NaN and infinities are refused by name).
+pub fn finite(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("expected a finite number, found {s:?}")),
+        Err(_) => Err(format!("expected a number, found {s:?}")),
+    }
+}
+
+/// `value_parser` for an `f32` option: a finite number that fits in `f32`.
+pub fn finite_f32(s: &str) -> Result<f32, String> {
+    let v = finite(s)?;
+    if v.abs() > f32::MAX as f64 {
+        return Err(format!(
+            "expected a number of magnitude below 3.4e38, found {s:?}"
+        ));
+    }
+    Ok(v as f32)
+}
+
+/// `value_parser` for a number >= 0.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        v if v >= 0.0 => Ok(v),
+        _ => Err(format!("expected a number >= 0, found {s:?}")),
+    }
+}
+
+/// `value_parser` for a fraction, probability or overlap threshold: a number in `0..=1`.
+pub fn fraction(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        v if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("expected a number between 0 and 1, found {s:?}")),
+    }
+}
+
+/// `value_parser` for a count that must be at least 1 (`--max-frames`).
+pub fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(v) if v >= 1 => Ok(v),
+        _ => Err(format!("expected a whole number >= 1, found {s:?}")),
+    }
+}
+
+/// The most worker threads a `--threads` option takes (a pool of 100,000 threads only thrashes).
+pub const MAX_THREADS: usize = 1024;
+
+/// `value_parser` for `--threads`: `0..=MAX_THREADS`.
+pub fn threads(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(v) if v <= MAX_THREADS => Ok(v),
+        _ => Err(format!(
+            "expected a thread count 0..={MAX_THREADS}, found {s:?}"
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn number_parsers_refuse_what_would_silently_misbehave() {
+        assert_eq!(finite("2.5"), Ok(2.5));
+        assert!(finite("nan").unwrap_err().contains("finite"));
+        assert!(finite("inf").is_err());
+        assert!(finite("x").unwrap_err().contains("a number"));
+        assert!(finite_f32("1e300").is_err());
+        assert_eq!(finite_f32("0.5"), Ok(0.5));
+        assert!(non_negative("-1").is_err());
+        assert_eq!(non_negative("0"), Ok(0.0));
+        assert!(fraction("1.5").is_err());
+        assert_eq!(fraction("1"), Ok(1.0));
+        assert_eq!(threads("0"), Ok(0));
+        assert!(threads("100000").is_err());
+    }
+}

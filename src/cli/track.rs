@@ -74,7 +74,7 @@ pub struct Args {
 
     /// Frame rate of the video (overrides seqinfo.ini and --set frame_rate); ByteTrack scales its
     /// lost-track buffer by frame_rate / 30.
-    #[arg(long, value_name = "FPS")]
+    #[arg(long, value_name = "FPS", value_parser = crate::cli::finite)]
     frame_rate: Option<f64>,
 
     /// Set a tracker parameter (repeatable); see --list-params. Applied after --config.
@@ -110,11 +110,11 @@ pub struct Args {
 
     /// Output filter on result rows: drop boxes with w * h <= AREA (OC-SORT's and SORT's MOT17 drivers
     /// use 100; ByteTrack has its own min_box_area parameter).
-    #[arg(long, value_name = "AREA")]
+    #[arg(long, value_name = "AREA", value_parser = crate::cli::finite)]
     min_box_area: Option<f64>,
 
     /// Output filter on result rows: drop boxes with w / h > RATIO (the MOT17 drivers use 1.6).
-    #[arg(long, value_name = "RATIO")]
+    #[arg(long, value_name = "RATIO", value_parser = crate::cli::finite)]
     max_aspect_ratio: Option<f64>,
 
     // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
@@ -266,6 +266,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         print!("{}", cfg.describe());
         return Ok(());
     }
+    super::check_outputs(&[args.out.as_deref(), args.timing_json.as_deref()])?;
     if args.video.is_set() {
         // Check the parameters once up front, so a typo fails before the model loads.
         let params = lookback_params(&args)?;

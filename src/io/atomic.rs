@@ -44,6 +44,56 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes).map_err(|e| Error::io(path, e)))
 }
 
+/// Checks that `dest` can be written by [`write_atomic`]: it names a file, its directory exists, and it is
+/// not itself a directory. Commands call this for every output before their work starts, so that a typo
+/// in the last output's path does not surface only after a long run (or after the first outputs were
+/// written).
+///
+/// ```
+/// use std::path::Path;
+/// let dir = std::env::temp_dir();
+/// assert!(kestrel::io::atomic::check_destination(&dir.join("out.json")).is_ok());
+/// let e = kestrel::io::atomic::check_destination(Path::new("no/such/dir/out.json")).unwrap_err();
+/// assert!(e.to_string().contains("the output directory no/such/dir does not exist"), "{e}");
+/// assert!(kestrel::io::atomic::check_destination(&dir).is_err()); // a directory
+/// ```
+pub fn check_destination(dest: &Path) -> Result<()> {
+    output_dir(dest).map(|_| ())
+}
+
+/// The directory `dest` will be written into, after the checks of [`check_destination`].
+fn output_dir(dest: &Path) -> Result<PathBuf> {
+    if dest.file_name().is_none() {
+        return Err(Error::config(format!(
+            "{}: not a file path",
+            dest.display()
+        )));
+    }
+    let dir = match dest.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::io(
+            dest,
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("the output directory {} does not exist", dir.display()),
+            ),
+        ));
+    }
+    if dest.is_dir() {
+        return Err(Error::io(
+            dest,
+            std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a directory, expected a file path",
+            ),
+        ));
+    }
+    Ok(dir)
+}
+
 /// Distinguishes temporary files of concurrent writers in one process.
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
@@ -60,22 +110,8 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Creates the temporary file for `dest` in `dest`'s directory (which must exist).
     pub fn create(dest: &Path) -> Result<AtomicFile> {
-        let name = dest
-            .file_name()
-            .ok_or_else(|| Error::config(format!("{}: not a file path", dest.display())))?;
-        let dir = match dest.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        if !dir.is_dir() {
-            return Err(Error::io(
-                dest,
-                std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    format!("the output directory {} does not exist", dir.display()),
-                ),
-            ));
-        }
+        let dir = output_dir(dest)?;
+        let name = dest.file_name().expect("checked by output_dir");
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let mut temp_name = std::ffi::OsString::from(".");
         temp_name.push(name);

@@ -447,8 +447,8 @@ pub fn read_kitti_seqmap(path: &Path) -> Result<Vec<KittiSeqmapEntry>> {
             "last_frame",
             f[3],
             first as i64,
-            u32::MAX as i64,
-            "a frame number >= first_frame",
+            super::MAX_FRAMES as i64 - 1,
+            "a frame number >= first_frame and below 50000000",
         )?;
         out.push(KittiSeqmapEntry {
             name: format!("{seq:04}"),

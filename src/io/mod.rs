@@ -26,3 +26,8 @@ pub mod seqinfo;
 mod text;
 
 pub use atomic::write_atomic;
+
+/// The most frames one sequence may have (a `seqLength`, a KITTI seqmap's last frame, the frame span of a
+/// MOTChallenge file). Larger values are refused with an error rather than allocating per-frame tables
+/// for them: at 60 fps this is over nine days of video.
+pub const MAX_FRAMES: u32 = 50_000_000;

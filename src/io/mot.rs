@@ -334,7 +334,7 @@ impl FrameDets {
 }
 
 /// Frame spans above this are refused rather than allocating an index for them.
-const MAX_FRAME_SPAN: u32 = 50_000_000;
+const MAX_FRAME_SPAN: u32 = super::MAX_FRAMES;
 
 /// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
 fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {

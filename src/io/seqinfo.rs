@@ -138,10 +138,10 @@ impl SeqInfo {
             }
         }
         let get = |i: usize| values[i].expect("checked above");
-        let positive_u32 = |i: usize| -> Result<u32> {
+        let positive_u32 = |i: usize, max: u32, expected: &str| -> Result<u32> {
             let (v, line) = get(i);
             let ctx = LineCtx { path, line };
-            Ok(ctx.int_in(KEYS[i], v, 1, u32::MAX as i64, "a positive integer")? as u32)
+            Ok(ctx.int_in(KEYS[i], v, 1, max as i64, expected)? as u32)
         };
         let text_value = |i: usize| -> Result<String> {
             let (v, line) = get(i);
@@ -165,9 +165,9 @@ impl SeqInfo {
             name: text_value(0)?,
             im_dir: text_value(1)?,
             frame_rate,
-            seq_length: positive_u32(3)?,
-            im_width: positive_u32(4)?,
-            im_height: positive_u32(5)?,
+            seq_length: positive_u32(3, super::MAX_FRAMES, "a number of frames 1..=50000000")?,
+            im_width: positive_u32(4, u32::MAX, "a positive integer")?,
+            im_height: positive_u32(5, u32::MAX, "a positive integer")?,
             im_ext: text_value(6)?,
         })
     }

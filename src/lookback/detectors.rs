@@ -71,6 +71,36 @@ impl FileDetector {
         self
     }
 
+    /// How many detections no frame of a folder of `frames` frames asks for (those of file frames past
+    /// the last folder frame), and the first and last file frames holding one of them (`(0, None)` when
+    /// every detection is used). Commands report these rather than leave them out unsaid.
+    ///
+    /// ```
+    /// use kestrel::io::mot::FrameDets;
+    /// use kestrel::lookback::FileDetector;
+    /// use kestrel::{BBox, Detection};
+    /// let d = |f: u32| (f, Detection::new(BBox::from_tlwh(0.0, 0.0, 10.0, 10.0), 0.9));
+    /// let det = FileDetector::new(FrameDets::from_detections(vec![d(1), d(2), d(5), d(5)]).unwrap());
+    /// // Four folder frames are file frames 1..=4: frame 5's two detections are never asked for.
+    /// assert_eq!(det.unused_past(4), (2, Some((5, 5))));
+    /// assert_eq!(det.unused_past(2), (2, Some((5, 5))));
+    /// assert_eq!(det.unused_past(1), (3, Some((2, 5))));
+    /// assert_eq!(det.unused_past(5), (0, None));
+    /// ```
+    pub fn unused_past(&self, frames: usize) -> (usize, Option<(u32, u32)>) {
+        let range = self.dets.frames();
+        let first_unused = (frames as u64 + self.first_frame as u64).min(u32::MAX as u64) as u32;
+        let (mut n, mut span) = (0, None);
+        for f in first_unused.max(*range.start())..=*range.end() {
+            let k = self.dets.get(f).len();
+            if k > 0 {
+                n += k;
+                span = Some((span.map_or(f, |(a, _)| a), f));
+            }
+        }
+        (n, span)
+    }
+
     /// The detections of folder frame `frame_index` (no clock involved).
     pub fn frame(&self, frame_index: usize) -> Vec<Detection> {
         let f = frame_index as u32 + self.first_frame;

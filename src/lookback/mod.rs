@@ -165,13 +165,20 @@ impl FromStr for Mode {
     }
 }
 
-/// Parses a skip list: `0-9`, `0,2,4`, or a mix (`0-3,8`).
+/// The largest skip a run takes (and the largest `key_frames.max_skip`): the frame ring of the modes that
+/// re-read cached frames grows with the skip, and a detector a thousand frames behind (33 s at 30 fps) is
+/// no longer a look-back set-up.
+pub const MAX_SKIP: u32 = 1000;
+
+/// Parses a skip list: `0-9`, `0,2,4`, or a mix (`0-3,8`); every skip at most [`MAX_SKIP`].
 pub fn parse_skips(s: &str) -> Result<Vec<u32>> {
     let bad = |part: &str| {
         Error::config(format!(
             "--skips: expected numbers or ranges like 0-9 or 0,2,4, found {part:?}"
         ))
     };
+    let too_large =
+        |v: u32| Error::config(format!("--skips: a skip is at most {MAX_SKIP}, found {v}"));
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         if let Some((a, b)) = part.split_once('-') {
@@ -180,9 +187,16 @@ pub fn parse_skips(s: &str) -> Result<Vec<u32>> {
             if a > b {
                 return Err(bad(part));
             }
+            if b > MAX_SKIP {
+                return Err(too_large(b));
+            }
             out.extend(a..=b);
         } else {
-            out.push(part.parse().map_err(|_| bad(part))?);
+            let v: u32 = part.parse().map_err(|_| bad(part))?;
+            if v > MAX_SKIP {
+                return Err(too_large(v));
+            }
+            out.push(v);
         }
     }
     if out.is_empty() {
@@ -215,5 +229,9 @@ mod tests {
         assert_eq!(parse_skips("4").unwrap(), vec![4]);
         assert!(parse_skips("3-1").is_err());
         assert!(parse_skips("x").is_err());
+        assert_eq!(parse_skips("0-1000").unwrap().len(), 1001);
+        let e = parse_skips("0-4000000000").unwrap_err().to_string();
+        assert!(e.contains("at most 1000, found 4000000000"), "{e}");
+        assert!(parse_skips("1001").is_err());
     }
 }

@@ -223,6 +223,19 @@ impl LookbackParams {
                 "look-back parameter `key_frames.drift` must be a number >= 0, found {drift}"
             )));
         }
+        if self.lk.win_size > 1001 {
+            return Err(Error::config(format!(
+                "look-back parameter `lk.win_size` must be at most 1001, found {}",
+                self.lk.win_size
+            )));
+        }
+        if self.key_frames.max_skip > super::MAX_SKIP {
+            return Err(Error::config(format!(
+                "look-back parameter `key_frames.max_skip` must be at most {}, found {}",
+                super::MAX_SKIP,
+                self.key_frames.max_skip
+            )));
+        }
         if self.lk.max_level > 8 {
             return Err(Error::config(format!(
                 "look-back parameter `lk.max_level` must be at most 8, found {}",

@@ -124,7 +124,8 @@ impl RunConfig {
 
     /// The longest skip the cached history must span: the skip, adaptive key frames' `max_skip`, or the
     /// frames an explicit detector time lags behind (the virtual clock's `D`, the real clock's padding;
-    /// at most the motion log's `history`, beyond which an answer cannot be marched exactly anyway).
+    /// at most the motion log's `history`, beyond which an answer cannot be marched exactly anyway, and at most
+    /// [`MAX_SKIP`](super::MAX_SKIP)).
     ///
     /// ```
     /// use kestrel::lookback::{Clock, Mode, RunConfig};
@@ -148,10 +149,20 @@ impl RunConfig {
             }
             _ => 0,
         };
-        self.skip.max(self.params.key_frames.max_skip).max(lag)
+        self.skip
+            .max(self.params.key_frames.max_skip)
+            .max(lag)
+            .min(super::MAX_SKIP)
     }
 
     fn validate(&self) -> Result<()> {
+        if self.skip > super::MAX_SKIP {
+            return Err(Error::config(format!(
+                "skip {} is above the largest one a run takes, {}",
+                self.skip,
+                super::MAX_SKIP
+            )));
+        }
         let fps_ok = |f: f64| f.is_finite() && f > 0.0;
         match self.clock {
             Clock::Virtual { fps, detector_ms } => {

@@ -868,7 +868,35 @@ pub fn render_scene_with_progress(
     write_scene(&scene, out_dir, tick)
 }
 
-/// Writes an existing scene (random or hand-made) into `out_dir` in MOTChallenge layout.
+/// Removes the frames an earlier scene left in `img_dir` (files named like ours, `NNNNNN.jpg` or `.png`,
+/// that this scene of `frames` frames in format `ext` did not write), so that a re-run into the same
+/// folder leaves exactly its own frames: a folder listing must agree with `seqLength`. Other files are
+/// left alone.
+fn remove_stale_frames(img_dir: &Path, frames: u32, ext: &str) -> Result<()> {
+    let entries = std::fs::read_dir(img_dir).map_err(|e| Error::io(img_dir, e))?;
+    for entry in entries {
+        let path = entry.map_err(|e| Error::io(img_dir, e))?.path();
+        let (Some(stem), Some(e)) = (
+            path.file_stem().and_then(|s| s.to_str()),
+            path.extension().and_then(|s| s.to_str()),
+        ) else {
+            continue;
+        };
+        if stem.len() != 6 || !stem.bytes().all(|b| b.is_ascii_digit()) {
+            continue;
+        }
+        let ours = matches!(e, "jpg" | "png");
+        let n: u32 = stem.parse().unwrap_or(0);
+        let current = format!(".{e}") == ext && (1..=frames).contains(&n);
+        if ours && !current && path.is_file() {
+            std::fs::remove_file(&path).map_err(|err| Error::io(&path, err))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes an existing scene (random or hand-made) into `out_dir` in MOTChallenge layout; frames an earlier
+/// scene left in `out_dir/img1` are removed.
 pub fn write_scene(
     scene: &Scene,
     out_dir: &Path,
@@ -890,6 +918,7 @@ pub fn write_scene(
         tick();
         Ok::<(), Error>(())
     })?;
+    remove_stale_frames(&img_dir, cfg.frames, ext)?;
     let rows = scene.gt_rows();
     // Full precision: the file holds exactly the boxes `Scene::gt` returns.
     crate::io::mot::write_gt(

@@ -48,7 +48,7 @@ pub struct VideoArgs {
     #[arg(long, value_name = "DIR")]
     frames: Option<PathBuf>,
     /// Process at most this many frames (the first ones).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]
     max_frames: Option<usize>,
     /// The detector (--model FILE --arch NAME and the detector flags of `kestrel detect`).
     #[command(flatten)]
@@ -65,7 +65,7 @@ pub struct VideoArgs {
     #[arg(long, value_name = "FILE|-")]
     jsonl: Option<String>,
     /// Look-back: offer every (N+1)-th frame to the detector (0: whenever it is free, the newest frame).
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=kestrel::lookback::MAX_SKIP as i64))]
     skip: u32,
     /// Read frames at the video's frame rate (a live camera) instead of as fast as they decode.
     #[arg(long)]
@@ -239,6 +239,9 @@ fn open_source(v: &VideoArgs) -> anyhow::Result<FrameSource> {
             if let Some(n) = v.max_frames {
                 files.truncate(n);
             }
+            if files.is_empty() {
+                bail!("{}: no frames (.jpg/.png/.bmp) found", d.display());
+            }
             FrameSource::image_files(files, QUEUE, d.display().to_string())?
         }
         (None, None) => bail!("give --video FILE or --frames DIR"),
@@ -288,6 +291,7 @@ pub fn run(
     if !(fps.is_finite() && fps > 0.0) {
         bail!("--frame-rate must be a positive number, found {fps}");
     }
+    crate::cli::check_outputs(&[v.render.as_deref()])?;
     let quiet = v.jsonl.as_deref() == Some("-");
     let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
     let mut render = v
@@ -342,6 +346,9 @@ pub fn run(
                 if let Some(n) = v.max_frames {
                     frames.truncate(n);
                 }
+                if frames.is_empty() {
+                    bail!("{}: no frames (.jpg/.png/.bmp) found", dir.display());
+                }
                 let cfg = RunConfig {
                     mode,
                     skip: v.skip,
@@ -364,6 +371,7 @@ pub fn run(
                 // after the modelled wait (none for look-back). Each frame is decoded once, for the run
                 // and (with --render) for drawing.
                 let mut detector = FileDetector::from_file(dets)?;
+                crate::cli::lookback::note_unused_dets(dets, &detector, frames.len());
                 let mut src = FrameFolder::for_config(frames, &cfg, rendering);
                 let bar = progress(Some(src.len()), quiet);
                 let mut output_error = None;
