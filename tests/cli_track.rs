@@ -282,6 +282,33 @@ fn bad_parameters_and_input_fail_cleanly() {
     assert!(err.contains("no-such-dir does not exist"), "{err}");
     assert!(!out.exists());
 
+    // Detections past the sequence's seqLength would become results the evaluation rejects: named here.
+    let info = dir.join("seqinfo.ini");
+    std::fs::write(
+        &info,
+        "[Sequence]\nname=S\nimDir=img1\nframeRate=30\nseqLength=1\nimWidth=640\nimHeight=480\nimExt=.jpg\n",
+    )
+    .unwrap();
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--seqinfo",
+        s(&info),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("detections up to frame 2, past seqLength=1 of")
+            && err.contains("seqinfo.ini"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
     // A look-back run over an empty frame folder is an error, not an empty result.
     let empty = dir.join("empty-frames");
     std::fs::create_dir_all(&empty).unwrap();

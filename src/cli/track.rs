@@ -425,6 +425,9 @@ fn load_jobs(source: &Source, opts: &DetOptions) -> anyhow::Result<Vec<Job>> {
         Source::DetFile { dets, out, seqinfo } => {
             let info = seqinfo.as_deref().map(SeqInfo::read).transpose()?;
             let d = read_detections(dets, opts)?;
+            if let (Some(i), Some(p)) = (&info, seqinfo) {
+                check_within_sequence(dets, &d, i, p)?;
+            }
             let name = dets.display().to_string();
             Ok(vec![job(name, d, info.as_ref(), out.clone())])
         }
@@ -445,12 +448,33 @@ fn load_jobs(source: &Source, opts: &DetOptions) -> anyhow::Result<Vec<Job>> {
                     );
                 }
                 let d = read_detections(&path, opts)?;
+                check_within_sequence(&path, &d, &seq.info, &seq.dir.join("seqinfo.ini"))?;
                 let out = out_dir.join(format!("{}.txt", seq.name));
                 jobs.push(job(seq.name.clone(), d, Some(&seq.info), out));
             }
             Ok(jobs)
         }
     }
+}
+
+/// Refuses detections past the sequence's `seqLength`: the tracks of those frames would be results that
+/// the evaluation rejects as frames outside the sequence, so the mismatch is named here, with both files.
+fn check_within_sequence(
+    dets_path: &std::path::Path,
+    dets: &FrameDets,
+    info: &SeqInfo,
+    info_path: &std::path::Path,
+) -> anyhow::Result<()> {
+    if !dets.is_empty() && dets.last_frame > info.seq_length {
+        bail!(
+            "{}: detections up to frame {}, past seqLength={} of {} (frames are 1..=seqLength)",
+            dets_path.display(),
+            dets.last_frame,
+            info.seq_length,
+            info_path.display()
+        );
+    }
+    Ok(())
 }
 
 fn job(name: String, dets: FrameDets, info: Option<&SeqInfo>, out: PathBuf) -> Job {
