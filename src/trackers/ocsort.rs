@@ -41,7 +41,7 @@ use crate::assignment::{Assignment, LapSolver};
 use crate::error::{Error, Result};
 use crate::geometry::{BBox, Matrix, PixelConvention};
 use crate::motion::SortKalman;
-use crate::trackers::params::{ParamDef, ParamValue, Params, known_names};
+use crate::trackers::params::{ParamDef, ParamValue, Params, in_range, known_names};
 use crate::types::{Detection, Track, TrackState};
 
 /// OC-SORT's parameters, under the original code's names, with its defaults (`OCSort.__init__`, and
@@ -140,12 +140,24 @@ impl OcSortParams {
         parse_b: impl Fn() -> std::result::Result<bool, String>,
     ) -> std::result::Result<(), String> {
         match key {
-            "det_thresh" => Self::assign(&mut self.det_thresh, parse_f()),
+            "det_thresh" => Self::assign(
+                &mut self.det_thresh,
+                parse_f().and_then(|v| in_range(v, 0.0, 1.0)),
+            ),
             "max_age" => Self::assign(&mut self.max_age, parse_u()),
             "min_hits" => Self::assign(&mut self.min_hits, parse_u()),
-            "iou_threshold" => Self::assign(&mut self.iou_threshold, parse_f()),
-            "delta_t" => Self::assign(&mut self.delta_t, parse_u()),
-            "inertia" => Self::assign(&mut self.inertia, parse_f()),
+            "iou_threshold" => Self::assign(
+                &mut self.iou_threshold,
+                parse_f().and_then(|v| in_range(v, 0.0, 1.0)),
+            ),
+            "delta_t" => Self::assign(
+                &mut self.delta_t,
+                parse_u().and_then(|v| in_range(v, 0, 1000)),
+            ),
+            "inertia" => Self::assign(
+                &mut self.inertia,
+                parse_f().and_then(|v| in_range(v, 0.0, 100.0)),
+            ),
             "use_byte" => Self::assign(&mut self.use_byte, parse_b()),
             _ => Err(format!(
                 "unknown parameter `{key}`; known: {}",

@@ -240,13 +240,29 @@ pub fn split_assignment(s: &str) -> Result<(&str, &str)> {
     }
 }
 
-/// Declares a params struct whose every field is defined once: doc, type, default. Generates the struct,
-/// `Default`, and [`Params`].
+/// `v` when it lies in `lo..=hi`, else the reason (for a parameter whose value outside the range would
+/// make its tracker silently useless: an IoU threshold above 1 matches nothing).
+pub fn in_range<T: PartialOrd + std::fmt::Display>(
+    v: T,
+    lo: T,
+    hi: T,
+) -> std::result::Result<T, String> {
+    if v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(format!("expected a value in {lo}..={hi}, found {v}"))
+    }
+}
+
+/// Declares a params struct whose every field is defined once: doc, type, default and, where values
+/// outside it make no sense, the accepted range (`in LO..=HI`). Generates the struct, `Default`, and
+/// [`Params`].
 macro_rules! tracker_params {
     (
         $(#[$meta:meta])*
         pub struct $name:ident for $tracker:literal {
-            $( $(#[doc = $doc:literal])+ $field:ident : $ty:ty = $default:literal, )*
+            $( $(#[doc = $doc:literal])+ $field:ident : $ty:ty = $default:literal
+                $(in $lo:literal ..= $hi:literal)?, )*
         }
     ) => {
         $(#[$meta])*
@@ -275,7 +291,9 @@ macro_rules! tracker_params {
             fn set(&mut self, key: &str, value: &str) -> Result<()> {
                 match key {
                     $( stringify!($field) => {
-                        self.$field = <$ty as ParamValue>::parse_str(value).map_err(|why| {
+                        let v = <$ty as ParamValue>::parse_str(value);
+                        $( let v = v.and_then(|v| in_range(v, $lo, $hi)); )?
+                        self.$field = v.map_err(|why| {
                             Error::config(format!("parameter `{}` of tracker {}: {}", key, $tracker, why))
                         })?;
                     } )*
@@ -292,7 +310,9 @@ macro_rules! tracker_params {
             fn set_toml(&mut self, key: &str, value: &toml::Value) -> std::result::Result<(), String> {
                 match key {
                     $( stringify!($field) => {
-                        self.$field = <$ty as ParamValue>::from_toml(value)?;
+                        let v = <$ty as ParamValue>::from_toml(value);
+                        $( let v = v.and_then(|v| in_range(v, $lo, $hi)); )?
+                        self.$field = v?;
                     } )*
                     _ => return Err(format!("unknown parameter `{key}`")),
                 }
@@ -318,7 +338,7 @@ tracker_params! {
         /// min_hits frames of a run).
         min_hits: u32 = 3,
         /// Minimum IoU (continuous pixels) between a detection and a predicted track for a match.
-        iou_threshold: f64 = 0.3,
+        iou_threshold: f64 = 0.3 in 0.0..=1.0,
     }
 }
 
@@ -328,13 +348,13 @@ tracker_params! {
     pub struct ByteTrackParams for "bytetrack" {
         /// Detections scoring above this enter the first association; those between 0.1 and this the
         /// second; new tracks need track_thresh + 0.1.
-        track_thresh: f64 = 0.5,
+        track_thresh: f64 = 0.5 in 0.0..=1.0,
         /// Cost limit (1 - IoU, fused with the score unless mot20) of the first association.
-        match_thresh: f64 = 0.8,
+        match_thresh: f64 = 0.8 in 0.0..=1.0,
         /// Frames a lost track is kept (at 30 fps; scaled by frame_rate / 30).
         track_buffer: u32 = 30,
         /// Frame rate of the video; the lost-track buffer is int(frame_rate / 30 * track_buffer) frames.
-        frame_rate: f64 = 30.0,
+        frame_rate: f64 = 30.0 in 0.001..=1000000.0,
         /// Output filter: tracks with w * h <= min_box_area are not reported.
         min_box_area: f64 = 10.0,
         /// Output filter: tracks with w / h > aspect_ratio_thresh are not reported (MOT17 pedestrians).
@@ -367,6 +387,26 @@ mod tests {
         assert_eq!(ByteTrackParams::DEFS[6].name, "mot20");
         assert_eq!(ByteTrackParams::DEFS[6].kind, "bool");
         assert!(ByteTrackParams::DEFS[0].doc.contains("first association"));
+    }
+
+    #[test]
+    fn values_outside_their_range_are_refused_and_leave_the_old_value() {
+        let mut s = SortParams::default();
+        let e = s.set("iou_threshold", "2").unwrap_err().to_string();
+        assert!(e.contains("expected a value in 0..=1, found 2"), "{e}");
+        assert_eq!(s.iou_threshold, 0.3);
+        let mut b = ByteTrackParams::default();
+        assert!(b.set("frame_rate", "0").is_err());
+        assert!(b.set("frame_rate", "-30").is_err());
+        assert!(b.set("track_thresh", "-3").is_err());
+        b.set("frame_rate", "14").unwrap();
+        assert_eq!(b.frame_rate, 14.0);
+        let table: toml::Table = "match_thresh = 1.5".parse().unwrap();
+        assert!(b.apply_table(&table, Path::new("c.toml"), None).is_err());
+        let mut o = crate::trackers::OcSortParams::default();
+        assert!(o.set("inertia", "1e308").is_err());
+        assert!(o.set("det_thresh", "1.1").is_err());
+        o.set("delta_t", "0").unwrap();
     }
 
     #[test]
