@@ -389,5 +389,9 @@ fn bench_lookback_times_every_mode_beside_every_frame() {
         "0",
     ]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--repeat must be at least 1"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--repeat") && err.contains("expected a whole number >= 1"),
+        "{err}"
+    );
 }

@@ -44,6 +44,7 @@ pub fn load_rgb(path: &Path) -> Result<RgbImage> {
         .is_some_and(|e| e.eq_ignore_ascii_case("jpg") || e.eq_ignore_ascii_case("jpeg"));
     if is_jpeg {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        crate::io::frames::check_jpeg_complete(&bytes, path)?;
         match super::jpeg::decode_rgb(&bytes) {
             Ok(Some(img)) => return Ok(img),
             Ok(None) => {}

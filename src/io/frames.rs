@@ -31,9 +31,38 @@ pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
+/// Refuses a JPEG file (`bytes` starting with the SOI marker) that holds no end-of-image marker: a file
+/// cut short by a partial copy or write. Decoders (libjpeg, and so OpenCV, as well as the `image` crate)
+/// fill the missing blocks with gray and only warn, which would hand a tracker a silently damaged frame.
+/// Other files pass unchecked.
+///
+/// ```
+/// use std::path::Path;
+/// let p = Path::new("f.jpg");
+/// assert!(kestrel::io::frames::check_jpeg_complete(&[0xFF, 0xD8, 0xFF, 0xDA, 1, 2, 0xFF, 0xD9], p).is_ok());
+/// let e = kestrel::io::frames::check_jpeg_complete(&[0xFF, 0xD8, 0xFF, 0xDA, 1, 2], p).unwrap_err();
+/// assert!(e.to_string().contains("truncated JPEG"), "{e}");
+/// assert!(kestrel::io::frames::check_jpeg_complete(b"\x89PNG....", p).is_ok());
+/// ```
+pub fn check_jpeg_complete(bytes: &[u8], path: &Path) -> Result<()> {
+    let is_jpeg = bytes.starts_with(&[0xFF, 0xD8]);
+    // Searched from the end: a complete file ends with the marker (or has a little padding after it).
+    if is_jpeg && !bytes[2..].windows(2).rev().any(|w| w == [0xFF, 0xD9]) {
+        return Err(Error::invalid(
+            Location::file(path),
+            format!(
+                "truncated JPEG: no end-of-image marker in its {} bytes (was the file cut short?)",
+                bytes.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn decode(path: &Path) -> Result<image::DynamicImage> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    check_jpeg_complete(&bytes, path)?;
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
     reader.decode().map_err(|e| match e {
@@ -84,6 +113,22 @@ mod tests {
         assert_eq!(load_gray(&list[1]).unwrap().dimensions(), (3, 2));
         let e = load_rgb(&list[2]).unwrap_err().to_string();
         assert!(e.contains("000003.jpg: cannot decode image"), "{e}");
+        // A real JPEG cut short is refused, not decoded with gray blocks.
+        let jpg = d.join("cut.jpg");
+        image::RgbImage::from_fn(64, 64, |x, y| {
+            image::Rgb([(x * 4) as u8, (y * 4) as u8, 99])
+        })
+        .save(&jpg)
+        .unwrap();
+        assert_eq!(load_rgb(&jpg).unwrap().dimensions(), (64, 64));
+        let bytes = std::fs::read(&jpg).unwrap();
+        std::fs::write(&jpg, &bytes[..bytes.len() / 2]).unwrap();
+        let e = load_rgb(&jpg).unwrap_err().to_string();
+        assert!(e.contains("cut.jpg: truncated JPEG"), "{e}");
+        let e = crate::detect::source::load_rgb(&jpg)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cut.jpg: truncated JPEG"), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
     }
 }
