@@ -85,6 +85,31 @@ fn detector_runs_on_video_frames() {
 }
 
 #[test]
+fn a_video_cut_short_is_an_error_after_its_readable_frames() {
+    let Some(video) = common::data("video/vtest_h264.mp4") else {
+        return;
+    };
+    if !ffmpeg() {
+        return;
+    }
+    // The first 200 kB of the 795-frame file: its header survives, most frames do not. ffmpeg decodes
+    // what it can and exits 0 with errors on stderr.
+    let dir = common::temp_dir("detect-video-cut");
+    let cut = dir.join("cut.mp4");
+    let bytes = std::fs::read(&video).unwrap();
+    std::fs::write(&cut, &bytes[..200_000]).unwrap();
+    let items: Vec<_> = FrameSource::open(&cut, 2).unwrap().collect();
+    let ok = items.iter().take_while(|i| i.is_ok()).count();
+    assert!(ok > 0 && ok < 795, "{ok} frames");
+    assert_eq!(items.len(), ok + 1, "one error after the readable frames");
+    let e = items[ok].as_ref().unwrap_err().to_string();
+    assert!(
+        e.contains("cut.mp4") && e.contains(&format!("decoded only {ok} of the 795 frames")),
+        "{e}"
+    );
+}
+
+#[test]
 fn bad_video_is_a_clear_error() {
     let dir = common::temp_dir("detect-video-bad");
     let p = dir.join("broken.mp4");

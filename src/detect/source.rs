@@ -321,6 +321,18 @@ fn read_frames(
                     crate::error::Location::file(&path),
                     "ffmpeg decoded no frames",
                 )));
+            } else if let Some(n) = info.frames.filter(|&n| index < n && !err.trim().is_empty()) {
+                // ffmpeg exits 0 on a file cut short, decoding what it can and printing errors: the
+                // frames missing at the end would otherwise go unnoticed.
+                let first: Vec<&str> = err.trim().lines().take(3).collect();
+                let _ = tx.send(Err(Error::invalid(
+                    crate::error::Location::file(&path),
+                    format!(
+                        "ffmpeg decoded only {index} of the {n} frames the container lists, with errors \
+                         (is the file cut short?): {}; only its first {index} frames can be read",
+                        first.join(" / ")
+                    ),
+                )));
             }
         }
         Ok(s) => {
