@@ -437,4 +437,23 @@ fn otb_and_det_subcommands() {
         (Some(2), Some(1), Some(1))
     );
     assert!((v["map50"].as_f64().unwrap() - 5.0 / 6.0).abs() < 1e-15);
+
+    // A class filter that keeps no ground truth at all (MOT15's rows are class -1) is said, not silent.
+    let gt15 = dir.join("gt15.txt");
+    std::fs::write(&gt15, "1,1,0,0,10,10,1,-1,-1,-1\n").unwrap();
+    let out = kestrel(&[
+        "eval",
+        "det",
+        "--gt",
+        gt15.to_str().unwrap(),
+        "--dets",
+        dets.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("--gt-class 1")
+            && err.contains("kept none of the 1 ground-truth rows, whose classes are -1"),
+        "{err}"
+    );
 }

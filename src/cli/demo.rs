@@ -1,6 +1,7 @@
 //! `kestrel demo`: the end-to-end demo on a generated scene (no downloads, no data from elsewhere).
 
 use super::lookback::SimArgs;
+use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::lookback::{Mode, parse_skips};
 use kestrel::viz::demo::{DemoConfig, DemoProgress, run_demo, table_text};
@@ -115,10 +116,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cfg.modes = Mode::parse_list(m)?;
     }
     if let Some(s) = &args.skips {
-        cfg.skips = parse_skips(s)?;
+        cfg.skips = parse_skips(s).context("--skips")?;
     }
     if let Some(s) = &args.baseline_skips {
-        cfg.baseline_skips = parse_skips(s)?;
+        cfg.baseline_skips = parse_skips(s).context("--baseline-skips")?;
     }
     for a in &args.set {
         let (k, v) = kestrel::trackers::params::split_assignment(a)?;

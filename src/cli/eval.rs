@@ -567,6 +567,21 @@ fn run_det(a: DetArgs) -> anyhow::Result<()> {
             bbox: r.bbox,
         })
         .collect();
+    if gt.is_empty() && !gt_rows.is_empty() {
+        let mut classes: Vec<i32> = gt_rows.iter().map(|r| r.class).collect();
+        classes.sort_unstable();
+        classes.dedup();
+        let shown: Vec<String> = classes.iter().take(8).map(i32::to_string).collect();
+        eprintln!(
+            "note: {}: --gt-class {} (with the rows flagged 0 left out) kept none of the {} ground-truth \
+             rows, whose classes are {}; every detection counts as a false positive (--gt-class -1 \
+             keeps every class)",
+            a.gt.display(),
+            a.gt_class,
+            gt_rows.len(),
+            shown.join(", ")
+        );
+    }
     let preds: Vec<Prediction> = det_rows
         .iter()
         .map(|r| Prediction {

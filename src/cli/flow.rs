@@ -190,7 +190,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one)]
     pub repeats: usize,
     /// Use at most this many pairs (default: all).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one)]
     pub max_pairs: Option<usize>,
     /// What to time: `wall` (elapsed time, the protocol) or `cpu` (this thread's CPU time: on a
     /// shared, loaded machine it leaves out the time other processes held the core; single thread only).

@@ -217,7 +217,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let n = frames.len();
     let modes = Mode::parse_list(&args.modes)?;
-    let skips = parse_skips(&args.skips)?;
+    let skips = parse_skips(&args.skips).context("--skips")?;
     let gt = match (&args.gt, args.gt_format) {
         (None, _) => SweepGroundTruth::None,
         (Some(p), GtFormat::Otb) => SweepGroundTruth::Otb(read_otb_gt(p, n)?),

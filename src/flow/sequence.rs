@@ -26,6 +26,8 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<Point2>> {
 /// [`read_points_csv`] on text already read; `path` names the source in errors.
 pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<Point2>> {
     let mut out = Vec::new();
+    // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first field.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
         let t = line.trim();
@@ -180,5 +182,8 @@ mod tests {
         let e = parse_points_csv("1\n", p).unwrap_err().to_string();
         assert!(e.contains("pts.csv:1") && e.contains("`y`"), "{e}");
         assert!(parse_points_csv("x,y\n", p).is_err());
+        // A byte-order mark before the header, as spreadsheets write it.
+        let pts = parse_points_csv("\u{feff}x,y\n5,6\n", p).unwrap();
+        assert_eq!(pts, vec![Point2::new(5.0, 6.0)]);
     }
 }

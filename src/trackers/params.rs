@@ -162,10 +162,15 @@ pub trait Params: Default + Clone {
     /// [`Params::apply_toml_file`] on text; `path` is only used in errors.
     fn apply_toml_str(&mut self, text: &str, path: &Path) -> Result<()> {
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            Error::invalid(
-                Location::file(path),
-                format!("not valid TOML: {}", e.message()),
-            )
+            // The parser reports a byte range; errors elsewhere name the 1-based line.
+            let location = match e.span() {
+                Some(span) => {
+                    let before = &text.as_bytes()[..span.start.min(text.len())];
+                    Location::line(path, before.iter().filter(|&&b| b == b'\n').count() + 1)
+                }
+                None => Location::file(path),
+            };
+            Error::invalid(location, format!("not valid TOML: {}", e.message()))
         })?;
         self.apply_table(&table, path, None)
     }
@@ -407,6 +412,17 @@ mod tests {
         assert!(o.set("inertia", "1e308").is_err());
         assert!(o.set("det_thresh", "1.1").is_err());
         o.set("delta_t", "0").unwrap();
+    }
+
+    #[test]
+    fn toml_syntax_errors_name_the_line() {
+        let mut b = ByteTrackParams::default();
+        let text = "track_thresh = 0.6\nmatch_thresh = 0.9\ntrack_thresh = 0.7\n";
+        let e = b
+            .apply_toml_str(text, Path::new("c.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("c.toml:3: not valid TOML"), "{e}");
     }
 
     #[test]
