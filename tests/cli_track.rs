@@ -309,6 +309,28 @@ fn bad_parameters_and_input_fail_cleanly() {
     );
     assert!(!out.exists());
 
+    // Decimals past f64's 17 significant digits used to panic in the formatter at 65536.
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--decimals",
+        "65536",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0..=17"));
+    assert!(!out.exists());
+
+    // An output folder with a file in its place is named as such.
+    let o = kestrel(&["demo", "--small", "--no-video", "--out", s(&dets)]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("det.txt: exists and is not a folder"), "{err}");
+
     // A look-back run over an empty frame folder is an error, not an empty result.
     let empty = dir.join("empty-frames");
     std::fs::create_dir_all(&empty).unwrap();

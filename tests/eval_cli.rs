@@ -290,7 +290,7 @@ fn repeated_sequences_and_unusable_outputs_are_refused_before_evaluating() {
     let out = eval(&gt, &res, &["--seqs", "SEQ-01,SEQ-01"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--seqs: SEQ-01 is listed twice"), "{err}");
+    assert!(err.contains("sequence SEQ-01 is listed twice"), "{err}");
     // The plot's folder is missing: nothing is evaluated or written, the JSON included.
     let json = res.join("../out.json");
     let plot = res.join("../missing/plot.png");
@@ -308,6 +308,15 @@ fn repeated_sequences_and_unusable_outputs_are_refused_before_evaluating() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("missing does not exist"), "{err}");
     assert!(!json.exists());
+    // ... also when a seqmap lists it twice; an empty name (a stray comma) is named as such.
+    let seqmap = res.join("../seqmap.txt");
+    std::fs::write(&seqmap, "name\nSEQ-01\nSEQ-01\n").unwrap();
+    let out = eval(&gt, &res, &["--seqmap", seqmap.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sequence SEQ-01 is listed twice"));
+    let out = eval(&gt, &res, &["--seqs", "SEQ-01,"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("an empty sequence name"));
     // A pool of 100,000 threads is refused instead of being started.
     let out = eval(&gt, &res, &["--threads", "100000"]);
     assert!(!out.status.success());

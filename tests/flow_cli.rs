@@ -90,3 +90,24 @@ fn flow_from_corners_and_bad_input() {
     assert!(msg.contains("bad.csv:3") && msg.contains("`y`"), "{msg}");
     assert!(!tmp.join("never.csv").exists());
 }
+
+#[test]
+fn window_and_pyramid_sizes_are_bounded_before_any_allocation() {
+    // These used to size buffers from the value given: 100000 px windows were killed for memory, and
+    // 1e9 pyramid levels aborted on an 80 GB allocation.
+    for (flag, value, needle) in [
+        ("--win-size", "100000", "100000 is not in 3..=1001"),
+        ("--win-size", "2", "2 is not in 3..=1001"),
+        ("--max-level", "1000000000", "is not in 0..=16"),
+        ("--epsilon", "nan", "expected a finite number"),
+    ] {
+        let o = kestrel()
+            .args(["flow", "--frames", ".", "--corners", "5", "--out", "x.csv"])
+            .args([flag, value])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{flag} {value}");
+        assert!(err.contains(needle), "{flag} {value}: {err}");
+    }
+}

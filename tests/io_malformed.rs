@@ -83,6 +83,12 @@ fn detections_nan_negative_zero() {
         dets,
         ":1: field `conf`: expected a finite number, found \"inf\"",
     );
+    // A coordinate this far out would swallow the box's width in rounding: named as it is in the file.
+    check(
+        "det_huge_left.txt",
+        dets,
+        ":2: field `bb_left`: expected a coordinate within ±10000000 pixels, found \"1e200\"",
+    );
     // With skip_invalid the same files load, and the dropped rows are counted for the warning.
     let skip = DetOptions {
         skip_invalid: true,

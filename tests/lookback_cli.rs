@@ -211,7 +211,7 @@ fn numbers_that_would_misbehave_and_unusable_outputs_fail_before_the_sweep() {
         "--dets",
         text(&dets),
     ];
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         // A range this long used to be expanded (16 GB) before anything was checked.
         (
             &["--skips", "0-4000000000"],
@@ -222,6 +222,15 @@ fn numbers_that_would_misbehave_and_unusable_outputs_fail_before_the_sweep() {
         (
             &["--set", "key_frames.max_skip=4000000000"],
             "must be at most 1000",
+        ),
+        // A detector time this long overflowed the detector thread's sleep (a panic).
+        (
+            &["--det-ms", "1e30", "--clock", "real"],
+            "a detector time of 0 to 3600000 ms",
+        ),
+        (
+            &["--set", "plus.size_smoothing=5"],
+            "must be between 0 and 1",
         ),
     ];
     for (extra, message) in cases {

@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long)]
     pub baseline_skips: Option<String>,
     /// Detector time D in milliseconds.
-    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::detector_ms, allow_negative_numbers = true)]
     pub det_ms: f64,
     /// Simulated-detector noise, misses and false positives.
     #[command(flatten)]

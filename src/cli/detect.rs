@@ -31,10 +31,10 @@ pub struct ModelArgs {
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
     input_size: Option<(u32, u32)>,
     /// Keep boxes whose score (objectness x class) is above this.
-    #[arg(long, default_value_t = 0.3, value_parser = crate::cli::finite_f32)]
+    #[arg(long, default_value_t = 0.3, value_parser = crate::cli::fraction_f32, allow_negative_numbers = true)]
     conf: f32,
     /// NMS IoU threshold: a box overlapping a higher-scoring box of its class by more than this is dropped.
-    #[arg(long, default_value_t = 0.45, value_parser = crate::cli::fraction)]
+    #[arg(long, default_value_t = 0.45, value_parser = crate::cli::fraction, allow_negative_numbers = true)]
     nms: f64,
     /// Classes to keep, comma-separated names (from --names) or 0-based indices, e.g. `person,car`;
     /// default: all.
@@ -47,7 +47,7 @@ pub struct ModelArgs {
     #[arg(long)]
     class_agnostic: bool,
     /// Keep at most this many boxes per frame (highest scores first).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]
     max_det: Option<usize>,
     /// Inference threads (tract runs on 1; ort uses this many intra-op threads).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
@@ -263,6 +263,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::check_outputs(&[Some(&args.out)])?;
     let mut det = args.model.load()?;
     let source = args.input.open(args.queue)?;
+    let source_name = source.description().to_string();
     let pb = progress(source.len_hint(), args.quiet);
     let mut text = Vec::new();
     let mut stages = Stages::default();
@@ -284,7 +285,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     pb.finish_and_clear();
     let n = stages.infer.len();
     if n == 0 {
-        bail!("no frames were read");
+        bail!("{}: no frames were read", source_name);
     }
     write_atomic(&args.out, |w| {
         w.write_all(&text)
@@ -309,7 +310,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "DIR")]
     frames: PathBuf,
     /// Use at most this many frames.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]
     limit: Option<usize>,
     /// Frames run before timing starts.
     #[arg(long, default_value_t = 3, value_name = "N")]

@@ -96,7 +96,7 @@ struct OtbArgs {
     #[arg(long, value_name = "FILE")]
     result: PathBuf,
     /// NCD threshold for the NCD TP rate.
-    #[arg(long, value_name = "X", default_value_t = 0.5, value_parser = crate::cli::non_negative)]
+    #[arg(long, value_name = "X", default_value_t = 0.5, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     ncd_threshold: f64,
     /// Write the metrics as JSON here.
     #[arg(long, value_name = "FILE")]
@@ -124,10 +124,10 @@ struct DetArgs {
     #[arg(long)]
     per_class: bool,
     /// Score threshold of the TP / FP / FN counts.
-    #[arg(long, value_name = "S", default_value_t = 0.25, value_parser = crate::cli::finite)]
+    #[arg(long, value_name = "S", default_value_t = 0.25, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     score_threshold: f64,
     /// IoU threshold of a TP (counts and AP@0.5).
-    #[arg(long, value_name = "IOU", default_value_t = 0.5, value_parser = crate::cli::fraction)]
+    #[arg(long, value_name = "IOU", default_value_t = 0.5, value_parser = crate::cli::fraction, allow_negative_numbers = true)]
     iou_threshold: f64,
     /// Write the metrics as JSON here.
     #[arg(long, value_name = "FILE")]
@@ -142,14 +142,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => {
             let a = args.mot;
             super::check_outputs(&[a.json.as_deref(), a.plot.as_deref()])?;
-            if let Some(dup) = a
-                .seqs
-                .iter()
-                .enumerate()
-                .find_map(|(i, s)| a.seqs[..i].contains(s).then_some(s))
-            {
-                anyhow::bail!("--seqs: {dup} is listed twice");
-            }
             let pool = thread_pool(a.threads)?;
             let out = pool.install(|| run_mot(&a, true))?;
             if let Some(path) = &a.json {
@@ -297,10 +289,26 @@ fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
             .map(|s| s.name)
             .collect()
     };
+    if let Some(dup) = seqs
+        .iter()
+        .enumerate()
+        .find_map(|(i, s)| seqs[..i].contains(s).then_some(s))
+    {
+        bail!("sequence {dup} is listed twice (it would count twice in COMBINED)");
+    }
+    if seqs.iter().any(|s| s.trim().is_empty()) {
+        bail!(
+            "an empty sequence name was given (check --seqs or the seqmap for a stray comma or line)"
+        );
+    }
     if seqs.is_empty() {
         bail!(
             "No sequences are selected to be evaluated (in {})",
-            gt.display()
+            if a.from_results && a.seqs.is_empty() && a.seqmap.is_none() {
+                results.display()
+            } else {
+                gt.display()
+            }
         );
     }
     let mut jobs = Vec::with_capacity(seqs.len());
@@ -410,6 +418,16 @@ fn run_kitti(
     if !a.seqs.is_empty() {
         entries.retain(|(n, _)| a.seqs.contains(n));
     }
+    if let Some(dup) = entries
+        .iter()
+        .enumerate()
+        .find_map(|(i, (n, _))| entries[..i].iter().any(|(m, _)| m == n).then_some(n))
+    {
+        bail!(
+            "{}: sequence {dup} is listed twice (it would count twice in COMBINED)",
+            map.display()
+        );
+    }
     let mut classes = Vec::new();
     for c in a
         .classes
@@ -417,10 +435,12 @@ fn run_kitti(
         .map(str::trim)
         .filter(|c| !c.is_empty())
     {
-        classes.push(
-            KittiClass::parse(c)
-                .with_context(|| format!("unknown KITTI class `{c}` (car, pedestrian)"))?,
-        );
+        let class = KittiClass::parse(c)
+            .with_context(|| format!("unknown KITTI class `{c}` (car, pedestrian)"))?;
+        if classes.contains(&class) {
+            bail!("--classes: {c} is listed twice");
+        }
+        classes.push(class);
     }
     let pb = progress(entries.len(), show_progress);
     let per_seq: Vec<anyhow::Result<Vec<MotMetrics>>> = entries

@@ -17,19 +17,19 @@ pub struct LkFlags {
     #[arg(long, default_value_t = 21, value_parser = clap::value_parser!(u16).range(3..=1001))]
     pub win_size: u16,
     /// Pyramid levels above the base image (0 = no pyramid).
-    #[arg(long, default_value_t = 3)]
-    pub max_level: usize,
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=16))]
+    pub max_level: u8,
     /// Iterations per pyramid level.
     #[arg(long, default_value_t = 30)]
     pub max_iters: u32,
     /// Stop iterating when a step is shorter than this (pixels).
-    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub epsilon: f64,
     /// Lose points whose gradient matrix' smaller eigenvalue / window area is below this.
-    #[arg(long, default_value_t = 1e-4, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 1e-4, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub min_eig: f64,
     /// Forward-backward check: lose points that do not come back within this many pixels (off by default).
-    #[arg(long, value_parser = crate::cli::finite_f32)]
+    #[arg(long, value_parser = crate::cli::finite_f32, allow_negative_numbers = true)]
     pub fb_threshold: Option<f32>,
 }
 
@@ -37,7 +37,7 @@ impl LkFlags {
     fn params(&self) -> LkParams {
         LkParams {
             win_size: self.win_size as usize,
-            max_level: self.max_level,
+            max_level: self.max_level as usize,
             max_iters: self.max_iters,
             epsilon: self.epsilon,
             min_eig_threshold: self.min_eig,
@@ -50,10 +50,10 @@ impl LkFlags {
 #[derive(Debug, Clone, clap::Args)]
 pub struct CornerFlags {
     /// Minimum corner response relative to the strongest corner.
-    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 0.01, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub quality: f64,
     /// Minimum distance between corners, pixels.
-    #[arg(long, default_value_t = 7.0, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 7.0, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub min_distance: f64,
     /// Side of the box the structure tensor is summed over.
     #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u16).range(1..=255))]
@@ -62,7 +62,7 @@ pub struct CornerFlags {
     #[arg(long)]
     pub harris: bool,
     /// Harris' k.
-    #[arg(long, default_value_t = 0.04, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 0.04, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub harris_k: f64,
 }
 

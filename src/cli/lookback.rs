@@ -35,13 +35,13 @@ pub enum GtFormat {
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimArgs {
     /// Simulated detector: box noise as a fraction of the box size.
-    #[arg(long, default_value_t = 0.03, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 0.03, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub sim_noise: f64,
     /// Simulated detector: probability of missing an object in a frame.
-    #[arg(long, default_value_t = 0.05, value_parser = crate::cli::fraction)]
+    #[arg(long, default_value_t = 0.05, value_parser = crate::cli::fraction, allow_negative_numbers = true)]
     pub sim_miss: f64,
     /// Simulated detector: expected false positives per frame.
-    #[arg(long, default_value_t = 0.2, value_parser = crate::cli::non_negative)]
+    #[arg(long, default_value_t = 0.2, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub sim_fp: f64,
 }
 
@@ -74,7 +74,7 @@ pub struct Args {
     pub model: super::detect::ModelArgs,
     /// Simulated detector time in ms. Real clock: every inference is padded to this. Virtual clock: the
     /// detector time D (default: (skip + 1) / fps, so that skip s means "answer usable s + 1 frames later").
-    #[arg(long, value_parser = crate::cli::finite)]
+    #[arg(long, value_parser = crate::cli::detector_ms, allow_negative_numbers = true)]
     pub det_ms: Option<f64>,
     /// Use the ground truth with seeded noise, misses and false positives as the detector.
     #[arg(long, requires = "gt")]
@@ -106,7 +106,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
     pub clock: ClockArg,
     /// Frame rate: the virtual clock's, or the pace of the real clock (real: unpaced when omitted).
-    #[arg(long, value_parser = crate::cli::finite)]
+    #[arg(long, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub fps: Option<f64>,
     /// Use only the first N frames.
     #[arg(long, value_parser = crate::cli::at_least_one)]
@@ -121,7 +121,7 @@ pub struct Args {
     #[arg(long)]
     pub list_params: bool,
     /// Fixed NCD TP threshold (default: calibrated as in the papers, same TP count as IoU at skip 0).
-    #[arg(long, value_parser = crate::cli::non_negative)]
+    #[arg(long, value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     pub ncd_threshold: Option<f64>,
     /// Write the table here as JSON ({"runs": [...]}).
     #[arg(long)]
@@ -460,10 +460,10 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub model: Box<super::detect::ModelArgs>,
     /// Pad every inference to this many ms (default: 150 with --dets, none with --model).
-    #[arg(long, value_parser = crate::cli::finite)]
+    #[arg(long, value_parser = crate::cli::detector_ms, allow_negative_numbers = true)]
     pub det_ms: Option<f64>,
     /// Frames are read at this rate, like a live camera.
-    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub fps: f64,
     /// The detector is offered every (skip + 1)-th frame.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=kestrel::lookback::MAX_SKIP as i64))]

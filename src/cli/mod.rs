@@ -94,6 +94,24 @@ pub fn finite_f32(s: &str) -> Result<f32, String> {
     Ok(v as f32)
 }
 
+/// `value_parser` for an `f32` fraction or score threshold (`0..=1`).
+pub fn fraction_f32(s: &str) -> Result<f32, String> {
+    fraction(s).map(|v| v as f32)
+}
+
+/// The longest detector time an option takes, in milliseconds (an hour; longer values only hang a run).
+pub const MAX_DETECTOR_MS: f64 = 3_600_000.0;
+
+/// `value_parser` for a detector time in milliseconds: `0..=MAX_DETECTOR_MS`.
+pub fn detector_ms(s: &str) -> Result<f64, String> {
+    match finite(s) {
+        Ok(v) if (0.0..=MAX_DETECTOR_MS).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "expected a detector time of 0 to {MAX_DETECTOR_MS} ms (an hour), found {s:?}"
+        )),
+    }
+}
+
 /// `value_parser` for a number >= 0.
 pub fn non_negative(s: &str) -> Result<f64, String> {
     match finite(s)? {
@@ -149,5 +167,8 @@ mod tests {
         assert_eq!(fraction("1"), Ok(1.0));
         assert_eq!(threads("0"), Ok(0));
         assert!(threads("100000").is_err());
+        assert!(detector_ms("-3").unwrap_err().contains("detector time"));
+        assert!(detector_ms("1e30").is_err());
+        assert_eq!(detector_ms("150"), Ok(150.0));
     }
 }

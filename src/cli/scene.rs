@@ -45,16 +45,16 @@ pub struct Args {
     #[arg(long)]
     pub no_zoom: bool,
     /// Frame rate written to seqinfo.ini.
-    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub fps: f64,
     /// Sensor noise amplitude in grey levels (uniform, per channel and frame).
-    #[arg(long, default_value_t = 2.0, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 2.0, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub noise: f64,
     /// Slowest object speed in pixels per frame.
-    #[arg(long, default_value_t = 0.6, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 0.6, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub min_speed: f64,
     /// Fastest object speed in pixels per frame.
-    #[arg(long, default_value_t = 3.5, value_parser = crate::cli::finite)]
+    #[arg(long, default_value_t = 3.5, value_parser = crate::cli::finite, allow_negative_numbers = true)]
     pub max_speed: f64,
     /// Frame file format.
     #[arg(long, value_enum, default_value = "jpg")]

@@ -74,7 +74,7 @@ pub struct Args {
 
     /// Frame rate of the video (overrides seqinfo.ini and --set frame_rate); ByteTrack scales its
     /// lost-track buffer by frame_rate / 30.
-    #[arg(long, value_name = "FPS", value_parser = crate::cli::finite)]
+    #[arg(long, value_name = "FPS", value_parser = crate::cli::finite, allow_negative_numbers = true)]
     frame_rate: Option<f64>,
 
     /// Set a tracker parameter (repeatable); see --list-params. Applied after --config.
@@ -101,8 +101,8 @@ pub struct Args {
     start_frame: Option<u32>,
 
     /// Decimals of boxes and scores in the result files (2 = the reference trackers' `%.2f`).
-    #[arg(long, value_name = "N", default_value_t = 2)]
-    decimals: usize,
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=17))]
+    decimals: u8,
 
     /// Write {"frames": N, "assoc_seconds": S, "fps": F} (association-only timing) to this file.
     #[arg(long, value_name = "FILE")]
@@ -110,11 +110,11 @@ pub struct Args {
 
     /// Output filter on result rows: drop boxes with w * h <= AREA (OC-SORT's and SORT's MOT17 drivers
     /// use 100; ByteTrack has its own min_box_area parameter).
-    #[arg(long, value_name = "AREA", value_parser = crate::cli::finite)]
+    #[arg(long, value_name = "AREA", value_parser = crate::cli::finite, allow_negative_numbers = true)]
     min_box_area: Option<f64>,
 
     /// Output filter on result rows: drop boxes with w / h > RATIO (the MOT17 drivers use 1.6).
-    #[arg(long, value_name = "RATIO", value_parser = crate::cli::finite)]
+    #[arg(long, value_name = "RATIO", value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     max_aspect_ratio: Option<f64>,
 
     // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
@@ -352,8 +352,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..stats
         };
         let opts = WriteOptions {
-            decimals: Some(args.decimals),
-            conf_decimals: cfg.reports_scores().then_some(args.decimals),
+            decimals: Some(args.decimals as usize),
+            conf_decimals: cfg.reports_scores().then_some(args.decimals as usize),
         };
         write_results_with(&job.out, &rows, &opts)
             .with_context(|| format!("writing the results of {}", job.name))?;
@@ -437,7 +437,7 @@ fn load_jobs(source: &Source, opts: &DetOptions) -> anyhow::Result<Vec<Job>> {
             det_name,
         } => {
             let seqs = read_split(root)?;
-            std::fs::create_dir_all(out_dir).map_err(|e| kestrel::Error::io(out_dir, e))?;
+            kestrel::io::atomic::create_output_dir(out_dir)?;
             let mut jobs = Vec::with_capacity(seqs.len());
             for seq in seqs {
                 let path = seq.det_path(det_name);

@@ -61,6 +61,30 @@ pub fn check_destination(dest: &Path) -> Result<()> {
     output_dir(dest).map(|_| ())
 }
 
+/// Creates the output folder `dir` (and its parents) when it does not exist. A file in the way is an
+/// error that says so, rather than the system's "File exists".
+///
+/// ```
+/// let base = std::env::temp_dir().join(format!("kestrel-outdir-doc-{}", std::process::id()));
+/// kestrel::io::atomic::create_output_dir(&base.join("a/b")).unwrap();
+/// std::fs::write(base.join("f"), "x").unwrap();
+/// let e = kestrel::io::atomic::create_output_dir(&base.join("f")).unwrap_err().to_string();
+/// assert!(e.contains("exists and is not a folder"), "{e}");
+/// # std::fs::remove_dir_all(&base).unwrap();
+/// ```
+pub fn create_output_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::io(
+            dir,
+            std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "exists and is not a folder (expected an output folder)",
+            ),
+        ));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
 /// The directory `dest` will be written into, after the checks of [`check_destination`].
 fn output_dir(dest: &Path) -> Result<PathBuf> {
     if dest.file_name().is_none() {

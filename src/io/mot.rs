@@ -336,6 +336,10 @@ impl FrameDets {
 /// Frame spans above this are refused rather than allocating an index for them.
 const MAX_FRAME_SPAN: u32 = super::MAX_FRAMES;
 
+/// The largest coordinate or size a detection may have, in pixels. Far beyond any image, and small enough
+/// that a box's corners keep its size exactly (at 1e200 a width of 62 vanishes into rounding).
+const MAX_DET_COORD: f64 = 1e7;
+
 /// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
 fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
     let [l, t, w, h] = row.bbox.tlwh();
@@ -348,6 +352,16 @@ fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
     ] {
         if !v.is_finite() {
             return Some((name, "a finite number", v));
+        }
+    }
+    for (name, v) in [("bb_left", l), ("bb_top", t)] {
+        if v.abs() > MAX_DET_COORD {
+            return Some((name, "a coordinate within ±10000000 pixels", v));
+        }
+    }
+    for (name, v) in [("bb_width", w), ("bb_height", h)] {
+        if v > MAX_DET_COORD {
+            return Some((name, "a size of at most 10000000 pixels", v));
         }
     }
     if w <= 0.0 {
@@ -396,6 +410,9 @@ pub fn parse_detections(
 fn fmt_found(v: f64) -> String {
     if v.is_nan() {
         "NaN".to_string()
+    } else if v.is_finite() && v.abs() >= 1e16 {
+        // `{}` writes every digit of 1e200; the exponent form is what such a file holds.
+        format!("{v:e}")
     } else {
         format!("{v}")
     }

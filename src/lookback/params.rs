@@ -236,6 +236,38 @@ impl LookbackParams {
                 self.key_frames.max_skip
             )));
         }
+        let unit = |name: &str, v: f64| -> Result<()> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::config(format!(
+                    "look-back parameter `{name}` must be between 0 and 1, found {v}"
+                )))
+            }
+        };
+        unit("iou_threshold", self.iou_threshold)?;
+        unit("plus.size_smoothing", self.plus.size_smoothing)?;
+        unit("plus.refill_fraction", self.plus.refill_fraction)?;
+        for (name, v) in [
+            ("roi_growth", self.roi_growth),
+            ("plus.seed_shrink", self.plus.seed_shrink),
+        ] {
+            if !(v > 0.0 && v <= 100.0) {
+                return Err(Error::config(format!(
+                    "look-back parameter `{name}` must be a scale factor above 0 (at most 100), found {v}"
+                )));
+            }
+        }
+        if self
+            .plus
+            .fb_threshold
+            .is_some_and(|t| t.is_nan() || t < 0.0)
+        {
+            return Err(Error::config(format!(
+                "look-back parameter `plus.fb_threshold` must be >= 0, found {}",
+                self.plus.fb_threshold.unwrap_or_default()
+            )));
+        }
         if self.lk.max_level > 8 {
             return Err(Error::config(format!(
                 "look-back parameter `lk.max_level` must be at most 8, found {}",

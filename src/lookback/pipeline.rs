@@ -164,6 +164,8 @@ impl RunConfig {
             )));
         }
         let fps_ok = |f: f64| f.is_finite() && f > 0.0;
+        // Beyond an hour a detector time only hangs the run (and overflows a `Duration`).
+        let detector_ms_ok = |d: f64| (0.0..=3_600_000.0).contains(&d);
         match self.clock {
             Clock::Virtual { fps, detector_ms } => {
                 if !fps_ok(fps) {
@@ -171,9 +173,9 @@ impl RunConfig {
                         "virtual clock: fps must be positive, got {fps}"
                     )));
                 }
-                if detector_ms.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
+                if detector_ms.is_some_and(|d| !detector_ms_ok(d)) {
                     return Err(Error::config(
-                        "virtual clock: detector time must be >= 0 ms",
+                        "virtual clock: detector time must be 0 to 3600000 ms (an hour)",
                     ));
                 }
             }
@@ -181,8 +183,10 @@ impl RunConfig {
                 if fps.is_some_and(|f| !fps_ok(f)) {
                     return Err(Error::config("real clock: --fps must be positive"));
                 }
-                if detector_ms.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
-                    return Err(Error::config("real clock: detector time must be >= 0 ms"));
+                if detector_ms.is_some_and(|d| !detector_ms_ok(d)) {
+                    return Err(Error::config(
+                        "real clock: detector time must be 0 to 3600000 ms (an hour)",
+                    ));
                 }
             }
         }

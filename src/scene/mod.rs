@@ -906,7 +906,7 @@ pub fn write_scene(
     let img_dir = out_dir.join("img1");
     let gt_dir = out_dir.join("gt");
     for d in [&img_dir, &gt_dir] {
-        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+        crate::io::atomic::create_output_dir(d)?;
     }
     let ext = cfg.format.extension();
     (0..cfg.frames).into_par_iter().try_for_each(|k| {

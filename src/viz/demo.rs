@@ -375,7 +375,7 @@ pub fn run_demo(cfg: &DemoConfig, progress: &dyn DemoProgress) -> Result<DemoRes
     cfg.validate()?;
     let t0 = Instant::now();
     let mut timings = DemoTimings::default();
-    std::fs::create_dir_all(&cfg.out).map_err(|e| Error::io(&cfg.out, e))?;
+    crate::io::atomic::create_output_dir(&cfg.out)?;
 
     // 1. The scene.
     let seq_dir = cfg.out.join("sequence");

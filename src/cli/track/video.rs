@@ -508,8 +508,8 @@ pub fn run(
         }
     }
     let wopts = WriteOptions {
-        decimals: Some(args.decimals),
-        conf_decimals: Some(args.decimals),
+        decimals: Some(args.decimals as usize),
+        conf_decimals: Some(args.decimals as usize),
     };
     write_results_with(out, &rows, &wopts).with_context(|| format!("writing {}", out.display()))?;
     if let Some(j) = jsonl {
