@@ -309,6 +309,26 @@ fn bad_parameters_and_input_fail_cleanly() {
     );
     assert!(!out.exists());
 
+    // A start frame past the last one would track nothing and write an empty file.
+    let o = kestrel(&[
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(&dets),
+        "--out",
+        s(&out),
+        "--start-frame",
+        "9",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--start-frame 9 is past the last frame"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
     // Decimals past f64's 17 significant digits used to panic in the formatter at 65536.
     let o = kestrel(&[
         "track",

@@ -317,6 +317,10 @@ fn repeated_sequences_and_unusable_outputs_are_refused_before_evaluating() {
     let out = eval(&gt, &res, &["--seqs", "SEQ-01,"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("an empty sequence name"));
+    // The plot's format comes from its extension: another one is refused rather than written as PNG.
+    let out = eval(&gt, &res, &["--plot", "chart.xyz"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ending in .png or .svg"));
     // A pool of 100,000 threads is refused instead of being started.
     let out = eval(&gt, &res, &["--threads", "100000"]);
     assert!(!out.status.success());

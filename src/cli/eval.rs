@@ -77,7 +77,7 @@ pub struct MotArgs {
     #[arg(long)]
     quiet: bool,
     /// Draw HOTA, MOTA and IDF1 per sequence and COMBINED as a bar chart (PNG, or SVG by extension).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", value_parser = crate::cli::plot_path)]
     plot: Option<PathBuf>,
     /// Read a ground-truth file once per sequence even when several sequences share it (as TrackEval
     /// does; for like-for-like timings).

@@ -127,7 +127,7 @@ pub struct Args {
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG (YOLBO Fig. 7).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::png_path)]
     pub plot: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]

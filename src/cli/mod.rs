@@ -128,6 +128,30 @@ pub fn fraction(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `value_parser` for a `--plot` file: its extension says the format, `.png` or `.svg` (any case).
+pub fn plot_path(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    match p
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    {
+        Some(e) if e == "png" || e == "svg" => Ok(p),
+        _ => Err(format!(
+            "expected a file name ending in .png or .svg, found {s:?}"
+        )),
+    }
+}
+
+/// `value_parser` for a `--plot` file written as PNG only: its name must end in `.png` (any case).
+pub fn png_path(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(p),
+        _ => Err(format!("expected a file name ending in .png, found {s:?}")),
+    }
+}
+
 /// `value_parser` for a count that must be at least 1 (`--max-frames`).
 pub fn at_least_one(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {
@@ -169,6 +193,9 @@ mod tests {
         assert!(threads("100000").is_err());
         assert!(detector_ms("-3").unwrap_err().contains("detector time"));
         assert!(detector_ms("1e30").is_err());
+        assert!(plot_path("out/p.xyz").is_err());
+        assert!(plot_path("p.SVG").is_ok() && plot_path("p.png").is_ok());
+        assert!(png_path("p.svg").is_err() && png_path("p.PNG").is_ok());
         assert_eq!(detector_ms("150"), Ok(150.0));
     }
 }

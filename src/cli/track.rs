@@ -328,6 +328,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
 
+    if let Some(start) = args.start_frame {
+        if let Some(j) = jobs.iter().find(|j| start > j.last_frame) {
+            bail!(
+                "--start-frame {start} is past the last frame of {} ({}): nothing would be tracked",
+                j.name,
+                j.last_frame
+            );
+        }
+    }
     let total_frames: u64 = jobs
         .iter()
         .map(|j| frame_range(j, args.start_frame).count() as u64)
