@@ -111,3 +111,25 @@ fn window_and_pyramid_sizes_are_bounded_before_any_allocation() {
         assert!(err.contains(needle), "{flag} {value}: {err}");
     }
 }
+
+#[test]
+fn bench_flow_refuses_frames_of_different_sizes_as_flow_does() {
+    let dir = common::temp_dir("flow_cli_mixed");
+    image::GrayImage::from_pixel(64, 48, image::Luma([90]))
+        .save(dir.join("000001.png"))
+        .unwrap();
+    image::GrayImage::from_pixel(32, 24, image::Luma([90]))
+        .save(dir.join("000002.png"))
+        .unwrap();
+    let o = kestrel()
+        .args(["bench", "flow", "--repeats", "1", "--frames"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("000002.png: frame is 32x24, but frame 1") && err.contains("is 64x48"),
+        "{err}"
+    );
+}

@@ -301,6 +301,21 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
     for f in files.iter().take(limit) {
         let mut g = GrayImage::new();
         load_frame(f, &mut g)?;
+        // As in `kestrel flow`: LK between frames of different sizes would time lost points only.
+        if let Some(first) = frames
+            .first()
+            .filter(|a: &&GrayImage| (a.width, a.height) != (g.width, g.height))
+        {
+            anyhow::bail!(
+                "{}: frame is {}x{}, but frame 1 ({}) is {}x{}",
+                f.display(),
+                g.width,
+                g.height,
+                files[0].display(),
+                first.width,
+                first.height
+            );
+        }
         frames.push(g);
     }
     if frames.len() < 2 {
