@@ -133,3 +133,30 @@ fn bench_flow_refuses_frames_of_different_sizes_as_flow_does() {
         "{err}"
     );
 }
+
+#[test]
+fn start_points_outside_the_frame_are_reported() {
+    let dir = common::temp_dir("flow_cli_outside");
+    for k in 1..=2 {
+        image::GrayImage::from_fn(64, 48, |x, y| image::Luma([((x * 7 + y * 13) % 256) as u8]))
+            .save(dir.join(format!("{k:06}.png")))
+            .unwrap();
+    }
+    let points = dir.join("points.csv");
+    std::fs::write(&points, "x,y\n10,10\n99999,5\n").unwrap();
+    let o = kestrel()
+        .args(["flow", "--frames"])
+        .arg(&dir)
+        .arg("--points")
+        .arg(&points)
+        .arg("--out")
+        .arg(dir.join("flow.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("1 of 2 points lie outside the 64x48 frame"),
+        "{err}"
+    );
+}

@@ -115,7 +115,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut img = GrayImage::new();
     load_frame(&frames[0], &mut img)?;
     let start: Vec<Point2> = match (&args.points, args.corners) {
-        (Some(p), _) => read_points_csv(p)?,
+        (Some(p), _) => {
+            let pts = read_points_csv(p)?;
+            // Followed as OpenCV follows them (lost at once), but said: usually a coordinate mix-up.
+            let (w, h) = (img.width as f32, img.height as f32);
+            let outside = pts
+                .iter()
+                .filter(|q| !(q.x >= 0.0 && q.y >= 0.0 && q.x <= w - 1.0 && q.y <= h - 1.0))
+                .count();
+            if outside > 0 {
+                eprintln!(
+                    "note: {}: {outside} of {} points lie outside the {}x{} frame and will be lost",
+                    p.display(),
+                    pts.len(),
+                    img.width,
+                    img.height
+                );
+            }
+            pts
+        }
         (None, Some(n)) => {
             let mut out = Vec::new();
             good_features_to_track(
