@@ -174,11 +174,10 @@ pub const MAX_SKIP: u32 = 1000;
 pub fn parse_skips(s: &str) -> Result<Vec<u32>> {
     let bad = |part: &str| {
         Error::config(format!(
-            "skips: expected numbers or ranges like 0-9 or 0,2,4, found {part:?}"
+            "expected numbers or ranges like 0-9 or 0,2,4, found {part:?}"
         ))
     };
-    let too_large =
-        |v: u32| Error::config(format!("skips: a skip is at most {MAX_SKIP}, found {v}"));
+    let too_large = |v: u32| Error::config(format!("a skip is at most {MAX_SKIP}, found {v}"));
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         if let Some((a, b)) = part.split_once('-') {
