@@ -303,7 +303,9 @@ fn lookback_on_video_streams_timed_jsonl_and_writes_tracks() {
             "--tracker",
             "lookback",
         ])
-        .args(["--jsonl", "-", "--out", s(&out)])
+        // Paced like a camera at the video's rate: unpaced, 30 decoded frames can all pass before the
+        // detector's first answer when other tests share the cores, leaving no track to check.
+        .args(["--realtime", "--jsonl", "-", "--out", s(&out)])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
