@@ -22,6 +22,21 @@ fn sorted_lines(path: &Path) -> Vec<String> {
     v
 }
 
+/// `kestrel track --tracker sort --dets DETS --out OUT` plus `extra`.
+fn sort_on(dets: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "track",
+        "--tracker",
+        "sort",
+        "--dets",
+        s(dets),
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    kestrel(&args)
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -165,17 +180,7 @@ fn bad_parameters_and_input_fail_cleanly() {
     let out = dir.join("out.txt");
 
     // Unknown --set key.
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--out",
-        s(&out),
-        "--set",
-        "max_ag=2",
-    ]);
+    let o = sort_on(&dets, &out, &["--set", "max_ag=2"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown parameter `max_ag`"));
     assert!(!out.exists());
@@ -222,16 +227,7 @@ fn bad_parameters_and_input_fail_cleanly() {
     assert!(!out.exists());
 
     // ... dropped with a counted warning under --skip-invalid.
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&broken),
-        "--out",
-        s(&out),
-        "--skip-invalid",
-    ]);
+    let o = sort_on(&broken, &out, &["--skip-invalid"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("skipped 1 invalid detection"));
     // SORT reports the track in frame 1 (within the first min_hits frames); frame 2 had no detection.
@@ -245,17 +241,7 @@ fn bad_parameters_and_input_fail_cleanly() {
     assert!(!o.status.success());
 
     // A filter value that would silently drop every row (NaN compares false) is refused by name.
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--out",
-        s(&out),
-        "--min-box-area",
-        "nan",
-    ]);
+    let o = sort_on(&dets, &out, &["--min-box-area", "nan"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -266,17 +252,11 @@ fn bad_parameters_and_input_fail_cleanly() {
     // Every output path is checked before the work: a missing folder for --timing-json leaves no
     // tracks file behind either.
     let _ = std::fs::remove_file(&out);
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--out",
-        s(&out),
-        "--timing-json",
-        s(&dir.join("no-such-dir/t.json")),
-    ]);
+    let o = sort_on(
+        &dets,
+        &out,
+        &["--timing-json", s(&dir.join("no-such-dir/t.json"))],
+    );
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no-such-dir does not exist"), "{err}");
@@ -289,17 +269,7 @@ fn bad_parameters_and_input_fail_cleanly() {
         "[Sequence]\nname=S\nimDir=img1\nframeRate=30\nseqLength=1\nimWidth=640\nimHeight=480\nimExt=.jpg\n",
     )
     .unwrap();
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--seqinfo",
-        s(&info),
-        "--out",
-        s(&out),
-    ]);
+    let o = sort_on(&dets, &out, &["--seqinfo", s(&info)]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -310,17 +280,7 @@ fn bad_parameters_and_input_fail_cleanly() {
     assert!(!out.exists());
 
     // A start frame past the last one would track nothing and write an empty file.
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--out",
-        s(&out),
-        "--start-frame",
-        "9",
-    ]);
+    let o = sort_on(&dets, &out, &["--start-frame", "9"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -330,17 +290,7 @@ fn bad_parameters_and_input_fail_cleanly() {
     assert!(!out.exists());
 
     // Decimals past f64's 17 significant digits used to panic in the formatter at 65536.
-    let o = kestrel(&[
-        "track",
-        "--tracker",
-        "sort",
-        "--dets",
-        s(&dets),
-        "--out",
-        s(&out),
-        "--decimals",
-        "65536",
-    ]);
+    let o = sort_on(&dets, &out, &["--decimals", "65536"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("0..=17"));
     assert!(!out.exists());

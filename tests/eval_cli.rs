@@ -327,6 +327,20 @@ fn repeated_sequences_and_unusable_outputs_are_refused_before_evaluating() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected a thread count 0..=1024"));
 }
 
+/// `kestrel eval otb --gt GT --result RESULT` plus `extra`.
+fn otb(gt: &Path, result: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a = vec![
+        "eval",
+        "otb",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--result",
+        result.to_str().unwrap(),
+    ];
+    a.extend_from_slice(extra);
+    kestrel(&a)
+}
+
 #[test]
 fn otb_and_det_subcommands() {
     let dir = common::temp_dir("eval_cli_otb");
@@ -344,16 +358,7 @@ fn otb_and_det_subcommands() {
     )
     .unwrap();
     let json = dir.join("otb.json");
-    let out = kestrel(&[
-        "eval",
-        "otb",
-        "--gt",
-        gt.to_str().unwrap(),
-        "--result",
-        res.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]);
+    let out = otb(&gt, &res, &["--json", json.to_str().unwrap()]);
     assert!(
         out.status.success(),
         "{}",
@@ -370,14 +375,7 @@ fn otb_and_det_subcommands() {
     let mut rows = std::fs::read_to_string(&res).unwrap();
     rows.push_str("7,1,100,100,40,20,1,-1,-1,-1\n");
     std::fs::write(&long, rows).unwrap();
-    let out = kestrel(&[
-        "eval",
-        "otb",
-        "--gt",
-        gt.to_str().unwrap(),
-        "--result",
-        long.to_str().unwrap(),
-    ]);
+    let out = otb(&gt, &long, &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(
@@ -386,14 +384,7 @@ fn otb_and_det_subcommands() {
     );
     let otb_rows = dir.join("otb_rows.txt");
     std::fs::write(&otb_rows, "100,100,40,20\n100,100,40,20\n").unwrap();
-    let out = kestrel(&[
-        "eval",
-        "otb",
-        "--gt",
-        gt.to_str().unwrap(),
-        "--result",
-        otb_rows.to_str().unwrap(),
-    ]);
+    let out = otb(&gt, &otb_rows, &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("has 2 rows for the 4 frames")
@@ -401,16 +392,7 @@ fn otb_and_det_subcommands() {
         "{err}"
     );
     // A threshold that is not a number is refused by name.
-    let out = kestrel(&[
-        "eval",
-        "otb",
-        "--gt",
-        gt.to_str().unwrap(),
-        "--result",
-        res.to_str().unwrap(),
-        "--ncd-threshold",
-        "nan",
-    ]);
+    let out = otb(&gt, &res, &["--ncd-threshold", "nan"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--ncd-threshold"));
 

@@ -289,11 +289,7 @@ fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
             .map(|s| s.name)
             .collect()
     };
-    if let Some(dup) = seqs
-        .iter()
-        .enumerate()
-        .find_map(|(i, s)| seqs[..i].contains(s).then_some(s))
-    {
+    if let Some(dup) = first_repeated(seqs.iter().map(String::as_str)) {
         bail!("sequence {dup} is listed twice (it would count twice in COMBINED)");
     }
     if seqs.iter().any(|s| s.trim().is_empty()) {
@@ -400,6 +396,12 @@ fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
     })
 }
 
+/// The first name that appears a second time (a sequence listed twice would count twice in COMBINED).
+fn first_repeated<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let mut seen = std::collections::HashSet::new();
+    names.into_iter().find(|n| !seen.insert(*n))
+}
+
 fn run_kitti(
     a: &MotArgs,
     gt: &Path,
@@ -418,11 +420,7 @@ fn run_kitti(
     if !a.seqs.is_empty() {
         entries.retain(|(n, _)| a.seqs.contains(n));
     }
-    if let Some(dup) = entries
-        .iter()
-        .enumerate()
-        .find_map(|(i, (n, _))| entries[..i].iter().any(|(m, _)| m == n).then_some(n))
-    {
+    if let Some(dup) = first_repeated(entries.iter().map(|(n, _)| n.as_str())) {
         bail!(
             "{}: sequence {dup} is listed twice (it would count twice in COMBINED)",
             map.display()

@@ -45,16 +45,15 @@ pub fn load_rgb(path: &Path) -> Result<RgbImage> {
     if is_jpeg {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         crate::io::frames::check_jpeg_complete(&bytes, path)?;
-        match super::jpeg::decode_rgb(&bytes) {
-            Ok(Some(img)) => return Ok(img),
-            Ok(None) => {}
-            Err(e) => {
-                return Err(Error::invalid(
-                    crate::error::Location::file(path),
-                    e.to_string(),
-                ));
-            }
-        }
+        return match super::jpeg::decode_rgb(&bytes) {
+            Ok(Some(img)) => Ok(img),
+            // A JPEG variant the exact decoder does not handle: the same bytes, to `image`.
+            Ok(None) => crate::io::frames::load_rgb_from_bytes(bytes, path),
+            Err(e) => Err(Error::invalid(
+                crate::error::Location::file(path),
+                e.to_string(),
+            )),
+        };
     }
     crate::io::frames::load_rgb(path)
 }

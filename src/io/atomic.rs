@@ -44,23 +44,6 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes).map_err(|e| Error::io(path, e)))
 }
 
-/// Checks that `dest` can be written by [`write_atomic`]: it names a file, its directory exists, and it is
-/// not itself a directory. Commands call this for every output before their work starts, so that a typo
-/// in the last output's path does not surface only after a long run (or after the first outputs were
-/// written).
-///
-/// ```
-/// use std::path::Path;
-/// let dir = std::env::temp_dir();
-/// assert!(kestrel::io::atomic::check_destination(&dir.join("out.json")).is_ok());
-/// let e = kestrel::io::atomic::check_destination(Path::new("no/such/dir/out.json")).unwrap_err();
-/// assert!(e.to_string().contains("the output directory no/such/dir does not exist"), "{e}");
-/// assert!(kestrel::io::atomic::check_destination(&dir).is_err()); // a directory
-/// ```
-pub fn check_destination(dest: &Path) -> Result<()> {
-    output_dir(dest).map(|_| ())
-}
-
 /// Creates the output folder `dir` (and its parents) when it does not exist. A file in the way is an
 /// error that says so, rather than the system's "File exists".
 ///
@@ -85,8 +68,20 @@ pub fn create_output_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
-/// The directory `dest` will be written into, after the checks of [`check_destination`].
-fn output_dir(dest: &Path) -> Result<PathBuf> {
+/// Checks that `dest` can be written by [`write_atomic`]: it names a file, its directory exists, and it is
+/// not itself a directory. Commands call this for every output before their work starts, so that a typo
+/// in the last output's path does not surface only after a long run (or after the first outputs were
+/// written). Returns the folder `dest` will be written into.
+///
+/// ```
+/// use std::path::Path;
+/// let dir = std::env::temp_dir();
+/// assert!(kestrel::io::atomic::check_destination(&dir.join("out.json")).is_ok());
+/// let e = kestrel::io::atomic::check_destination(Path::new("no/such/dir/out.json")).unwrap_err();
+/// assert!(e.to_string().contains("the output directory no/such/dir does not exist"), "{e}");
+/// assert!(kestrel::io::atomic::check_destination(&dir).is_err()); // a directory
+/// ```
+pub fn check_destination(dest: &Path) -> Result<PathBuf> {
     if dest.file_name().is_none() {
         return Err(Error::config(format!(
             "{}: not a file path",
@@ -134,8 +129,8 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Creates the temporary file for `dest` in `dest`'s directory (which must exist).
     pub fn create(dest: &Path) -> Result<AtomicFile> {
-        let dir = output_dir(dest)?;
-        let name = dest.file_name().expect("checked by output_dir");
+        let dir = check_destination(dest)?;
+        let name = dest.file_name().expect("checked by check_destination");
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let mut temp_name = std::ffi::OsString::from(".");
         temp_name.push(name);

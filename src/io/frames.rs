@@ -62,6 +62,11 @@ pub fn check_jpeg_complete(bytes: &[u8], path: &Path) -> Result<()> {
 fn decode(path: &Path) -> Result<image::DynamicImage> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     check_jpeg_complete(&bytes, path)?;
+    decode_checked(bytes, path)
+}
+
+/// Decodes the bytes of an image file already read and checked (`path` names it in errors).
+fn decode_checked(bytes: Vec<u8>, path: &Path) -> Result<image::DynamicImage> {
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
@@ -77,6 +82,13 @@ fn decode(path: &Path) -> Result<image::DynamicImage> {
 /// Decodes an image file as 8-bit RGB.
 pub fn load_rgb(path: &Path) -> Result<image::RgbImage> {
     Ok(decode(path)?.into_rgb8())
+}
+
+/// [`load_rgb`] on the bytes of an image file already read, so that a caller that looked at them first
+/// (another decoder, for the formats it handles) does not read the file again.
+pub fn load_rgb_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<image::RgbImage> {
+    check_jpeg_complete(&bytes, path)?;
+    Ok(decode_checked(bytes, path)?.into_rgb8())
 }
 
 /// Decodes an image file as 8-bit gray (`image`'s luma conversion for colour images).

@@ -145,19 +145,11 @@ impl VideoWriter {
                 opts.fps
             )));
         }
+        crate::io::atomic::check_destination(path)?;
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        if !dir.is_dir() {
-            return Err(Error::io(
-                path,
-                std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "the output directory does not exist",
-                ),
-            ));
-        }
         let mut w = VideoWriter {
             sink: Sink::Frames {
                 dir: PathBuf::new(),
