@@ -15,7 +15,7 @@
 //!
 //! The position found on a level, doubled, starts the next finer level. With the same images, points and
 //! parameters the results agree with OpenCV's to float rounding (the sums here are exact integers where
-//! OpenCV accumulates in `f32`); `tests/flow_opencv.rs` checks it against OpenCV 5.1 output.
+//! OpenCV accumulates in `f32`); `tests/flow/opencv.rs` checks it against OpenCV 5.1 output.
 
 use super::Point2;
 use super::pyramid::{Level, Pyramid};

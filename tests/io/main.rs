@@ -1,0 +1,11 @@
+//! Readers and writers of every format on real files, malformed inputs, round trips, TrackEval's reader.
+//!
+//! One test binary per stage of the data path (link time); each file below is one subject.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod data;
+mod malformed;
+mod roundtrip;
+mod trackeval_crosscheck;

@@ -1,0 +1,235 @@
+//! The corpus of malformed files in `tests/fixtures/malformed/`: each gives its documented error
+//! (docs/formats.md, "Errors"), naming file, line, field and what was expected — never a panic.
+
+use crate::common;
+
+use kestrel::io::jsonl::read_jsonl;
+use kestrel::io::kitti::{read_kitti, read_kitti_detections, read_kitti_seqmap};
+use kestrel::io::layout::read_seqmap;
+use kestrel::io::mot::{DetOptions, read_detections, read_results, read_rows, write_results};
+use kestrel::io::otb::read_otb;
+use kestrel::io::seqinfo::SeqInfo;
+use std::path::PathBuf;
+
+fn fixture(name: &str) -> PathBuf {
+    common::repo_dir()
+        .join("tests/fixtures/malformed")
+        .join(name)
+}
+
+/// Runs `read` on the fixture and checks the whole message: `<path><rest>`.
+fn check<T: std::fmt::Debug>(
+    name: &str,
+    read: impl Fn(&std::path::Path) -> kestrel::Result<T>,
+    rest: &str,
+) {
+    let path = fixture(name);
+    let err = read(&path).expect_err(name);
+    assert_eq!(
+        err.to_string(),
+        format!("{}{rest}", path.display()),
+        "{name}"
+    );
+}
+
+fn dets(p: &std::path::Path) -> kestrel::Result<usize> {
+    read_detections(p, &DetOptions::default()).map(|d| d.len())
+}
+
+#[test]
+fn mot_rows() {
+    check(
+        "mot_wrong_column_count.txt",
+        read_rows,
+        ":2: expected 6 to 10 fields (frame, id, bb_left, bb_top, bb_width, bb_height[, conf, class, \
+         visibility] or [, conf, x, y, z]), found 5",
+    );
+    check(
+        "mot_non_numeric.txt",
+        read_rows,
+        ":2: field `bb_top`: expected a finite number, found \"twenty\"",
+    );
+    check(
+        "mot_empty_field.txt",
+        read_rows,
+        ":2: field `bb_left`: expected a finite number, found \"\"",
+    );
+    check(
+        "mot_binary.txt",
+        read_rows,
+        ":2: not UTF-8 text (is this a binary file?)",
+    );
+}
+
+#[test]
+fn detections_nan_negative_zero() {
+    check(
+        "det_nan.txt",
+        dets,
+        ":2: field `bb_width`: expected a finite number, found \"NaN\"",
+    );
+    check(
+        "det_negative_width.txt",
+        dets,
+        ":3: field `bb_width`: expected a width > 0, found \"-5.5\"",
+    );
+    check(
+        "det_zero_height.txt",
+        dets,
+        ":1: field `bb_height`: expected a height > 0, found \"0\"",
+    );
+    check(
+        "det_infinite_score.txt",
+        dets,
+        ":1: field `conf`: expected a finite number, found \"inf\"",
+    );
+    // A coordinate this far out would swallow the box's width in rounding: named as it is in the file.
+    check(
+        "det_huge_left.txt",
+        dets,
+        ":2: field `bb_left`: expected a coordinate within ±10000000 pixels, found \"1e200\"",
+    );
+    // With skip_invalid the same files load, and the dropped rows are counted for the warning.
+    let skip = DetOptions {
+        skip_invalid: true,
+        min_score: None,
+    };
+    for (name, kept, skipped) in [
+        ("det_nan.txt", 1, 1),
+        ("det_negative_width.txt", 2, 1),
+        ("det_zero_height.txt", 0, 1),
+        ("det_infinite_score.txt", 0, 1),
+    ] {
+        let d = read_detections(&fixture(name), &skip).unwrap();
+        assert_eq!((d.len(), d.skipped()), (kept, skipped), "{name}");
+    }
+}
+
+#[test]
+fn results() {
+    check(
+        "results_frame_zero.txt",
+        read_results,
+        ":2: field `frame`: expected a 1-based frame number (an integer >= 1), found \"0\"",
+    );
+    check(
+        "results_duplicate_id.txt",
+        read_results,
+        ":4: id 2 appears twice in frame 1 (first on line 2); ids must be unique within a frame",
+    );
+    check(
+        "results_fractional_id.txt",
+        read_results,
+        ":2: field `id`: expected an integer, found \"1.5\"",
+    );
+    // The raw reader accepts repeated ids (ground truth readers check them with context), but the result
+    // writer refuses them and leaves no file behind.
+    let rows = read_rows(&fixture("results_duplicate_id.txt")).unwrap();
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("io_malformed_results");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out.txt");
+    let e = write_results(&out, &rows).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: frame 1 has id 2 more than once; ids must be unique within a frame (TrackEval rejects such files)",
+            out.display()
+        )
+    );
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "no output and no temporary file"
+    );
+}
+
+#[test]
+fn seqinfo() {
+    check(
+        "seqinfo_bad_value.ini",
+        SeqInfo::read,
+        ":5: field `seqLength`: expected an integer, found \"six hundred\"",
+    );
+    // A length that would size per-frame tables of tens of gigabytes is refused, not allocated.
+    check(
+        "seqinfo_huge_length.ini",
+        SeqInfo::read,
+        ":5: field `seqLength`: expected a number of frames 1..=50000000, found \"4000000000\"",
+    );
+    check(
+        "seqinfo_missing_key.ini",
+        SeqInfo::read,
+        ": [Sequence] is missing the key `imHeight`",
+    );
+    check(
+        "seqinfo_misspelt_key.ini",
+        SeqInfo::read,
+        ": [Sequence] is missing the key `seqLength` (unknown keys present: seqLenght)",
+    );
+    check(
+        "seqinfo_no_section.ini",
+        SeqInfo::read,
+        ":1: `key=value` before any section header; expected [Sequence] first",
+    );
+    check(
+        "seqmap_no_header.txt",
+        read_seqmap,
+        ":1: field `header`: expected the header line `name` (TrackEval skips the first line), found \"MOT17-02-FRCNN\"",
+    );
+}
+
+#[test]
+fn kitti() {
+    check(
+        "kitti_wrong_column_count.txt",
+        read_kitti,
+        ":2: expected 17 fields (frame track_id type truncated occluded alpha bbox_left bbox_top \
+         bbox_right bbox_bottom height width length x y z rotation_y) or 18 with score, found 16",
+    );
+    check(
+        "kitti_bad_occluded.txt",
+        read_kitti,
+        ":1: field `occluded`: expected an occlusion state -1, 0, 1, 2 or 3, found \"5\"",
+    );
+    check(
+        "kitti_seqmap_huge.txt",
+        read_kitti_seqmap,
+        ":2: field `last_frame`: expected a frame number >= first_frame and below 50000000, found \"4000000000\"",
+    );
+    check(
+        "kitti_detection_wrong_column_count.txt",
+        read_kitti_detections,
+        ":1: expected 15 fields (frame, type, x1, y1, x2, y2, score, h, w, l, x, y, z, rot_y, alpha), found 14",
+    );
+}
+
+#[test]
+fn otb_and_jsonl() {
+    check(
+        "otb_three_fields.txt",
+        read_otb,
+        ":2: expected 4 fields (x, y, w, h) separated by commas, tabs or spaces, found 3",
+    );
+    check(
+        "otb_blank_line_inside.txt",
+        read_otb,
+        ":2: blank line between boxes; every line of an OTB file is one frame",
+    );
+    let e = read_jsonl(&fixture("jsonl_bad_track.jsonl"))
+        .unwrap_err()
+        .to_string();
+    let prefix = format!(
+        "{}:2: expected a frame record",
+        fixture("jsonl_bad_track.jsonl").display()
+    );
+    assert!(e.starts_with(&prefix), "{e}");
+    assert!(e.contains("missing field `bbox`"), "{e}");
+}
+
+#[test]
+fn missing_file_names_the_path() {
+    let p = fixture("does_not_exist.txt");
+    let e = read_rows(&p).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: ", p.display())), "{e}");
+}

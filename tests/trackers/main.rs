@@ -1,0 +1,12 @@
+//! Trackers against their original code's outputs, the assignment solver against brute force, `kestrel track`.
+//!
+//! One test binary per stage of the data path (link time); each file below is one subject.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod assignment_bruteforce;
+mod bytetrack_reference;
+mod cli_track;
+mod ocsort_reference;
+mod sort_reference;
