@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use kestrel::detect::classes::ClassNames;
 use kestrel::detect::reid::{EmbedderOptions, EmbeddingRow, OnnxEmbedder};
 use kestrel::detect::source::FrameSource;
@@ -177,19 +177,9 @@ pub struct Args {
     quiet: bool,
 }
 
+/// The frame loop's bar.
 fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let pb = match len {
-        Some(n) => ProgressBar::new(n as u64),
-        None => ProgressBar::no_length(),
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb
+    super::progress::bar("detecting", len.map(|n| n as u64), "frames", !quiet)
 }
 
 /// Per-stage samples in milliseconds.
@@ -325,10 +315,7 @@ pub struct BenchArgs {
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     super::check_outputs(&[args.json.as_deref()])?;
     let mut det = args.model.load()?;
-    let mut files = kestrel::io::frames::list_images(&args.frames)?;
-    if let Some(l) = args.limit {
-        files.truncate(l);
-    }
+    let files = super::frame_files(&args.frames, args.limit, 1)?;
     if files.len() <= args.warmup {
         bail!(
             "{}: {} images, need more than the {} warm-up frames",

@@ -1,20 +1,17 @@
-//! `kestrel eval` (MOTChallenge / KITTI with TrackEval's numbers, `otb`, `det`) and `kestrel bench eval`.
+//! `kestrel eval` (MOTChallenge / KITTI with TrackEval's numbers, `otb`, `det`) and `kestrel bench eval`:
+//! flags into [`SplitConfig`] and the other families' inputs, the library's evaluation, tables and JSON.
 
-use super::write_json;
+use super::{progress, write_json};
 use anyhow::{Context, bail};
 use clap::Subcommand;
-use indicatif::{ProgressBar, ProgressStyle};
-use kestrel::eval::det::{DetEvalOptions, GtObject, Prediction, evaluate_detections};
-use kestrel::eval::kitti::{KittiClass, KittiSequenceInput, evaluate_kitti_sequence};
-use kestrel::eval::otb::{best_iou_box, evaluate_otb};
+use kestrel::eval::det::{DetEvalOptions, evaluate_detections, mot_ground_truth, mot_predictions};
+use kestrel::eval::kitti::KittiClass;
+use kestrel::eval::otb::{evaluate_otb, read_otb_result};
 use kestrel::eval::{
-    Benchmark, MetricSet, MotFiles, MotJob, MotMetrics, SequenceInput, combine, evaluate_mot_files,
-    evaluate_mot_sequence_with, results_json, table,
+    Benchmark, MetricSet, MotMetrics, SequenceList, SplitConfig, SplitResults, SplitRules,
+    evaluate_split, evaluate_split_with_progress,
 };
-use kestrel::io::mot::{MotRow, read_rows};
-use rayon::prelude::*;
 use serde_json::{Value, json};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -142,54 +139,90 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => {
             let a = args.mot;
             super::check_outputs(&[a.json.as_deref(), a.plot.as_deref()])?;
-            let pool = thread_pool(a.threads)?;
-            let out = pool.install(|| run_mot(&a, true))?;
+            let cfg = a.config()?;
+            let bar = progress::bar("evaluating", None, "sequences", true);
+            let res = evaluate_split_with_progress(&cfg, &|n| {
+                bar.set_length(n as u64);
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
             if let Some(path) = &a.json {
-                write_json(path, &out.json)?;
+                write_json(path, &res.to_json())?;
             }
             if let Some(path) = &a.plot {
-                plot_results(path, &out.json)?;
+                plot_results(path, &res)?;
             }
-            print!("{}", out.table);
+            print!("{}", res.table(!a.quiet));
             Ok(())
         }
     }
 }
 
-/// Bar chart of HOTA / MOTA / IDF1 (percent) per sequence and COMBINED (for KITTI, of the first class).
-fn plot_results(path: &Path, json: &Value) -> anyhow::Result<()> {
-    use kestrel::viz::plot::{BarChart, Plot};
-    let res = match json.get("classes").and_then(Value::as_object) {
-        Some(classes) => classes.values().next().context("no class evaluated")?,
-        None => json,
-    };
-    let mut rows: Vec<(String, &Value)> = res["sequences"]
-        .as_object()
-        .map(|m| m.iter().map(|(k, v)| (k.clone(), v)).collect())
-        .unwrap_or_default();
-    rows.push(("COMBINED".into(), &res["COMBINED"]));
-    let hota = |v: &Value| {
-        v["HOTA"]["HOTA"].as_array().map_or(f64::NAN, |a| {
-            100.0 * a.iter().filter_map(Value::as_f64).sum::<f64>() / a.len().max(1) as f64
+impl MotArgs {
+    /// The library's split configuration these flags describe.
+    fn config(&self) -> anyhow::Result<SplitConfig> {
+        let bench = self
+            .benchmark
+            .as_deref()
+            .context("--benchmark is required (MOT15, MOT16, MOT17, MOT20, KITTI)")?;
+        let gt = self.gt.clone().context("--gt DIR is required")?;
+        let results = self.results.clone().context("--results DIR is required")?;
+        let kitti = bench.eq_ignore_ascii_case("KITTI");
+        let rules = if kitti {
+            SplitRules::Kitti {
+                seqmap: self
+                    .seqmap
+                    .clone()
+                    .context("KITTI needs --seqmap FILE (e.g. evaluate_tracking.seqmap.val)")?,
+                classes: KittiClass::parse_list(&self.classes).context("--classes")?,
+            }
+        } else {
+            match Benchmark::parse(bench) {
+                Some(b) => SplitRules::Mot(b),
+                None => bail!(
+                    "unknown --benchmark `{bench}`: expected MOT15, MOT16, MOT17, MOT20 or KITTI"
+                ),
+            }
+        };
+        let sequences = match (&self.seqmap, self.from_results) {
+            _ if !self.seqs.is_empty() => SequenceList::Names(self.seqs.clone()),
+            (Some(map), _) if !kitti => SequenceList::Seqmap(map.clone()),
+            (_, true) => SequenceList::Results,
+            _ => SequenceList::All,
+        };
+        Ok(SplitConfig {
+            rules,
+            gt,
+            results,
+            sequences,
+            metrics: MetricSet::parse(&self.metrics)?,
+            reread_gt: self.reread_gt,
+            threads: self.threads,
         })
-    };
-    let pct = |v: &Value| v.as_f64().map_or(f64::NAN, |x| 100.0 * x);
+    }
+}
+
+/// Bar chart of HOTA / MOTA / IDF1 (percent) per sequence (by name) and COMBINED; for KITTI, of the first
+/// class.
+fn plot_results(path: &Path, res: &SplitResults) -> anyhow::Result<()> {
+    use kestrel::viz::plot::{BarChart, Plot};
+    let class = res.classes.first().context("no class evaluated")?;
+    let mut rows: Vec<(&str, &MotMetrics)> = class
+        .sequences
+        .iter()
+        .map(|(n, m)| (n.as_str(), m))
+        .collect();
+    rows.sort_by_key(|(n, _)| *n);
+    rows.push(("COMBINED", &class.combined));
+    let series = |f: fn(&MotMetrics) -> f64| rows.iter().map(|(_, m)| 100.0 * f(m)).collect();
     let chart = BarChart {
         title: "HOTA / MOTA / IDF1 per sequence".into(),
         y_label: "%".into(),
-        categories: rows.iter().map(|(n, _)| n.clone()).collect(),
+        categories: rows.iter().map(|(n, _)| n.to_string()).collect(),
         series: vec![
-            ("HOTA".into(), rows.iter().map(|(_, v)| hota(v)).collect()),
-            (
-                "MOTA".into(),
-                rows.iter().map(|(_, v)| pct(&v["CLEAR"]["MOTA"])).collect(),
-            ),
-            (
-                "IDF1".into(),
-                rows.iter()
-                    .map(|(_, v)| pct(&v["Identity"]["IDF1"]))
-                    .collect(),
-            ),
+            ("HOTA".into(), series(MotMetrics::hota)),
+            ("MOTA".into(), series(MotMetrics::mota)),
+            ("IDF1".into(), series(MotMetrics::idf1)),
         ],
         y_range: None,
     };
@@ -206,350 +239,14 @@ fn plot_results(path: &Path, json: &Value) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn thread_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?)
-}
-
-struct MotOutput {
-    json: Value,
-    table: String,
-}
-
-/// The folder of a sequence's ground truth; a MOT17 `-DPM` / `-SDP` name whose folder is missing uses the
-/// `-FRCNN` one (MOT17 ships the same gt three times).
-fn mot_gt_dir(gt: &Path, seq: &str) -> PathBuf {
-    let d = gt.join(seq);
-    if !d.is_dir() {
-        for det in ["-DPM", "-SDP"] {
-            if let Some(base) = seq.strip_suffix(det) {
-                let alt = gt.join(format!("{base}-FRCNN"));
-                if alt.is_dir() {
-                    return alt;
-                }
-            }
-        }
-    }
-    d
-}
-
-fn results_seqs(results: &Path) -> anyhow::Result<Vec<String>> {
-    let mut v: Vec<String> = std::fs::read_dir(results)
-        .with_context(|| format!("{}: cannot list the results folder", results.display()))?
-        .filter_map(|e| e.ok())
-        .filter_map(|e| {
-            e.file_name()
-                .to_str()
-                .and_then(|n| n.strip_suffix(".txt"))
-                .map(str::to_string)
-        })
-        .collect();
-    v.sort();
-    Ok(v)
-}
-
-fn progress(n: usize, show: bool) -> ProgressBar {
-    if !show {
-        return ProgressBar::hidden();
-    }
-    let pb = ProgressBar::new(n as u64);
-    pb.set_style(
-        ProgressStyle::with_template(
-            "{spinner} evaluating {pos}/{len} sequences [{elapsed_precise}]",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb
-}
-
-fn run_mot(a: &MotArgs, show_progress: bool) -> anyhow::Result<MotOutput> {
-    let bench_name = a
-        .benchmark
-        .as_deref()
-        .context("--benchmark is required (MOT15, MOT16, MOT17, MOT20, KITTI)")?;
-    let gt = a.gt.as_deref().context("--gt DIR is required")?;
-    let results = a.results.as_deref().context("--results DIR is required")?;
-    let metrics = MetricSet::parse(&a.metrics)?;
-    if bench_name.eq_ignore_ascii_case("KITTI") {
-        return run_kitti(a, gt, results, metrics, show_progress);
-    }
-    let Some(benchmark) = Benchmark::parse(bench_name) else {
-        bail!("unknown --benchmark `{bench_name}`: expected MOT15, MOT16, MOT17, MOT20 or KITTI");
-    };
-    let seqs: Vec<String> = if !a.seqs.is_empty() {
-        a.seqs.clone()
-    } else if let Some(map) = &a.seqmap {
-        kestrel::io::layout::read_seqmap(map)?
-    } else if a.from_results {
-        results_seqs(results)?
-    } else {
-        kestrel::io::layout::read_split(gt)?
-            .into_iter()
-            .map(|s| s.name)
-            .collect()
-    };
-    if let Some(dup) = first_repeated(seqs.iter().map(String::as_str)) {
-        bail!("sequence {dup} is listed twice (it would count twice in COMBINED)");
-    }
-    if seqs.iter().any(|s| s.trim().is_empty()) {
-        bail!(
-            "an empty sequence name was given (check --seqs or the seqmap for a stray comma or line)"
-        );
-    }
-    if seqs.is_empty() {
-        bail!(
-            "No sequences are selected to be evaluated (in {})",
-            if a.from_results && a.seqs.is_empty() && a.seqmap.is_none() {
-                results.display()
-            } else {
-                gt.display()
-            }
-        );
-    }
-    let mut jobs = Vec::with_capacity(seqs.len());
-    for s in &seqs {
-        let dir = mot_gt_dir(gt, s);
-        let ini = dir.join("seqinfo.ini");
-        if !ini.is_file() {
-            bail!(
-                "{}: ini file does not exist for sequence {s}",
-                ini.display()
-            );
-        }
-        let gt_file = dir.join("gt/gt.txt");
-        if !gt_file.is_file() {
-            bail!("{}: GT file not found for sequence {s}", gt_file.display());
-        }
-        let tracker = results.join(format!("{s}.txt"));
-        if !tracker.is_file() {
-            bail!(
-                "{}: Tracker file not found for sequence {s}",
-                tracker.display()
-            );
-        }
-        let info = kestrel::io::seqinfo::SeqInfo::read(&ini)?;
-        jobs.push(MotJob {
-            files: MotFiles {
-                name: s.clone(),
-                gt: gt_file,
-                tracker,
-            },
-            seq_length: info.seq_length,
-        });
-    }
-    // A ground-truth file used by several sequences (MOT17's -DPM/-FRCNN/-SDP sharing the -FRCNN folder) is
-    // read once.
-    let mut shared_gt: HashMap<PathBuf, Vec<MotRow>> = HashMap::new();
-    if !a.reread_gt {
-        let mut uniq: Vec<&PathBuf> = jobs.iter().map(|j| &j.files.gt).collect();
-        uniq.sort();
-        uniq.dedup();
-        if uniq.len() < jobs.len() {
-            let parsed: Vec<(PathBuf, kestrel::Result<Vec<MotRow>>)> = uniq
-                .par_iter()
-                .map(|p| ((*p).clone(), read_rows(p)))
-                .collect();
-            for (p, r) in parsed {
-                shared_gt.insert(p, r?);
-            }
-        }
-    }
-    let pb = progress(jobs.len(), show_progress);
-    let res: Vec<kestrel::Result<MotMetrics>> = jobs
-        .par_iter()
-        .map(|j| {
-            let r = match shared_gt.get(&j.files.gt) {
-                Some(gt) => read_rows(&j.files.tracker).and_then(|tr| {
-                    let input = SequenceInput {
-                        gt,
-                        tracker: &tr,
-                        seq_length: j.seq_length,
-                    };
-                    evaluate_mot_sequence_with(&input, benchmark, metrics, Some(&j.files))
-                }),
-                None => evaluate_mot_files(&j.files, j.seq_length, benchmark, metrics),
-            };
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
-    let mut per_seq = Vec::with_capacity(jobs.len());
-    for (j, r) in jobs.iter().zip(res) {
-        per_seq.push((j.files.name.clone(), r?));
-    }
-    let all: Vec<MotMetrics> = per_seq.iter().map(|(_, m)| m.clone()).collect();
-    let combined = combine(&all);
-    let mut json = results_json(&per_seq, &combined);
-    json["benchmark"] = json!(benchmark.name());
-    let shown: &[(String, MotMetrics)] = if a.quiet { &[] } else { &per_seq };
-    let title = format!(
-        "{}-pedestrian",
-        results
-            .file_name()
-            .map_or("tracker".into(), |n| n.to_string_lossy())
-    );
-    Ok(MotOutput {
-        json,
-        table: table(&title, shown, &combined, metrics),
-    })
-}
-
-/// The first name that appears a second time (a sequence listed twice would count twice in COMBINED).
-fn first_repeated<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
-    let mut seen = std::collections::HashSet::new();
-    names.into_iter().find(|n| !seen.insert(*n))
-}
-
-fn run_kitti(
-    a: &MotArgs,
-    gt: &Path,
-    results: &Path,
-    metrics: MetricSet,
-    show_progress: bool,
-) -> anyhow::Result<MotOutput> {
-    let map = a
-        .seqmap
-        .as_deref()
-        .context("KITTI needs --seqmap FILE (e.g. evaluate_tracking.seqmap.val)")?;
-    let mut entries: Vec<(String, u32)> = kestrel::io::kitti::read_kitti_seqmap(map)?
-        .into_iter()
-        .map(|e| (e.name, e.last_frame))
-        .collect();
-    if !a.seqs.is_empty() {
-        entries.retain(|(n, _)| a.seqs.contains(n));
-    }
-    if let Some(dup) = first_repeated(entries.iter().map(|(n, _)| n.as_str())) {
-        bail!(
-            "{}: sequence {dup} is listed twice (it would count twice in COMBINED)",
-            map.display()
-        );
-    }
-    let mut classes = Vec::new();
-    for c in a
-        .classes
-        .split(',')
-        .map(str::trim)
-        .filter(|c| !c.is_empty())
-    {
-        let class = KittiClass::parse(c)
-            .with_context(|| format!("unknown KITTI class `{c}` (car, pedestrian)"))?;
-        if classes.contains(&class) {
-            bail!("--classes: {c} is listed twice");
-        }
-        classes.push(class);
-    }
-    let pb = progress(entries.len(), show_progress);
-    let per_seq: Vec<anyhow::Result<Vec<MotMetrics>>> = entries
-        .par_iter()
-        .map(|(name, len)| {
-            let files = MotFiles {
-                name: name.clone(),
-                gt: gt.join("label_02").join(format!("{name}.txt")),
-                tracker: results.join(format!("{name}.txt")),
-            };
-            let g = kestrel::io::kitti::read_kitti(&files.gt)?;
-            let t = kestrel::io::kitti::read_kitti(&files.tracker)?;
-            let input = KittiSequenceInput {
-                gt: &g,
-                tracker: &t,
-                seq_length: *len,
-            };
-            let r = classes
-                .iter()
-                .map(|&c| {
-                    evaluate_kitti_sequence(&input, c, metrics, Some(&files))
-                        .map_err(anyhow::Error::from)
-                })
-                .collect();
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
-    let mut per_seq_ok = Vec::new();
-    for r in per_seq {
-        per_seq_ok.push(r?);
-    }
-    let mut json_classes = serde_json::Map::new();
-    let mut text = String::new();
-    for (k, c) in classes.iter().enumerate() {
-        let seqs: Vec<(String, MotMetrics)> = entries
-            .iter()
-            .zip(&per_seq_ok)
-            .map(|((n, _), r)| (n.clone(), r[k].clone()))
-            .collect();
-        let all: Vec<MotMetrics> = seqs.iter().map(|(_, m)| m.clone()).collect();
-        let combined = combine(&all);
-        json_classes.insert(c.name().into(), results_json(&seqs, &combined));
-        let shown: &[(String, MotMetrics)] = if a.quiet { &[] } else { &seqs };
-        let title = format!(
-            "{}-{}",
-            results
-                .file_name()
-                .map_or("tracker".into(), |n| n.to_string_lossy()),
-            c.name()
-        );
-        text.push_str(&table(&title, shown, &combined, metrics));
-    }
-    Ok(MotOutput {
-        json: json!({"benchmark": "KITTI", "classes": json_classes}),
-        table: text,
-    })
-}
-
 fn run_otb(a: OtbArgs) -> anyhow::Result<()> {
     super::check_outputs(&[a.json.as_deref()])?;
     let gt = kestrel::io::otb::read_otb(&a.gt)?;
-    // OTB format first; MOTChallenge rows (6+ columns) otherwise.
-    let pred: Vec<Option<kestrel::BBox>> = match kestrel::io::otb::read_otb(&a.result) {
-        Ok(boxes) => {
-            if boxes.len() != gt.len() {
-                eprintln!(
-                    "note: {} has {} rows for the {} frames of {}: {}",
-                    a.result.display(),
-                    boxes.len(),
-                    gt.len(),
-                    a.gt.display(),
-                    if boxes.len() > gt.len() {
-                        "the rows past the last frame are not scored"
-                    } else {
-                        "the frames without a row are scored as misses"
-                    }
-                );
-            }
-            boxes.into_iter().map(Some).collect()
-        }
-        Err(otb_err) => {
-            let rows = kestrel::io::mot::read_rows(&a.result)
-                .map_err(|e| anyhow::anyhow!("{otb_err}\n(nor MOTChallenge rows: {e})"))?;
-            let mut per_frame: Vec<Vec<kestrel::BBox>> = vec![Vec::new(); gt.len()];
-            let mut past = 0usize;
-            for r in &rows {
-                let k = r.frame as usize;
-                if k >= 1 && k <= gt.len() {
-                    per_frame[k - 1].push(r.bbox);
-                } else {
-                    past += 1;
-                }
-            }
-            if past > 0 {
-                eprintln!(
-                    "note: {}: {past} row(s) lie past the {} frames of {} and are not scored",
-                    a.result.display(),
-                    gt.len(),
-                    a.gt.display()
-                );
-            }
-            per_frame
-                .iter()
-                .zip(&gt)
-                .map(|(c, g)| best_iou_box(g, c))
-                .collect()
-        }
-    };
-    let m = evaluate_otb(&gt, &pred, a.ncd_threshold);
+    let result = read_otb_result(&a.result, &gt)?;
+    if let Some(note) = &result.note {
+        eprintln!("note: {note} ({})", a.gt.display());
+    }
+    let m = evaluate_otb(&gt, &result.boxes, a.ncd_threshold);
     println!(
         "{:<12}{:<12}{:<12}{:<12}{:<14}{:<12}",
         "frames", "IoU TP %", "NCD TP %", "mean IoU %", "success AUC %", "prec@20 %"
@@ -575,16 +272,11 @@ fn run_det(a: DetArgs) -> anyhow::Result<()> {
     super::check_outputs(&[a.json.as_deref()])?;
     let gt_rows = kestrel::io::mot::read_rows(&a.gt)?;
     let det_rows = kestrel::io::mot::read_rows(&a.dets)?;
-    let class = |c: i32| if a.per_class { c } else { 0 };
-    let gt: Vec<GtObject> = gt_rows
-        .iter()
-        .filter(|r| r.conf as i64 != 0 && (a.gt_class == -1 || r.class == a.gt_class))
-        .map(|r| GtObject {
-            image: r.frame as u64,
-            class: class(r.class),
-            bbox: r.bbox,
-        })
-        .collect();
+    let gt = mot_ground_truth(
+        &gt_rows,
+        (a.gt_class != -1).then_some(a.gt_class),
+        a.per_class,
+    );
     if gt.is_empty() && !gt_rows.is_empty() {
         let mut classes: Vec<i32> = gt_rows.iter().map(|r| r.class).collect();
         classes.sort_unstable();
@@ -600,15 +292,7 @@ fn run_det(a: DetArgs) -> anyhow::Result<()> {
             shown.join(", ")
         );
     }
-    let preds: Vec<Prediction> = det_rows
-        .iter()
-        .map(|r| Prediction {
-            image: r.frame as u64,
-            class: class(r.class),
-            bbox: r.bbox,
-            score: r.conf,
-        })
-        .collect();
+    let preds = mot_predictions(&det_rows, a.per_class);
     let m = evaluate_detections(
         &gt,
         &preds,
@@ -695,6 +379,11 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     let repeat = args.repeat.max(1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if a.threads == 0 { cores } else { a.threads };
+    // Timed in a pool built here, so that starting threads is not timed.
+    let cfg = SplitConfig {
+        threads: 0,
+        ..a.config()?
+    };
     let mut figures = serde_json::Map::new();
     let mut ours: Option<Value> = None;
     for t in if threads > 1 {
@@ -702,18 +391,18 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     } else {
         vec![1]
     } {
-        let pool = thread_pool(t)?;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
         let mut times = Vec::with_capacity(repeat);
         let mut cpu = Vec::with_capacity(repeat);
         for _ in 0..repeat {
             let c0 = process_cpu_seconds();
             let t0 = Instant::now();
-            let out = pool.install(|| run_mot(a, false))?;
+            let out = pool.install(|| evaluate_split(&cfg))?;
             times.push(t0.elapsed().as_secs_f64());
             if let (Some(c0), Some(c1)) = (c0, process_cpu_seconds()) {
                 cpu.push(c1 - c0);
             }
-            ours = Some(out.json);
+            ours = Some(out.to_json());
         }
         let min = times.iter().copied().fold(f64::INFINITY, f64::min);
         let med = median(&mut times);

@@ -1,7 +1,6 @@
 //! `kestrel flow` and `kestrel bench flow`.
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::flow::{
     CornerParams, CornerWorkspace, FlowRow, GrayImage, LkParams, LkResult, LkWorkspace, Point2,
     Pyramid, SequenceTracker, good_features_to_track, load_frame, read_points_csv, track_points,
@@ -104,14 +103,7 @@ pub struct Args {
 /// Runs `kestrel flow`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     super::check_outputs(&[Some(&args.out)])?;
-    let frames = kestrel::io::frames::list_images(&args.frames)?;
-    if frames.len() < 2 {
-        anyhow::bail!(
-            "{}: need at least 2 frames (jpg/png/bmp), found {}",
-            args.frames.display(),
-            frames.len()
-        );
-    }
+    let frames = super::frame_files(&args.frames, None, 2)?;
     let mut img = GrayImage::new();
     load_frame(&frames[0], &mut img)?;
     let start: Vec<Point2> = match (&args.points, args.corners) {
@@ -151,11 +143,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut tracker = SequenceTracker::new(args.lk.params(), &img, start.clone());
     let mut rows = Vec::with_capacity(start.len() * (frames.len() - 1));
     let mut step = Vec::new();
-    let bar = ProgressBar::new(frames.len() as u64 - 1).with_style(
-        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} frames ({eta})")
-            .expect("valid template"),
-    );
-    bar.set_message("flow");
+    let bar = super::progress::bar("flow", Some(frames.len() as u64 - 1), "frames", true);
     for (k, path) in frames.iter().enumerate().skip(1) {
         load_frame(path, &mut img)?;
         if (img.width, img.height) != first_size {
@@ -313,10 +301,9 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
 }
 
 fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
-    let files = kestrel::io::frames::list_images(&args.frames)?;
+    let files = super::frame_files(&args.frames, args.max_pairs.map(|p| p + 1), 2)?;
     let mut frames = Vec::new();
-    let limit = args.max_pairs.map_or(usize::MAX, |p| p + 1);
-    for f in files.iter().take(limit) {
+    for f in &files {
         let mut g = GrayImage::new();
         load_frame(f, &mut g)?;
         // As in `kestrel flow`: LK between frames of different sizes would time lost points only.
@@ -336,9 +323,6 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
         }
         frames.push(g);
     }
-    if frames.len() < 2 {
-        anyhow::bail!("{}: need at least 2 frames", args.frames.display());
-    }
     let cp = args.corner.params(args.points);
     let lp = args.lk.params();
     let mut cws = CornerWorkspace::default();
@@ -350,10 +334,7 @@ fn bench_inner(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut tracked = 0usize;
     let mut total_pts = 0usize;
-    let bar = ProgressBar::new(frames.len() as u64 - 1).with_style(
-        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} pairs").expect("valid template"),
-    );
-    bar.set_message("bench flow");
+    let bar = super::progress::bar("bench flow", Some(frames.len() as u64 - 1), "pairs", true);
     for pair in frames.windows(2) {
         let (a, b) = (&pair[0], &pair[1]);
         c_ms.push(best_of(args.clock, args.repeats, || {

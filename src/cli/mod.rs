@@ -6,6 +6,7 @@ pub mod detect;
 pub mod eval;
 pub mod flow;
 pub mod lookback;
+pub mod progress;
 pub mod scene;
 pub mod track;
 
@@ -72,6 +73,34 @@ pub fn check_outputs(paths: &[Option<&std::path::Path>]) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The frame files of `dir` in frame order ([`kestrel::io::frames::list_images`]), the first `limit` of
+/// them; fewer than `min` is an error naming the folder, so no command runs on an empty or too short list.
+pub fn frame_files(
+    dir: &std::path::Path,
+    limit: Option<usize>,
+    min: usize,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    let mut files = kestrel::io::frames::list_images(dir)?;
+    if let Some(n) = limit {
+        files.truncate(n);
+    }
+    if files.len() < min.max(1) {
+        let kinds: Vec<String> = kestrel::io::frames::IMAGE_EXTENSIONS
+            .iter()
+            .map(|e| format!(".{e}"))
+            .collect();
+        if files.is_empty() {
+            anyhow::bail!("{}: no frames ({}) found", dir.display(), kinds.join("/"));
+        }
+        anyhow::bail!(
+            "{}: {} frame(s), need at least {min}",
+            dir.display(),
+            files.len()
+        );
+    }
+    Ok(files)
 }
 
 /// `value_parser` for a float option: any finite number (NaN and infinities are refused by name).
@@ -176,6 +205,34 @@ pub fn threads(s: &str) -> Result<usize, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn frame_files_lists_in_order_and_refuses_too_few() {
+        let dir = std::env::temp_dir().join(format!("kestrel_frame_files_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = frame_files(&dir, None, 1).unwrap_err().to_string();
+        assert!(e.ends_with("no frames (.jpg/.jpeg/.png/.bmp) found"), "{e}");
+        for n in ["000002.jpg", "000001.png", "notes.txt", "000003.JPEG"] {
+            std::fs::write(dir.join(n), b"").unwrap();
+        }
+        let names = |v: Vec<std::path::PathBuf>| -> Vec<String> {
+            v.iter()
+                .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+                .collect()
+        };
+        assert_eq!(
+            names(frame_files(&dir, None, 3).unwrap()),
+            ["000001.png", "000002.jpg", "000003.JPEG"]
+        );
+        assert_eq!(
+            names(frame_files(&dir, Some(2), 2).unwrap()),
+            ["000001.png", "000002.jpg"]
+        );
+        let e = frame_files(&dir, Some(1), 2).unwrap_err().to_string();
+        assert!(e.ends_with(": 1 frame(s), need at least 2"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn number_parsers_refuse_what_would_silently_misbehave() {

@@ -1,7 +1,6 @@
 //! `kestrel scene`: renders a synthetic sequence with ground truth in MOTChallenge layout.
 
 use clap::ValueEnum;
-use indicatif::{ProgressBar, ProgressStyle};
 use kestrel::scene::{FrameFormat, SceneConfig, render_scene_with_progress};
 use std::path::PathBuf;
 
@@ -93,10 +92,7 @@ impl Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = args.config();
     cfg.validate()?;
-    let bar = ProgressBar::new(cfg.frames as u64).with_style(
-        ProgressStyle::with_template("rendering {bar:40} {pos}/{len} frames ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = super::progress::bar("rendering", Some(cfg.frames as u64), "frames", true);
     let summary = render_scene_with_progress(&cfg, &args.out, &|| bar.inc(1))?;
     bar.finish_and_clear();
     println!(

@@ -24,6 +24,7 @@
 //! ```
 
 use crate::geometry::{BBox, PixelConvention};
+use crate::io::mot::MotRow;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -49,6 +50,33 @@ pub struct Prediction {
     pub bbox: BBox,
     /// Confidence.
     pub score: f64,
+}
+
+/// The ground truth of MOTChallenge rows (`gt.txt`): rows flagged 0 (column 7) are left out, and with
+/// `class` `Some(c)` so is every row of another class (column 8). With `per_class` objects keep their class,
+/// otherwise all are class 0 (one class, every detection a candidate for every object).
+pub fn mot_ground_truth(rows: &[MotRow], class: Option<i32>, per_class: bool) -> Vec<GtObject> {
+    rows.iter()
+        .filter(|r| r.conf as i64 != 0 && class.is_none_or(|c| r.class == c))
+        .map(|r| GtObject {
+            image: r.frame as u64,
+            class: if per_class { r.class } else { 0 },
+            bbox: r.bbox,
+        })
+        .collect()
+}
+
+/// The predictions of MOTChallenge detection rows (`frame,-1,box,score[,class]`); with `per_class` they
+/// keep their class (column 8), otherwise all are class 0.
+pub fn mot_predictions(rows: &[MotRow], per_class: bool) -> Vec<Prediction> {
+    rows.iter()
+        .map(|r| Prediction {
+            image: r.frame as u64,
+            class: if per_class { r.class } else { 0 },
+            bbox: r.bbox,
+            score: r.conf,
+        })
+        .collect()
 }
 
 /// Thresholds of the count metrics.

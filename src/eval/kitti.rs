@@ -53,6 +53,28 @@ impl KittiClass {
         }
     }
 
+    /// Parses a comma-separated list (`car,pedestrian`); an unknown or repeated class is an error.
+    ///
+    /// ```
+    /// use kestrel::eval::kitti::KittiClass;
+    /// assert_eq!(KittiClass::parse_list(" pedestrian,car ").unwrap(), [KittiClass::Pedestrian, KittiClass::Car]);
+    /// assert!(KittiClass::parse_list("car,car").unwrap_err().to_string().contains("car is listed twice"));
+    /// assert!(KittiClass::parse_list("cyclist").is_err());
+    /// ```
+    pub fn parse_list(list: &str) -> Result<Vec<KittiClass>> {
+        let mut classes = Vec::new();
+        for c in list.split(',').map(str::trim).filter(|c| !c.is_empty()) {
+            let class = KittiClass::parse(c).ok_or_else(|| {
+                Error::config(format!("unknown KITTI class `{c}` (car, pedestrian)"))
+            })?;
+            if classes.contains(&class) {
+                return Err(Error::config(format!("class {c} is listed twice")));
+            }
+            classes.push(class);
+        }
+        Ok(classes)
+    }
+
     fn ids(self) -> (i32, i32) {
         match self {
             KittiClass::Car => (1, 2),

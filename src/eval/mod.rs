@@ -4,6 +4,8 @@
 //!   ([`kitti`]): TrackEval 1.3.0's preprocessing and its HOTA, CLEAR, Identity and Count metrics,
 //!   value for value (every count exact, every fraction to the last bits in practice, checked against
 //!   TrackEval's own results to 1e-9).
+//! - A whole split at once ([`evaluate_split`]: ground-truth folder, results folder, benchmark, sequences ->
+//!   per-sequence and COMBINED results), what `kestrel eval` runs.
 //! - Single-object OTB metrics ([`otb`]) and detection metrics ([`det`]).
 //!
 //! The pipeline is the one of TrackEval: rows of a sequence are grouped by frame, the per-frame IoU matrix
@@ -34,16 +36,20 @@ pub mod lsap;
 pub mod mot;
 pub mod otb;
 mod report;
+pub mod split;
 
 pub use clear::Clear;
 pub use count::Count;
 pub use hota::Hota;
 pub use identity::Identity;
 pub use mot::{
-    MotFiles, MotJob, SequenceInput, evaluate_mot_files, evaluate_mot_jobs, evaluate_mot_sequence,
-    evaluate_mot_sequence_with,
+    MotFiles, SequenceInput, evaluate_mot_files, evaluate_mot_sequence, evaluate_mot_sequence_with,
 };
 pub use report::{results_json, table};
+pub use split::{
+    ClassResults, SequenceList, SplitConfig, SplitResults, SplitRules, evaluate_split,
+    evaluate_split_with_progress,
+};
 
 use crate::geometry::BBox;
 use serde_json::{Map, Value};

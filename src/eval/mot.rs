@@ -82,36 +82,6 @@ pub fn evaluate_mot_files(
     )
 }
 
-/// One sequence of a multi-sequence evaluation: its files and length.
-#[derive(Debug, Clone)]
-pub struct MotJob {
-    /// Name and files.
-    pub files: MotFiles,
-    /// `seqLength`.
-    pub seq_length: u32,
-}
-
-/// Evaluates sequences in parallel (rayon, in the current thread pool) and combines them as TrackEval's
-/// `COMBINED_SEQ`. Results keep the order of `jobs`; the first error (in job order) is returned.
-pub fn evaluate_mot_jobs(
-    jobs: &[MotJob],
-    benchmark: Benchmark,
-    metrics: MetricSet,
-) -> Result<(Vec<(String, MotMetrics)>, MotMetrics)> {
-    use rayon::prelude::*;
-    let results: Vec<Result<MotMetrics>> = jobs
-        .par_iter()
-        .map(|j| evaluate_mot_files(&j.files, j.seq_length, benchmark, metrics))
-        .collect();
-    let mut seqs = Vec::with_capacity(jobs.len());
-    for (j, r) in jobs.iter().zip(results) {
-        seqs.push((j.files.name.clone(), r?));
-    }
-    let all: Vec<MotMetrics> = seqs.iter().map(|(_, m)| m.clone()).collect();
-    let combined = super::combine(&all);
-    Ok((seqs, combined))
-}
-
 /// Which input a row index refers to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Side {

@@ -29,8 +29,10 @@
 //! assert_eq!(ncd(&BBox::from_tlwh(5.0, 0.0, 10.0, 10.0), &gt[0]), 0.5);
 //! ```
 
+use crate::error::Result;
 use crate::geometry::{BBox, PixelConvention};
 use serde::Serialize;
+use std::path::Path;
 
 /// OTB-style results of one sequence (fractions).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -93,6 +95,72 @@ pub fn best_iou_box(gt: &BBox, candidates: &[BBox]) -> Option<BBox> {
             _ => Some((d, c)),
         })
         .map(|(_, c)| *c)
+}
+
+/// A tracker's result read for scoring against `frames` ground-truth frames (see [`read_otb_result`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OtbResult {
+    /// The box of each ground-truth frame (`None`: no box).
+    pub boxes: Vec<Option<BBox>>,
+    /// What was not used as it stands (rows past the last frame, too few rows), to tell the user.
+    pub note: Option<String>,
+}
+
+/// Reads a single-target result for `gt`: OTB lines (`x,y,w,h` per frame) when the file parses as such,
+/// otherwise MOTChallenge rows, reduced per frame with [`best_iou_box`] (frames without rows have no box).
+/// Rows past the ground truth's frames are not scored and frames without a row count as misses; either is
+/// said in [`OtbResult::note`]. A file that is neither is an error naming both readers' complaints.
+pub fn read_otb_result(path: &Path, gt: &[BBox]) -> Result<OtbResult> {
+    let frames = gt.len();
+    let otb_err = match crate::io::otb::read_otb(path) {
+        Ok(boxes) => {
+            let note = (boxes.len() != frames).then(|| {
+                format!(
+                    "{} has {} rows for the {frames} frames of the ground truth: {}",
+                    path.display(),
+                    boxes.len(),
+                    if boxes.len() > frames {
+                        "the rows past the last frame are not scored"
+                    } else {
+                        "the frames without a row are scored as misses"
+                    }
+                )
+            });
+            let mut boxes: Vec<Option<BBox>> = boxes.into_iter().map(Some).collect();
+            boxes.truncate(frames);
+            return Ok(OtbResult { boxes, note });
+        }
+        Err(e) => e,
+    };
+    let rows = crate::io::mot::read_rows(path).map_err(|e| {
+        crate::Error::invalid(
+            crate::error::Location::file(path),
+            format!("neither OTB boxes ({otb_err}) nor MOTChallenge rows ({e})"),
+        )
+    })?;
+    let mut per_frame: Vec<Vec<BBox>> = vec![Vec::new(); frames];
+    let mut past = 0usize;
+    for r in &rows {
+        match (r.frame as usize)
+            .checked_sub(1)
+            .and_then(|k| per_frame.get_mut(k))
+        {
+            Some(f) => f.push(r.bbox),
+            None => past += 1,
+        }
+    }
+    let note = (past > 0).then(|| {
+        format!(
+            "{}: {past} row(s) lie past the {frames} frames of the ground truth and are not scored",
+            path.display()
+        )
+    });
+    let boxes = per_frame
+        .iter()
+        .zip(gt)
+        .map(|(c, g)| best_iou_box(g, c))
+        .collect();
+    Ok(OtbResult { boxes, note })
 }
 
 /// Per-frame values behind [`OtbMetrics`], for plots.

@@ -26,11 +26,15 @@
 pub mod bytetrack;
 pub mod ocsort;
 pub mod params;
+pub mod run;
 pub mod sort;
 
 pub use bytetrack::ByteTrack;
 pub use ocsort::{OcSort, OcSortParams};
 pub use params::{ByteTrackParams, Params, SortParams};
+pub use run::{
+    OutputFilter, Sequence, SequenceRun, TrackerSetup, read_split_sequences, run_sequence,
+};
 pub use sort::Sort;
 
 use crate::assignment::{Assignment, LapSolver};

@@ -5,7 +5,7 @@
 use crate::common;
 use crate::eval_support;
 
-use kestrel::eval::{Benchmark, MetricSet, evaluate_mot_jobs, results_json};
+use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
 use serde_json::Value;
 
 fn check(name: &str, benchmark: Benchmark, split: &str, trackers: &str) {
@@ -17,9 +17,13 @@ fn check(name: &str, benchmark: Benchmark, split: &str, trackers: &str) {
     )
     .unwrap();
     let seqs = eval_support::sequences(&reference);
-    let jobs = eval_support::jobs(&data.join(split), &data.join(trackers), &seqs);
-    let (per_seq, combined) = evaluate_mot_jobs(&jobs, benchmark, MetricSet::default()).unwrap();
-    let ours = results_json(&per_seq, &combined);
+    let mut cfg = SplitConfig::new(
+        SplitRules::Mot(benchmark),
+        data.join(split),
+        data.join(trackers),
+    );
+    cfg.sequences = SequenceList::Names(seqs.clone());
+    let ours = evaluate_split(&cfg).unwrap().to_json();
     let mut n = 0;
     for s in &seqs {
         n += eval_support::compare(

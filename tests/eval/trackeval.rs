@@ -14,19 +14,17 @@ use crate::common;
 use crate::eval_support;
 
 use kestrel::BBox;
-use kestrel::eval::kitti::{KittiClass, KittiSequenceInput, evaluate_kitti_sequence};
-use kestrel::eval::{
-    Benchmark, MetricSet, MotFiles, MotMetrics, combine, evaluate_mot_jobs, results_json,
-};
+use kestrel::eval::kitti::KittiClass;
+use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
 use kestrel::io::kitti::{
     KittiRow, read_kitti, read_kitti_detections, read_kitti_seqmap, write_kitti,
 };
-use kestrel::io::mot::{
-    DetOptions, MotRow, read_detections, read_rows, tracks_to_rows, write_results,
+use kestrel::io::mot::{DetOptions, MotRow, read_detections, read_rows, write_results};
+use kestrel::trackers::{
+    ByteTrackParams, OutputFilter, Sequence, SortParams, TrackerConfig, run_sequence,
 };
-use kestrel::trackers::{ByteTrack, ByteTrackParams, Sort, SortParams, Tracker};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// Runs scripts/trackeval_run.py and returns its JSON.
@@ -75,9 +73,9 @@ fn mot_eval(
     tmp: &Path,
     label: &str,
 ) {
-    let jobs = eval_support::jobs(split, results, seqs);
-    let (per_seq, combined) = evaluate_mot_jobs(&jobs, benchmark, MetricSet::default()).unwrap();
-    let ours = results_json(&per_seq, &combined);
+    let mut cfg = SplitConfig::new(SplitRules::Mot(benchmark), split, results);
+    cfg.sequences = SequenceList::Names(seqs.to_vec());
+    let ours = evaluate_split(&cfg).unwrap().to_json();
     let theirs = trackeval(
         python,
         &[
@@ -109,18 +107,17 @@ fn kestrel_sort_on_mot15_train() {
         .map(|s| s.name)
         .collect();
     assert_eq!(seqs.len(), 11);
+    let cfg = TrackerConfig::Sort(SortParams::default());
     for s in &seqs {
         let dets = read_detections(
             &split.join(s).join("det/sort_frcnn_det.txt"),
             &DetOptions::default(),
         )
         .unwrap();
-        let mut sort = Sort::new(SortParams::default());
-        let mut rows = Vec::new();
-        for frame in 1..=dets.last_frame {
-            tracks_to_rows(frame, sort.update(dets.get(frame)), &mut rows);
-        }
-        write_results(&tmp.join(format!("{s}.txt")), &rows).unwrap();
+        // sort.py's `__main__`: frames 1 ..= the last frame of the detection file.
+        let seq = Sequence::new(s.as_str(), dets, None);
+        let run = run_sequence(&cfg, &seq, Some(1), &OutputFilter::default(), &mut || {});
+        write_results(&tmp.join(format!("{s}.txt")), &run.rows).unwrap();
     }
     mot_eval(
         Benchmark::Mot15,
@@ -164,12 +161,10 @@ fn kestrel_bytetrack_on_mot17_val_half() {
         };
         let dets =
             read_detections(&split.join(s).join("det/det.txt"), &DetOptions::default()).unwrap();
-        let mut bt = ByteTrack::new(params);
-        let mut rows = Vec::new();
-        for frame in dets.frames() {
-            tracks_to_rows(frame, bt.update(dets.get(frame)), &mut rows);
-        }
-        write_results(&tmp.join(format!("{s}.txt")), &rows).unwrap();
+        let seq = Sequence::new(s.as_str(), dets, None);
+        let cfg = TrackerConfig::ByteTrack(params);
+        let run = run_sequence(&cfg, &seq, None, &OutputFilter::default(), &mut || {});
+        write_results(&tmp.join(format!("{s}.txt")), &run.rows).unwrap();
     }
     mot_eval(
         Benchmark::Mot17,
@@ -323,8 +318,8 @@ fn kitti_car_and_pedestrian() {
     let root = data.join("KITTI/tracking");
     let seqmap = root.join("evaluate_tracking.seqmap.val");
     let entries = read_kitti_seqmap(&seqmap).unwrap();
-    let classes = [KittiClass::Car, KittiClass::Pedestrian];
-    let mut ours: Vec<Vec<(String, MotMetrics)>> = vec![Vec::new(); 2];
+    let results = tmp.join("results");
+    std::fs::create_dir_all(&results).unwrap();
     for (i, e) in entries.iter().enumerate() {
         let gt_path = root
             .join("training/label_02")
@@ -341,35 +336,19 @@ fn kitti_car_and_pedestrian() {
             );
         }
         let rows = perturbed_kitti(&gt, &dets, 77 + i as u64);
-        let tr_path: PathBuf = tmp.join(format!("{}.txt", e.name));
-        write_kitti(&tr_path, &rows).unwrap();
-        // Evaluate what was written (the file's precision), as TrackEval will.
-        let tr = read_kitti(&tr_path).unwrap();
-        let files = MotFiles {
-            name: e.name.clone(),
-            gt: gt_path,
-            tracker: tr_path,
-        };
-        let input = KittiSequenceInput {
-            gt: &gt,
-            tracker: &tr,
-            seq_length: e.last_frame,
-        };
-        for (k, c) in classes.iter().enumerate() {
-            let m =
-                evaluate_kitti_sequence(&input, *c, MetricSet::default(), Some(&files)).unwrap();
-            ours[k].push((e.name.clone(), m));
-        }
+        write_kitti(&results.join(format!("{}.txt", e.name)), &rows).unwrap();
     }
-    let results = tmp.join("results");
-    std::fs::create_dir_all(&results).unwrap();
-    for e in &entries {
-        std::fs::rename(
-            tmp.join(format!("{}.txt", e.name)),
-            results.join(format!("{}.txt", e.name)),
-        )
-        .unwrap();
-    }
+    // What was written is evaluated (the file's precision), as TrackEval evaluates it.
+    let classes = vec![KittiClass::Car, KittiClass::Pedestrian];
+    let cfg = SplitConfig::new(
+        SplitRules::Kitti {
+            seqmap: seqmap.clone(),
+            classes: classes.clone(),
+        },
+        root.join("training"),
+        &results,
+    );
+    let ours = evaluate_split(&cfg).unwrap().to_json();
     let theirs = trackeval(
         &python,
         &[
@@ -385,12 +364,10 @@ fn kitti_car_and_pedestrian() {
         ],
         &tmp.join("trackeval.json"),
     );
-    for (k, c) in classes.iter().enumerate() {
-        let all: Vec<MotMetrics> = ours[k].iter().map(|(_, m)| m.clone()).collect();
-        let json = results_json(&ours[k], &combine(&all));
+    for c in &classes {
         compare_all(
             &format!("KITTI/{}", c.name()),
-            &json,
+            &ours["classes"][c.name()],
             &theirs["classes"][c.name()],
         );
     }

@@ -1,44 +1,7 @@
-//! Helpers of the eval integration tests: building sequence jobs from the shared data and comparing
-//! kestrel's JSON with TrackEval's value for value.
+//! Helpers of the eval integration tests: comparing kestrel's JSON with TrackEval's value for value.
 #![allow(dead_code)]
 
-use kestrel::eval::{MotFiles, MotJob};
-use kestrel::io::seqinfo::SeqInfo;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-
-/// The gt folder of a sequence in a split folder; MOT17 -DPM/-SDP names use the -FRCNN folder (the gt is
-/// byte-identical for the three detectors and only -FRCNN is staged).
-pub fn gt_dir(split: &Path, seq: &str) -> PathBuf {
-    let d = split.join(seq);
-    if d.is_dir() {
-        return d;
-    }
-    for det in ["-DPM", "-SDP"] {
-        if let Some(base) = seq.strip_suffix(det) {
-            return split.join(format!("{base}-FRCNN"));
-        }
-    }
-    d
-}
-
-/// One job per sequence name.
-pub fn jobs(split: &Path, results: &Path, seqs: &[String]) -> Vec<MotJob> {
-    seqs.iter()
-        .map(|s| {
-            let dir = gt_dir(split, s);
-            let info = SeqInfo::read(&dir.join("seqinfo.ini")).unwrap();
-            MotJob {
-                files: MotFiles {
-                    name: s.clone(),
-                    gt: dir.join("gt/gt.txt"),
-                    tracker: results.join(format!("{s}.txt")),
-                },
-                seq_length: info.seq_length,
-            }
-        })
-        .collect()
-}
 
 /// Compares `ours` with `reference` (TrackEval): same keys, integers exact, floats within `tol`, null = NaN.
 /// Returns the number of numbers compared; panics naming the first difference.

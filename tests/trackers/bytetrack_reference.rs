@@ -6,7 +6,9 @@
 use crate::common;
 
 use kestrel::io::mot::{DetOptions, read_detections, read_rows};
-use kestrel::trackers::{ByteTrack, ByteTrackParams, Tracker};
+use kestrel::trackers::{
+    ByteTrack, ByteTrackParams, OutputFilter, Sequence, TrackerConfig, run_sequence,
+};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -39,16 +41,18 @@ fn ablation_params(track_buffer: u32) -> ByteTrackParams {
     }
 }
 
+/// Runs ByteTrack from the first to the last frame of the detection file, through the library's sequence
+/// runner (what `kestrel track` runs); rows carry the track's score.
 fn run_bytetrack(det_path: &Path, track_buffer: u32) -> Rows {
     let dets = read_detections(det_path, &DetOptions::default()).unwrap();
-    let mut bt = ByteTrack::new(ablation_params(track_buffer));
+    let seq = Sequence::new(det_path.display().to_string(), dets, None);
+    let cfg = TrackerConfig::ByteTrack(ablation_params(track_buffer));
+    let run = run_sequence(&cfg, &seq, None, &OutputFilter::default(), &mut || {});
     let mut out = Rows::new();
-    for frame in dets.frames() {
-        for t in bt.update(dets.get(frame)) {
-            let [l, tp, w, h] = t.bbox.tlwh();
-            let prev = out.insert((frame, t.id as i64), [l, tp, w, h, t.score].map(round2));
-            assert!(prev.is_none(), "duplicate id {} in frame {frame}", t.id);
-        }
+    for r in &run.rows {
+        let [l, tp, w, h] = r.bbox.tlwh();
+        let prev = out.insert((r.frame, r.id), [l, tp, w, h, r.conf].map(round2));
+        assert!(prev.is_none(), "duplicate id {} in frame {}", r.id, r.frame);
     }
     out
 }

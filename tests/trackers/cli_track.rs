@@ -316,7 +316,7 @@ fn bad_parameters_and_input_fail_cleanly() {
         s(&out),
     ]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("no frames (.jpg/.png/.bmp) found"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no frames (.jpg/.jpeg/.png/.bmp) found"));
     assert!(!out.exists());
 }
 

@@ -2,14 +2,15 @@
 //! (`reference/trackers/MOT17-val_half/ocsort_original`, driver in `reference/README.md`): per sequence a
 //! fresh tracker with the MOT17 ablation settings (det_thresh 0.6, iou 0.3, delta_t 3, inertia 0.2,
 //! max_age 30, min_hits 3), every frame from the detection file's first to its last, output filtered to
-//! w*h > 100 and not w/h > 1.6, rows printed `%.2f`. The rows must be the same, ids included.
+//! w*h > 100 and not w/h > 1.6, rows printed `%.2f`. The rows must be the same, ids included. The run goes
+//! through the library's sequence runner, as `kestrel track` does.
 
 use crate::common;
 
 use kestrel::io::layout::read_split;
 use kestrel::io::mot::{DetOptions, read_detections};
-use kestrel::trackers::Tracker;
-use kestrel::trackers::ocsort::{OcSort, OcSortParams};
+use kestrel::trackers::ocsort::OcSortParams;
+use kestrel::trackers::{OutputFilter, Sequence, TrackerConfig, run_sequence};
 
 fn reference_rows(text: &str) -> Vec<String> {
     let mut v: Vec<(u32, u64, String)> = text
@@ -43,22 +44,27 @@ fn ocsort_reproduces_the_original_row_for_row() {
     let mut report = String::new();
     for seq in read_split(&data.join("MOT17/val_half")).unwrap() {
         let dets = read_detections(&seq.det_path("det.txt"), &DetOptions::default()).unwrap();
-        let mut tracker = OcSort::new(OcSortParams::default());
-        let mut ours: Vec<(u32, u64, String)> = Vec::new();
-        for (frame, frame_dets) in dets.iter() {
-            for t in tracker.update(frame_dets) {
-                let [x, y, w, h] = t.bbox.tlwh();
-                // The driver's filter, as written there: area > min_box_area and not `w / h > 1.6`.
-                let vertical = w / h > 1.6;
-                if w * h > 100.0 && !vertical {
-                    ours.push((
-                        frame,
-                        t.id,
-                        format!("{frame},{},{x:.2},{y:.2},{w:.2},{h:.2}", t.id),
-                    ));
-                }
-            }
-        }
+        let sequence = Sequence::new(seq.name.as_str(), dets, None);
+        // The driver's filter: area > min_box_area and not `w / h > 1.6`.
+        let filter = OutputFilter {
+            min_area: Some(100.0),
+            max_aspect: Some(1.6),
+        };
+        let cfg = TrackerConfig::OcSort(OcSortParams::default());
+        let run = run_sequence(&cfg, &sequence, None, &filter, &mut || {});
+        let mut ours: Vec<(u32, i64, String)> = run
+            .rows
+            .iter()
+            .map(|r| {
+                let [x, y, w, h] = r.bbox.tlwh();
+                let (frame, id) = (r.frame, r.id);
+                (
+                    frame,
+                    id,
+                    format!("{frame},{id},{x:.2},{y:.2},{w:.2},{h:.2}"),
+                )
+            })
+            .collect();
         ours.sort();
         let ours: Vec<String> = ours.into_iter().map(|x| x.2).collect();
         let want = reference_rows(

@@ -5,7 +5,7 @@
 use crate::common;
 
 use kestrel::io::mot::{DetOptions, read_detections, read_rows};
-use kestrel::trackers::{Sort, SortParams, Tracker};
+use kestrel::trackers::{OutputFilter, Sequence, SortParams, TrackerConfig, run_sequence};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
@@ -38,23 +38,19 @@ fn close(a: &[f64; 4], b: &[f64; 4]) -> bool {
     a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 0.01 + 1e-9)
 }
 
-/// Runs SORT like sort.py's `__main__`: frames 1 ..= the last frame of the detection file.
+/// Runs SORT like sort.py's `__main__`: frames 1 ..= the last frame of the detection file, through the
+/// library's sequence runner (what `kestrel track` runs).
 fn run_sort(det_path: &Path) -> BTreeMap<u32, Vec<Row>> {
     let dets = read_detections(det_path, &DetOptions::default()).unwrap();
-    let mut sort = Sort::new(SortParams::default());
-    let mut out = BTreeMap::new();
-    for frame in 1..=dets.last_frame {
-        let rows: Vec<Row> = sort
-            .update(dets.get(frame))
-            .iter()
-            .map(|t| Row {
-                id: t.id as i64,
-                b: t.bbox.tlwh().map(round2),
-            })
-            .collect();
-        if !rows.is_empty() {
-            out.insert(frame, rows);
-        }
+    let seq = Sequence::new(det_path.display().to_string(), dets, None);
+    let cfg = TrackerConfig::Sort(SortParams::default());
+    let run = run_sequence(&cfg, &seq, Some(1), &OutputFilter::default(), &mut || {});
+    let mut out: BTreeMap<u32, Vec<Row>> = BTreeMap::new();
+    for r in &run.rows {
+        out.entry(r.frame).or_default().push(Row {
+            id: r.id,
+            b: r.bbox.tlwh().map(round2),
+        });
     }
     out
 }

@@ -14,18 +14,20 @@
 //! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
 //! loop started; drawing, encoding and writing are outside it.
 
-use super::{Args, OutputFilter, TrackerChoice, tracker_config};
+use super::{Args, TrackerChoice};
 use crate::cli::detect::ModelArgs;
+use crate::cli::{frame_files, progress};
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use kestrel::detect::source::FrameSource;
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, Mode, OnnxSource,
-    RunConfig, run_real_from, run_virtual_with,
+    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, OnnxSource,
+    RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
+use kestrel::trackers::OutputFilter;
 use kestrel::types::Track;
 use kestrel::viz::draw::Annotator;
 use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
@@ -235,44 +237,16 @@ fn open_source(v: &VideoArgs) -> anyhow::Result<FrameSource> {
     Ok(match (&v.video, &v.frames) {
         (Some(p), _) => FrameSource::video(p, QUEUE)?,
         (None, Some(d)) => {
-            let mut files = kestrel::io::frames::list_images(d)?;
-            if let Some(n) = v.max_frames {
-                files.truncate(n);
-            }
-            if files.is_empty() {
-                bail!("{}: no frames (.jpg/.png/.bmp) found", d.display());
-            }
+            let files = frame_files(d, v.max_frames, 1)?;
             FrameSource::image_files(files, QUEUE, d.display().to_string())?
         }
         (None, None) => bail!("give --video FILE or --frames DIR"),
     })
 }
 
+/// The frame loop's bar (hidden while the JSON lines go to standard output).
 fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = match len {
-        Some(n) => ProgressBar::new(n as u64),
-        None => ProgressBar::no_length(),
-    };
-    bar.with_style(
-        ProgressStyle::with_template("tracking [{bar:40}] {pos}/{len} frames {per_sec} ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    )
-}
-
-fn mean_p99(lat: &[f64]) -> (f64, f64) {
-    if lat.is_empty() {
-        return (0.0, 0.0);
-    }
-    let mean = lat.iter().sum::<f64>() / lat.len() as f64;
-    let mut s = lat.to_vec();
-    s.sort_by(f64::total_cmp);
-    // Nearest-rank percentile.
-    let rank = ((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    (mean, s[rank - 1])
+    progress::bar("tracking", len.map(|n| n as u64), "frames", !quiet)
 }
 
 /// Runs decode -> detect -> track and writes the outputs. With `--dets` (look-back trackers and `--frames`
@@ -331,24 +305,13 @@ pub fn run(
         };
 
     let (wall, detector_frames) = match args.tracker {
-        TrackerChoice::Lookback | TrackerChoice::LookbackPlus => {
-            let mode = if args.tracker == TrackerChoice::Lookback {
-                Mode::Lookback
-            } else {
-                Mode::LookbackPlus
-            };
+        TrackerChoice::Lookback(mode) => {
             if let Some(dets) = &replay {
                 let dir = v
                     .frames
                     .as_deref()
                     .context("--dets with a look-back tracker needs --frames DIR")?;
-                let mut frames = kestrel::io::frames::list_images(dir)?;
-                if let Some(n) = v.max_frames {
-                    frames.truncate(n);
-                }
-                if frames.is_empty() {
-                    bail!("{}: no frames (.jpg/.png/.bmp) found", dir.display());
-                }
+                let frames = frame_files(dir, v.max_frames, 1)?;
                 let cfg = RunConfig {
                     mode,
                     skip: v.skip,
@@ -441,8 +404,11 @@ pub fn run(
                 (res.wall_seconds, res.detector_frames.len())
             }
         }
-        _ => {
-            let cfg = tracker_config(args, Some(fps))?;
+        TrackerChoice::ByDetection(_) => {
+            let cfg = args
+                .setup()
+                .context("a tracker by detection")?
+                .config(Some(fps))?;
             let mut tracker = cfg.build();
             let mut detector = detector.context("a detector is needed: give --model FILE.onnx")?;
             let src = open_source(v)?;
@@ -486,11 +452,7 @@ pub fn run(
     // The tracks file: MOTChallenge rows, 1-based frames and pixels. The detector's boxes are 0-based; a
     // replayed detection file's are written in its own convention, as `kestrel track --dets` does.
     let shift = if replay.is_some() { 0.0 } else { 1.0 };
-    let tracker_cfg = args
-        .tracker
-        .kind()
-        .map(|_| tracker_config(args, Some(fps)))
-        .transpose()?;
+    let tracker_cfg = args.setup().map(|s| s.config(Some(fps))).transpose()?;
     let mut rows = Vec::new();
     let mut ids = HashSet::new();
     let mut lat = Vec::with_capacity(emitted.len());
@@ -519,7 +481,7 @@ pub fn run(
         Some(r) => r.finish()?,
         None => None,
     };
-    let (mean, p99) = mean_p99(&lat);
+    let (mean, p99, _) = latency_stats(&lat);
     let fps_out = if wall > 0.0 {
         emitted.len() as f64 / wall
     } else {
