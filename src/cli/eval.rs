@@ -4,7 +4,9 @@
 use super::{progress, write_json};
 use anyhow::{Context, bail};
 use clap::Subcommand;
-use kestrel::eval::det::{DetEvalOptions, evaluate_detections, mot_ground_truth, mot_predictions};
+use kestrel::eval::det::{
+    DetCounts, DetEvalOptions, evaluate_detections, mot_ground_truth, mot_predictions,
+};
 use kestrel::eval::kitti::KittiClass;
 use kestrel::eval::otb::{evaluate_otb, read_otb_result};
 use kestrel::eval::{
@@ -305,38 +307,35 @@ fn run_det(a: DetArgs) -> anyhow::Result<()> {
         "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11}{:<9}{:<9}{:<11}{:<9}{:<13}",
         "class", "GT", "TP", "FP", "FN", "precision", "recall", "F1", "mean IoU", "AP50", "AP50:95"
     );
-    let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.3}", 100.0 * x));
-    for c in &m.classes {
+    let pct = |x: f64| format!("{:.3}", 100.0 * x);
+    let row = |label: &str, gt: usize, c: &DetCounts, ap50: String, ap: String| {
         println!(
-            "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11.3}{:<9.3}{:<9.3}{:<11.3}{:<9}{:<13}",
-            c.class,
-            c.gt,
+            "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11}{:<9}{:<9}{:<11}{:<9}{:<13}",
+            label,
+            gt,
             c.tp,
             c.fp,
             c.fn_,
-            100.0 * c.precision,
-            100.0 * c.recall,
-            100.0 * c.f1,
-            100.0 * c.mean_iou,
+            pct(c.precision),
+            pct(c.recall),
+            pct(c.f1),
+            pct(c.mean_iou),
+            ap50,
+            ap
+        );
+    };
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), pct);
+    for c in &m.classes {
+        row(
+            &c.class.to_string(),
+            c.gt,
+            &c.counts,
             opt(c.ap50),
-            opt(c.ap50_95)
+            opt(c.ap50_95),
         );
     }
     let total_gt: usize = m.classes.iter().map(|c| c.gt).sum();
-    println!(
-        "{:<8}{:<8}{:<8}{:<8}{:<8}{:<11.3}{:<9.3}{:<9.3}{:<11.3}{:<9.3}{:<13.3}",
-        "all",
-        total_gt,
-        m.tp,
-        m.fp,
-        m.fn_,
-        100.0 * m.precision,
-        100.0 * m.recall,
-        100.0 * m.f1,
-        100.0 * m.mean_iou,
-        100.0 * m.map50,
-        100.0 * m.map50_95
-    );
+    row("all", total_gt, &m.counts, pct(m.map50), pct(m.map50_95));
     if let Some(p) = &a.json {
         write_json(p, &serde_json::to_value(&m)?)?;
     }

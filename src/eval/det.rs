@@ -19,7 +19,7 @@
 //! let gt = [GtObject { image: 1, class: 0, bbox: BBox::from_tlwh(0.0, 0.0, 10.0, 10.0) }];
 //! let preds = [Prediction { image: 1, class: 0, bbox: BBox::from_tlwh(0.0, 0.0, 10.0, 10.0), score: 0.9 }];
 //! let m = evaluate_detections(&gt, &preds, &DetEvalOptions::default());
-//! assert_eq!((m.tp, m.fp, m.fn_), (1, 0, 0));
+//! assert_eq!((m.counts.tp, m.counts.fp, m.counts.fn_), (1, 0, 0));
 //! assert_eq!(m.map50, 1.0);
 //! ```
 
@@ -98,6 +98,41 @@ impl Default for DetEvalOptions {
     }
 }
 
+/// The counts at the score threshold and what follows from them (one class, or the sums over classes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetCounts {
+    /// True positives.
+    pub tp: usize,
+    /// False positives.
+    pub fp: usize,
+    /// False negatives (ground truth - TP).
+    #[serde(rename = "fn")]
+    pub fn_: usize,
+    /// TP / (TP + FP) (0 when no predictions).
+    pub precision: f64,
+    /// TP / (TP + FN), the ground truth found (0 when no ground truth).
+    pub recall: f64,
+    /// 2 TP / (2 TP + FP + FN).
+    pub f1: f64,
+    /// Mean IoU of the TPs (0 when none).
+    pub mean_iou: f64,
+}
+
+impl DetCounts {
+    /// The ratios of the counts, with `iou_sum` the summed IoU of the TPs.
+    fn from_sums(tp: usize, fp: usize, fn_: usize, iou_sum: f64) -> DetCounts {
+        DetCounts {
+            tp,
+            fp,
+            fn_,
+            precision: ratio(tp as f64, (tp + fp) as f64),
+            recall: ratio(tp as f64, (tp + fn_) as f64),
+            f1: ratio(2.0 * tp as f64, (2 * tp + fp + fn_) as f64),
+            mean_iou: ratio(iou_sum, tp as f64),
+        }
+    }
+}
+
 /// Metrics of one class.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClassDetMetrics {
@@ -105,21 +140,9 @@ pub struct ClassDetMetrics {
     pub class: i32,
     /// Ground-truth objects.
     pub gt: usize,
-    /// True positives (at the score threshold).
-    pub tp: usize,
-    /// False positives.
-    pub fp: usize,
-    /// False negatives (gt - TP).
-    #[serde(rename = "fn")]
-    pub fn_: usize,
-    /// TP / (TP + FP) (0 when no predictions).
-    pub precision: f64,
-    /// TP / gt (0 when no gt).
-    pub recall: f64,
-    /// 2 TP / (2 TP + FP + FN).
-    pub f1: f64,
-    /// Mean IoU of the TPs (0 when none).
-    pub mean_iou: f64,
+    /// The counts at the score threshold.
+    #[serde(flatten)]
+    pub counts: DetCounts,
     /// AP at IoU 0.5, all-point interpolation; `None` without ground truth.
     pub ap50: Option<f64>,
     /// COCO AP@[.5:.95]; `None` without ground truth.
@@ -131,21 +154,9 @@ pub struct ClassDetMetrics {
 pub struct DetMetrics {
     /// Per class, by class index.
     pub classes: Vec<ClassDetMetrics>,
-    /// Summed TPs.
-    pub tp: usize,
-    /// Summed FPs.
-    pub fp: usize,
-    /// Summed FNs.
-    #[serde(rename = "fn")]
-    pub fn_: usize,
-    /// From the sums.
-    pub precision: f64,
-    /// From the sums.
-    pub recall: f64,
-    /// From the sums.
-    pub f1: f64,
-    /// Mean IoU over all TPs.
-    pub mean_iou: f64,
+    /// The counts summed over the classes, and their ratios.
+    #[serde(flatten)]
+    pub counts: DetCounts,
     /// Mean AP@0.5 over the classes with ground truth (0 if none).
     pub map50: f64,
     /// Mean COCO AP over the classes with ground truth (0 if none).
@@ -156,16 +167,30 @@ fn ratio(a: f64, b: f64) -> f64 {
     if b > 0.0 { a / b } else { 0.0 }
 }
 
+/// The two matching rules, prediction by prediction in the given order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rule {
+    /// Pascal VOC / darknet: the ground-truth box of highest IoU (first on ties) is the match if its IoU
+    /// reaches the threshold and it is not taken yet.
+    Voc,
+    /// COCO: the untaken ground-truth box of highest IoU at or above the threshold.
+    Coco,
+}
+
 /// Match outcome of each prediction (in the given order): `Some(iou)` for a TP.
-fn match_voc(gt: &[BBox], preds: &[(f64, BBox)], thr: f64) -> Vec<Option<f64>> {
+fn match_greedy(gt: &[BBox], preds: &[(f64, BBox)], thr: f64, rule: Rule) -> Vec<Option<f64>> {
     let mut taken = vec![false; gt.len()];
     preds
         .iter()
         .map(|(_, p)| {
             let mut best: Option<(f64, usize)> = None;
             for (k, g) in gt.iter().enumerate() {
+                if rule == Rule::Coco && taken[k] {
+                    continue;
+                }
                 let iou = p.iou(g, PixelConvention::Continuous);
-                if best.is_none_or(|(b, _)| iou > b) {
+                let candidate = rule == Rule::Voc || iou >= thr;
+                if candidate && best.is_none_or(|(b, _)| iou > b) {
                     best = Some((iou, k));
                 }
             }
@@ -175,31 +200,6 @@ fn match_voc(gt: &[BBox], preds: &[(f64, BBox)], thr: f64) -> Vec<Option<f64>> {
                     Some(iou)
                 }
                 _ => None,
-            }
-        })
-        .collect()
-}
-
-fn match_coco(gt: &[BBox], preds: &[(f64, BBox)], thr: f64) -> Vec<bool> {
-    let mut taken = vec![false; gt.len()];
-    preds
-        .iter()
-        .map(|(_, p)| {
-            let mut best: Option<(f64, usize)> = None;
-            for (k, g) in gt.iter().enumerate() {
-                if taken[k] {
-                    continue;
-                }
-                let iou = p.iou(g, PixelConvention::Continuous);
-                if iou >= thr && best.is_none_or(|(b, _)| iou > b) {
-                    best = Some((iou, k));
-                }
-            }
-            if let Some((_, k)) = best {
-                taken[k] = true;
-                true
-            } else {
-                false
             }
         })
         .collect()
@@ -307,7 +307,7 @@ pub fn evaluate_detections(
                 .copied()
                 .filter(|(s, _)| *s >= opts.score_threshold)
                 .collect();
-            for m in match_voc(g, &kept, opts.iou_threshold) {
+            for m in match_greedy(g, &kept, opts.iou_threshold, Rule::Voc) {
                 match m {
                     Some(iou) => {
                         tp += 1;
@@ -316,13 +316,16 @@ pub fn evaluate_detections(
                     None => fp += 1,
                 }
             }
-            for ((s, _), m) in list.iter().zip(match_voc(g, list, opts.iou_threshold)) {
+            for ((s, _), m) in list
+                .iter()
+                .zip(match_greedy(g, list, opts.iou_threshold, Rule::Voc))
+            {
                 scored.push((*s, m.is_some()));
             }
             for (t, sc) in scored_coco.iter_mut().enumerate() {
                 let thr = 0.5 + 0.05 * t as f64;
-                for ((s, _), m) in list.iter().zip(match_coco(g, list, thr)) {
-                    sc.push((*s, m));
+                for ((s, _), m) in list.iter().zip(match_greedy(g, list, thr, Rule::Coco)) {
+                    sc.push((*s, m.is_some()));
                 }
             }
         }
@@ -351,13 +354,7 @@ pub fn evaluate_detections(
         out.push(ClassDetMetrics {
             class,
             gt: n_gt,
-            tp,
-            fp,
-            fn_,
-            precision: ratio(tp as f64, (tp + fp) as f64),
-            recall: ratio(tp as f64, n_gt as f64),
-            f1: ratio(2.0 * tp as f64, (2 * tp + fp + fn_) as f64),
-            mean_iou: ratio(tp_iou, tp as f64),
+            counts: DetCounts::from_sums(tp, fp, fn_, tp_iou),
             ap50,
             ap50_95,
         });
@@ -372,13 +369,7 @@ pub fn evaluate_detections(
         }
     };
     DetMetrics {
-        tp: all_tp,
-        fp: all_fp,
-        fn_: all_fn,
-        precision: ratio(all_tp as f64, (all_tp + all_fp) as f64),
-        recall: ratio(all_tp as f64, (all_tp + all_fn) as f64),
-        f1: ratio(2.0 * all_tp as f64, (2 * all_tp + all_fp + all_fn) as f64),
-        mean_iou: ratio(iou_sum, all_tp as f64),
+        counts: DetCounts::from_sums(all_tp, all_fp, all_fn, iou_sum),
         map50: mean_of(&aps),
         map50_95: mean_of(&cocos),
         classes: out,
@@ -442,11 +433,11 @@ mod tests {
             },
         ];
         let m = evaluate_detections(&gt, &preds, &DetEvalOptions::default());
-        assert_eq!((m.tp, m.fp, m.fn_), (2, 1, 1));
-        assert_eq!(m.precision, 2.0 / 3.0);
-        assert_eq!(m.recall, 2.0 / 3.0);
-        assert_eq!(m.f1, 4.0 / 6.0);
-        assert!((m.mean_iou - (1.0 + 80.0 / 120.0) / 2.0).abs() < 1e-15);
+        assert_eq!((m.counts.tp, m.counts.fp, m.counts.fn_), (2, 1, 1));
+        assert_eq!(m.counts.precision, 2.0 / 3.0);
+        assert_eq!(m.counts.recall, 2.0 / 3.0);
+        assert_eq!(m.counts.f1, 4.0 / 6.0);
+        assert!((m.counts.mean_iou - (1.0 + 80.0 / 120.0) / 2.0).abs() < 1e-15);
         // PR over all 4 (by score): TP, FP, TP, TP -> rec 1/3, 1/3, 2/3, 1; prec 1, 1/2, 2/3, 3/4.
         // Envelope: 1, 3/4, 3/4, 3/4 -> AP = 1/3 * 1 + 1/3 * 3/4 + 1/3 * 3/4 = 5/6.
         assert!((m.map50 - 5.0 / 6.0).abs() < 1e-15, "{}", m.map50);

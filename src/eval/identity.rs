@@ -69,24 +69,15 @@ pub fn eval_sequence(data: &EvalSeq) -> Identity {
 
 /// Identity metrics with another IoU threshold (TrackEval compares `IoU >= threshold`, no eps).
 pub fn eval_sequence_at(data: &EvalSeq, threshold: f64) -> Identity {
-    if data.num_tracker_dets == 0 {
-        // TrackEval's quick return leaves the ratios at 0.
+    if data.num_tracker_dets == 0 || data.num_gt_dets == 0 {
+        // TrackEval's two quick returns (no tracker boxes; no ground truth): every box of the other side
+        // unmatched, the ratios left at 0.
         return Identity {
             idf1: 0.0,
             idr: 0.0,
             idp: 0.0,
             idtp: 0,
             idfn: data.num_gt_dets as i64,
-            idfp: 0,
-        };
-    }
-    if data.num_gt_dets == 0 {
-        return Identity {
-            idf1: 0.0,
-            idr: 0.0,
-            idp: 0.0,
-            idtp: 0,
-            idfn: 0,
             idfp: data.num_tracker_dets as i64,
         };
     }

@@ -399,6 +399,16 @@ mod tests {
         MotRow::result(frame, id, BBox::from_tlwh(x, 0.0, 10.0, 10.0), 1.0)
     }
 
+    /// MOT17 preprocessing of a one-frame sequence in memory.
+    fn mot17(g: &[MotRow], h: &[MotRow]) -> Result<EvalSeq> {
+        let seq = SequenceInput {
+            gt: g,
+            tracker: h,
+            seq_length: 1,
+        };
+        preprocess(&seq, Benchmark::Mot17, None)
+    }
+
     #[test]
     fn distractor_matches_are_removed() {
         // Frame 1: a pedestrian at 0 and a static person (class 7) at 100; tracker boxes on both and one
@@ -421,88 +431,39 @@ mod tests {
     fn zero_flag_ground_truth_is_ignored_but_still_absorbs_matches() {
         let g = [gt(1, 1, 0.0, 1, 0.0)];
         let h = [hyp(1, 5, 0.0)];
-        let d = preprocess(
-            &SequenceInput {
-                gt: &g,
-                tracker: &h,
-                seq_length: 1,
-            },
-            Benchmark::Mot17,
-            None,
-        )
-        .unwrap();
+        let d = mot17(&g, &h).unwrap();
         // Class 1 is not a distractor: the tracker box stays (a false positive), the gt is dropped.
         assert_eq!((d.num_gt_dets, d.num_tracker_dets), (0, 1));
     }
 
     #[test]
     fn errors() {
+        let expect = |g: &[MotRow], h: &[MotRow], needle: &str| {
+            let e = mot17(g, h).unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
+        };
         let g = [gt(1, 1, 0.0, 1, 1.0)];
-        let h = [hyp(1, 5, 0.0), hyp(2, 5, 0.0)];
-        let e = preprocess(
-            &SequenceInput {
-                gt: &g,
-                tracker: &h,
-                seq_length: 1,
-            },
-            Benchmark::Mot17,
-            None,
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("<tracker>:2: Tracking data contains the following invalid timesteps"),
-            "{e}"
+        expect(
+            &g,
+            &[hyp(1, 5, 0.0), hyp(2, 5, 0.0)],
+            "<tracker>:2: Tracking data contains the following invalid timesteps",
         );
-        let h = [hyp(1, 5, 0.0), hyp(1, 5, 50.0)];
-        let e = preprocess(
-            &SequenceInput {
-                gt: &g,
-                tracker: &h,
-                seq_length: 1,
-            },
-            Benchmark::Mot17,
-            None,
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("<tracker>:2: Tracker predicts the same ID more than once"),
-            "{e}"
+        expect(
+            &g,
+            &[hyp(1, 5, 0.0), hyp(1, 5, 50.0)],
+            "<tracker>:2: Tracker predicts the same ID more than once",
         );
         let mut h = [hyp(1, 5, 0.0)];
         h[0].class = 2;
-        let e = preprocess(
-            &SequenceInput {
-                gt: &g,
-                tracker: &h,
-                seq_length: 1,
-            },
-            Benchmark::Mot17,
-            None,
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("<tracker>:1: Evaluation is only valid for pedestrian class"),
-            "{e}"
+        expect(
+            &g,
+            &h,
+            "<tracker>:1: Evaluation is only valid for pedestrian class",
         );
-        let g = [gt(1, 1, 0.0, 14, 1.0)];
-        let h = [hyp(1, 5, 0.0)];
-        let e = preprocess(
-            &SequenceInput {
-                gt: &g,
-                tracker: &h,
-                seq_length: 1,
-            },
-            Benchmark::Mot17,
-            None,
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("<ground truth>:1: Attempting to evaluate using invalid gt classes"),
-            "{e}"
+        expect(
+            &[gt(1, 1, 0.0, 14, 1.0)],
+            &[hyp(1, 5, 0.0)],
+            "<ground truth>:1: Attempting to evaluate using invalid gt classes",
         );
     }
 }

@@ -33,7 +33,8 @@ pub use bytetrack::ByteTrack;
 pub use ocsort::{OcSort, OcSortParams};
 pub use params::{ByteTrackParams, Params, SortParams};
 pub use run::{
-    OutputFilter, Sequence, SequenceRun, TrackerSetup, read_split_sequences, run_sequence,
+    OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
+    run_sequence,
 };
 pub use sort::Sort;
 

@@ -23,6 +23,7 @@ use crate::error::{Error, Location, Result};
 use crate::geometry::BBox;
 use crate::io::mot::{DetOptions, FrameDets, MotRow, read_detections};
 use crate::io::seqinfo::SeqInfo;
+use crate::types::Track;
 use std::collections::HashSet;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
@@ -201,11 +202,70 @@ fn check_within_sequence(
     Ok(())
 }
 
+/// Result rows gathered frame by frame from a tracker's output: MOTChallenge rows of the tracks whose box
+/// passes the filter, their distinct ids counted. The one place tracks become result rows, for
+/// [`run_sequence`] and for the video / frames pipelines of `kestrel track`.
+#[derive(Debug, Clone, Default)]
+pub struct ResultRows {
+    filter: OutputFilter,
+    shift: f64,
+    rows: Vec<MotRow>,
+    ids: HashSet<u64>,
+}
+
+impl ResultRows {
+    /// Rows of the boxes `filter` keeps, moved by `shift` pixels in x and y (1 turns a detector's 0-based
+    /// boxes into MOTChallenge's 1-based pixels; 0 keeps a detection file's own convention).
+    pub fn new(filter: OutputFilter, shift: f64) -> Self {
+        ResultRows {
+            filter,
+            shift,
+            ..Default::default()
+        }
+    }
+
+    /// Adds frame `frame`'s (1-based) tracks; the confidence column is what `cfg` reports
+    /// ([`TrackerConfig::result_conf`]), or the track's score without a config (the look-back trackers).
+    pub fn push(&mut self, frame: u32, tracks: &[Track], cfg: Option<&TrackerConfig>) {
+        for t in tracks {
+            // Unshifted boxes are kept bit for bit (a tlwh round trip may move the last bit).
+            let b = if self.shift == 0.0 {
+                t.bbox
+            } else {
+                let [x, y, w, h] = t.bbox.tlwh();
+                BBox::from_tlwh(x + self.shift, y + self.shift, w, h)
+            };
+            if !self.filter.keep(&b) {
+                continue;
+            }
+            self.ids.insert(t.id);
+            let conf = cfg.map_or(t.score, |c| c.result_conf(t));
+            self.rows.push(MotRow::result(frame, t.id as i64, b, conf));
+        }
+    }
+
+    /// The rows so far.
+    pub fn rows(&self) -> &[MotRow] {
+        &self.rows
+    }
+
+    /// Distinct track ids among the rows.
+    pub fn tracks(&self) -> u64 {
+        self.ids.len() as u64
+    }
+
+    /// The rows, in the order added.
+    pub fn into_rows(self) -> Vec<MotRow> {
+        self.rows
+    }
+}
+
 /// What [`run_sequence`] produced and measured.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SequenceRun {
     /// The result rows that pass the filter, frame by frame in the tracker's output order (1-based
-    /// frames; the confidence column as [`TrackerConfig::result_conf`] gives it).
+    /// frames, the boxes as the tracker gives them; the confidence column as
+    /// [`TrackerConfig::result_conf`] gives it).
     pub rows: Vec<MotRow>,
     /// Frames fed to the tracker.
     pub frames: u64,
@@ -216,8 +276,8 @@ pub struct SequenceRun {
 }
 
 /// Tracks one sequence with a fresh tracker of `cfg`: frames [`Sequence::frames`]`(start)`, each
-/// frame's tracks as result rows, kept when `filter` passes their box; `on_frame` is called after every
-/// frame (a progress bar).
+/// frame's tracks as result rows ([`ResultRows`]), kept when `filter` passes their box; `on_frame` is
+/// called after every frame (a progress bar).
 pub fn run_sequence(
     cfg: &TrackerConfig,
     seq: &Sequence,
@@ -226,27 +286,23 @@ pub fn run_sequence(
     on_frame: &mut dyn FnMut(),
 ) -> SequenceRun {
     let mut tracker = cfg.build();
-    let mut run = SequenceRun::default();
-    let mut ids = HashSet::new();
+    let mut rows = ResultRows::new(*filter, 0.0);
+    let (mut frames, mut assoc) = (0, Duration::ZERO);
     for frame in seq.frames(start) {
         let dets = seq.dets.get(frame);
         let t0 = Instant::now();
         let tracks = tracker.update(dets);
-        run.assoc += t0.elapsed();
-        run.frames += 1;
-        for t in tracks.iter().filter(|t| filter.keep(&t.bbox)) {
-            ids.insert(t.id);
-            run.rows.push(MotRow::result(
-                frame,
-                t.id as i64,
-                t.bbox,
-                cfg.result_conf(t),
-            ));
-        }
+        assoc += t0.elapsed();
+        frames += 1;
+        rows.push(frame, tracks, Some(cfg));
         on_frame();
     }
-    run.tracks = ids.len() as u64;
-    run
+    SequenceRun {
+        frames,
+        tracks: rows.tracks(),
+        rows: rows.into_rows(),
+        assoc,
+    }
 }
 
 #[cfg(test)]
@@ -282,7 +338,7 @@ mod tests {
     /// Frames 2..=5 (the first detection is in frame 2, seqLength 5): 4 frames run; SORT with
     /// min_hits 1 reports the one object from its first frame while it is seen (frames 2 and 3), then
     /// nothing. Its frame-2 box is the detection (area 800); in frame 3 the Kalman update takes the area
-    /// almost to the detected 3,200 (the area's velocity is nearly unknown), so `min_area` 1,000 keeps
+    /// almost to the detected 1,200 (the area's velocity is nearly unknown), so `min_area` 1,000 keeps
     /// frame 3 only.
     #[test]
     fn frames_rows_and_filter() {
@@ -297,7 +353,7 @@ mod tests {
         };
         let seq = Sequence::new(
             "S",
-            dets("2,-1,10,10,20,40,0.9\n3,-1,10,10,80,40,0.9\n"),
+            dets("2,-1,10,10,20,40,0.9\n3,-1,10,10,30,40,0.9\n"),
             Some(&info),
         );
         assert_eq!(seq.frames(None), 2..=5);
@@ -317,7 +373,7 @@ mod tests {
         // The area's Kalman gain: predicted variance 10 + 10,000 (its velocity) + 1 (process noise)
         // against the measurement's 10 (SORT's P, Q and R).
         let [_, _, w, h] = all.rows[1].bbox.tlwh();
-        let area = 800.0 + 2400.0 * 10011.0 / 10021.0;
+        let area = 800.0 + 400.0 * 10011.0 / 10021.0;
         assert!(
             (w * h - area).abs() < 1e-6,
             "{w} x {h} = {} vs {area}",

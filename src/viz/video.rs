@@ -402,3 +402,102 @@ pub fn probe_frame_count(path: &Path) -> Result<u64> {
         ))
     })
 }
+
+/// The frame rate of a video's first stream from `ffprobe` (`r_frame_rate`, e.g. `10/1`); `None` when
+/// ffprobe is missing or says nothing usable (a positive, finite rate).
+pub fn probe_frame_rate(path: &Path) -> Option<f64> {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .args(["stream=r_frame_rate", "-of", "default=nw=1:nk=1"])
+        .arg(path)
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().next()?.trim();
+    let fps = match line.split_once('/') {
+        Some((a, b)) => a.parse::<f64>().ok()? / b.parse::<f64>().ok()?,
+        None => line.parse().ok()?,
+    };
+    (fps.is_finite() && fps > 0.0).then_some(fps)
+}
+
+/// A tracking video: each frame is drawn with its tracks (boxes, ids, trails and overlay lines, by
+/// [`Annotator`](crate::viz::draw::Annotator)) on a copy of the frame — the caller's image stays untouched —
+/// and written by a [`VideoWriter`] that opens at the first frame, with its size.
+///
+/// ```
+/// use kestrel::viz::draw::id_colour;
+/// use kestrel::viz::video::{TrackVideo, VideoOptions, VideoOutput};
+/// use kestrel::{BBox, Track, TrackState};
+/// let dir = std::env::temp_dir().join(format!("kestrel_track_video_doc_{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// // No such ffmpeg: the frames are written as PNG files.
+/// let opts = VideoOptions { ffmpeg: "no-such-ffmpeg".into(), ..VideoOptions::default() };
+/// let mut video = TrackVideo::new(dir.join("out.mp4"), opts, 12);
+/// let track = Track { id: 3, bbox: BBox::new(10.0, 10.0, 50.0, 60.0), score: 0.9, class: 0,
+///                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0 };
+/// let frame = image::RgbImage::new(120, 80);
+/// video.frame(&frame, &[track], &["frame 1".to_string()]).unwrap();
+/// assert!(video.notice().unwrap().contains("writing PNG frames"));
+/// let Some(VideoOutput::Frames { dir: frames, frames: 1 }) = video.finish().unwrap() else { panic!() };
+/// let drawn = image::open(frames.join("000001.png")).unwrap().to_rgb8();
+/// assert_eq!(*drawn.get_pixel(10, 30), id_colour(3)); // the box's left edge
+/// assert_eq!(*frame.get_pixel(10, 30), image::Rgb([0, 0, 0])); // the caller's frame is unchanged
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
+#[derive(Debug)]
+pub struct TrackVideo {
+    path: PathBuf,
+    opts: VideoOptions,
+    trail: usize,
+    writer: Option<(VideoWriter, crate::viz::draw::Annotator)>,
+    /// The frame being drawn on, reused from frame to frame.
+    canvas: RgbImage,
+}
+
+impl TrackVideo {
+    /// A video to `path` with trails of `trail` frames; nothing is written before the first frame.
+    pub fn new(path: impl Into<PathBuf>, opts: VideoOptions, trail: usize) -> TrackVideo {
+        TrackVideo {
+            path: path.into(),
+            opts,
+            trail,
+            writer: None,
+            canvas: RgbImage::new(0, 0),
+        }
+    }
+
+    /// Draws `tracks` and the `overlay` lines on a copy of `img` and appends it.
+    pub fn frame(
+        &mut self,
+        img: &RgbImage,
+        tracks: &[crate::types::Track],
+        overlay: &[String],
+    ) -> Result<()> {
+        if self.writer.is_none() {
+            let w = VideoWriter::create(&self.path, img.width(), img.height(), &self.opts)?;
+            let a = crate::viz::draw::Annotator::for_width(self.trail, img.width());
+            self.writer = Some((w, a));
+        }
+        let Some((w, a)) = self.writer.as_mut() else {
+            unreachable!("opened above");
+        };
+        if self.canvas.dimensions() == img.dimensions() {
+            self.canvas.copy_from_slice(img);
+        } else {
+            self.canvas = img.clone();
+        }
+        a.annotate(&mut self.canvas, tracks, overlay);
+        w.write_frame(&self.canvas)
+    }
+
+    /// Why the output is not a video ([`VideoWriter::notice`]), once the first frame opened it.
+    pub fn notice(&self) -> Option<&str> {
+        self.writer.as_ref().and_then(|(w, _)| w.notice())
+    }
+
+    /// Finishes the video; `None` when no frame was given.
+    pub fn finish(self) -> Result<Option<VideoOutput>> {
+        self.writer.map(|(w, _)| w.finish()).transpose()
+    }
+}

@@ -88,12 +88,12 @@ fn yolox_nano_person_recall_on_mot17_mini() {
     eprintln!(
         "person recall @IoU 0.5: {:.4} of {} gt ({} TP), precision {:.4}, AP50 {:.4}; \
          visibility >= 0.5: recall {:.4} of {}",
-        all.recall,
+        all.counts.recall,
         gt.len(),
-        all.tp,
-        all.precision,
+        all.counts.tp,
+        all.counts.precision,
         all.map50,
-        visible.recall,
+        visible.counts.recall,
         gt_visible.len()
     );
     // MANIFEST section 4: MOT17-09 frame 1 has a person box at (1717,397)-(1871,727). That check resized
@@ -108,7 +108,7 @@ fn yolox_nano_person_recall_on_mot17_mini() {
     // YOLOX-Nano at 416x416 misses many of the small, distant pedestrians of the 1080p sequences (measured:
     // recall 0.308 of all 814 evaluated pedestrians, 0.431 of the 534 at least half visible, precision
     // 0.812); these bounds catch a regression.
-    assert!(all.recall > 0.29, "{}", all.recall);
-    assert!(visible.recall > 0.41, "{}", visible.recall);
-    assert!(all.precision > 0.79, "{}", all.precision);
+    assert!(all.counts.recall > 0.29, "{}", all.counts.recall);
+    assert!(visible.counts.recall > 0.41, "{}", visible.counts.recall);
+    assert!(all.counts.precision > 0.79, "{}", all.counts.precision);
 }

@@ -6,9 +6,8 @@
 //! detector runs on every frame, in the frame loop) or from the look-back pipeline
 //! [`kestrel::lookback::run_real_from`] (the detector runs in its own thread on the newest frame it can
 //! take, optical flow answers every frame meanwhile). Both write their outputs per frame as soon as the
-//! frame's tracks are ready: annotated frames drawn by [`kestrel::viz::draw::Annotator`] and encoded by
-//! [`VideoWriter`], `--jsonl` records through [`JsonlWriter`]; the tracks file is written, atomically, at
-//! the end.
+//! frame's tracks are ready: annotated frames through [`TrackVideo`], `--jsonl` records through
+//! [`JsonlWriter`]; the tracks file is written, atomically, at the end.
 //!
 //! Latency of a frame is measured from the moment the frame loop takes the decoded frame from the source
 //! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
@@ -22,16 +21,14 @@ use indicatif::ProgressBar;
 use kestrel::detect::source::FrameSource;
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
-use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
+use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
     Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, OnnxSource,
     RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
-use kestrel::trackers::OutputFilter;
+use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
-use kestrel::viz::draw::Annotator;
-use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
-use std::collections::HashSet;
+use kestrel::viz::video::{TrackVideo, VideoOptions, VideoOutput, probe_frame_rate};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -81,23 +78,6 @@ impl VideoArgs {
     }
 }
 
-/// The video's frame rate from ffprobe (`r_frame_rate`, e.g. `10/1`), when it says.
-fn probe_fps(path: &Path) -> Option<f64> {
-    let out = std::process::Command::new("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
-        .args(["stream=r_frame_rate", "-of", "default=nw=1:nk=1"])
-        .arg(path)
-        .output()
-        .ok()?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().next()?.trim();
-    let fps = match line.split_once('/') {
-        Some((a, b)) => a.parse::<f64>().ok()? / b.parse::<f64>().ok()?,
-        None => line.parse().ok()?,
-    };
-    (fps.is_finite() && fps > 0.0).then_some(fps)
-}
-
 /// Where `--jsonl` goes.
 enum Jsonl {
     /// Standard output, and whether the reader has gone (`--jsonl - | head`).
@@ -139,66 +119,6 @@ impl Jsonl {
             }
             Jsonl::File(w) => w.finish(),
         }
-    }
-}
-
-/// The annotated output (`--render`), opened at the first frame (its size).
-struct Render {
-    path: PathBuf,
-    opts: VideoOptions,
-    writer: Option<VideoWriter>,
-    annotator: Option<Annotator>,
-    /// The frame being drawn on (the source's image stays untouched), reused from frame to frame.
-    canvas: image::RgbImage,
-}
-
-impl Render {
-    fn new(path: PathBuf, fps: f64, ffmpeg: PathBuf) -> Render {
-        Render {
-            path,
-            opts: VideoOptions {
-                fps,
-                ffmpeg,
-                ..VideoOptions::default()
-            },
-            writer: None,
-            annotator: None,
-            canvas: image::RgbImage::new(0, 0),
-        }
-    }
-
-    fn frame(
-        &mut self,
-        img: &image::RgbImage,
-        tracks: &[Track],
-        overlay: &[String],
-    ) -> anyhow::Result<()> {
-        if self.writer.is_none() {
-            let w = VideoWriter::create(&self.path, img.width(), img.height(), &self.opts)?;
-            if let Some(n) = w.notice() {
-                eprintln!("note: {n}");
-            }
-            self.writer = Some(w);
-            self.annotator = Some(Annotator::for_width(TRAIL, img.width()));
-        }
-        let (Some(w), Some(a)) = (self.writer.as_mut(), self.annotator.as_mut()) else {
-            unreachable!("opened above");
-        };
-        if self.canvas.dimensions() == img.dimensions() {
-            self.canvas.copy_from_slice(img);
-        } else {
-            self.canvas = img.clone();
-        }
-        a.annotate(&mut self.canvas, tracks, overlay);
-        w.write_frame(&self.canvas)?;
-        Ok(())
-    }
-
-    fn finish(self) -> anyhow::Result<Option<VideoOutput>> {
-        self.writer
-            .map(|w| w.finish())
-            .transpose()
-            .map_err(Into::into)
     }
 }
 
@@ -260,7 +180,7 @@ pub fn run(
     let v = &args.video;
     let fps = args
         .frame_rate
-        .or_else(|| v.video.as_deref().and_then(probe_fps))
+        .or_else(|| v.video.as_deref().and_then(probe_frame_rate))
         .unwrap_or(30.0);
     if !(fps.is_finite() && fps > 0.0) {
         bail!("--frame-rate must be a positive number, found {fps}");
@@ -268,10 +188,15 @@ pub fn run(
     crate::cli::check_outputs(&[v.render.as_deref()])?;
     let quiet = v.jsonl.as_deref() == Some("-");
     let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
-    let mut render = v
-        .render
-        .clone()
-        .map(|p| Render::new(p, fps, v.ffmpeg.clone()));
+    let mut render = v.render.clone().map(|p| {
+        let opts = VideoOptions {
+            fps,
+            ffmpeg: v.ffmpeg.clone(),
+            ..VideoOptions::default()
+        };
+        TrackVideo::new(p, opts, TRAIL)
+    });
+    let mut noted = false;
     let rendering = render.is_some();
     let replay = args.dets.clone();
     let detector = match &replay {
@@ -299,6 +224,10 @@ pub fn run(
                 overlay.push(format!("latency {:.1} ms", e.latency_ms));
                 overlay.push(format!("{fps_now:.1} FPS"));
                 r.frame(img, &e.tracks, &overlay)?;
+                if let Some(n) = r.notice().filter(|_| !noted) {
+                    eprintln!("note: {n}");
+                    noted = true;
+                }
             }
             emitted.push(e);
             Ok(())
@@ -453,27 +382,17 @@ pub fn run(
     // replayed detection file's are written in its own convention, as `kestrel track --dets` does.
     let shift = if replay.is_some() { 0.0 } else { 1.0 };
     let tracker_cfg = args.setup().map(|s| s.config(Some(fps))).transpose()?;
-    let mut rows = Vec::new();
-    let mut ids = HashSet::new();
-    let mut lat = Vec::with_capacity(emitted.len());
+    let mut rows = ResultRows::new(filter, shift);
     for e in &emitted {
-        lat.push(e.latency_ms);
-        for t in &e.tracks {
-            let [x, y, w, h] = t.bbox.tlwh();
-            let b = kestrel::BBox::from_tlwh(x + shift, y + shift, w, h);
-            if !filter.keep(&b) {
-                continue;
-            }
-            ids.insert(t.id);
-            let conf = tracker_cfg.as_ref().map_or(t.score, |c| c.result_conf(t));
-            rows.push(MotRow::result(e.index as u32 + 1, t.id as i64, b, conf));
-        }
+        rows.push(e.index as u32 + 1, &e.tracks, tracker_cfg.as_ref());
     }
+    let lat: Vec<f64> = emitted.iter().map(|e| e.latency_ms).collect();
     let wopts = WriteOptions {
         decimals: Some(args.decimals as usize),
         conf_decimals: Some(args.decimals as usize),
     };
-    write_results_with(out, &rows, &wopts).with_context(|| format!("writing {}", out.display()))?;
+    write_results_with(out, rows.rows(), &wopts)
+        .with_context(|| format!("writing {}", out.display()))?;
     if let Some(j) = jsonl {
         j.finish()?;
     }
@@ -493,8 +412,8 @@ pub fn run(
         args.tracker.name(),
         frames_seen,
         detector_frames,
-        ids.len(),
-        rows.len(),
+        rows.tracks(),
+        rows.rows().len(),
         out.display(),
         wall,
         fps_out,
