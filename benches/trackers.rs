@@ -1,13 +1,15 @@
 //! Tracker throughput (association only: detections preloaded, no file I/O), frames per second on one core.
 //!
-//! `cargo bench --bench trackers` runs SORT and ByteTrack (MOT17 ablation settings) over the 7 MOT17
+//! `cargo bench --bench trackers` runs SORT, ByteTrack and OC-SORT (MOT17 ablation settings) over the 7 MOT17
 //! val-half detection files (2,652 frames) and over the crowded MOT17-04 alone (524 frames), each
 //! iteration with fresh trackers, and prints frames/s. Needs the shared data (`$KESTREL_SHARED_DATA`, else
 //! `../shared/data`); without it the benchmarks are skipped with a message.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use kestrel::io::mot::{DetOptions, FrameDets, read_detections};
-use kestrel::trackers::{ByteTrack, ByteTrackParams, Sort, SortParams, Tracker};
+use kestrel::trackers::{
+    ByteTrack, ByteTrackParams, OcSort, OcSortParams, Sort, SortParams, Tracker,
+};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -80,12 +82,15 @@ fn trackers(c: &mut Criterion) {
     let val_half: Vec<Seq> = VAL_HALF.iter().map(|&(n, b)| load(n, b)).collect();
     let mot04 = vec![load("MOT17-04-FRCNN", 30)];
     let sets: [(&str, &[Seq]); 2] = [("val_half", &val_half), ("MOT17-04", &mot04)];
-    let kinds: [(&str, MakeTracker); 2] = [
+    let kinds: [(&str, MakeTracker); 3] = [
         ("bytetrack", &|s: &Seq| {
             Box::new(ByteTrack::new(bytetrack_params(s.buffer)))
         }),
         ("sort", &|_: &Seq| {
             Box::new(Sort::new(SortParams::default()))
+        }),
+        ("ocsort", &|_: &Seq| {
+            Box::new(OcSort::new(OcSortParams::default()))
         }),
     ];
 

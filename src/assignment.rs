@@ -133,18 +133,20 @@ impl Costs<'_> {
     }
 }
 
-/// `min(init, min_k c[k] - v[k])` with four independent accumulators (the dependency chain of a plain loop
-/// is what made this the solver's hot spot).
-#[inline]
-fn min_of_differences(c: &[f64], v: &[f64], init: f64) -> f64 {
+/// `min(init, all terms)` with four independent accumulators, one per position in the groups of four
+/// (the dependency chain of a plain loop is what made this the solver's hot spot), then the remaining terms;
+/// a minimum does not depend on the order it is taken in.
+#[inline(always)]
+fn min_by_lanes(
+    groups: impl Iterator<Item = [f64; 4]>,
+    rest: impl Iterator<Item = f64>,
+    init: f64,
+) -> f64 {
     let mut acc = [init; 4];
-    let (cc, vc) = (c.chunks_exact(4), v.chunks_exact(4));
-    let (cr, vr) = (cc.remainder(), vc.remainder());
-    for (c4, v4) in cc.zip(vc) {
+    for x in groups {
         for k in 0..4 {
-            let x = c4[k] - v4[k];
-            if x < acc[k] {
-                acc[k] = x;
+            if x[k] < acc[k] {
+                acc[k] = x[k];
             }
         }
     }
@@ -154,8 +156,7 @@ fn min_of_differences(c: &[f64], v: &[f64], init: f64) -> f64 {
             m = a;
         }
     }
-    for (c, vv) in cr.iter().zip(vr) {
-        let x = c - vv;
+    for x in rest {
         if x < m {
             m = x;
         }
@@ -163,34 +164,28 @@ fn min_of_differences(c: &[f64], v: &[f64], init: f64) -> f64 {
     m
 }
 
-/// `min(init, min_k pad - v[k])`: the minimum over a constant block is `pad - max(v)`, but computed term
-/// by term to round exactly as `lap` does.
+/// `min(init, min_k c[k] - v[k])`.
+#[inline]
+fn min_of_differences(c: &[f64], v: &[f64], init: f64) -> f64 {
+    let (cc, vc) = (c.chunks_exact(4), v.chunks_exact(4));
+    let rest = cc
+        .remainder()
+        .iter()
+        .zip(vc.remainder())
+        .map(|(c, v)| c - v);
+    let groups = cc
+        .zip(vc)
+        .map(|(c, v)| [c[0] - v[0], c[1] - v[1], c[2] - v[2], c[3] - v[3]]);
+    min_by_lanes(groups, rest, init)
+}
+
+/// `min(init, min_k pad - v[k])`: the minimum over a constant block, term by term as `lap` computes it.
 #[inline]
 fn min_of_pad_differences(pad: f64, v: &[f64], init: f64) -> f64 {
-    let mut acc = [init; 4];
     let vc = v.chunks_exact(4);
-    let vr = vc.remainder();
-    for v4 in vc {
-        for k in 0..4 {
-            let x = pad - v4[k];
-            if x < acc[k] {
-                acc[k] = x;
-            }
-        }
-    }
-    let mut m = acc[0];
-    for &a in &acc[1..] {
-        if a < m {
-            m = a;
-        }
-    }
-    for vv in vr {
-        let x = pad - vv;
-        if x < m {
-            m = x;
-        }
-    }
-    m
+    let rest = vc.remainder().iter().map(|v| pad - v);
+    let groups = vc.map(|v| [pad - v[0], pad - v[1], pad - v[2], pad - v[3]]);
+    min_by_lanes(groups, rest, init)
 }
 
 /// Jonker-Volgenant solver with reusable buffers (no allocation once warmed up to the largest size seen).

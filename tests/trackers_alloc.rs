@@ -1,10 +1,14 @@
 //! The trackers' per-frame path reuses its buffers: once warmed up on a sequence, `update` allocates only
 //! when the number of live tracks or detections exceeds anything seen before (a buffer growing), never per
-//! frame. Counted with a wrapping global allocator over MOT17-04's val-half detections (the crowded one).
+//! frame. Counted with a wrapping global allocator over MOT17-04's val-half detections (the crowded one);
+//! OC-SORT also over MOT17-13's (tracks found again after gaps: its re-update runs) and with `use_byte` on the
+//! MOT17/mini detections (low scores: its BYTE round runs).
 mod common;
 
 use kestrel::io::mot::{DetOptions, read_detections};
-use kestrel::trackers::{ByteTrack, ByteTrackParams, Sort, SortParams, Tracker};
+use kestrel::trackers::{
+    ByteTrack, ByteTrackParams, OcSort, OcSortParams, Sort, SortParams, Tracker,
+};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -27,6 +31,11 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+fn frames_of(path: &std::path::Path) -> Vec<Vec<kestrel::Detection>> {
+    let dets = read_detections(path, &DetOptions::default()).unwrap();
+    dets.frames().map(|f| dets.get(f).to_vec()).collect()
+}
 
 fn allocations_after_warmup(
     tracker: &mut dyn Tracker,
@@ -53,13 +62,7 @@ fn no_allocation_per_frame() {
     let Some(data) = common::data_dir() else {
         return;
     };
-    let dets = read_detections(
-        &data.join("MOT17/val_half/MOT17-04-FRCNN/det/det.txt"),
-        &DetOptions::default(),
-    )
-    .unwrap();
-    let frames: Vec<Vec<kestrel::Detection>> =
-        dets.frames().map(|f| dets.get(f).to_vec()).collect();
+    let frames = frames_of(&data.join("MOT17/val_half/MOT17-04-FRCNN/det/det.txt"));
     let mut bt = ByteTrack::new(ByteTrackParams {
         track_thresh: 0.6,
         match_thresh: 0.9,
@@ -72,4 +75,23 @@ fn no_allocation_per_frame() {
     let (n, f) = allocations_after_warmup(&mut sort, &frames);
     eprintln!("sort: {n} allocations over {f} frames after warm-up");
     assert_eq!(n, 0, "SORT allocated {n} times in {f} frames");
+    let mut oc = OcSort::new(OcSortParams::default());
+    let (n, f) = allocations_after_warmup(&mut oc, &frames);
+    eprintln!("ocsort: {n} allocations over {f} frames after warm-up");
+    assert_eq!(n, 0, "OC-SORT allocated {n} times in {f} frames");
+    let frames = frames_of(&data.join("MOT17/val_half/MOT17-13-FRCNN/det/det.txt"));
+    let (n, f) = allocations_after_warmup(&mut oc, &frames);
+    eprintln!("ocsort (MOT17-13): {n} allocations over {f} frames after warm-up");
+    assert_eq!(
+        n, 0,
+        "OC-SORT allocated {n} times in {f} frames of MOT17-13"
+    );
+    let frames = frames_of(&data.join("MOT17/mini/MOT17-13-FRCNN/det/det.txt"));
+    let mut oc = OcSort::new(OcSortParams {
+        use_byte: true,
+        ..Default::default()
+    });
+    let (n, f) = allocations_after_warmup(&mut oc, &frames);
+    eprintln!("ocsort use_byte (mini MOT17-13): {n} allocations over {f} frames after warm-up");
+    assert_eq!(n, 0, "OC-SORT (use_byte) allocated {n} times in {f} frames");
 }

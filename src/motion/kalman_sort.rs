@@ -87,6 +87,15 @@ impl SortKalman {
         self.p = fpf;
     }
 
+    /// `KalmanBoxTracker.predict`'s time update (SORT and OC-SORT): an area about to become negative stops
+    /// shrinking (its velocity is zeroed), then [`SortKalman::predict`].
+    pub fn predict_track(&mut self) {
+        if self.x[6] + self.x[2] <= 0.0 {
+            self.x[6] *= 0.0;
+        }
+        self.predict();
+    }
+
     /// Measurement update with a detection box.
     pub fn update(&mut self, bbox: &BBox) {
         self.update_z(&bbox_to_z(bbox));

@@ -18,6 +18,18 @@
 //! The frame counter starts at the first [`Tracker::update`] call: call it from the first frame with
 //! detections to reproduce the reference evaluation.
 //!
+//! **How the tracks are stored.** The original keeps track objects in Python lists (`tracked_stracks`,
+//! `lost_stracks`, `removed_stracks`) and moves references between them with `joint_stracks` /
+//! `sub_stracks`, which test membership by track id. Here every track lives in one arena (`Vec<STrack>`),
+//! the lists hold arena indices, and a deleted track's slot goes on a free list for the next new track, so
+//! that a frame moves indices, not tracks, and allocates nothing once the arena has reached the largest
+//! number of tracks held at once. Membership tests use stamps instead of sets: each list operation takes a
+//! fresh number from a counter, marks the tracks of one list with it (`mark = stamp`), and a track is "in"
+//! that list when its mark equals the stamp, so no set is built or cleared per operation and an older mark
+//! can never be mistaken for a current one. The removed list, which the original lets grow for the whole
+//! run and reads only to filter the lost list, is a flag (`in_removed`); a track in neither the tracked nor
+//! the lost list after a frame's bookkeeping is dead and its slot is freed.
+//!
 //! ```
 //! use kestrel::trackers::{ByteTrack, ByteTrackParams, Tracker};
 //! use kestrel::{BBox, Detection};
@@ -29,6 +41,7 @@
 //! ```
 
 use super::{IdCounter, Matcher, Tracker};
+use crate::assignment::Assignment;
 use crate::geometry::{BBox, PixelConvention};
 use crate::motion::{XyahKalman, XyahState};
 use crate::trackers::params::ByteTrackParams;
@@ -113,113 +126,34 @@ impl Det {
     }
 }
 
-/// The ByteTrack tracker.
-#[derive(Debug, Clone)]
-pub struct ByteTrack {
-    params: ByteTrackParams,
-    kf: XyahKalman,
+/// The tracks: the arena that holds them, the original's two track lists as indices into it, and the frame
+/// and identity counters (see the module documentation).
+#[derive(Debug, Clone, Default)]
+struct Tracks {
     frame_id: u32,
     ids: IdCounter,
-    det_thresh: f64,
-    max_time_lost: u32,
     arena: Vec<STrack>,
+    /// Arena slots of deleted tracks, for reuse.
     free: Vec<usize>,
+    /// The last stamp handed out.
     stamp: u64,
+    /// `tracked_stracks`: tracked tracks, confirmed or not.
     tracked: Vec<usize>,
+    /// `lost_stracks`.
     lost: Vec<usize>,
-    // Per-frame buffers, reused.
-    dets_high: Vec<Det>,
-    dets_low: Vec<Det>,
-    remaining: Vec<Det>,
-    unconfirmed: Vec<usize>,
-    pool: Vec<usize>,
-    r_tracked: Vec<usize>,
-    activated: Vec<usize>,
-    refind: Vec<usize>,
-    lost_new: Vec<usize>,
-    removed_new: Vec<usize>,
-    u_track: Vec<usize>,
-    u_det: Vec<usize>,
-    dup_a: Vec<bool>,
-    dup_b: Vec<bool>,
-    boxes_a: Vec<BBox>,
-    boxes_b: Vec<BBox>,
-    scores: Vec<f64>,
-    matcher: Matcher,
-    output: Vec<Track>,
 }
 
-impl ByteTrack {
-    /// A tracker with these parameters.
-    pub fn new(params: ByteTrackParams) -> Self {
-        let mut t = ByteTrack {
-            params,
-            kf: XyahKalman::new(),
-            frame_id: 0,
-            ids: IdCounter::default(),
-            det_thresh: 0.0,
-            max_time_lost: 0,
-            arena: Vec::new(),
-            free: Vec::new(),
-            stamp: 0,
-            tracked: Vec::new(),
-            lost: Vec::new(),
-            dets_high: Vec::new(),
-            dets_low: Vec::new(),
-            remaining: Vec::new(),
-            unconfirmed: Vec::new(),
-            pool: Vec::new(),
-            r_tracked: Vec::new(),
-            activated: Vec::new(),
-            refind: Vec::new(),
-            lost_new: Vec::new(),
-            removed_new: Vec::new(),
-            u_track: Vec::new(),
-            u_det: Vec::new(),
-            dup_a: Vec::new(),
-            dup_b: Vec::new(),
-            boxes_a: Vec::new(),
-            boxes_b: Vec::new(),
-            scores: Vec::new(),
-            matcher: Matcher::new(),
-            output: Vec::new(),
-        };
-        t.configure();
-        t
-    }
-
-    fn configure(&mut self) {
-        let p = &self.params;
-        self.det_thresh = p.track_thresh + NEW_TRACK_MARGIN;
-        // int(frame_rate / 30.0 * track_buffer)
-        self.max_time_lost = (p.frame_rate / 30.0 * p.track_buffer as f64).max(0.0) as u32;
-    }
-
-    /// The parameters.
-    pub fn params(&self) -> &ByteTrackParams {
-        &self.params
-    }
-
-    /// Frames a lost track is kept: `int(frame_rate / 30 * track_buffer)`.
-    pub fn max_time_lost(&self) -> u32 {
-        self.max_time_lost
-    }
-
-    /// Number of tracks currently held (tracked, unconfirmed and lost).
-    pub fn live_tracks(&self) -> usize {
-        self.tracked.len() + self.lost.len()
-    }
-
+impl Tracks {
     fn next_stamp(&mut self) -> u64 {
         self.stamp += 1;
         self.stamp
     }
 
-    /// `STrack.activate`: a new track from a detection.
-    fn start_track(&mut self, det: &Det) -> usize {
+    /// `STrack.activate`: a new track from a detection, in a free slot.
+    fn start(&mut self, kf: &XyahKalman, det: &Det) -> usize {
         let t = STrack {
             id: self.ids.next_id(),
-            kf: self.kf.initiate(det.xyah()),
+            kf: kf.initiate(det.xyah()),
             state: State::Tracked,
             // Only tracks born on the first frame are confirmed without a second match.
             is_activated: self.frame_id == 1,
@@ -245,9 +179,8 @@ impl ByteTrack {
     }
 
     /// `STrack.update` / `STrack.re_activate` (same effect on the state we keep).
-    fn update_track(&mut self, idx: usize, det: &Det) {
+    fn update(&mut self, kf: &XyahKalman, idx: usize, det: &Det) {
         let frame_id = self.frame_id;
-        let kf = self.kf;
         let t = &mut self.arena[idx];
         kf.update(&mut t.kf, &det.xyah());
         t.frame_id = frame_id;
@@ -258,56 +191,24 @@ impl ByteTrack {
         t.hits += 1;
     }
 
-    /// Fills the matcher's cost with `1 - IoU(track, detection)` (inclusive pixels), fused with the
-    /// detection scores when asked.
-    fn track_det_cost(&mut self, tracks: &[usize], dets: &[Det], fuse: bool) {
-        self.boxes_a.clear();
-        self.boxes_a
-            .extend(tracks.iter().map(|&i| self.arena[i].tlbr()));
-        self.boxes_b.clear();
-        self.boxes_b.extend(dets.iter().map(Det::tlbr));
-        self.scores.clear();
-        self.scores.extend(dets.iter().map(|d| d.score));
-        let scores = fuse.then_some(self.scores.as_slice());
-        self.matcher.iou_cost(
-            &self.boxes_a,
-            &self.boxes_b,
-            PixelConvention::Inclusive,
-            scores,
-        );
-    }
-
-    /// `joint_stracks(a, b)` into `a`: appends the tracks of `b` not already in `a`.
-    fn joint_into(arena: &mut [STrack], stamp: u64, a: &mut Vec<usize>, b: &[usize]) {
-        for &i in a.iter() {
-            arena[i].mark = stamp;
-        }
-        for &i in b {
-            if arena[i].mark != stamp {
-                arena[i].mark = stamp;
-                a.push(i);
-            }
-        }
-    }
-
     /// Step 5's list bookkeeping, exactly in the original's order.
-    fn update_lists(&mut self) {
+    fn update_lists(&mut self, f: &FrameLists, cost: &mut CostBuffers) {
         // tracked = [t for t in tracked if Tracked] + activated + refind (joint: no duplicates)
         let arena = &mut self.arena;
         self.tracked.retain(|&i| arena[i].state == State::Tracked);
         let s = self.next_stamp();
-        Self::joint_into(&mut self.arena, s, &mut self.tracked, &self.activated);
-        Self::joint_into(&mut self.arena, s, &mut self.tracked, &self.refind);
+        joint_into(&mut self.arena, s, &mut self.tracked, &f.activated);
+        joint_into(&mut self.arena, s, &mut self.tracked, &f.refind);
         // lost = sub(lost, tracked) + lost_new, then sub(lost, removed) with the removed list as it was
         // before this frame's removals are added to it.
         let arena = &self.arena;
         self.lost.retain(|&i| arena[i].mark != s);
-        self.lost.extend_from_slice(&self.lost_new);
+        self.lost.extend_from_slice(&f.lost_new);
         self.lost.retain(|&i| !arena[i].in_removed);
-        for &i in &self.removed_new {
+        for &i in &f.removed_new {
             self.arena[i].in_removed = true;
         }
-        self.remove_duplicates();
+        self.remove_duplicates(cost);
         // Free the tracks in neither list.
         let s = self.next_stamp();
         for &i in self.tracked.iter().chain(&self.lost) {
@@ -324,29 +225,28 @@ impl ByteTrack {
     /// `remove_duplicate_stracks(tracked, lost)`: of a tracked and a lost track overlapping with IoU
     /// distance < 0.15, the one tracked for fewer frames is dropped (the tracked one on ties, as the
     /// original's `timep > timeq` test decides).
-    fn remove_duplicates(&mut self) {
+    fn remove_duplicates(&mut self, cost: &mut CostBuffers) {
         let (na, nb) = (self.tracked.len(), self.lost.len());
         if na == 0 || nb == 0 {
             return;
         }
-        self.boxes_a.clear();
-        self.boxes_a
-            .extend(self.tracked.iter().map(|&i| self.arena[i].tlbr()));
-        self.boxes_b.clear();
-        self.boxes_b
-            .extend(self.lost.iter().map(|&i| self.arena[i].tlbr()));
-        self.dup_a.clear();
-        self.dup_a.resize(na, false);
-        self.dup_b.clear();
-        self.dup_b.resize(nb, false);
-        self.matcher.iou_cost(
-            &self.boxes_a,
-            &self.boxes_b,
+        cost.fill(
+            &self.arena,
+            &self.tracked,
+            self.lost.iter().map(|&i| self.arena[i].tlbr()),
+        );
+        cost.matcher.iou_cost(
+            &cost.boxes_a,
+            &cost.boxes_b,
             PixelConvention::Inclusive,
             None,
         );
+        cost.dup_a.clear();
+        cost.dup_a.resize(na, false);
+        cost.dup_b.clear();
+        cost.dup_b.resize(nb, false);
         for p in 0..na {
-            let row = self.matcher.cost.row(p);
+            let row = cost.matcher.cost.row(p);
             for (q, &dist) in row.iter().enumerate() {
                 if dist < DUPLICATE_DIST {
                     let tp = &self.arena[self.tracked[p]];
@@ -354,32 +254,153 @@ impl ByteTrack {
                     let timep = tp.frame_id as i64 - tp.start_frame as i64;
                     let timeq = tq.frame_id as i64 - tq.start_frame as i64;
                     if timep > timeq {
-                        self.dup_b[q] = true;
+                        cost.dup_b[q] = true;
                     } else {
-                        self.dup_a[p] = true;
+                        cost.dup_a[p] = true;
                     }
                 }
             }
         }
-        let mut k = 0;
-        let dup_a = &self.dup_a;
-        self.tracked.retain(|_| {
-            k += 1;
-            !dup_a[k - 1]
-        });
-        let mut k = 0;
-        let dup_b = &self.dup_b;
-        self.lost.retain(|_| {
-            k += 1;
-            !dup_b[k - 1]
-        });
+        let mut dup = cost.dup_a.iter();
+        self.tracked.retain(|_| !dup.next().unwrap());
+        let mut dup = cost.dup_b.iter();
+        self.lost.retain(|_| !dup.next().unwrap());
+    }
+}
+
+/// `joint_stracks(a, b)` into `a`: appends the tracks of `b` not already in `a` (membership by `stamp`).
+fn joint_into(arena: &mut [STrack], stamp: u64, a: &mut Vec<usize>, b: &[usize]) {
+    for &i in a.iter() {
+        arena[i].mark = stamp;
+    }
+    for &i in b {
+        if arena[i].mark != stamp {
+            arena[i].mark = stamp;
+            a.push(i);
+        }
+    }
+}
+
+/// One frame's detection bands and track lists (the locals of the original's `update`), kept between
+/// frames only for their buffers.
+#[derive(Debug, Clone, Default)]
+struct FrameLists {
+    high: Vec<Det>,
+    low: Vec<Det>,
+    /// The high-score detections left unmatched by the first association.
+    remaining: Vec<Det>,
+    unconfirmed: Vec<usize>,
+    /// `strack_pool`: confirmed tracked tracks, then the lost ones.
+    pool: Vec<usize>,
+    r_tracked: Vec<usize>,
+    activated: Vec<usize>,
+    refind: Vec<usize>,
+    lost_new: Vec<usize>,
+    removed_new: Vec<usize>,
+}
+
+/// The cost matrix, the assignment and the box buffers they are computed from.
+#[derive(Debug, Clone, Default)]
+struct CostBuffers {
+    matcher: Matcher,
+    boxes_a: Vec<BBox>,
+    boxes_b: Vec<BBox>,
+    scores: Vec<f64>,
+    dup_a: Vec<bool>,
+    dup_b: Vec<bool>,
+}
+
+impl CostBuffers {
+    /// The boxes of the tracks `rows` (from the Kalman state) and the boxes `cols`.
+    fn fill(&mut self, arena: &[STrack], rows: &[usize], cols: impl Iterator<Item = BBox>) {
+        self.boxes_a.clear();
+        self.boxes_a.extend(rows.iter().map(|&i| arena[i].tlbr()));
+        self.boxes_b.clear();
+        self.boxes_b.extend(cols);
+    }
+
+    /// `1 - IoU(track, detection)` (inclusive pixels), fused with the detection scores when asked, then
+    /// `lapjv` with the cost limit `limit`.
+    fn associate(
+        &mut self,
+        arena: &[STrack],
+        tracks: &[usize],
+        dets: &[Det],
+        fuse: bool,
+        limit: f64,
+    ) -> &Assignment {
+        self.fill(arena, tracks, dets.iter().map(Det::tlbr));
+        self.scores.clear();
+        self.scores.extend(dets.iter().map(|d| d.score));
+        let scores = fuse.then_some(self.scores.as_slice());
+        self.matcher.iou_cost(
+            &self.boxes_a,
+            &self.boxes_b,
+            PixelConvention::Inclusive,
+            scores,
+        );
+        self.matcher.assign(limit)
+    }
+}
+
+/// The ByteTrack tracker.
+#[derive(Debug, Clone)]
+pub struct ByteTrack {
+    params: ByteTrackParams,
+    kf: XyahKalman,
+    det_thresh: f64,
+    max_time_lost: u32,
+    tracks: Tracks,
+    frame: FrameLists,
+    cost: CostBuffers,
+    output: Vec<Track>,
+}
+
+impl ByteTrack {
+    /// A tracker with these parameters.
+    pub fn new(params: ByteTrackParams) -> Self {
+        let mut t = ByteTrack {
+            params,
+            kf: XyahKalman::new(),
+            det_thresh: 0.0,
+            max_time_lost: 0,
+            tracks: Tracks::default(),
+            frame: FrameLists::default(),
+            cost: CostBuffers::default(),
+            output: Vec::new(),
+        };
+        t.configure();
+        t
+    }
+
+    fn configure(&mut self) {
+        let p = &self.params;
+        self.det_thresh = p.track_thresh + NEW_TRACK_MARGIN;
+        // int(frame_rate / 30.0 * track_buffer)
+        self.max_time_lost = (p.frame_rate / 30.0 * p.track_buffer as f64).max(0.0) as u32;
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &ByteTrackParams {
+        &self.params
+    }
+
+    /// Frames a lost track is kept: `int(frame_rate / 30 * track_buffer)`.
+    pub fn max_time_lost(&self) -> u32 {
+        self.max_time_lost
+    }
+
+    /// Number of tracks currently held (tracked, unconfirmed and lost).
+    pub fn live_tracks(&self) -> usize {
+        self.tracks.tracked.len() + self.tracks.lost.len()
     }
 
     fn write_output(&mut self) {
         self.output.clear();
         let p = &self.params;
-        for &i in &self.tracked {
-            let t = &self.arena[i];
+        let tracks = &self.tracks;
+        for &i in &tracks.tracked {
+            let t = &tracks.arena[i];
             if !t.is_activated {
                 continue;
             }
@@ -396,7 +417,7 @@ impl ByteTrack {
                 score: t.score,
                 class: t.class,
                 state: TrackState::Tracked,
-                age: self.frame_id - t.start_frame,
+                age: tracks.frame_id - t.start_frame,
                 hits: t.hits,
                 time_since_update: 0,
             });
@@ -406,162 +427,160 @@ impl ByteTrack {
 
 impl Tracker for ByteTrack {
     fn update(&mut self, detections: &[Detection]) -> &[Track] {
-        self.frame_id += 1;
+        // Borrowed field by field: the track store, this frame's lists and the cost buffers are used
+        // side by side below.
+        let ByteTrack {
+            params: p,
+            kf,
+            det_thresh,
+            max_time_lost,
+            tracks,
+            frame: f,
+            cost,
+            output: _,
+        } = self;
+        tracks.frame_id += 1;
         for v in [
-            &mut self.activated,
-            &mut self.refind,
-            &mut self.lost_new,
-            &mut self.removed_new,
+            &mut f.activated,
+            &mut f.refind,
+            &mut f.lost_new,
+            &mut f.removed_new,
         ] {
             v.clear();
         }
 
         // Step 1: split the detections by score: high (> track_thresh) and low (0.1 < score < track_thresh).
-        let thr = self.params.track_thresh;
-        self.dets_high.clear();
-        self.dets_low.clear();
+        let thr = p.track_thresh;
+        f.high.clear();
+        f.low.clear();
         for d in detections {
             if d.score > thr {
-                self.dets_high.push(Det::new(d));
+                f.high.push(Det::new(d));
             } else if d.score > LOW_SCORE && d.score < thr {
-                self.dets_low.push(Det::new(d));
+                f.low.push(Det::new(d));
             }
         }
 
         // Confirmed tracks go to the pool; unconfirmed ones (one detection so far) wait for step 3b.
-        self.unconfirmed.clear();
-        self.pool.clear();
-        for &i in &self.tracked {
-            if self.arena[i].is_activated {
-                self.pool.push(i);
+        f.unconfirmed.clear();
+        f.pool.clear();
+        for &i in &tracks.tracked {
+            if tracks.arena[i].is_activated {
+                f.pool.push(i);
             } else {
-                self.unconfirmed.push(i);
+                f.unconfirmed.push(i);
             }
         }
 
         // Step 2: first association, tracked + lost tracks with the high-score detections.
-        let s = self.next_stamp();
-        Self::joint_into(&mut self.arena, s, &mut self.pool, &self.lost);
-        let kf = self.kf;
-        for &i in &self.pool {
-            let t = &mut self.arena[i];
+        let s = tracks.next_stamp();
+        joint_into(&mut tracks.arena, s, &mut f.pool, &tracks.lost);
+        for &i in &f.pool {
+            let t = &mut tracks.arena[i];
             if t.state != State::Tracked {
                 t.kf.mean[7] = 0.0;
             }
             kf.predict(&mut t.kf);
         }
-        let pool = std::mem::take(&mut self.pool);
-        let high = std::mem::take(&mut self.dets_high);
-        self.track_det_cost(&pool, &high, !self.params.mot20);
-        self.matcher.assign(self.params.match_thresh);
-        let result = std::mem::take(&mut self.matcher.result);
+        let result = cost.associate(&tracks.arena, &f.pool, &f.high, !p.mot20, p.match_thresh);
         for &(it, id) in &result.matches {
-            let idx = pool[it];
-            let was_tracked = self.arena[idx].state == State::Tracked;
-            self.update_track(idx, &high[id]);
+            let idx = f.pool[it];
+            let was_tracked = tracks.arena[idx].state == State::Tracked;
+            tracks.update(kf, idx, &f.high[id]);
             if was_tracked {
-                self.activated.push(idx);
+                f.activated.push(idx);
             } else {
-                self.refind.push(idx);
+                f.refind.push(idx);
             }
         }
-        self.u_track.clear();
-        self.u_track.extend_from_slice(&result.unmatched_rows);
-        self.u_det.clear();
-        self.u_det.extend_from_slice(&result.unmatched_cols);
-        self.matcher.result = result;
+        // The still-unmatched tracked tracks go on to step 3, the unmatched detections to step 3b.
+        f.r_tracked.clear();
+        for &it in &result.unmatched_rows {
+            if tracks.arena[f.pool[it]].state == State::Tracked {
+                f.r_tracked.push(f.pool[it]);
+            }
+        }
+        f.remaining.clear();
+        f.remaining
+            .extend(result.unmatched_cols.iter().map(|&i| f.high[i]));
 
-        // Step 3: second association, the still-unmatched tracked tracks with the low-score detections.
-        self.r_tracked.clear();
-        for &it in &self.u_track {
-            if self.arena[pool[it]].state == State::Tracked {
-                self.r_tracked.push(pool[it]);
-            }
-        }
-        let r_tracked = std::mem::take(&mut self.r_tracked);
-        let low = std::mem::take(&mut self.dets_low);
-        self.track_det_cost(&r_tracked, &low, false);
-        self.matcher.assign(SECOND_MATCH_THRESH);
-        let result = std::mem::take(&mut self.matcher.result);
+        // Step 3: second association, those tracks with the low-score detections (IoU only).
+        let result = cost.associate(
+            &tracks.arena,
+            &f.r_tracked,
+            &f.low,
+            false,
+            SECOND_MATCH_THRESH,
+        );
         for &(it, id) in &result.matches {
-            let idx = r_tracked[it];
-            let was_tracked = self.arena[idx].state == State::Tracked;
-            self.update_track(idx, &low[id]);
+            let idx = f.r_tracked[it];
+            let was_tracked = tracks.arena[idx].state == State::Tracked;
+            tracks.update(kf, idx, &f.low[id]);
             if was_tracked {
-                self.activated.push(idx);
+                f.activated.push(idx);
             } else {
-                self.refind.push(idx);
+                f.refind.push(idx);
             }
         }
         // Tracks unmatched twice are lost.
         for &it in &result.unmatched_rows {
-            let idx = r_tracked[it];
-            if self.arena[idx].state != State::Lost {
-                self.arena[idx].state = State::Lost;
-                self.lost_new.push(idx);
+            let idx = f.r_tracked[it];
+            if tracks.arena[idx].state != State::Lost {
+                tracks.arena[idx].state = State::Lost;
+                f.lost_new.push(idx);
             }
         }
-        self.matcher.result = result;
 
         // Step 3b: unconfirmed tracks with the high-score detections left over from step 2.
-        self.remaining.clear();
-        self.remaining.extend(self.u_det.iter().map(|&i| high[i]));
-        let unconfirmed = std::mem::take(&mut self.unconfirmed);
-        let remaining = std::mem::take(&mut self.remaining);
-        self.track_det_cost(&unconfirmed, &remaining, !self.params.mot20);
-        self.matcher.assign(UNCONFIRMED_MATCH_THRESH);
-        let result = std::mem::take(&mut self.matcher.result);
+        let result = cost.associate(
+            &tracks.arena,
+            &f.unconfirmed,
+            &f.remaining,
+            !p.mot20,
+            UNCONFIRMED_MATCH_THRESH,
+        );
         for &(it, id) in &result.matches {
-            let idx = unconfirmed[it];
-            self.update_track(idx, &remaining[id]);
-            self.activated.push(idx);
+            let idx = f.unconfirmed[it];
+            tracks.update(kf, idx, &f.remaining[id]);
+            f.activated.push(idx);
         }
         for &it in &result.unmatched_rows {
-            let idx = unconfirmed[it];
-            self.arena[idx].state = State::Removed;
-            self.removed_new.push(idx);
+            let idx = f.unconfirmed[it];
+            tracks.arena[idx].state = State::Removed;
+            f.removed_new.push(idx);
         }
 
         // Step 4: start new tracks from the remaining detections scoring above track_thresh + 0.1.
         for &id in &result.unmatched_cols {
-            let det = remaining[id];
-            if det.score < self.det_thresh {
+            let det = f.remaining[id];
+            if det.score < *det_thresh {
                 continue;
             }
-            let idx = self.start_track(&det);
-            self.activated.push(idx);
+            let idx = tracks.start(kf, &det);
+            f.activated.push(idx);
         }
-        self.matcher.result = result;
 
         // Step 5: remove tracks lost for longer than the buffer, then update the track lists.
-        for &i in &self.lost {
-            let t = &mut self.arena[i];
-            if self.frame_id - t.frame_id > self.max_time_lost {
+        for &i in &tracks.lost {
+            let t = &mut tracks.arena[i];
+            if tracks.frame_id - t.frame_id > *max_time_lost {
                 t.state = State::Removed;
-                self.removed_new.push(i);
+                f.removed_new.push(i);
             }
         }
-        self.update_lists();
-
-        // Put the buffers back for the next frame.
-        self.pool = pool;
-        self.dets_high = high;
-        self.dets_low = low;
-        self.r_tracked = r_tracked;
-        self.unconfirmed = unconfirmed;
-        self.remaining = remaining;
+        tracks.update_lists(f, cost);
 
         self.write_output();
         &self.output
     }
 
     fn reset(&mut self) {
-        self.frame_id = 0;
-        self.ids.reset();
-        self.arena.clear();
-        self.free.clear();
-        self.tracked.clear();
-        self.lost.clear();
+        self.tracks.frame_id = 0;
+        self.tracks.ids.reset();
+        self.tracks.arena.clear();
+        self.tracks.free.clear();
+        self.tracks.tracked.clear();
+        self.tracks.lost.clear();
         self.output.clear();
         self.configure();
     }

@@ -20,22 +20,22 @@
 //! }
 //! ```
 //!
-//! Shared steps live here once: IoU cost matrices and thresholded matching ([`Matcher`]), and identity
-//! allocation ([`IdCounter`]). Parameters are defined in [`params`].
+//! Shared steps live once: the association steps in [`association`] (the SORT family's [`SortAssociation`],
+//! ByteTrack's [`Matcher`]), identity allocation ([`IdCounter`]) here, every parameter in [`params`].
 
+pub mod association;
 pub mod bytetrack;
 pub mod ocsort;
 pub mod params;
 pub mod sort;
 
+pub use association::{Matcher, SortAssociation};
 pub use bytetrack::ByteTrack;
-pub use ocsort::{OcSort, OcSortParams};
-pub use params::{ByteTrackParams, Params, SortParams};
+pub use ocsort::OcSort;
+pub use params::{ByteTrackParams, OcSortParams, Params, SortParams};
 pub use sort::Sort;
 
-use crate::assignment::{Assignment, LapSolver};
 use crate::error::Result;
-use crate::geometry::{BBox, Matrix, PixelConvention};
 use crate::types::{Detection, Track};
 use std::path::Path;
 
@@ -65,75 +65,6 @@ impl IdCounter {
     /// Restarts at 1.
     pub fn reset(&mut self) {
         self.last = 0;
-    }
-}
-
-/// Reusable buffers for "IoU cost matrix, then assignment with a threshold", the step every tracker
-/// repeats in each association.
-#[derive(Debug, Clone, Default)]
-pub struct Matcher {
-    /// The last cost (or similarity) matrix computed.
-    pub cost: Matrix,
-    /// The last assignment.
-    pub result: Assignment,
-    solver: LapSolver,
-    col_area: Vec<f64>,
-}
-
-impl Matcher {
-    /// An empty matcher.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Fills [`Matcher::cost`] with `1 - IoU(rows[i], cols[j])`, and with `1 - (1 - cost) * scores[j]` (the
-    /// reference's score fusion, in its operation order) when `fuse_scores` is given.
-    ///
-    /// The same values as [`BBox::iou`], computed branch-free with each box's area taken once.
-    pub fn iou_cost(
-        &mut self,
-        rows: &[BBox],
-        cols: &[BBox],
-        conv: PixelConvention,
-        fuse_scores: Option<&[f64]>,
-    ) {
-        let nc = cols.len();
-        self.cost.reset(rows.len(), nc, 0.0);
-        self.col_area.clear();
-        self.col_area.extend(cols.iter().map(|b| b.area(conv)));
-        let e = match conv {
-            PixelConvention::Continuous => 0.0,
-            PixelConvention::Inclusive => 1.0,
-        };
-        for (i, a) in rows.iter().enumerate() {
-            let area_a = a.area(conv);
-            let row = self.cost.row_mut(i);
-            for ((c, b), &area_b) in row.iter_mut().zip(cols).zip(&self.col_area) {
-                let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
-                let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
-                let inter = iw * ih;
-                let union = area_a + area_b - inter;
-                let iou = if inter > 0.0 && union > 0.0 {
-                    inter / union
-                } else {
-                    0.0
-                };
-                *c = 1.0 - iou;
-            }
-            if let Some(scores) = fuse_scores {
-                for (c, &s) in row.iter_mut().zip(scores) {
-                    let sim = 1.0 - *c;
-                    *c = 1.0 - sim * s;
-                }
-            }
-        }
-    }
-
-    /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
-    /// [`Matcher::result`].
-    pub fn assign(&mut self, limit: f64) -> &Assignment {
-        self.solver.solve(&self.cost, limit, &mut self.result);
-        &self.result
     }
 }
 

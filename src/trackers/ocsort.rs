@@ -18,7 +18,17 @@
 //! when matched this frame and matched in `min_hits` consecutive frames, or in the first `min_hits` frames
 //! of the run; it is deleted after `max_age` frames without a match. Identities start at 1 per instance.
 //! The BYTE-style association of low-score detections (`use_byte`) is off by default, as in the paper's
-//! MOT17 setting.
+//! MOT17 setting; with it on, the low-score detections (0.1 < score < `det_thresh`) are matched to the
+//! tracks left over by the first association, by IoU with their predictions, before OCR, and, as in the
+//! original, the list of tracks left over is re-sorted (`np.setdiff1d`) only when that round's assignment
+//! ran (some IoU above the threshold): otherwise it keeps the first association's order, which OCR's
+//! tie-breaking then sees.
+//!
+//! The association steps are the SORT family's ([`super::SortAssociation`]), the counters SORT's. A track
+//! keeps what the original's code reads and no more: its last `delta_t` observations (for OCM) and, for ORU,
+//! the last measurement and the frames missed since, so its state does not grow with its age; deleted
+//! tracks are kept for their buffers, and a steady stream of frames does not allocate
+//! (`tests/trackers_alloc.rs`).
 //!
 //! ```
 //! use kestrel::trackers::ocsort::{OcSort, OcSortParams};
@@ -36,177 +46,19 @@
 //! }
 //! ```
 
-use super::{IdCounter, Tracker};
-use crate::assignment::{Assignment, LapSolver};
-use crate::error::{Error, Result};
-use crate::geometry::{BBox, Matrix, PixelConvention};
+use super::sort::TrackLife;
+use super::{IdCounter, SortAssociation, Tracker};
+use crate::geometry::BBox;
 use crate::motion::SortKalman;
-use crate::trackers::params::{ParamDef, ParamValue, Params, in_range, known_names};
-use crate::types::{Detection, Track, TrackState};
+use crate::types::{Detection, Track};
 
-/// OC-SORT's parameters, under the original code's names, with its defaults (`OCSort.__init__`, and
-/// `det_thresh` = the MOT17 evaluation's `track_thresh`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct OcSortParams {
-    /// Detections scoring above this are associated (and start tracks).
-    pub det_thresh: f64,
-    /// Frames a track is kept without a matched detection before it is deleted.
-    pub max_age: u32,
-    /// Consecutive matched frames before a track is reported (also reported in the first min_hits frames).
-    pub min_hits: u32,
-    /// Minimum IoU for a match, in both associations.
-    pub iou_threshold: f64,
-    /// Frames between the two observations that estimate a track's direction of motion.
-    pub delta_t: u32,
-    /// Weight of the direction-consistency cost (OCM) against the IoU.
-    pub inertia: f64,
-    /// Also associate detections with 0.1 < score < det_thresh to unmatched tracks (BYTE), before OCR.
-    pub use_byte: bool,
-}
-
-impl Default for OcSortParams {
-    fn default() -> Self {
-        OcSortParams {
-            det_thresh: 0.6,
-            max_age: 30,
-            min_hits: 3,
-            iou_threshold: 0.3,
-            delta_t: 3,
-            inertia: 0.2,
-            use_byte: false,
-        }
-    }
-}
-
-const DEFS: &[ParamDef] = &[
-    ParamDef {
-        name: "det_thresh",
-        kind: "float",
-        default: "0.6",
-        doc: "Detections scoring above this are associated and start tracks.",
-    },
-    ParamDef {
-        name: "max_age",
-        kind: "integer",
-        default: "30",
-        doc: "Frames a track is kept without a matched detection before it is deleted.",
-    },
-    ParamDef {
-        name: "min_hits",
-        kind: "integer",
-        default: "3",
-        doc: "Consecutive matched frames before a track is reported (also reported in the first min_hits frames).",
-    },
-    ParamDef {
-        name: "iou_threshold",
-        kind: "float",
-        default: "0.3",
-        doc: "Minimum IoU for a match, in the first association and in the recovery (OCR) association.",
-    },
-    ParamDef {
-        name: "delta_t",
-        kind: "integer",
-        default: "3",
-        doc: "Frames between the two observations that estimate a track's direction of motion (OCM).",
-    },
-    ParamDef {
-        name: "inertia",
-        kind: "float",
-        default: "0.2",
-        doc: "Weight of the direction-consistency cost (OCM) added to the IoU.",
-    },
-    ParamDef {
-        name: "use_byte",
-        kind: "bool",
-        default: "false",
-        doc: "Also match detections with 0.1 < score < det_thresh to unmatched tracks (BYTE), before OCR.",
-    },
-];
-
-impl OcSortParams {
-    fn assign<T: ParamValue>(
-        slot: &mut T,
-        v: std::result::Result<T, String>,
-    ) -> std::result::Result<(), String> {
-        *slot = v?;
-        Ok(())
-    }
-
-    fn set_with(
-        &mut self,
-        key: &str,
-        parse_f: impl Fn() -> std::result::Result<f64, String>,
-        parse_u: impl Fn() -> std::result::Result<u32, String>,
-        parse_b: impl Fn() -> std::result::Result<bool, String>,
-    ) -> std::result::Result<(), String> {
-        match key {
-            "det_thresh" => Self::assign(
-                &mut self.det_thresh,
-                parse_f().and_then(|v| in_range(v, 0.0, 1.0)),
-            ),
-            "max_age" => Self::assign(&mut self.max_age, parse_u()),
-            "min_hits" => Self::assign(&mut self.min_hits, parse_u()),
-            "iou_threshold" => Self::assign(
-                &mut self.iou_threshold,
-                parse_f().and_then(|v| in_range(v, 0.0, 1.0)),
-            ),
-            "delta_t" => Self::assign(
-                &mut self.delta_t,
-                parse_u().and_then(|v| in_range(v, 0, 1000)),
-            ),
-            "inertia" => Self::assign(
-                &mut self.inertia,
-                parse_f().and_then(|v| in_range(v, 0.0, 100.0)),
-            ),
-            "use_byte" => Self::assign(&mut self.use_byte, parse_b()),
-            _ => Err(format!(
-                "unknown parameter `{key}`; known: {}",
-                known_names(DEFS)
-            )),
-        }
-    }
-}
-
-impl Params for OcSortParams {
-    const TRACKER: &'static str = "ocsort";
-    const DEFS: &'static [ParamDef] = DEFS;
-
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        self.set_with(
-            key,
-            || f64::parse_str(value),
-            || u32::parse_str(value),
-            || bool::parse_str(value),
-        )
-        .map_err(|why| Error::config(format!("parameter `{key}` of tracker ocsort: {why}")))
-    }
-
-    fn set_toml(&mut self, key: &str, value: &toml::Value) -> std::result::Result<(), String> {
-        self.set_with(
-            key,
-            || f64::from_toml(value),
-            || u32::from_toml(value),
-            || bool::from_toml(value),
-        )
-    }
-
-    fn get(&self, key: &str) -> Option<String> {
-        Some(match key {
-            "det_thresh" => self.det_thresh.to_string(),
-            "max_age" => self.max_age.to_string(),
-            "min_hits" => self.min_hits.to_string(),
-            "iou_threshold" => self.iou_threshold.to_string(),
-            "delta_t" => self.delta_t.to_string(),
-            "inertia" => self.inertia.to_string(),
-            "use_byte" => self.use_byte.to_string(),
-            _ => return None,
-        })
-    }
-}
+pub use crate::trackers::params::OcSortParams;
 
 /// An observation as the original stores it: `[x1, y1, x2, y2, score]`; `[-1; 5]` means "none".
 type Obs = [f64; 5];
 const NO_OBS: Obs = [-1.0; 5];
+/// Detections scoring at most this take no part (BYTE's lower bound).
+const LOW_SCORE: f64 = 0.1;
 
 /// `[x, y, s, r]` as OC-SORT's `convert_bbox_to_z` computes it (note the `1e-6` in the aspect ratio, which
 /// SORT does not have).
@@ -224,14 +76,35 @@ fn has_obs(o: &Obs) -> bool {
     o.iter().sum::<f64>() >= 0.0
 }
 
+#[inline]
+fn centre(o: &Obs) -> (f64, f64) {
+    ((o[0] + o[2]) / 2.0, (o[1] + o[3]) / 2.0)
+}
+
 /// `speed_direction`: the unit vector `[dy, dx]` from `a`'s centre to `b`'s (norm + 1e-6).
 #[inline]
 fn speed_direction(a: &Obs, b: &Obs) -> [f64; 2] {
-    let (cx1, cy1) = ((a[0] + a[2]) / 2.0, (a[1] + a[3]) / 2.0);
-    let (cx2, cy2) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
+    let ((cx1, cy1), (cx2, cy2)) = (centre(a), centre(b));
     let (dy, dx) = (cy2 - cy1, cx2 - cx1);
     let norm = (dy * dy + dx * dx).sqrt() + 1e-6;
     [dy / norm, dx / norm]
+}
+
+/// OCM's cost term for one (detection, track) pair, added to their IoU: how well the direction from the
+/// track's `delta_t`-old observation `prev` to the detection agrees with the track's own direction
+/// `velocity` (`[dy, dx]`), weighted by `inertia` and the detection score; 0 without an old observation.
+/// In the original's order of operations (`associate`, `speed_direction_batch`).
+#[inline]
+fn direction_cost(det: &Obs, prev: &Obs, velocity: [f64; 2], inertia: f64) -> f64 {
+    let ((cx1, cy1), (cx2, cy2)) = (centre(det), centre(prev));
+    let (dx, dy) = (cx1 - cx2, cy1 - cy2);
+    let norm = (dx * dx + dy * dy).sqrt() + 1e-6;
+    let (x, y) = (dx / norm, dy / norm);
+    let [vy, vx] = velocity;
+    let cos = (vx * x + vy * y).clamp(-1.0, 1.0);
+    let diff_angle = (std::f64::consts::PI / 2.0 - cos.acos().abs()) / std::f64::consts::PI;
+    let valid = if prev[4] < 0.0 { 0.0 } else { 1.0 };
+    valid * diff_angle * inertia * det[4]
 }
 
 #[inline]
@@ -239,23 +112,23 @@ fn obs_box(o: &Obs) -> BBox {
     BBox::new(o[0], o[1], o[2], o[3])
 }
 
-/// The filter state saved when a track loses its observations (the original's `freeze`).
-#[derive(Debug, Clone)]
-struct Frozen {
-    kf: SortKalman,
-    /// Length of the measurement history then. The history only grows until the unfreeze, so the saved
-    /// history is this prefix of the current one (the original keeps a deep copy).
-    history_len: usize,
-}
-
 /// SORT's Kalman filter with OC-SORT's re-update bookkeeping (`KalmanFilterNew`).
+///
+/// The original keeps every measurement given to `update` (`history_obs`, `None` for frames without one)
+/// and a deep copy of the filter when a gap starts (`freeze`). The re-update (`unfreeze`) reads only the
+/// last two non-`None` entries of that history and the distance between them, so this keeps exactly those:
+/// the last measurement and the frames missed since. Nothing grows with the track's age.
 #[derive(Debug, Clone)]
 struct OruKalman {
     kf: SortKalman,
-    /// Every measurement given to `update`, `None` for frames without one.
-    history: Vec<Option<[f64; 4]>>,
+    /// The last measurement in the original's history: the last observation, or after a re-update the last
+    /// virtual one (the original's history holds the virtual trajectory in place of the gap).
+    last_z: [f64; 4],
+    /// `update_none` calls since `last_z`.
+    missed: usize,
     observed: bool,
-    frozen: Option<Box<Frozen>>,
+    /// The filter saved when the current gap began.
+    frozen: Option<SortKalman>,
 }
 
 impl OruKalman {
@@ -264,7 +137,8 @@ impl OruKalman {
         kf.x[..4].copy_from_slice(&obs_to_z(first));
         OruKalman {
             kf,
-            history: Vec::new(),
+            last_z: [0.0; 4],
+            missed: 0,
             observed: false,
             frozen: None,
         }
@@ -272,52 +146,37 @@ impl OruKalman {
 
     /// No measurement this frame: remember the state at the start of the gap.
     fn update_none(&mut self) {
-        self.history.push(None);
+        self.missed += 1;
         if self.observed {
-            self.frozen = Some(Box::new(Frozen {
-                kf: self.kf.clone(),
-                history_len: self.history.len(),
-            }));
+            self.frozen = Some(self.kf.clone());
         }
         self.observed = false;
     }
 
     fn update(&mut self, z: [f64; 4]) {
-        self.history.push(Some(z));
         if !self.observed {
-            self.unfreeze();
+            self.unfreeze(z);
+        } else {
+            self.last_z = z;
         }
+        self.missed = 0;
         self.observed = true;
         self.kf.update_z(&z);
     }
 
     /// ORU: back to the state frozen at the start of the gap, then predict/update along a linear virtual
-    /// trajectory (constant velocity in x, y, w, h) from the last observation to the new one.
-    fn unfreeze(&mut self) {
+    /// trajectory (constant velocity in x, y, w, h) from the last observation to the new one, `z`.
+    fn unfreeze(&mut self, z: [f64; 4]) {
         let Some(frozen) = self.frozen.take() else {
+            self.last_z = z;
             return;
         };
-        self.kf = frozen.kf;
-        // The frozen state was observed (it is only saved then): the virtual updates below must not
-        // unfreeze again.
-        self.observed = true;
-        let mut seen = self
-            .history
-            .iter()
-            .enumerate()
-            .filter_map(|(i, z)| z.map(|z| (i, z)))
-            .rev();
-        let (Some((index2, box2)), Some((index1, box1))) = (seen.next(), seen.next()) else {
-            return;
-        };
-        // Back to the saved history without its last entry (the `None` that froze the filter); the
-        // virtual measurements replace the gap.
-        self.history.truncate(frozen.history_len.saturating_sub(1));
-        let [x1, y1, s1, r1] = box1;
+        self.kf = frozen;
+        let [x1, y1, s1, r1] = self.last_z;
         let (w1, h1) = ((s1 * r1).sqrt(), (s1 / r1).sqrt());
-        let [x2, y2, s2, r2] = box2;
+        let [x2, y2, s2, r2] = z;
         let (w2, h2) = ((s2 * r2).sqrt(), (s2 / r2).sqrt());
-        let gap = index2 - index1;
+        let gap = self.missed + 1;
         let t = gap as f64;
         let (dx, dy, dw, dh) = ((x2 - x1) / t, (y2 - y1) / t, (w2 - w1) / t, (h2 - h1) / t);
         for i in 0..gap {
@@ -327,8 +186,8 @@ impl OruKalman {
             let w = w1 + k * dw;
             let h = h1 + k * dh;
             let virtual_z = [x, y, w * h, w / h];
-            self.history.push(Some(virtual_z));
             self.kf.update_z(&virtual_z);
+            self.last_z = virtual_z;
             if i != gap - 1 {
                 self.kf.predict();
             }
@@ -340,311 +199,96 @@ impl OruKalman {
 #[derive(Debug, Clone)]
 struct OcTrack {
     kf: OruKalman,
-    id: u64,
-    time_since_update: u32,
-    hits: u32,
-    hit_streak: u32,
-    age: u32,
+    life: TrackLife,
     last_observation: Obs,
-    /// Observations by the track's age when they were made, in increasing age.
-    observations: Vec<(u32, Obs)>,
+    /// The observations made in the last `delta_t` frames of the track's age, by age, increasing: all that
+    /// the original's `observations` dict is ever read for (`k_previous_obs` and `update` look `1..=delta_t`
+    /// frames back, else take the latest, which is `last_observation`).
+    recent: Vec<(u32, Obs)>,
     velocity: Option<[f64; 2]>,
-    /// Score and class of the latest detection (the birth detection until the first match).
-    score: f64,
-    class: i32,
 }
 
 impl OcTrack {
-    fn new(det: &Obs, class: i32, id: u64) -> Self {
+    /// A new track, in `spare`'s storage when given one (so that its buffer is reused).
+    fn new(spare: Option<OcTrack>, det: &Obs, class: i32, id: u64, delta_t: u32) -> Self {
+        let mut recent = match spare {
+            Some(t) => t.recent,
+            // The bound `observe` keeps, plus the entry pushed before it trims.
+            None => Vec::with_capacity(delta_t as usize + 1),
+        };
+        recent.clear();
         OcTrack {
             kf: OruKalman::new(det),
-            id,
-            time_since_update: 0,
-            hits: 0,
-            hit_streak: 0,
-            age: 0,
+            life: TrackLife::new(id, det[4], class),
             last_observation: NO_OBS,
-            observations: Vec::new(),
+            recent,
             velocity: None,
-            score: det[4],
-            class,
         }
     }
 
-    fn observation_at(&self, age: i64) -> Option<&Obs> {
-        if age < 0 {
-            return None;
-        }
-        self.observations
-            .iter()
-            .rev()
-            .find(|(a, _)| *a as i64 == age)
-            .map(|(_, o)| o)
+    /// The observation made `delta_t` frames ago, else the closest younger one within `delta_t`
+    /// (`k_previous_obs`, and the loop in `update`).
+    fn observation_back(&self, delta_t: u32) -> Option<Obs> {
+        (1..=delta_t).rev().find_map(|dt| {
+            let age = self.life.age.checked_sub(dt)?;
+            self.recent
+                .iter()
+                .rev()
+                .find(|(a, _)| *a == age)
+                .map(|(_, o)| *o)
+        })
     }
 
-    /// `k_previous_obs`: the observation `delta_t` frames ago, else the closest younger one within
-    /// `delta_t`, else the latest; `[-1; 5]` without observations.
+    /// `k_previous_obs`: [`OcTrack::observation_back`], else the latest observation (`[-1; 5]` without one).
     fn previous_obs(&self, delta_t: u32) -> Obs {
-        let Some(&(_, latest)) = self.observations.last() else {
-            return NO_OBS;
-        };
-        for dt in (1..=delta_t).rev() {
-            if let Some(o) = self.observation_at(self.age as i64 - dt as i64) {
-                return *o;
-            }
-        }
-        latest
+        self.observation_back(delta_t)
+            .unwrap_or(self.last_observation)
     }
 
     fn predict(&mut self) -> BBox {
-        let x = &mut self.kf.kf.x;
-        if x[6] + x[2] <= 0.0 {
-            x[6] *= 0.0;
-        }
-        self.kf.kf.predict();
-        self.age += 1;
-        if self.time_since_update > 0 {
-            self.hit_streak = 0;
-        }
-        self.time_since_update += 1;
+        self.kf.kf.predict_track();
+        self.life.predicted();
         self.kf.kf.bbox()
     }
 
     fn update(&mut self, det: &Obs, class: i32, delta_t: u32) {
         if has_obs(&self.last_observation) {
-            let mut previous = None;
-            for dt in (1..=delta_t).rev() {
-                if let Some(o) = self.observation_at(self.age as i64 - dt as i64) {
-                    previous = Some(*o);
-                    break;
-                }
-            }
-            let previous = previous.unwrap_or(self.last_observation);
+            let previous = self.previous_obs(delta_t);
             self.velocity = Some(speed_direction(&previous, det));
         }
         self.last_observation = *det;
-        self.observations.push((self.age, *det));
-        self.time_since_update = 0;
-        self.hits += 1;
-        self.hit_streak += 1;
-        self.score = det[4];
-        self.class = class;
+        let age = self.life.age;
+        self.recent.push((age, *det));
+        self.recent.retain(|&(a, _)| age - a < delta_t);
+        self.life.matched(det[4], class);
         self.kf.update(obs_to_z(det));
     }
 }
 
-/// Association buffers, reused from frame to frame.
+/// One frame's detections of one score band, as the original's `dets` arrays.
 #[derive(Debug, Clone, Default)]
-struct Buffers {
-    iou: Matrix,
-    cost: Matrix,
-    solver: LapSolver,
-    assignment: Assignment,
-    candidates: Vec<(usize, usize)>,
-    pairs: Vec<(usize, usize)>,
-    left: Vec<Obs>,
-    det_in: Vec<bool>,
-    trk_in: Vec<u32>,
-    done: Vec<usize>,
+struct Dets {
+    obs: Vec<Obs>,
+    boxes: Vec<BBox>,
+    class: Vec<i32>,
 }
 
-impl Buffers {
-    /// A second IoU association of `rows` (indices into `row_obs`) against `cols` (track indices, with
-    /// boxes from `col_box`), as BYTE and OCR do it: only if some IoU exceeds the threshold, a full
-    /// assignment on `-IoU`, pairs below the threshold skipped. Leaves the matched `(row, track)` pairs in
-    /// `pairs`; returns whether the assignment ran.
-    fn rematch(
-        &mut self,
-        rows: &[usize],
-        row_obs: &[Obs],
-        cols: &[usize],
-        col_box: impl Fn(usize) -> BBox,
-        thr: f64,
-    ) -> bool {
-        self.left.clear();
-        self.left.extend(rows.iter().map(|&r| row_obs[r]));
-        fill_iou(&mut self.iou, &self.left, |j| col_box(cols[j]), cols.len());
-        let max = (0..self.left.len())
-            .flat_map(|i| self.iou.row(i).iter().copied())
-            .fold(f64::NEG_INFINITY, f64::max);
-        self.pairs.clear();
-        if max > thr {
-            self.cost.reset(self.left.len(), cols.len(), 0.0);
-            for i in 0..self.left.len() {
-                for j in 0..cols.len() {
-                    self.cost.set(i, j, -self.iou.get(i, j));
-                }
-            }
-            self.solver
-                .solve(&self.cost, f64::INFINITY, &mut self.assignment);
-            for &(i, j) in &self.assignment.matches {
-                if self.iou.get(i, j) < thr {
-                    continue;
-                }
-                self.pairs.push((rows[i], cols[j]));
-            }
-        }
-        max > thr
-    }
-}
-
-/// Fills `iou` with IoU(`dets[d]`, `boxes(t)`) (rows = detections), continuous pixels.
-fn fill_iou(iou: &mut Matrix, dets: &[Obs], boxes: impl Fn(usize) -> BBox, n: usize) {
-    iou.reset(dets.len(), n, 0.0);
-    for (d, det) in dets.iter().enumerate() {
-        let db = obs_box(det);
-        let row = iou.row_mut(d);
-        for (t, v) in row.iter_mut().enumerate() {
-            *v = db.iou(&boxes(t), PixelConvention::Continuous);
-        }
-    }
-}
-
-/// The OC-SORT tracker.
-#[derive(Debug, Clone)]
-pub struct OcSort {
-    params: OcSortParams,
-    tracks: Vec<OcTrack>,
-    frame_count: u32,
-    ids: IdCounter,
-    // Per-frame buffers, reused.
-    dets: Vec<Obs>,
-    det_class: Vec<i32>,
-    dets_second: Vec<Obs>,
-    second_class: Vec<i32>,
-    trk_boxes: Vec<BBox>,
-    velocities: Vec<[f64; 2]>,
-    last_boxes: Vec<Obs>,
-    k_obs: Vec<Obs>,
-    buf: Buffers,
-    matches: Vec<(usize, usize)>,
-    unmatched_dets: Vec<usize>,
-    unmatched_trks: Vec<usize>,
-    rows: Vec<usize>,
-    output: Vec<Track>,
-}
-
-impl OcSort {
-    /// A tracker with these parameters.
-    pub fn new(params: OcSortParams) -> Self {
-        OcSort {
-            params,
-            tracks: Vec::new(),
-            frame_count: 0,
-            ids: IdCounter::default(),
-            dets: Vec::new(),
-            det_class: Vec::new(),
-            dets_second: Vec::new(),
-            second_class: Vec::new(),
-            trk_boxes: Vec::new(),
-            velocities: Vec::new(),
-            last_boxes: Vec::new(),
-            k_obs: Vec::new(),
-            buf: Buffers::default(),
-            matches: Vec::new(),
-            unmatched_dets: Vec::new(),
-            unmatched_trks: Vec::new(),
-            rows: Vec::new(),
-            output: Vec::new(),
-        }
+impl Dets {
+    fn clear(&mut self) {
+        self.obs.clear();
+        self.boxes.clear();
+        self.class.clear();
     }
 
-    /// The parameters.
-    pub fn params(&self) -> &OcSortParams {
-        &self.params
+    fn push(&mut self, d: &Detection) {
+        let b = d.bbox;
+        self.obs.push([b.x1, b.y1, b.x2, b.y2, d.score]);
+        self.boxes.push(b);
+        self.class.push(d.class);
     }
 
-    /// The first association (`associate`): IoU plus the OCM direction-consistency term, solved as a
-    /// full assignment unless the thresholded IoU is already one-to-one; matches below the IoU threshold
-    /// are rejected. Leaves `matches`, `unmatched_dets`, `unmatched_trks` in the original's order.
-    fn associate(&mut self) {
-        let (nd, nt) = (self.dets.len(), self.trk_boxes.len());
-        self.matches.clear();
-        self.unmatched_dets.clear();
-        self.unmatched_trks.clear();
-        if nt == 0 {
-            self.unmatched_dets.extend(0..nd);
-            return;
-        }
-        let b = &mut self.buf;
-        let trk_boxes = &self.trk_boxes;
-        fill_iou(&mut b.iou, &self.dets, |t| trk_boxes[t], nt);
-        let thr = self.params.iou_threshold;
-        b.candidates.clear();
-        // Per track: how many detections exceed the threshold (then reused as "in a candidate pair").
-        b.trk_in.clear();
-        b.trk_in.resize(nt, 0);
-        if nd > 0 {
-            let mut rows_ok = true;
-            let mut any = false;
-            for d in 0..nd {
-                let mut n = 0;
-                for (t, c) in b.trk_in.iter_mut().enumerate() {
-                    if b.iou.get(d, t) > thr {
-                        n += 1;
-                        *c += 1;
-                        any = true;
-                    }
-                }
-                rows_ok &= n <= 1;
-            }
-            if any && rows_ok && b.trk_in.iter().all(|&c| c <= 1) {
-                // The thresholded IoU is already one-to-one: take it (row-major, like np.where).
-                for d in 0..nd {
-                    for t in 0..nt {
-                        if b.iou.get(d, t) > thr {
-                            b.candidates.push((d, t));
-                        }
-                    }
-                }
-            } else {
-                b.cost.reset(nd, nt, 0.0);
-                let w = self.params.inertia;
-                for d in 0..nd {
-                    let det = &self.dets[d];
-                    let (cx1, cy1) = ((det[0] + det[2]) / 2.0, (det[1] + det[3]) / 2.0);
-                    let score = det[4];
-                    for t in 0..nt {
-                        // OCM: direction from the track's delta_t-old observation to this detection,
-                        // against the track's own direction, in the original's order of operations.
-                        let prev = &self.k_obs[t];
-                        let (cx2, cy2) = ((prev[0] + prev[2]) / 2.0, (prev[1] + prev[3]) / 2.0);
-                        let (dx, dy) = (cx1 - cx2, cy1 - cy2);
-                        let norm = (dx * dx + dy * dy).sqrt() + 1e-6;
-                        let (x, y) = (dx / norm, dy / norm);
-                        let [vy, vx] = self.velocities[t];
-                        let cos = (vx * x + vy * y).clamp(-1.0, 1.0);
-                        let diff_angle =
-                            (std::f64::consts::PI / 2.0 - cos.acos().abs()) / std::f64::consts::PI;
-                        let valid = if prev[4] < 0.0 { 0.0 } else { 1.0 };
-                        let angle_cost = valid * diff_angle * w * score;
-                        b.cost.set(d, t, -(b.iou.get(d, t) + angle_cost));
-                    }
-                }
-                b.solver.solve(&b.cost, f64::INFINITY, &mut b.assignment);
-                b.candidates.extend_from_slice(&b.assignment.matches);
-            }
-        }
-        // Unmatched: those in no candidate pair (increasing), then candidates below the threshold.
-        b.det_in.clear();
-        b.det_in.resize(nd, false);
-        b.trk_in.iter_mut().for_each(|c| *c = 0);
-        for &(d, t) in &b.candidates {
-            b.det_in[d] = true;
-            b.trk_in[t] = 1;
-        }
-        self.unmatched_dets
-            .extend((0..nd).filter(|&d| !b.det_in[d]));
-        self.unmatched_trks
-            .extend((0..nt).filter(|&t| b.trk_in[t] == 0));
-        for &(d, t) in &b.candidates {
-            if b.iou.get(d, t) < thr {
-                self.unmatched_dets.push(d);
-                self.unmatched_trks.push(t);
-            } else {
-                self.matches.push((d, t));
-            }
-        }
+    fn is_empty(&self) -> bool {
+        self.obs.is_empty()
     }
 }
 
@@ -655,24 +299,71 @@ fn setdiff_sorted(a: &mut Vec<usize>, remove: &[usize]) {
     a.dedup();
 }
 
+/// The OC-SORT tracker.
+#[derive(Debug, Clone)]
+pub struct OcSort {
+    params: OcSortParams,
+    tracks: Vec<OcTrack>,
+    /// Deleted tracks, kept so that new ones reuse their buffers.
+    spare: Vec<OcTrack>,
+    frame_count: u32,
+    ids: IdCounter,
+    // Per-frame buffers, reused.
+    high: Dets,
+    low: Dets,
+    trk_boxes: Vec<BBox>,
+    velocities: Vec<[f64; 2]>,
+    last_boxes: Vec<BBox>,
+    k_obs: Vec<Obs>,
+    association: SortAssociation,
+    left_dets: Vec<BBox>,
+    left_trks: Vec<BBox>,
+    done: Vec<usize>,
+    output: Vec<Track>,
+}
+
+impl OcSort {
+    /// A tracker with these parameters.
+    pub fn new(params: OcSortParams) -> Self {
+        OcSort {
+            params,
+            tracks: Vec::new(),
+            spare: Vec::new(),
+            frame_count: 0,
+            ids: IdCounter::default(),
+            high: Dets::default(),
+            low: Dets::default(),
+            trk_boxes: Vec::new(),
+            velocities: Vec::new(),
+            last_boxes: Vec::new(),
+            k_obs: Vec::new(),
+            association: SortAssociation::default(),
+            left_dets: Vec::new(),
+            left_trks: Vec::new(),
+            done: Vec::new(),
+            output: Vec::new(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &OcSortParams {
+        &self.params
+    }
+}
+
 impl Tracker for OcSort {
     fn update(&mut self, detections: &[Detection]) -> &[Track] {
         self.frame_count += 1;
         let p = self.params.clone();
 
         // Detections above det_thresh take part; with BYTE, 0.1 < score < det_thresh go to its round.
-        self.dets.clear();
-        self.det_class.clear();
-        self.dets_second.clear();
-        self.second_class.clear();
+        self.high.clear();
+        self.low.clear();
         for d in detections {
-            let o = [d.bbox.x1, d.bbox.y1, d.bbox.x2, d.bbox.y2, d.score];
             if d.score > p.det_thresh {
-                self.dets.push(o);
-                self.det_class.push(d.class);
-            } else if d.score > 0.1 && d.score < p.det_thresh {
-                self.dets_second.push(o);
-                self.second_class.push(d.class);
+                self.high.push(d);
+            } else if d.score > LOW_SCORE && d.score < p.det_thresh {
+                self.low.push(d);
             }
         }
 
@@ -685,7 +376,7 @@ impl Tracker for OcSort {
                 self.trk_boxes.push(b);
                 i += 1;
             } else {
-                self.tracks.remove(i);
+                self.spare.push(self.tracks.remove(i));
             }
         }
         self.velocities.clear();
@@ -693,108 +384,93 @@ impl Tracker for OcSort {
         self.k_obs.clear();
         for t in &self.tracks {
             self.velocities.push(t.velocity.unwrap_or([0.0, 0.0]));
-            self.last_boxes.push(t.last_observation);
+            self.last_boxes.push(obs_box(&t.last_observation));
             self.k_obs.push(t.previous_obs(p.delta_t));
         }
 
         // First association: IoU + observation-centric momentum.
-        self.associate();
-        for k in 0..self.matches.len() {
-            let (d, t) = self.matches[k];
-            let det = self.dets[d];
-            self.tracks[t].update(&det, self.det_class[d], p.delta_t);
+        let a = &mut self.association;
+        let (high, k_obs, velocities) = (&self.high, &self.k_obs, &self.velocities);
+        a.associate(&high.boxes, &self.trk_boxes, p.iou_threshold, |d, t| {
+            direction_cost(&high.obs[d], &k_obs[t], velocities[t], p.inertia)
+        });
+        for &(d, t) in &a.matches {
+            self.tracks[t].update(&high.obs[d], high.class[d], p.delta_t);
         }
 
-        // BYTE: low-score detections against the still unmatched tracks' predictions.
-        if p.use_byte && !self.dets_second.is_empty() && !self.unmatched_trks.is_empty() {
-            self.rows.clear();
-            self.rows.extend(0..self.dets_second.len());
-            let boxes = &self.trk_boxes;
-            self.buf.rematch(
-                &self.rows,
-                &self.dets_second,
-                &self.unmatched_trks,
-                |t| boxes[t],
-                p.iou_threshold,
-            );
-            self.buf.done.clear();
-            for &(d, t) in &self.buf.pairs {
-                self.tracks[t].update(&self.dets_second[d], self.second_class[d], p.delta_t);
-                self.buf.done.push(t);
-            }
-            setdiff_sorted(&mut self.unmatched_trks, &self.buf.done);
-        }
-
-        // OCR: unmatched detections against the unmatched tracks' last observations.
-        if !self.unmatched_dets.is_empty() && !self.unmatched_trks.is_empty() {
-            let last = &self.last_boxes;
-            let ran = self.buf.rematch(
-                &self.unmatched_dets,
-                &self.dets,
-                &self.unmatched_trks,
-                |t| obs_box(&last[t]),
-                p.iou_threshold,
-            );
-            for &(d, t) in &self.buf.pairs {
-                self.tracks[t].update(&self.dets[d], self.det_class[d], p.delta_t);
-            }
-            // setdiff1d (which sorts) runs only when the assignment ran.
-            if ran {
-                self.buf.done.clear();
-                self.buf.done.extend(self.buf.pairs.iter().map(|&(d, _)| d));
-                setdiff_sorted(&mut self.unmatched_dets, &self.buf.done);
-                self.buf.done.clear();
-                self.buf.done.extend(self.buf.pairs.iter().map(|&(_, t)| t));
-                setdiff_sorted(&mut self.unmatched_trks, &self.buf.done);
+        // BYTE: low-score detections against the still unmatched tracks' predictions. The original sorts
+        // the unmatched tracks (setdiff1d) only when its assignment ran.
+        if p.use_byte && !self.low.is_empty() && !a.unmatched_trks.is_empty() {
+            self.left_trks.clear();
+            self.left_trks
+                .extend(a.unmatched_trks.iter().map(|&t| self.trk_boxes[t]));
+            if a.rematch(&self.low.boxes, &self.left_trks, p.iou_threshold) {
+                self.done.clear();
+                for &(d, j) in &a.pairs {
+                    let t = a.unmatched_trks[j];
+                    self.tracks[t].update(&self.low.obs[d], self.low.class[d], p.delta_t);
+                    self.done.push(t);
+                }
+                setdiff_sorted(&mut a.unmatched_trks, &self.done);
             }
         }
 
-        for k in 0..self.unmatched_trks.len() {
-            let t = self.unmatched_trks[k];
+        // OCR: unmatched detections against the unmatched tracks' last observations; sorted as above.
+        if !a.unmatched_dets.is_empty() && !a.unmatched_trks.is_empty() {
+            self.left_dets.clear();
+            self.left_dets
+                .extend(a.unmatched_dets.iter().map(|&d| high.boxes[d]));
+            self.left_trks.clear();
+            self.left_trks
+                .extend(a.unmatched_trks.iter().map(|&t| self.last_boxes[t]));
+            if a.rematch(&self.left_dets, &self.left_trks, p.iou_threshold) {
+                for &(i, j) in &a.pairs {
+                    let (d, t) = (a.unmatched_dets[i], a.unmatched_trks[j]);
+                    self.tracks[t].update(&high.obs[d], high.class[d], p.delta_t);
+                }
+                self.done.clear();
+                self.done
+                    .extend(a.pairs.iter().map(|&(i, _)| a.unmatched_dets[i]));
+                setdiff_sorted(&mut a.unmatched_dets, &self.done);
+                self.done.clear();
+                self.done
+                    .extend(a.pairs.iter().map(|&(_, j)| a.unmatched_trks[j]));
+                setdiff_sorted(&mut a.unmatched_trks, &self.done);
+            }
+        }
+
+        for &t in &a.unmatched_trks {
             self.tracks[t].kf.update_none();
         }
 
         // New tracks for the detections still unmatched.
-        for k in 0..self.unmatched_dets.len() {
-            let d = self.unmatched_dets[k];
+        for &d in &a.unmatched_dets {
             let id = self.ids.next_id();
-            self.tracks
-                .push(OcTrack::new(&self.dets[d], self.det_class[d], id));
+            let t = OcTrack::new(self.spare.pop(), &high.obs[d], high.class[d], id, p.delta_t);
+            self.tracks.push(t);
         }
 
         // Report (in reverse track order, as the original) and delete dead tracks.
         self.output.clear();
         for i in (0..self.tracks.len()).rev() {
             let t = &self.tracks[i];
-            if t.time_since_update < 1
-                && (t.hit_streak >= p.min_hits || self.frame_count <= p.min_hits)
-            {
+            if t.life.reported(p.min_hits, self.frame_count) {
                 let bbox = if has_obs(&t.last_observation) {
                     obs_box(&t.last_observation)
                 } else {
                     t.kf.kf.bbox()
                 };
-                let score = t.score;
-                self.output.push(Track {
-                    id: t.id,
-                    bbox,
-                    score,
-                    class: t.class,
-                    state: TrackState::Tracked,
-                    age: t.age,
-                    hits: t.hits,
-                    time_since_update: t.time_since_update,
-                });
+                self.output.push(t.life.track(bbox));
             }
-            if t.time_since_update > p.max_age {
-                self.tracks.remove(i);
+            if t.life.time_since_update > p.max_age {
+                self.spare.push(self.tracks.remove(i));
             }
         }
         &self.output
     }
 
     fn reset(&mut self) {
-        self.tracks.clear();
+        self.spare.append(&mut self.tracks);
         self.frame_count = 0;
         self.ids.reset();
         self.output.clear();
@@ -804,6 +480,7 @@ impl Tracker for OcSort {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::trackers::params::Params;
 
     fn det(x: f64, y: f64, score: f64) -> Detection {
         Detection::new(BBox::from_tlwh(x, y, 40.0, 100.0), score)

@@ -3,7 +3,7 @@
 //! `--list-params`.
 //!
 //! Names are the reference implementations' own (`max_age`, `track_thresh`, ...). Defaults are those of the
-//! reference code: SORT's `Sort.__init__`, ByteTrack's demo script.
+//! reference code: SORT's `Sort.__init__`, ByteTrack's demo script, OC-SORT's `OCSort.__init__`.
 //!
 //! ```
 //! use kestrel::trackers::params::{ByteTrackParams, Params};
@@ -366,6 +366,27 @@ tracker_params! {
         aspect_ratio_thresh: f64 = 1.6,
         /// MOT20 mode: no fusion of the IoU with the detection score.
         mot20: bool = false,
+    }
+}
+
+tracker_params! {
+    /// OC-SORT's parameters (Cao et al. 2023), the original `OCSort.__init__` defaults with `det_thresh` = the
+    /// MOT17 evaluation's `track_thresh`.
+    pub struct OcSortParams for "ocsort" {
+        /// Detections scoring above this are associated and start tracks.
+        det_thresh: f64 = 0.6 in 0.0..=1.0,
+        /// Frames a track is kept without a matched detection before it is deleted.
+        max_age: u32 = 30,
+        /// Consecutive matched frames before a track is reported (also reported in the first min_hits frames).
+        min_hits: u32 = 3,
+        /// Minimum IoU for a match, in the first association and in the recovery (OCR) association.
+        iou_threshold: f64 = 0.3 in 0.0..=1.0,
+        /// Frames between the two observations that estimate a track's direction of motion (OCM).
+        delta_t: u32 = 3 in 0..=1000,
+        /// Weight of the direction-consistency cost (OCM) added to the IoU.
+        inertia: f64 = 0.2 in 0.0..=100.0,
+        /// Also match detections with 0.1 < score < det_thresh to unmatched tracks (BYTE), before OCR.
+        use_byte: bool = false,
     }
 }
 

@@ -19,23 +19,83 @@
 //! assert_eq!(sort.update(&det(1.0))[0].id, 1);
 //! ```
 
-use super::{IdCounter, Tracker};
-use crate::assignment::{Assignment, LapSolver};
-use crate::geometry::{BBox, Matrix, PixelConvention, iou_matrix_into};
+use super::{IdCounter, SortAssociation, Tracker};
+use crate::geometry::BBox;
 use crate::motion::SortKalman;
 use crate::trackers::params::SortParams;
 use crate::types::{Detection, Track, TrackState};
 
+/// A SORT-family track's counters (`KalmanBoxTracker`'s), shared by SORT and OC-SORT: when it is
+/// reported and when it is deleted follow from them.
+#[derive(Debug, Clone)]
+pub(crate) struct TrackLife {
+    pub(crate) id: u64,
+    pub(crate) time_since_update: u32,
+    pub(crate) hits: u32,
+    pub(crate) hit_streak: u32,
+    pub(crate) age: u32,
+    /// Score and class of the latest detection (the birth detection until the first match).
+    pub(crate) score: f64,
+    pub(crate) class: i32,
+}
+
+impl TrackLife {
+    /// A track just born from a detection.
+    pub(crate) fn new(id: u64, score: f64, class: i32) -> Self {
+        TrackLife {
+            id,
+            time_since_update: 0,
+            hits: 0,
+            hit_streak: 0,
+            age: 0,
+            score,
+            class,
+        }
+    }
+
+    /// `predict`'s counters: one frame older; a frame without a match ends the hit streak.
+    pub(crate) fn predicted(&mut self) {
+        self.age += 1;
+        if self.time_since_update > 0 {
+            self.hit_streak = 0;
+        }
+        self.time_since_update += 1;
+    }
+
+    /// `update`'s counters, with the matched detection's score and class.
+    pub(crate) fn matched(&mut self, score: f64, class: i32) {
+        self.time_since_update = 0;
+        self.hits += 1;
+        self.hit_streak += 1;
+        self.score = score;
+        self.class = class;
+    }
+
+    /// Whether the track is reported in frame `frame_count` of the run: matched in it, and matched in
+    /// `min_hits` consecutive frames or within the run's first `min_hits` frames.
+    pub(crate) fn reported(&self, min_hits: u32, frame_count: u32) -> bool {
+        self.time_since_update < 1 && (self.hit_streak >= min_hits || frame_count <= min_hits)
+    }
+
+    /// The reported track, with its box.
+    pub(crate) fn track(&self, bbox: BBox) -> Track {
+        Track {
+            id: self.id,
+            bbox,
+            score: self.score,
+            class: self.class,
+            state: TrackState::Tracked,
+            age: self.age,
+            hits: self.hits,
+            time_since_update: self.time_since_update,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct SortTrack {
     kf: SortKalman,
-    id: u64,
-    time_since_update: u32,
-    hits: u32,
-    hit_streak: u32,
-    age: u32,
-    score: f64,
-    class: i32,
+    life: TrackLife,
 }
 
 /// The SORT tracker.
@@ -48,13 +108,7 @@ pub struct Sort {
     // Per-frame buffers, reused.
     det_boxes: Vec<BBox>,
     trk_boxes: Vec<BBox>,
-    iou: Matrix,
-    neg_iou: Matrix,
-    solver: LapSolver,
-    assignment: Assignment,
-    matches: Vec<(usize, usize)>,
-    unmatched_dets: Vec<usize>,
-    det_matched: Vec<bool>,
+    association: SortAssociation,
     output: Vec<Track>,
 }
 
@@ -68,13 +122,7 @@ impl Sort {
             ids: IdCounter::default(),
             det_boxes: Vec::new(),
             trk_boxes: Vec::new(),
-            iou: Matrix::default(),
-            neg_iou: Matrix::default(),
-            solver: LapSolver::new(),
-            assignment: Assignment::default(),
-            matches: Vec::new(),
-            unmatched_dets: Vec::new(),
-            det_matched: Vec::new(),
+            association: SortAssociation::default(),
             output: Vec::new(),
         }
     }
@@ -88,103 +136,14 @@ impl Sort {
     /// `Sort.update` does.
     fn predict_tracks(&mut self) {
         self.tracks.retain_mut(|t| {
-            // An area about to become negative stops shrinking (`KalmanBoxTracker.predict`).
-            if t.kf.x[6] + t.kf.x[2] <= 0.0 {
-                t.kf.x[6] *= 0.0;
-            }
-            t.kf.predict();
-            t.age += 1;
-            if t.time_since_update > 0 {
-                t.hit_streak = 0;
-            }
-            t.time_since_update += 1;
+            t.kf.predict_track();
+            t.life.predicted();
             let b = t.kf.bbox();
             !(b.x1.is_nan() || b.y1.is_nan() || b.x2.is_nan() || b.y2.is_nan())
         });
         self.trk_boxes.clear();
         self.trk_boxes
             .extend(self.tracks.iter().map(|t| t.kf.bbox()));
-    }
-
-    /// `associate_detections_to_trackers`: fills `matches` (detection, track) and `unmatched_dets` in the
-    /// order the original builds them (that order decides the identities of new tracks).
-    fn associate(&mut self) {
-        self.matches.clear();
-        self.unmatched_dets.clear();
-        let (nd, nt) = (self.det_boxes.len(), self.trk_boxes.len());
-        if nt == 0 {
-            self.unmatched_dets.extend(0..nd);
-            return;
-        }
-        iou_matrix_into(
-            &self.det_boxes,
-            &self.trk_boxes,
-            PixelConvention::Continuous,
-            &mut self.iou,
-        );
-        let thr = self.params.iou_threshold;
-        if nd > 0 {
-            if self.is_one_to_one_above(thr) {
-                for d in 0..nd {
-                    for t in 0..nt {
-                        if self.iou.get(d, t) > thr {
-                            self.matches.push((d, t));
-                        }
-                    }
-                }
-            } else {
-                self.neg_iou.reset(nd, nt, 0.0);
-                for (n, &v) in self
-                    .neg_iou
-                    .as_mut_slice()
-                    .iter_mut()
-                    .zip(self.iou.as_slice())
-                {
-                    *n = -v;
-                }
-                self.solver
-                    .solve(&self.neg_iou, f64::INFINITY, &mut self.assignment);
-                self.matches.extend_from_slice(&self.assignment.matches);
-            }
-        }
-        self.det_matched.clear();
-        self.det_matched.resize(nd, false);
-        for &(d, _) in &self.matches {
-            self.det_matched[d] = true;
-        }
-        self.unmatched_dets
-            .extend((0..nd).filter(|&d| !self.det_matched[d]));
-        // Matches below the threshold are undone; their detections go to the end of the unmatched list.
-        let iou = &self.iou;
-        let unmatched = &mut self.unmatched_dets;
-        self.matches.retain(|&(d, t)| {
-            let keep = iou.get(d, t) >= thr;
-            if !keep {
-                unmatched.push(d);
-            }
-            keep
-        });
-    }
-
-    /// Whether `iou > thr` has at most one entry in every row and column and at least one in some row
-    /// (numpy: `a.sum(1).max() == 1 and a.sum(0).max() == 1`).
-    fn is_one_to_one_above(&self, thr: f64) -> bool {
-        let (nd, nt) = (self.iou.rows(), self.iou.cols());
-        let mut max_row = 0;
-        for d in 0..nd {
-            let c = self.iou.row(d).iter().filter(|&&v| v > thr).count();
-            max_row = max_row.max(c);
-        }
-        if max_row != 1 {
-            return false;
-        }
-        for t in 0..nt {
-            let c = (0..nd).filter(|&d| self.iou.get(d, t) > thr).count();
-            if c > 1 {
-                return false;
-            }
-        }
-        true
     }
 }
 
@@ -195,56 +154,43 @@ impl Tracker for Sort {
         // Step 1: predict the existing tracks' boxes in this frame.
         self.predict_tracks();
 
-        // Step 2: associate detections to predicted tracks by IoU.
+        // Step 2: associate detections to predicted tracks by IoU (`associate_detections_to_trackers`).
         self.det_boxes.clear();
         self.det_boxes.extend(detections.iter().map(|d| d.bbox));
-        self.associate();
+        let a = &mut self.association;
+        a.associate(
+            &self.det_boxes,
+            &self.trk_boxes,
+            self.params.iou_threshold,
+            |_, _| 0.0,
+        );
 
         // Step 3: update matched tracks with their detections.
-        for &(d, t) in &self.matches {
+        for &(d, t) in &a.matches {
             let trk = &mut self.tracks[t];
-            trk.time_since_update = 0;
-            trk.hits += 1;
-            trk.hit_streak += 1;
             trk.kf.update(&detections[d].bbox);
-            trk.score = detections[d].score;
-            trk.class = detections[d].class;
+            trk.life.matched(detections[d].score, detections[d].class);
         }
 
-        // Step 4: start a track for each unmatched detection.
-        for &d in &self.unmatched_dets {
+        // Step 4: start a track for each unmatched detection, in the original's order (which decides the
+        // identities).
+        for &d in &a.unmatched_dets {
             let det = &detections[d];
             self.tracks.push(SortTrack {
                 kf: SortKalman::new(&det.bbox),
-                id: self.ids.next_id(),
-                time_since_update: 0,
-                hits: 0,
-                hit_streak: 0,
-                age: 0,
-                score: det.score,
-                class: det.class,
+                life: TrackLife::new(self.ids.next_id(), det.score, det.class),
             });
         }
 
         // Step 5: report confirmed tracks (newest first, as the original), delete the stale ones.
         self.output.clear();
         let (min_hits, max_age) = (self.params.min_hits, self.params.max_age);
-        let early = self.frame_count <= min_hits;
         for t in self.tracks.iter().rev() {
-            if t.time_since_update < 1 && (t.hit_streak >= min_hits || early) {
-                self.output.push(Track {
-                    id: t.id,
-                    bbox: t.kf.bbox(),
-                    score: t.score,
-                    class: t.class,
-                    state: TrackState::Tracked,
-                    age: t.age,
-                    hits: t.hits,
-                    time_since_update: t.time_since_update,
-                });
+            if t.life.reported(min_hits, self.frame_count) {
+                self.output.push(t.life.track(t.kf.bbox()));
             }
         }
-        self.tracks.retain(|t| t.time_since_update <= max_age);
+        self.tracks.retain(|t| t.life.time_since_update <= max_age);
         &self.output
     }
 

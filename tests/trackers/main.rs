@@ -9,4 +9,5 @@ mod assignment_bruteforce;
 mod bytetrack_reference;
 mod cli_track;
 mod ocsort_reference;
+mod ocsort_use_byte;
 mod sort_reference;
