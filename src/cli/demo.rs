@@ -3,8 +3,9 @@
 use super::lookback::SimArgs;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use kestrel::lookback::demo::{DemoConfig, DemoProgress, run_demo, table_text};
 use kestrel::lookback::{Mode, parse_skips};
-use kestrel::viz::demo::{DemoConfig, DemoProgress, run_demo, table_text};
+use kestrel::viz::demo::write_outputs;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -139,7 +140,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         quiet: args.quiet,
         bar: Mutex::new(None),
     };
-    let result = run_demo(&cfg, &bars)?;
+    let mut result = run_demo(&cfg, &bars)?;
+    let o = write_outputs(&cfg, &mut result, &bars)?;
     if let Some(b) = bars.bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
         b.finish_and_clear();
     }
@@ -156,10 +158,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         result.reference
     );
     print!("{}", table_text(&result));
-    if let Some(n) = &result.outputs.video_notice {
+    if let Some(n) = &o.video_notice {
         eprintln!("\nnote: {n}");
     }
-    let o = &result.outputs;
     println!("\noutputs in {}:", cfg.out.display());
     println!("  report      {}", o.report.display());
     println!("  raw results {}", o.json.display());

@@ -1,5 +1,5 @@
 //! The look-back modes' parameters: one definition each, the papers' values as defaults, settable by name
-//! (`kestrel lookback --set plus.points=50`).
+//! (`kestrel lookback --set plus.points=50`); and the configuration of one run (mode, skip, clock, these).
 //!
 //! ```
 //! use kestrel::lookback::LookbackParams;
@@ -19,8 +19,8 @@
 //! }
 //! ```
 
-use super::clock::KeyFrameParams;
-use super::plus::PlusParams;
+use super::clock::{Clock, KeyFrameParams};
+use super::mode::{MAX_SKIP, Mode};
 use crate::error::{Error, Result};
 use crate::flow::{CornerParams, LkParams};
 use crate::trackers::params::ParamValue;
@@ -91,6 +91,66 @@ impl Default for LookbackParams {
             full_frame_points: 400,
             plus: PlusParams::default(),
             key_frames: KeyFrameParams::default(),
+        }
+    }
+}
+
+/// Settings of `lookback-plus` (defaults: the configuration that measured best).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlusParams {
+    /// Points kept per track.
+    pub points: usize,
+    /// Forward-backward error limit in pixels (`None`: no check).
+    pub fb_threshold: Option<f32>,
+    /// Median instead of mean displacement.
+    pub median: bool,
+    /// Select points against every fresh box (false: only once, as the published L -> T hand-over).
+    pub relock_every_answer: bool,
+    /// New points are picked inside the box scaled by this factor (keeps them off the background).
+    pub seed_shrink: f64,
+    /// Fewer followed points than this: fall back to the summed motion log.
+    pub min_points: usize,
+    /// Refill the point set during coasting when fewer than this fraction of the points are left.
+    pub refill_fraction: f64,
+    /// A new object (and a track whose points were all lost) is caught up from its stale frame to the
+    /// present through the cached pyramids once, with points picked inside the fresh box itself, instead
+    /// of being shown stale through an L phase. Costs one short re-tracking at a birth only.
+    pub birth_catch_up: bool,
+    /// Weight of the track's previous box size when a fresh box is applied (0: the detector's size as
+    /// is); damps single blurred, oversized detections.
+    pub size_smoothing: f64,
+    /// Position fusion: the weight of the track's flow-followed position one frame after an answer, when
+    /// a fresh box is applied (0: the marched detection's position as is); it falls with the frames since
+    /// the track's last answer, as a Kalman gain would.
+    pub position_fusion: f64,
+    /// Position fusion is skipped (the detection taken as is) when the two positions differ by more than
+    /// this fraction of the box's shorter side.
+    pub position_gate: f64,
+    /// Pick and select points only outside the other boxes of the answer (and the other tracks' boxes).
+    pub exclusive_points: bool,
+    /// Estimate each frame's displacement from the points whose LK residual is at most the median one.
+    pub error_filter: bool,
+    /// Detector answers a track survives without a match (0: keep-alive frames only).
+    pub keep_alive_answers: u32,
+}
+
+impl Default for PlusParams {
+    fn default() -> Self {
+        PlusParams {
+            points: 30,
+            fb_threshold: None,
+            median: true,
+            relock_every_answer: true,
+            seed_shrink: 0.8,
+            min_points: 3,
+            refill_fraction: 0.0,
+            birth_catch_up: true,
+            size_smoothing: 0.5,
+            position_fusion: 0.5,
+            position_gate: 0.3,
+            exclusive_points: true,
+            error_filter: true,
+            keep_alive_answers: 2,
         }
     }
 }
@@ -229,11 +289,10 @@ impl LookbackParams {
                 self.lk.win_size
             )));
         }
-        if self.key_frames.max_skip > super::MAX_SKIP {
+        if self.key_frames.max_skip > MAX_SKIP {
             return Err(Error::config(format!(
                 "look-back parameter `key_frames.max_skip` must be at most {}, found {}",
-                super::MAX_SKIP,
-                self.key_frames.max_skip
+                MAX_SKIP, self.key_frames.max_skip
             )));
         }
         let unit = |name: &str, v: f64| -> Result<()> {
@@ -273,6 +332,114 @@ impl LookbackParams {
                 "look-back parameter `lk.max_level` must be at most 8, found {}",
                 self.lk.max_level
             )));
+        }
+        Ok(())
+    }
+}
+
+/// Configuration of one run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Which tracker.
+    pub mode: Mode,
+    /// Every `(skip + 1)`-th frame is offered to the detector (with adaptive key frames,
+    /// [`LookbackParams::key_frames`], the shortest gap between two offers).
+    pub skip: u32,
+    /// Virtual or real time.
+    pub clock: Clock,
+    /// Tracker parameters (keep-alive, ROI growth, ...).
+    pub params: LookbackParams,
+    /// The source's frame rate (frames per second), for speeds.
+    pub frame_rate: f64,
+}
+
+impl RunConfig {
+    /// Defaults for `mode` at `skip` under `clock`, 30 fps.
+    pub fn new(mode: Mode, skip: u32, clock: Clock) -> Self {
+        let frame_rate = match clock {
+            Clock::Virtual { fps, .. } => fps,
+            Clock::Real { fps, .. } => fps.unwrap_or(30.0),
+        };
+        RunConfig {
+            mode,
+            skip,
+            clock,
+            params: LookbackParams::default(),
+            frame_rate,
+        }
+    }
+
+    /// The longest skip the cached history must span: the skip, adaptive key frames' `max_skip`, or the
+    /// frames an explicit detector time lags behind (the virtual clock's `D`, the real clock's padding;
+    /// at most the motion log's `history`, beyond which an answer cannot be marched exactly anyway, and at most
+    /// [`MAX_SKIP`]).
+    ///
+    /// ```
+    /// use kestrel::lookback::{Clock, Mode, RunConfig};
+    /// let clock = Clock::Virtual { fps: 30.0, detector_ms: Some(1000.0) };
+    /// // One second at 30 fps: the answer for frame j is usable at j + 30, a skip of 29.
+    /// assert_eq!(RunConfig::new(Mode::LookbackPlus, 4, clock).longest_skip(), 29);
+    /// let clock = Clock::Virtual { fps: 30.0, detector_ms: None };
+    /// assert_eq!(RunConfig::new(Mode::LookbackPlus, 4, clock).longest_skip(), 4);
+    /// ```
+    pub fn longest_skip(&self) -> u32 {
+        let (ms, fps) = match self.clock {
+            Clock::Virtual { fps, detector_ms } => (detector_ms, fps),
+            Clock::Real { fps, detector_ms } => (detector_ms, fps.unwrap_or(self.frame_rate)),
+        };
+        let lag = match ms {
+            Some(ms) if (ms * fps).is_finite() => {
+                let frames = (ms / 1000.0 * fps)
+                    .ceil()
+                    .clamp(0.0, self.params.history as f64);
+                (frames as u32).saturating_sub(1)
+            }
+            _ => 0,
+        };
+        self.skip
+            .max(self.params.key_frames.max_skip)
+            .max(lag)
+            .min(MAX_SKIP)
+    }
+
+    /// Refuses a skip above [`MAX_SKIP`], a frame rate that is not a positive number and a detector time
+    /// outside 0 to an hour (both clocks check before their first frame).
+    pub(crate) fn validate(&self) -> Result<()> {
+        if self.skip > MAX_SKIP {
+            return Err(Error::config(format!(
+                "skip {} is above the largest one a run takes, {}",
+                self.skip, MAX_SKIP
+            )));
+        }
+        let fps_ok = |f: f64| f.is_finite() && f > 0.0;
+        // Beyond an hour a detector time only hangs the run (and overflows a `Duration`).
+        let detector_ms_ok = |d: f64| (0.0..=3_600_000.0).contains(&d);
+        match self.clock {
+            Clock::Virtual { fps, detector_ms } => {
+                if !fps_ok(fps) {
+                    return Err(Error::config(format!(
+                        "virtual clock: fps must be positive, got {fps}"
+                    )));
+                }
+                if detector_ms.is_some_and(|d| !detector_ms_ok(d)) {
+                    return Err(Error::config(
+                        "virtual clock: detector time must be 0 to 3600000 ms (an hour)",
+                    ));
+                }
+            }
+            Clock::Real { fps, detector_ms } => {
+                if fps.is_some_and(|f| !fps_ok(f)) {
+                    return Err(Error::config("real clock: --fps must be positive"));
+                }
+                if detector_ms.is_some_and(|d| !detector_ms_ok(d)) {
+                    return Err(Error::config(
+                        "real clock: detector time must be 0 to 3600000 ms (an hour)",
+                    ));
+                }
+            }
+        }
+        if !fps_ok(self.frame_rate) {
+            return Err(Error::config("frame rate must be positive"));
         }
         Ok(())
     }

@@ -37,75 +37,43 @@
 //!
 //! Each of these can be switched off to measure it (`docs/lookback.md` lists what helped and what did not).
 
-use super::pipeline::PyramidHistory;
-use super::tracker::{Engine, LbTrack, Phase, Snapshot, roi_corners};
+use super::core::{Arrival, Ctx, roi_corners};
+use super::params::{LookbackParams, PlusParams};
+use super::track::{LbTrack, Phase};
 use crate::flow::{CornerParams, LkParams, Point2, Pyramid, track_points};
 use crate::geometry::BBox;
 
-/// Settings of `lookback-plus` (defaults: the configuration that measured best).
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlusParams {
-    /// Points kept per track.
-    pub points: usize,
-    /// Forward-backward error limit in pixels (`None`: no check).
-    pub fb_threshold: Option<f32>,
-    /// Median instead of mean displacement.
-    pub median: bool,
-    /// Select points against every fresh box (false: only once, as the published L -> T hand-over).
-    pub relock_every_answer: bool,
-    /// New points are picked inside the box scaled by this factor (keeps them off the background).
-    pub seed_shrink: f64,
-    /// Fewer followed points than this: fall back to the summed motion log.
-    pub min_points: usize,
-    /// Refill the point set during coasting when fewer than this fraction of the points are left.
-    pub refill_fraction: f64,
-    /// A new object (and a track whose points were all lost) is caught up from its stale frame to the
-    /// present through the cached pyramids once, with points picked inside the fresh box itself, instead
-    /// of being shown stale through an L phase. Costs one short re-tracking at a birth only.
-    pub birth_catch_up: bool,
-    /// Weight of the track's previous box size when a fresh box is applied (0: the detector's size as
-    /// is); damps single blurred, oversized detections.
-    pub size_smoothing: f64,
-    /// Position fusion: the weight of the track's flow-followed position one frame after an answer, when
-    /// a fresh box is applied (0: the marched detection's position as is); it falls with the frames since
-    /// the track's last answer, as a Kalman gain would.
-    pub position_fusion: f64,
-    /// Position fusion is skipped (the detection taken as is) when the two positions differ by more than
-    /// this fraction of the box's shorter side.
-    pub position_gate: f64,
-    /// Pick and select points only outside the other boxes of the answer (and the other tracks' boxes).
-    pub exclusive_points: bool,
-    /// Estimate each frame's displacement from the points whose LK residual is at most the median one.
-    pub error_filter: bool,
-    /// Detector answers a track survives without a match (0: keep-alive frames only).
-    pub keep_alive_answers: u32,
+/// The detector's pace, which keep-alive in answers counts in ([`PlusParams::keep_alive_answers`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Pace {
+    /// Frame at which the latest answer was applied.
+    last_answer: Option<usize>,
+    /// Frames between the latest two answers.
+    interval: usize,
 }
 
-impl Default for PlusParams {
-    fn default() -> Self {
-        PlusParams {
-            points: 30,
-            fb_threshold: None,
-            median: true,
-            relock_every_answer: true,
-            seed_shrink: 0.8,
-            min_points: 3,
-            refill_fraction: 0.0,
-            birth_catch_up: true,
-            size_smoothing: 0.5,
-            position_fusion: 0.5,
-            position_gate: 0.3,
-            exclusive_points: true,
-            error_filter: true,
-            keep_alive_answers: 2,
+impl Pace {
+    /// An answer for frame `j` is applied at frame `t`.
+    pub fn answer(&mut self, j: usize, t: usize) {
+        if let Some(prev) = self.last_answer.filter(|&a| a < t) {
+            self.interval = t - prev;
+        } else if self.interval == 0 {
+            // Until a second answer comes, the first one's age is the best guess of the detector's pace.
+            self.interval = t.saturating_sub(j);
         }
+        self.last_answer = Some(t);
+    }
+
+    /// Frames a track survives unmatched: keep-alive frames, or as many answers at this pace.
+    pub fn keep(&self, p: &LookbackParams) -> usize {
+        (p.keep_alive as usize).max(p.plus.keep_alive_answers as usize * self.interval)
     }
 }
 
-fn lk_params(e: &Engine) -> LkParams {
+fn lk_params(p: &LookbackParams) -> LkParams {
     LkParams {
-        fb_threshold: e.p.plus.fb_threshold,
-        ..e.p.lk.clone()
+        fb_threshold: p.plus.fb_threshold,
+        ..p.lk.clone()
     }
 }
 
@@ -129,11 +97,11 @@ fn central(v: &mut [f64], use_median: bool) -> f64 {
 }
 
 /// Per-frame motion: every track's followed points from `prev` to `next`, robust displacement.
-pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
-    let lk = lk_params(e);
-    let pp = e.p.plus.clone();
-    let s = &mut e.s;
-    for tr in &mut e.tracks {
+pub(crate) fn step(ctx: &mut Ctx<'_>, tracks: &mut [LbTrack], prev: &Pyramid, next: &Pyramid) {
+    let p = ctx.p;
+    let (lk, pp) = (lk_params(p), &p.plus);
+    let s = &mut *ctx.s;
+    for tr in tracks.iter_mut() {
         tr.live_points_into(&mut s.pts);
         if s.pts.is_empty() {
             tr.moved((0.0, 0.0));
@@ -155,22 +123,13 @@ pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
         } else {
             f64::INFINITY
         };
-        let mut r = s.res.iter();
-        for (p, ok) in tr.points.iter_mut().zip(tr.ok.iter_mut()) {
-            if !*ok {
-                continue;
+        let (dx, dy) = (&mut s.dx, &mut s.dy);
+        tr.follow(&s.res, |p, res| {
+            if res.err as f64 <= err_cut {
+                dx.push((res.point.x - p.x) as f64);
+                dy.push((res.point.y - p.y) as f64);
             }
-            let res = r.next().expect("one result per point");
-            if res.found {
-                if res.err as f64 <= err_cut {
-                    s.dx.push((res.point.x - p.x) as f64);
-                    s.dy.push((res.point.y - p.y) as f64);
-                }
-                *p = res.point;
-            } else {
-                *ok = false;
-            }
-        }
+        });
         let d = if s.dx.len() >= pp.min_points.min(tr.points.len()).max(1) {
             (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median))
         } else {
@@ -178,59 +137,60 @@ pub(crate) fn step(e: &mut Engine, prev: &Pyramid, next: &Pyramid) {
         };
         tr.moved(d);
     }
-    if e.p.plus.refill_fraction > 0.0 {
-        for i in 0..e.tracks.len() {
-            let alive = e.tracks[i].ok.iter().filter(|o| **o).count();
-            if (alive as f64) < e.p.plus.refill_fraction * e.p.plus.points as f64
-                && e.tracks[i].phase == Phase::Tracking
+    if pp.refill_fraction > 0.0 {
+        for i in 0..tracks.len() {
+            let alive = tracks[i].ok.iter().filter(|o| **o).count();
+            if (alive as f64) < pp.refill_fraction * pp.points as f64
+                && tracks[i].phase == Phase::Tracking
             {
-                let mut tr = std::mem::replace(&mut e.tracks[i], LbTrack::placeholder());
-                refill(e, &mut tr, next);
-                e.tracks[i] = tr;
+                let mut tr = std::mem::replace(&mut tracks[i], LbTrack::placeholder());
+                refill(ctx, &mut tr, tracks, next);
+                tracks[i] = tr;
             }
         }
     }
 }
 
-/// Adds corners inside the track's box (shrunk by `seed_shrink`) in `pyr` until it has `points` points.
-fn refill(e: &mut Engine, tr: &mut LbTrack, pyr: &Pyramid) {
-    let want = e.p.plus.points.saturating_sub(tr.points.len());
+/// Adds corners inside the track's box (shrunk by `seed_shrink`) in `pyr` until it has `points` points;
+/// with exclusive points, none inside `others` (the other tracks; `tr` itself is out of the list while it
+/// is updated, a placeholder with id 0 standing in for it).
+fn refill(ctx: &mut Ctx<'_>, tr: &mut LbTrack, others: &[LbTrack], pyr: &Pyramid) {
+    let p = ctx.p;
+    let pp = &p.plus;
+    let want = pp.points.saturating_sub(tr.points.len());
     if want == 0 {
         return;
     }
-    let roi = tr.bbox.scaled(e.p.plus.seed_shrink);
+    let roi = tr.bbox.scaled(pp.seed_shrink);
     let params = CornerParams {
         max_corners: want,
-        ..e.p.corners.clone()
+        ..p.corners.clone()
     };
-    roi_corners(pyr.base(), &params, &roi, &mut e.s);
-    if e.p.plus.exclusive_points {
-        // `tr` is out of the list while it is updated (a placeholder with id 0 stands in for it).
-        let others = &e.tracks;
-        tr.points.extend(e.s.corners.iter().copied().filter(|p| {
+    roi_corners(pyr.base(), &params, &roi, ctx.s);
+    if pp.exclusive_points {
+        tr.points.extend(ctx.s.corners.iter().copied().filter(|p| {
             !others
                 .iter()
                 .any(|o| o.id != 0 && o.id != tr.id && o.bbox.contains(p.x as f64, p.y as f64))
         }));
     } else {
-        tr.points.extend_from_slice(&e.s.corners);
+        tr.points.extend_from_slice(&ctx.s.corners);
     }
     tr.ok.resize(tr.points.len(), true);
 }
 
-/// A matched answer for frame `j` applied at frame `t`.
+/// A matched answer for frame `j` applied at frame `t` to track `ti`.
 pub(crate) fn matched(
-    e: &mut Engine,
+    ctx: &mut Ctx<'_>,
+    tracks: &mut [LbTrack],
     ti: usize,
     det: BBox,
-    j: usize,
-    t: usize,
-    hist: &dyn PyramidHistory,
+    at: Arrival<'_>,
 ) {
-    let now = e.now;
-    let pp = e.p.plus.clone();
-    let mut tr = std::mem::replace(&mut e.tracks[ti], LbTrack::placeholder());
-    let c_j = tr.cum_at(j, now);
+    let Arrival { j, t, hist } = at;
+    let pp = ctx.p.plus.clone();
+    let mut tr = std::mem::replace(&mut tracks[ti], LbTrack::placeholder());
+    let c_j = tr.cum_at(j, ctx.now);
     let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
     let relock = pp.relock_every_answer || tr.phase != Phase::Tracking;
     let fresh = det;
@@ -249,46 +209,40 @@ pub(crate) fn matched(
     };
     if !relock {
         tr.bbox = det.translated(precalc.0, precalc.1);
-        e.tracks[ti] = tr;
+        tracks[ti] = tr;
         return;
     }
     // Points that lay inside the fresh box in frame j, and where they are now.
-    e.s.dx.clear();
-    e.s.dy.clear();
-    // The other boxes of this answer (`det_boxes` holds them all while the answer is applied).
-    let exclusive = |x: f64, y: f64| {
-        !pp.exclusive_points
-            || !e
-                .s
-                .det_boxes
-                .iter()
-                .any(|o| *o != fresh && o.contains(x, y))
-    };
+    let s = &mut *ctx.s;
+    s.dx.clear();
+    s.dy.clear();
     // Indices (into the track's points) of the points that carry the fresh box (a reused buffer).
-    let mut sel = std::mem::take(&mut e.s.sel);
+    let mut sel = std::mem::take(&mut s.sel);
     sel.clear();
-    if let Some(snap) = tr.snaps.iter().find(|s| s.frame == j) {
+    if let Some(snap) = tr.snaps.find(j) {
+        // The other boxes of this answer (`det_boxes` holds them all while the answer is applied).
+        let others = &s.det_boxes;
+        let exclusive = |x: f64, y: f64| {
+            !pp.exclusive_points || !others.iter().any(|o| *o != fresh && o.contains(x, y))
+        };
         for (i, ((p0, p), ok)) in snap.points.iter().zip(&tr.points).zip(&tr.ok).enumerate() {
             let (x0, y0) = (p0.x as f64, p0.y as f64);
             if *ok && det.contains(x0, y0) && exclusive(x0, y0) {
-                e.s.dx.push((p.x - p0.x) as f64);
-                e.s.dy.push((p.y - p0.y) as f64);
+                s.dx.push((p.x - p0.x) as f64);
+                s.dy.push((p.y - p0.y) as f64);
                 sel.push(i);
             }
         }
     }
-    let d = if e.s.dx.len() >= pp.min_points {
-        (
-            central(&mut e.s.dx, pp.median),
-            central(&mut e.s.dy, pp.median),
-        )
+    let d = if s.dx.len() >= pp.min_points {
+        (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median))
     } else {
         // Too few points carried the fresh box: catch it up through the cache, else the motion log.
         if pp.birth_catch_up {
-            if let Some(b) = catch_up(e, &mut tr, det, j, t, hist) {
+            if let Some(b) = catch_up(ctx, &mut tr, det, at) {
                 tr.bbox = b;
-                e.tracks[ti] = tr;
-                e.s.sel = sel;
+                tracks[ti] = tr;
+                ctx.s.sel = sel;
                 return;
             }
         }
@@ -307,17 +261,18 @@ pub(crate) fn matched(
         let p = tr.points[i];
         tr.bbox.contains(p.x as f64, p.y as f64)
     });
-    e.s.pts.clear();
-    e.s.pts.extend(sel.iter().map(|&i| tr.points[i]));
-    std::mem::swap(&mut tr.points, &mut e.s.pts);
+    let s = &mut *ctx.s;
+    s.pts.clear();
+    s.pts.extend(sel.iter().map(|&i| tr.points[i]));
+    std::mem::swap(&mut tr.points, &mut s.pts);
     tr.ok.clear();
     tr.ok.resize(tr.points.len(), true);
     if let Some(pyr) = hist.get(t) {
-        refill(e, &mut tr, pyr);
+        refill(ctx, &mut tr, tracks, pyr);
     }
-    carry_snapshots(&mut tr, j, t, &sel);
-    e.tracks[ti] = tr;
-    e.s.sel = sel;
+    carry_snapshots(&mut tr, j, t, &sel, &mut ctx.s.old);
+    tracks[ti] = tr;
+    ctx.s.sel = sel;
 }
 
 /// Position fusion: the marched detection `marched` and the flow-followed box `followed`, carried `n`
@@ -352,15 +307,16 @@ const UNKNOWN: Point2 = Point2 {
 /// `kept[i]` and the rest were just picked at frame `t`. Snapshots up to `j` are done with; those of
 /// later frames were handed to the detector while this answer was on its way (real time, a detector slower
 /// than the frames it is offered), and keep the kept points' positions there, so that their answers can
-/// still select against a fresh box instead of falling back to a catch-up.
-fn carry_snapshots(tr: &mut LbTrack, j: usize, t: usize, kept: &[usize]) {
+/// still select against a fresh box instead of falling back to a catch-up. `old` is a scratch buffer.
+fn carry_snapshots(tr: &mut LbTrack, j: usize, t: usize, kept: &[usize], old: &mut Vec<Point2>) {
     tr.snaps.retain(|s| s.frame > j);
-    for s in &mut tr.snaps {
+    for s in tr.snaps.iter_mut() {
         if s.frame == t {
             s.points.clone_from(&tr.points);
             continue;
         }
-        let old = std::mem::take(&mut s.points);
+        std::mem::swap(&mut s.points, old);
+        s.points.clear();
         s.points
             .extend(kept.iter().map(|&i| old.get(i).copied().unwrap_or(UNKNOWN)));
         s.points.resize(tr.points.len(), UNKNOWN);
@@ -373,125 +329,114 @@ fn carry_snapshots(tr: &mut LbTrack, j: usize, t: usize, kept: &[usize]) {
 /// dropping the points under the answer's other boxes lost the front object of a crossing pair and
 /// lowered the demo's IoU TP at skip 4 from 86.5 % to 82.5 %.
 pub(crate) fn catch_up(
-    e: &mut Engine,
+    ctx: &mut Ctx<'_>,
     tr: &mut LbTrack,
     det: BBox,
-    j: usize,
-    t: usize,
-    hist: &dyn PyramidHistory,
+    at: Arrival<'_>,
 ) -> Option<BBox> {
-    let pp = e.p.plus.clone();
+    let Arrival { j, t, hist } = at;
+    let p = ctx.p;
+    let pp = &p.plus;
     if (j..=t).any(|f| hist.get(f).is_none()) {
         return None;
     }
     let params = CornerParams {
         max_corners: pp.points,
-        ..e.p.corners.clone()
+        ..p.corners.clone()
     };
-    roi_corners(
-        hist.get(j)?.base(),
-        &params,
-        &det.scaled(pp.seed_shrink),
-        &mut e.s,
-    );
-    if e.s.corners.len() < pp.min_points {
+    let s = &mut *ctx.s;
+    roi_corners(hist.get(j)?.base(), &params, &det.scaled(pp.seed_shrink), s);
+    if s.corners.len() < pp.min_points {
         return None;
     }
-    let lk = lk_params(e);
-    let mut pts = std::mem::take(&mut e.s.corners);
+    let lk = lk_params(p);
+    let mut pts = std::mem::take(&mut s.corners);
+    let n = pts.len();
     // Each live point's index among the corners picked in frame j.
-    let mut idx: Vec<usize> = (0..pts.len()).collect();
+    s.idx.clear();
+    s.idx.extend(0..n);
     // Frames between j and t already handed to the detector: where the points pass through them becomes
-    // a snapshot, for those frames' answers to select against.
-    let pending: Vec<usize> = e
-        .offers
-        .iter()
-        .copied()
-        .filter(|&f| f > j && f < t)
-        .collect();
-    let mut at = vec![vec![UNKNOWN; pts.len()]; pending.len()];
+    // a snapshot, for those frames' answers to select against (one row of `at` per frame).
+    s.pending.clear();
+    s.pending
+        .extend(ctx.offers.iter().copied().filter(|&f| f > j && f < t));
+    s.at.clear();
+    s.at.resize(s.pending.len() * n, UNKNOWN);
     let mut b = det;
     for f in j..t {
-        let (prev, next) = (hist.get(f)?, hist.get(f + 1)?);
-        track_points(prev, next, &pts, &lk, &mut e.s.lk, &mut e.s.res);
-        e.s.dx.clear();
-        e.s.dy.clear();
+        let (Some(prev), Some(next)) = (hist.get(f), hist.get(f + 1)) else {
+            s.corners = pts;
+            return None;
+        };
+        track_points(prev, next, &pts, &lk, &mut s.lk, &mut s.res);
+        s.dx.clear();
+        s.dy.clear();
         let mut kept = 0;
         for i in 0..pts.len() {
-            let r = e.s.res[i];
+            let r = s.res[i];
             if r.found {
-                e.s.dx.push((r.point.x - pts[i].x) as f64);
-                e.s.dy.push((r.point.y - pts[i].y) as f64);
+                s.dx.push((r.point.x - pts[i].x) as f64);
+                s.dy.push((r.point.y - pts[i].y) as f64);
                 pts[kept] = r.point;
-                idx[kept] = idx[i];
+                s.idx[kept] = s.idx[i];
                 kept += 1;
             }
         }
         pts.truncate(kept);
-        idx.truncate(kept);
+        s.idx.truncate(kept);
         if pts.len() < pp.min_points {
-            e.s.corners = pts;
+            s.corners = pts;
             return None;
         }
-        let d = (
-            central(&mut e.s.dx, pp.median),
-            central(&mut e.s.dy, pp.median),
-        );
+        let d = (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median));
         b = b.translated(d.0, d.1);
-        if let Some(pi) = pending.iter().position(|&p| p == f + 1) {
-            for (p, &i) in pts.iter().zip(&idx) {
-                at[pi][i] = *p;
+        if let Some(pi) = s.pending.iter().position(|&p| p == f + 1) {
+            for (p, &i) in pts.iter().zip(&s.idx) {
+                s.at[pi * n + i] = *p;
             }
         }
     }
     tr.points.clear();
     tr.snaps.clear();
-    let mut final_idx = Vec::with_capacity(pts.len());
-    for (p, &i) in pts.iter().zip(&idx) {
+    s.kept.clear();
+    for (p, &i) in pts.iter().zip(&s.idx) {
         if b.contains(p.x as f64, p.y as f64) {
             tr.points.push(*p);
-            final_idx.push(i);
+            s.kept.push(i);
         }
     }
-    for (&frame, pos) in pending.iter().zip(&at) {
-        tr.snaps.push_back(Snapshot {
-            frame,
-            points: final_idx.iter().map(|&i| pos[i]).collect(),
-        });
+    for (pi, &frame) in s.pending.iter().enumerate() {
+        let row = &s.at[pi * n..(pi + 1) * n];
+        tr.snaps.push(frame, s.kept.iter().map(|&i| row[i]));
     }
     tr.ok.clear();
     tr.ok.resize(tr.points.len(), true);
     tr.phase = Phase::Tracking;
-    e.s.corners = pts;
+    s.corners = pts;
     Some(b)
 }
 
-/// A new track for a detection of frame `j` first applied at frame `t`: caught up through the cache when
-/// enabled and possible, else the published L phase (points in the grown stale box).
-pub(crate) fn birth(
-    e: &mut Engine,
-    tr: &mut LbTrack,
-    det: BBox,
-    j: usize,
-    t: usize,
-    hist: &dyn PyramidHistory,
-) {
-    if e.p.plus.birth_catch_up {
-        if let Some(b) = catch_up(e, tr, det, j, t, hist) {
+/// A new track for a detection of frame `at.j` first applied at frame `at.t`: caught up through the cache
+/// when enabled and possible, else the published L phase (points in the grown stale box).
+pub(crate) fn birth(ctx: &mut Ctx<'_>, tr: &mut LbTrack, det: BBox, at: Arrival<'_>) {
+    if ctx.p.plus.birth_catch_up {
+        if let Some(b) = catch_up(ctx, tr, det, at) {
             tr.bbox = b;
             return;
         }
     }
-    let roi = det.scaled(e.p.roi_growth);
-    let n = e.p.plus.points;
-    e.lock(tr, roi, t, hist, n);
+    let roi = det.scaled(ctx.p.roi_growth);
+    let n = ctx.p.plus.points;
+    ctx.lock(tr, roi, at.t, at.hist, n);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::flow::GrayImage;
-    use crate::lookback::{LookbackParams, Mode};
+    use crate::lookback::core::Core;
+    use crate::lookback::frames::PyramidHistory;
+    use crate::lookback::mode::Mode;
 
     fn p(x: f32, y: f32) -> Point2 {
         Point2 { x, y }
@@ -541,18 +486,18 @@ mod tests {
             (6, vec![p(1.0, 1.0), p(2.0, 2.0), p(3.0, 3.0)]),
             (8, vec![p(9.0, 9.0); 4]),
         ] {
-            tr.snaps.push_back(Snapshot { frame, points: pts });
+            tr.snaps.push(frame, pts);
         }
         // The new set: old points 2 and 3, then a corner just picked.
         tr.points = vec![p(20.0, 20.0), p(30.0, 30.0), p(40.0, 40.0)];
-        carry_snapshots(&mut tr, 3, 8, &[2, 3]);
+        carry_snapshots(&mut tr, 3, 8, &[2, 3], &mut Vec::new());
         let frames: Vec<usize> = tr.snaps.iter().map(|s| s.frame).collect();
         assert_eq!(frames, [6, 8]);
-        let at6 = &tr.snaps[0].points;
+        let at6 = &tr.snaps.find(6).unwrap().points;
         assert_eq!(at6.len(), 3);
         assert_eq!(at6[0], p(3.0, 3.0));
         assert!(at6[1].x.is_nan() && at6[2].x.is_nan(), "unknown at frame 6");
-        assert_eq!(tr.snaps[1].points, tr.points);
+        assert_eq!(tr.snaps.find(8).unwrap().points, tr.points);
     }
 
     /// A 40 x 30 block of hashed 4x4 texture at (20 + 3k, 30 + k) on a flat 160 x 120 frame.
@@ -589,18 +534,24 @@ mod tests {
         // answer is applied at frame 6. The caught-up points must be snapshotted where they were in
         // frame 4, two frames of motion (3, 1) before where they are now.
         let hist = Frames((0..7).map(frame).collect());
-        let mut e = Engine::new(Mode::LookbackPlus, LookbackParams::default(), 30.0);
-        e.detector_frame(0);
-        e.detector_frame(4);
+        let mut core = Core::new(Mode::LookbackPlus, LookbackParams::default(), 30.0);
+        core.offer(0);
+        core.offer(4);
         let mut tr = LbTrack::placeholder();
         let det = BBox::from_tlwh(20.0, 30.0, 40.0, 30.0);
-        let b = catch_up(&mut e, &mut tr, det, 0, 6, &hist).expect("caught up");
+        let (mut ctx, _) = core.split();
+        let at = Arrival {
+            j: 0,
+            t: 6,
+            hist: &hist,
+        };
+        let b = catch_up(&mut ctx, &mut tr, det, at).expect("caught up");
         assert!(
             (b.x1 - 38.0).abs() < 0.05 && (b.y1 - 36.0).abs() < 0.05,
             "{b:?}"
         );
         assert_eq!(tr.snaps.len(), 1);
-        let snap = &tr.snaps[0];
+        let snap = tr.snaps.find(4).expect("a snapshot of frame 4");
         assert_eq!(snap.frame, 4);
         assert!(tr.points.len() >= 3);
         assert_eq!(snap.points.len(), tr.points.len());

@@ -10,19 +10,23 @@
 //! (HOTA / MOTA / IDF1, TrackEval-exact) against a MOTChallenge ground truth, or — without one — against
 //! the every-frame mode's tracks at skip 0, the papers' reference.
 
-use super::Mode;
 use super::clock::Clock;
 use super::detectors::DetectorSource;
-use super::params::LookbackParams;
-use super::pipeline::{PreparedFrames, RunConfig, RunOutput, run_real, run_virtual};
+use super::frames::PreparedFrames;
+use super::mode::Mode;
+use super::output::{RunOutput, latency_stats};
+use super::params::{LookbackParams, RunConfig};
+use super::real_time::run_real;
+use super::virtual_clock::run_virtual;
 use crate::error::{Error, Result};
 use crate::eval::otb::{best_iou_box, evaluate_otb, ncd};
 use crate::eval::{Benchmark, SequenceInput, evaluate_mot_sequence};
 use crate::geometry::BBox;
-use crate::io::mot::{MotRow, tracks_to_rows};
+use crate::io::mot::MotRow;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Ground truth a sweep scores against.
 #[derive(Debug, Clone, Default)]
@@ -114,39 +118,41 @@ pub fn summaries_to_json(result: &SweepResult) -> serde_json::Value {
     })
 }
 
-/// `(mean, p99, max)` of per-frame latencies (p99 by nearest rank); zeros for an empty list.
-///
-/// ```
-/// let l: Vec<f64> = (1..=200).map(f64::from).collect();
-/// assert_eq!(kestrel::lookback::latency_stats(&l), (100.5, 198.0, 200.0));
-/// ```
-pub fn latency_stats(l: &[f64]) -> (f64, f64, f64) {
-    if l.is_empty() {
-        return (0.0, 0.0, 0.0);
-    }
-    let mean = l.iter().sum::<f64>() / l.len() as f64;
-    let mut s = l.to_vec();
-    s.sort_unstable_by(|a, b| a.total_cmp(b));
-    let rank = ((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    (mean, s[rank - 1], s[s.len() - 1])
-}
-
-/// Per-frame best box against a single target (frames past the output count as misses).
-fn otb_predictions(out: &RunOutput, gt: &[BBox]) -> Vec<Option<BBox>> {
-    let mut pred = vec![None; gt.len()];
-    let mut cands = Vec::new();
+/// For every target of every frame (`targets[k]`: the target boxes of frame `k`), the output box of its
+/// frame that overlaps it best ([`best_iou_box`]; `None` for a frame without output): the papers'
+/// per-frame OTB reduction, applied to each target. Returns the targets and the boxes, flattened in the
+/// same order.
+pub(crate) fn best_boxes(out: &RunOutput, targets: &[Vec<BBox>]) -> (Vec<BBox>, Vec<Option<BBox>>) {
+    let mut by_frame: Vec<&[crate::types::Track]> = vec![&[]; targets.len()];
     for f in &out.frames {
-        if f.frame < gt.len() {
-            cands.clear();
-            cands.extend(f.tracks.iter().map(|t| t.bbox));
-            pred[f.frame] = best_iou_box(&gt[f.frame], &cands);
+        if f.frame < targets.len() {
+            by_frame[f.frame] = &f.tracks;
         }
     }
-    pred
+    let (mut gt, mut pred) = (Vec::new(), Vec::new());
+    let mut cands = Vec::new();
+    for (boxes, tracks) in targets.iter().zip(by_frame) {
+        cands.clear();
+        cands.extend(tracks.iter().map(|t| t.bbox));
+        for b in boxes {
+            gt.push(*b);
+            pred.push(best_iou_box(b, &cands));
+        }
+    }
+    (gt, pred)
 }
 
-/// The threshold that gives as many NCD TPs as `iou_tp_count` (midpoint between neighbouring values).
-fn calibrate_ncd(gt: &[BBox], pred: &[Option<BBox>], iou_tp_count: usize) -> f64 {
+/// The NCD threshold of a reference run, as the papers set it: the one that gives it as many NCD TPs as
+/// it has IoU TPs.
+pub(crate) fn reference_ncd_threshold(gt: &[BBox], pred: &[Option<BBox>]) -> f64 {
+    let m = evaluate_otb(gt, pred, 0.0);
+    calibrate_ncd(gt, pred, (m.iou_tp * m.frames as f64).round() as usize)
+}
+
+/// The NCD threshold that gives `iou_tp_count` NCD true positives (NCD strictly below it): the midpoint
+/// between the `iou_tp_count`-th smallest NCD and the next; just above the `iou_tp_count`-th when no finite
+/// NCD follows (every box with an output is counted); half the smallest NCD for a count of 0.
+pub(crate) fn calibrate_ncd(gt: &[BBox], pred: &[Option<BBox>], iou_tp_count: usize) -> f64 {
     let mut v: Vec<f64> = gt
         .iter()
         .zip(pred)
@@ -160,16 +166,8 @@ fn calibrate_ncd(gt: &[BBox], pred: &[Option<BBox>], iou_tp_count: usize) -> f64
     let lo = v[c - 1];
     match v.get(c) {
         Some(&hi) if hi.is_finite() => (lo + hi) / 2.0,
-        _ => lo * 1.000_001 + 1e-12,
+        _ => lo + 1e-9,
     }
-}
-
-fn rows_of(out: &RunOutput) -> Vec<MotRow> {
-    let mut rows = Vec::new();
-    for f in &out.frames {
-        tracks_to_rows(f.frame as u32 + 1, &f.tracks, &mut rows);
-    }
-    rows
 }
 
 /// Runs a sweep over a folder of frames with one detector. Under the virtual clock every frame is decoded
@@ -217,46 +215,77 @@ pub fn sweep_prepared(
     if !matches!(cfg.clock, Clock::Virtual { .. }) {
         return Err(Error::config("sweep_prepared runs the virtual clock only"));
     }
-    let one = |mode: Mode, skip: u32| -> Result<RunOutput> {
-        let rc = run_config(cfg, mode, skip);
-        let mut frames = PreparedView(prepared);
-        let mut det = prepared.detector();
-        let r = run_virtual(&mut frames, det.as_mut(), &rc);
-        progress();
-        r
-    };
     let list = pairs(cfg);
+    let configs: Vec<RunConfig> = list.iter().map(|&(m, s)| run_config(cfg, m, s)).collect();
     let outs: Vec<((Mode, u32), RunOutput)> = list
-        .par_iter()
-        .map(|&(m, s)| one(m, s).map(|o| ((m, s), o)))
-        .collect::<Result<_>>()?;
+        .into_iter()
+        .zip(run_prepared(prepared, &configs, progress)?)
+        .map(|(k, r)| (k, r.output))
+        .collect();
     let reference = if needs_reference(cfg) {
-        Some(reference_run(cfg, &outs, || one(Mode::EveryFrame, 0))?)
+        Some(reference_run(cfg, &outs, || {
+            let rc = run_config(cfg, Mode::EveryFrame, 0);
+            let mut runs = run_prepared(prepared, &[rc], progress)?;
+            Ok(runs.remove(0).output)
+        })?)
     } else {
         None
     };
     score(cfg, &outs, reference.as_ref())
 }
 
-/// Borrowed view so parallel runs share one set of pyramids.
-struct PreparedView<'a>(&'a PreparedFrames);
-
-impl super::pipeline::PyramidHistory for PreparedView<'_> {
-    fn get(&self, k: usize) -> Option<&crate::flow::Pyramid> {
-        self.0.get(k)
-    }
+/// One run over prepared frames and the tracker's CPU time for it.
+#[derive(Debug, Clone)]
+pub struct TimedRun {
+    /// What the run produced.
+    pub output: RunOutput,
+    /// CPU time of the run's thread in seconds (motion, association, bookkeeping: the frames were decoded
+    /// and their pyramids built before), or its wall time where the CPU time cannot be read
+    /// ([`thread_cpu_seconds`]).
+    pub cpu_seconds: f64,
 }
 
-impl super::pipeline::FrameProvider for PreparedView<'_> {
-    fn len(&self) -> usize {
-        super::pipeline::FrameProvider::len(self.0)
-    }
-    fn load(&mut self, _k: usize) -> Result<()> {
-        Ok(())
-    }
-    fn image(&self, _k: usize) -> Option<&image::RgbImage> {
-        None
-    }
+/// Every configuration (each under the virtual clock) over the same prepared frames and detections, in
+/// parallel, each run on one thread; the results in the order of `configs`. `progress` is called after
+/// each run.
+pub fn run_prepared(
+    prepared: &PreparedFrames,
+    configs: &[RunConfig],
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<TimedRun>> {
+    configs
+        .par_iter()
+        .map(|rc| {
+            let mut frames = prepared;
+            let mut det = prepared.detector();
+            let (wall0, cpu0) = (Instant::now(), thread_cpu_seconds());
+            let r = run_virtual(&mut frames, det.as_mut(), rc);
+            // The run stays on this thread, so its CPU time is the tracker's own work.
+            let cpu_seconds = match (cpu0, thread_cpu_seconds()) {
+                (Some(a), Some(b)) => b - a,
+                _ => wall0.elapsed().as_secs_f64(),
+            };
+            progress();
+            r.map(|output| TimedRun {
+                output,
+                cpu_seconds,
+            })
+        })
+        .collect()
+}
+
+/// CPU time (user + system) of the calling thread in seconds, from `/proc/thread-self/stat` (Linux; the
+/// kernel reports it in USER_HZ = 100 ticks per second on every mainstream architecture). `None`
+/// elsewhere. Unlike wall time it does not grow when other processes compete for the cores.
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // The command name (field 2) may contain spaces; the fields after its closing parenthesis are plain.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // After the name: state is field 3, so utime (14) and stime (15) are at 11 and 12 here.
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
 }
 
 fn pairs(cfg: &SweepConfig) -> Vec<(Mode, u32)> {
@@ -299,7 +328,12 @@ fn score(
 ) -> Result<SweepResult> {
     // NCD threshold from the reference run (every-frame at skip 0 if swept, else the first run).
     let mut ncd_threshold = None;
-    if let SweepGroundTruth::Otb(gt) = &cfg.gt {
+    // One target per frame.
+    let targets: Vec<Vec<BBox>> = match &cfg.gt {
+        SweepGroundTruth::Otb(gt) => gt.iter().map(|b| vec![*b]).collect(),
+        _ => Vec::new(),
+    };
+    if let SweepGroundTruth::Otb(_) = &cfg.gt {
         ncd_threshold = Some(match cfg.ncd {
             NcdThreshold::Fixed(t) => t,
             NcdThreshold::Calibrated => {
@@ -309,10 +343,8 @@ fn score(
                     .or_else(|| outs.first());
                 match base {
                     Some((_, o)) => {
-                        let pred = otb_predictions(o, gt);
-                        let m = evaluate_otb(gt, &pred, 0.0);
-                        let count = (m.iou_tp * gt.len() as f64).round() as usize;
-                        calibrate_ncd(gt, &pred, count)
+                        let (gt, pred) = best_boxes(o, &targets);
+                        reference_ncd_threshold(&gt, &pred)
                     }
                     None => 0.2,
                 }
@@ -322,7 +354,7 @@ fn score(
     // As ground truth, every reference box counts: flag (conf column) 1, class pedestrian (TrackEval
     // truncates the flag to an integer, so a detector score would mark the row "ignore").
     let ref_rows = reference.map(|r| {
-        let mut rows = rows_of(r);
+        let mut rows = r.rows();
         for row in &mut rows {
             row.conf = 1.0;
             row.class = 1;
@@ -351,9 +383,9 @@ fn score(
             inferences: o.detector_frames.len(),
         };
         let mot_gt: Option<(&[MotRow], Benchmark)> = match &cfg.gt {
-            SweepGroundTruth::Otb(gt) => {
-                let pred = otb_predictions(o, gt);
-                let m = evaluate_otb(gt, &pred, ncd_threshold.unwrap_or(0.2));
+            SweepGroundTruth::Otb(_) => {
+                let (gt, pred) = best_boxes(o, &targets);
+                let m = evaluate_otb(&gt, &pred, ncd_threshold.unwrap_or(0.2));
                 row.iou_tp = Some(m.iou_tp);
                 row.ncd_tp = Some(m.ncd_tp);
                 None
@@ -362,7 +394,7 @@ fn score(
             SweepGroundTruth::None => ref_rows.as_deref().map(|r| (r, Benchmark::Mot15)),
         };
         if let Some((gt_rows, bench)) = mot_gt {
-            let trk = rows_of(o);
+            let trk = o.rows();
             let seq_len = gt_rows
                 .iter()
                 .map(|r| r.frame)
@@ -394,13 +426,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn latency_percentiles_by_hand() {
-        let l: Vec<f64> = (1..=100).map(|x| x as f64).collect();
-        assert_eq!(latency_stats(&l), (50.5, 99.0, 100.0));
-        assert_eq!(latency_stats(&[3.0]), (3.0, 3.0, 3.0));
-    }
-
-    #[test]
     fn ncd_calibration_matches_counts() {
         let gt = vec![BBox::from_tlwh(0.0, 0.0, 10.0, 10.0); 4];
         // Centre offsets 0, 1, 2, 3 px -> NCD 0, 0.1, 0.2, 0.3 (x-axis only, w = 10).
@@ -409,7 +434,31 @@ mod tests {
             .collect();
         let t = calibrate_ncd(&gt, &pred, 2);
         assert!((t - 0.15).abs() < 1e-12, "{t}");
+        // All four: just above the largest.
         let t = calibrate_ncd(&gt, &pred, 4);
-        assert!(t > 0.3 && t < 0.31);
+        assert!((t - (0.3 + 1e-9)).abs() < 1e-12, "{t}");
+        // None: below the smallest (0 here).
+        assert_eq!(calibrate_ncd(&gt, &pred, 0), 0.0);
+        let m = evaluate_otb(&gt, &pred, calibrate_ncd(&gt, &pred, 3));
+        assert_eq!(m.ncd_tp, 0.75);
+    }
+
+    #[test]
+    fn thread_cpu_time_counts_work_not_sleep() {
+        let Some(a) = thread_cpu_seconds() else {
+            return;
+        };
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        let b = thread_cpu_seconds().unwrap();
+        assert!(b - a < 0.05, "sleeping used {} s of CPU", b - a);
+        let t = Instant::now();
+        let mut x = 0u64;
+        while t.elapsed().as_secs_f64() < 0.3 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        let c = thread_cpu_seconds().unwrap();
+        // Spinning 0.3 s of wall time: at most 0.3 s of CPU, and most of it unless the machine is overloaded.
+        assert!(c - b <= 0.32 && c - b > 0.0, "{}", c - b);
     }
 }

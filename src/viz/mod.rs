@@ -5,7 +5,8 @@
 //! - [`video`]: an encoder through the `ffmpeg` command line (raw RGB frames on a pipe), PNG frames when
 //!   ffmpeg is absent.
 //! - [`report`]: a self-contained `report.html` (tables, inlined plots, an animated preview).
-//! - [`demo`]: the end-to-end demo behind `kestrel demo`.
+//! - [`demo`]: the pages of `kestrel demo` (plots, annotated preview, report) from the result of
+//!   [`crate::lookback::demo`].
 //!
 //! Text in PNG plots and on frames uses an embedded subset of DejaVu Sans (`assets/`, Bitstream Vera
 //! licence), so output looks the same on a machine without fonts.

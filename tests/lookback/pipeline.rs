@@ -193,9 +193,9 @@ fn a_slow_virtual_detector_streams_like_the_sweep_and_keeps_its_tracks() {
         let (det, _) = recording(None);
         let streamed = run(&files, det, &cfg).unwrap();
         let (mut det, _) = recording(None);
-        let mut all = PreparedFrames::new(&files, cfg.params.lk.max_level, det.as_mut()).unwrap();
+        let all = PreparedFrames::new(&files, cfg.params.lk.max_level, det.as_mut()).unwrap();
         let mut cached = all.detector();
-        let held = run_virtual(&mut all, cached.as_mut(), &cfg).unwrap();
+        let held = run_virtual(&mut &all, cached.as_mut(), &cfg).unwrap();
         assert_eq!(streamed.frames, held.frames, "{}", mode.name());
         if !matches!(mode, Mode::EveryFrame | Mode::InterpDelayed) {
             // The detector takes 0, then 14 (the newest offer waiting when it is free at frame 15);
