@@ -18,6 +18,8 @@
 //! - [`detect`]: ONNX detectors and re-identification models, frame sources.
 //! - [`lookback`]: the look-back pipeline (detector thread + motion thread) and its baselines.
 //! - [`eval`]: TrackEval-exact HOTA / CLEAR / Identity, KITTI, OTB and detection metrics.
+//! - [`refine`]: offline refinement of results: interpolation, Gaussian smoothing, short-track removal.
+//! - [`ttc`]: time to collision per track from the scale change of its boxes, scored against KITTI depth.
 //! - [`scene`]: synthetic videos with ground truth.
 //! - [`viz`]: plots, annotated frames, HTML reports.
 #![warn(missing_docs)]
@@ -31,8 +33,10 @@ pub mod geometry;
 pub mod io;
 pub mod lookback;
 pub mod motion;
+pub mod refine;
 pub mod scene;
 pub mod trackers;
+pub mod ttc;
 pub mod types;
 pub mod viz;
 

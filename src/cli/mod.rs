@@ -6,8 +6,11 @@ pub mod detect;
 pub mod eval;
 pub mod flow;
 pub mod lookback;
+pub mod refine;
 pub mod scene;
 pub mod track;
+pub mod track_kitti;
+pub mod ttc;
 
 use clap::{Parser, Subcommand};
 
@@ -39,6 +42,10 @@ enum Command {
     Demo(demo::Args),
     /// Benchmarks that print figures and write JSON.
     Bench(bench::Args),
+    /// Refine finished results offline: interpolation (linear, Gaussian-smoothed), short-track removal.
+    Refine(refine::Args),
+    /// Time to collision per object from its box scale, scored against KITTI's depth labels.
+    Ttc(ttc::Args),
 }
 
 /// Dispatches a parsed command line.
@@ -53,6 +60,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scene(a) => scene::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Refine(a) => refine::run(a),
+        Command::Ttc(a) => ttc::run(a),
     }
 }
 

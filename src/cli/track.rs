@@ -64,9 +64,13 @@ pub struct Args {
     #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"])]
     mot_dir: Option<PathBuf>,
 
-    /// Output folder for --mot-dir: one <SEQ>.txt per sequence (TrackEval's tracker layout).
-    #[arg(long, value_name = "DIR", requires = "mot_dir")]
+    /// Output folder for --mot-dir or --kitti-dets: one <SEQ>.txt per sequence (TrackEval's tracker layout).
+    #[arg(long, value_name = "DIR")]
     out_dir: Option<PathBuf>,
+
+    /// KITTI detection folders and seqmap (--kitti-dets DIR --seqmap FILE).
+    #[command(flatten)]
+    kitti: super::track_kitti::KittiArgs,
 
     /// Detection file name inside each <SEQ>/det/ for --mot-dir.
     #[arg(long, value_name = "NAME", default_value = "det.txt")]
@@ -133,6 +137,9 @@ pub enum TrackerChoice {
     /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
     #[value(name = "ocsort")]
     OcSort,
+    /// CenterTrack's greedy centre association (track_thresh, new_thresh, max_age, kalman, recover_low, ...).
+    #[value(name = "centertrack")]
+    CenterTrack,
     /// Look-back tracking (YOLBO): concurrent detector, optical flow every frame (--video/--frames only).
     Lookback,
     /// kestrel's improved look-back (--video/--frames only).
@@ -147,6 +154,7 @@ impl TrackerChoice {
             TrackerChoice::Sort => Some(TrackerKind::Sort),
             TrackerChoice::ByteTrack => Some(TrackerKind::ByteTrack),
             TrackerChoice::OcSort => Some(TrackerKind::OcSort),
+            TrackerChoice::CenterTrack => Some(TrackerKind::CenterTrack),
             TrackerChoice::Lookback | TrackerChoice::LookbackPlus => None,
         }
     }
@@ -265,6 +273,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let cfg = tracker_config(&args, None)?;
         print!("{}", cfg.describe());
         return Ok(());
+    }
+    if args.kitti.is_set() {
+        let cfg = tracker_config(&args, None)?;
+        return super::track_kitti::run(&args.kitti, &cfg, args.out_dir.as_deref(), args.decimals);
     }
     super::check_outputs(&[args.out.as_deref(), args.timing_json.as_deref()])?;
     if args.video.is_set() {
@@ -408,7 +420,11 @@ pub(crate) fn tracker_config(
         .tracker
         .kind()
         .context("the look-back tracker has no --set/--config parameters")?;
-    let mut cfg = TrackerConfig::defaults(kind);
+    let mut cfg = if args.kitti.is_set() {
+        kestrel::trackers::kitti::kitti_defaults(kind)
+    } else {
+        TrackerConfig::defaults(kind)
+    };
     if let Some(fps) = seq_frame_rate {
         cfg.set_frame_rate(fps);
     }

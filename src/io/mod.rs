@@ -7,6 +7,7 @@
 //! | [`layout`] | a MOTChallenge split folder `<root>/<SEQ>/{det,gt,img1,seqinfo.ini}` and TrackEval seqmaps |
 //! | [`frames`] | folders of images |
 //! | [`kitti`] | KITTI tracking labels / results (17 or 18 columns, 0-based frames), PointRCNN detections, seqmaps |
+//! | [`kitti_dets`] | KITTI detection folders read for a seqmap (type codes and frames checked), grouped by frame |
 //! | [`otb`] | OTB `groundtruth_rect.txt` |
 //! | [`jsonl`] | one JSON object per frame, streamed |
 //! | [`atomic`] | every output file: written to a temporary file beside it, renamed on success |
@@ -19,6 +20,7 @@ pub mod atomic;
 pub mod frames;
 pub mod jsonl;
 pub mod kitti;
+pub mod kitti_dets;
 pub mod layout;
 pub mod mot;
 pub mod otb;

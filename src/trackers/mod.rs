@@ -3,6 +3,7 @@
 //! - [`Sort`]: SORT (Bewley et al. 2016), the original `abewley/sort` behaviour.
 //! - [`ByteTrack`]: ByteTrack (Zhang et al. 2022), the original `ifzhang/ByteTrack` tracker.
 //! - [`OcSort`]: OC-SORT (Cao et al. 2023), the original `noahcao/OC_SORT` tracker.
+//! - [`CenterTrack`]: CenterTrack's association (Zhou et al. 2020), `xingyizhou/CenterTrack`'s tracker module.
 //!
 //! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
 //!
@@ -24,11 +25,14 @@
 //! allocation ([`IdCounter`]). Parameters are defined in [`params`].
 
 pub mod bytetrack;
+pub mod centertrack;
+pub mod kitti;
 pub mod ocsort;
 pub mod params;
 pub mod sort;
 
 pub use bytetrack::ByteTrack;
+pub use centertrack::{CenterTrack, CenterTrackParams};
 pub use ocsort::{OcSort, OcSortParams};
 pub use params::{ByteTrackParams, Params, SortParams};
 pub use sort::Sort;
@@ -149,6 +153,9 @@ pub enum TrackerKind {
     /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
     #[value(name = "ocsort")]
     OcSort,
+    /// CenterTrack's greedy centre association (track_thresh, new_thresh, max_age, kalman, recover_low, ...).
+    #[value(name = "centertrack")]
+    CenterTrack,
 }
 
 impl TrackerKind {
@@ -158,6 +165,7 @@ impl TrackerKind {
             TrackerKind::Sort => SortParams::TRACKER,
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
             TrackerKind::OcSort => OcSortParams::TRACKER,
+            TrackerKind::CenterTrack => CenterTrackParams::TRACKER,
         }
     }
 }
@@ -171,6 +179,8 @@ pub enum TrackerConfig {
     ByteTrack(ByteTrackParams),
     /// OC-SORT.
     OcSort(OcSortParams),
+    /// CenterTrack.
+    CenterTrack(CenterTrackParams),
 }
 
 impl TrackerConfig {
@@ -180,6 +190,7 @@ impl TrackerConfig {
             TrackerKind::Sort => TrackerConfig::Sort(SortParams::default()),
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
+            TrackerKind::CenterTrack => TrackerConfig::CenterTrack(CenterTrackParams::default()),
         }
     }
 
@@ -189,6 +200,7 @@ impl TrackerConfig {
             TrackerConfig::Sort(_) => TrackerKind::Sort,
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
             TrackerConfig::OcSort(_) => TrackerKind::OcSort,
+            TrackerConfig::CenterTrack(_) => TrackerKind::CenterTrack,
         }
     }
 
@@ -198,6 +210,7 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.set(key, value),
             TrackerConfig::ByteTrack(p) => p.set(key, value),
             TrackerConfig::OcSort(p) => p.set(key, value),
+            TrackerConfig::CenterTrack(p) => p.set(key, value),
         }
     }
 
@@ -207,6 +220,7 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.apply_toml_file(path),
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
             TrackerConfig::OcSort(p) => p.apply_toml_file(path),
+            TrackerConfig::CenterTrack(p) => p.apply_toml_file(path),
         }
     }
 
@@ -216,6 +230,7 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => params::describe(p),
             TrackerConfig::ByteTrack(p) => params::describe(p),
             TrackerConfig::OcSort(p) => params::describe(p),
+            TrackerConfig::CenterTrack(p) => params::describe(p),
         }
     }
 
@@ -232,6 +247,7 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => Box::new(Sort::new(p.clone())),
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
             TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
+            TrackerConfig::CenterTrack(p) => Box::new(CenterTrack::new(p.clone())),
         }
     }
 
@@ -240,7 +256,7 @@ impl TrackerConfig {
     pub fn reports_scores(&self) -> bool {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
-            TrackerConfig::ByteTrack(_) => true,
+            TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
         }
     }
 

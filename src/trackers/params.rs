@@ -99,6 +99,24 @@ impl ParamValue for usize {
     }
 }
 
+impl ParamValue for i32 {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
+    const KIND: &'static str = "integer";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        s.trim()
+            .parse::<i32>()
+            .map_err(|_| format!("expected an integer, found {s:?}"))
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Integer(i) if i32::try_from(*i).is_ok() => Ok(*i as i32),
+            other => Err(format!("expected an integer, found {other}")),
+        }
+    }
+}
+
 /// An optional limit: a number, or `none` / `off` for no limit.
 impl ParamValue for Option<f32> {
     fn to_text(&self) -> String {
@@ -333,6 +351,9 @@ macro_rules! tracker_params {
         }
     };
 }
+
+// Trackers defined in their own files declare their parameters with the same macro.
+pub(crate) use tracker_params;
 
 tracker_params! {
     /// SORT's parameters (Bewley et al. 2016; `abewley/sort` `Sort.__init__` defaults).

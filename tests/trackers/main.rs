@@ -7,6 +7,9 @@ mod common;
 
 mod assignment_bruteforce;
 mod bytetrack_reference;
+mod centertrack_flow;
+mod centertrack_kitti;
+mod centertrack_reference;
 mod cli_track;
 mod ocsort_reference;
 mod sort_reference;
