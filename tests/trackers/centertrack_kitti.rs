@@ -173,8 +173,8 @@ fn centertrack(settings: &[(&str, &str)]) -> TrackerConfig {
 }
 
 /// CenterTrack's thresholds for PointRCNN's logits (its defaults, 0.4, are for scores in [0, 1]: on the
-/// logits they admit detections of which 5 % match an object): tracks from logit 3, low-score recovery
-/// from logit 0 (probability 0.5).
+/// logits they admit the band 0.4 to 2, whose detections match an object 5 to 14 % of the time): tracks
+/// from logit 3, low-score recovery from logit 0 (probability 0.5).
 const POINTRCNN: [(&str, &str); 3] = [
     ("track_thresh", "3"),
     ("new_thresh", "3"),
@@ -202,6 +202,10 @@ fn kitti_val_table_and_low_score_recovery() {
         ("bytetrack", kitti_defaults(TrackerKind::ByteTrack)),
         ("ocsort", kitti_defaults(TrackerKind::OcSort)),
         ("centertrack (a), reference settings", centertrack(&[])),
+        (
+            "centertrack (b), reference settings",
+            centertrack(&[("kalman", "true")]),
+        ),
         (
             "centertrack (b) + recovery, reference settings",
             centertrack(&[("kalman", "true"), ("recover_low", "true")]),
