@@ -163,6 +163,7 @@ pub struct CenterTrack {
     /// Where each track is compared: its centre, or its Kalman prediction.
     track_pos: Vec<[f32; 2]>,
     dist: Matrix,
+    cost: Matrix,
     taken: Vec<bool>,
     matches: Vec<(usize, usize)>,
     recovered: Vec<(usize, usize)>,
@@ -186,6 +187,7 @@ impl CenterTrack {
             low: Vec::new(),
             track_pos: Vec::new(),
             dist: Matrix::default(),
+            cost: Matrix::default(),
             taken: Vec::new(),
             matches: Vec::new(),
             recovered: Vec::new(),
@@ -263,6 +265,7 @@ impl CenterTrack {
         if hungarian {
             Self::hungarian(
                 &self.dist,
+                &mut self.cost,
                 &mut self.solver,
                 &mut self.assignment,
                 &mut self.matches,
@@ -448,18 +451,17 @@ impl CenterTrack {
     /// The minimum-cost assignment of the valid pairs (the invalid ones can never be matched), in row order.
     fn hungarian(
         dist: &Matrix,
+        cost: &mut Matrix,
         solver: &mut LapSolver,
         assignment: &mut Assignment,
         out: &mut Vec<(usize, usize)>,
     ) {
         out.clear();
-        let mut cost = dist.clone();
-        for v in cost.as_mut_slice() {
-            if *v > ACCEPT {
-                *v = f64::INFINITY;
-            }
+        cost.reset(dist.rows(), dist.cols(), 0.0);
+        for (c, &d) in cost.as_mut_slice().iter_mut().zip(dist.as_slice()) {
+            *c = if d > ACCEPT { f64::INFINITY } else { d };
         }
-        solver.solve(&cost, f64::INFINITY, assignment);
+        solver.solve(cost, f64::INFINITY, assignment);
         out.extend_from_slice(&assignment.matches);
     }
 }
