@@ -22,6 +22,7 @@ pub mod video;
 
 /// Flags of `kestrel track`.
 #[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("split_input").args(["mot_dir", "kitti_dets"])))]
 #[command(after_help = "Examples:\n  \
     kestrel track --tracker sort --dets MOT15/train/TUD-Campus/det/det.txt --out TUD-Campus.txt\n  \
     kestrel track --tracker bytetrack --mot-dir MOT17/val_half --out-dir results/ \\\n      \
@@ -60,9 +61,13 @@ pub struct Args {
     #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"])]
     mot_dir: Option<PathBuf>,
 
-    /// Output folder for --mot-dir: one <SEQ>.txt per sequence (TrackEval's tracker layout).
-    #[arg(long, value_name = "DIR", requires = "mot_dir")]
+    /// Output folder for --mot-dir or --kitti-dets: one <SEQ>.txt per sequence (TrackEval's tracker layout).
+    #[arg(long, value_name = "DIR", requires = "split_input")]
     out_dir: Option<PathBuf>,
+
+    /// KITTI detection folders and seqmap (--kitti-dets DIR --seqmap FILE).
+    #[command(flatten)]
+    kitti: super::track_kitti::KittiArgs,
 
     /// Detection file name inside each <SEQ>/det/ for --mot-dir.
     #[arg(long, value_name = "NAME", default_value = "det.txt")]
@@ -234,6 +239,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(setup) => print!("{}", setup.config(None)?.describe()),
         }
         return Ok(());
+    }
+    if args.kitti.is_set() {
+        let setup = args
+            .setup()
+            .context("--kitti-dets runs a tracker by detection, not a look-back mode")?;
+        let cfg = setup.config_from(kestrel::trackers::kitti::kitti_defaults(setup.kind), None)?;
+        return super::track_kitti::run(&args.kitti, &cfg, args.out_dir.as_deref(), args.decimals);
     }
     super::check_outputs(&[args.out.as_deref(), args.timing_json.as_deref()])?;
     if args.video.is_set() {

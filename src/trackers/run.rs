@@ -58,7 +58,16 @@ impl TrackerSetup {
     /// The parameters for a sequence whose metadata gives `seq_frame_rate`; an unknown key or a bad value
     /// is an error naming it (and the file).
     pub fn config(&self, seq_frame_rate: Option<f64>) -> Result<TrackerConfig> {
-        let mut cfg = TrackerConfig::defaults(self.kind);
+        self.config_from(TrackerConfig::defaults(self.kind), seq_frame_rate)
+    }
+
+    /// [`TrackerSetup::config`] starting from other defaults than the kind's own (for example
+    /// [`crate::trackers::kitti::kitti_defaults`], the settings for 10 Hz driving sequences).
+    pub fn config_from(
+        &self,
+        mut cfg: TrackerConfig,
+        seq_frame_rate: Option<f64>,
+    ) -> Result<TrackerConfig> {
         if let Some(fps) = seq_frame_rate {
             cfg.set_frame_rate(fps);
         }
