@@ -72,4 +72,10 @@ pub struct Track {
     pub hits: u32,
     /// Frames since the last matched detection (0 when matched this frame).
     pub time_since_update: u32,
+    /// Position, in the slice given to the tracker's `update`, of the detection that updated (or started)
+    /// the track in this frame; `None` when the track coasted on its prediction, and for trackers that do
+    /// not update tracks from a frame's detections (look-back). Not written to JSON Lines records (the
+    /// numbering is the caller's own input).
+    #[serde(skip)]
+    pub det_index: Option<u32>,
 }

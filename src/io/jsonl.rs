@@ -198,6 +198,7 @@ mod tests {
             age: 4,
             hits: 3,
             time_since_update: 0,
+            det_index: None,
         };
         let recs = vec![
             FrameRecord {

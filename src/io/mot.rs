@@ -634,7 +634,7 @@ pub fn write_gt(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> Result<()>
 /// ```
 /// use kestrel::{BBox, Track, TrackState};
 /// let t = Track { id: 4, bbox: BBox::from_tlwh(1.0, 2.0, 3.0, 4.0), score: 0.8, class: 0,
-///                 state: TrackState::Tracked, age: 5, hits: 5, time_since_update: 0 };
+///                 state: TrackState::Tracked, age: 5, hits: 5, time_since_update: 0, det_index: None };
 /// let mut rows = Vec::new();
 /// kestrel::io::mot::tracks_to_rows(7, &[t], &mut rows);
 /// assert_eq!((rows[0].frame, rows[0].id, rows[0].conf, rows[0].class), (7, 4, 0.8, -1));

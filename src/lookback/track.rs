@@ -319,6 +319,7 @@ impl LbTrack {
             age: (now.saturating_sub(self.born)) as u32,
             hits: self.hits,
             time_since_update: now.saturating_sub(self.last_match) as u32,
+            det_index: None,
         }
     }
 }

@@ -77,6 +77,8 @@ struct STrack {
     frame_id: u32,
     start_frame: u32,
     hits: u32,
+    /// The detection (index in the input of frame `frame_id`) that last started or updated the track.
+    det_index: u32,
     /// In the original's `removed_stracks` list (only ever used to filter the lost list).
     in_removed: bool,
     /// Slot in use.
@@ -94,21 +96,24 @@ impl STrack {
     }
 }
 
-/// A detection as the original sees it: `tlwh` from `x2 - x1`, and `tlbr` back from it.
+/// A detection as the original sees it: `tlwh` from `x2 - x1`, and `tlbr` back from it; `index` is its
+/// position in the frame's input.
 #[derive(Debug, Clone, Copy)]
 struct Det {
     tlwh: [f64; 4],
     score: f64,
     class: i32,
+    index: u32,
 }
 
 impl Det {
-    fn new(d: &Detection) -> Self {
+    fn new(index: usize, d: &Detection) -> Self {
         let b = &d.bbox;
         Det {
             tlwh: [b.x1, b.y1, b.x2 - b.x1, b.y2 - b.y1],
             score: d.score,
             class: d.class,
+            index: index as u32,
         }
     }
 
@@ -162,6 +167,7 @@ impl Tracks {
             frame_id: self.frame_id,
             start_frame: self.frame_id,
             hits: 1,
+            det_index: det.index,
             in_removed: false,
             alive: true,
             mark: 0,
@@ -189,6 +195,7 @@ impl Tracks {
         t.score = det.score;
         t.class = det.class;
         t.hits += 1;
+        t.det_index = det.index;
     }
 
     /// Step 5's list bookkeeping, exactly in the original's order.
@@ -420,6 +427,8 @@ impl ByteTrack {
                 age: tracks.frame_id - t.start_frame,
                 hits: t.hits,
                 time_since_update: 0,
+                // Every reported track was matched or started in this frame.
+                det_index: (t.frame_id == tracks.frame_id).then_some(t.det_index),
             });
         }
     }
@@ -453,11 +462,11 @@ impl Tracker for ByteTrack {
         let thr = p.track_thresh;
         f.high.clear();
         f.low.clear();
-        for d in detections {
+        for (i, d) in detections.iter().enumerate() {
             if d.score > thr {
-                f.high.push(Det::new(d));
+                f.high.push(Det::new(i, d));
             } else if d.score > LOW_SCORE && d.score < thr {
-                f.low.push(Det::new(d));
+                f.low.push(Det::new(i, d));
             }
         }
 

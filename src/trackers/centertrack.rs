@@ -101,6 +101,9 @@ struct CtTrack {
     hits: u32,
     /// Frames since the track was born.
     frames: u32,
+    /// The detection (index in this frame's input) that started or continued the track this frame;
+    /// `None` while it is kept unmatched.
+    det_index: Option<u32>,
     kf: Option<XyahState>,
 }
 
@@ -114,10 +117,12 @@ struct Item {
     size: f32,
     score: f64,
     class: i32,
+    /// Position in the frame's input.
+    index: u32,
 }
 
 impl Item {
-    fn new(d: &Detection, offset: [f32; 2]) -> Item {
+    fn new(index: usize, d: &Detection, offset: [f32; 2]) -> Item {
         let b = [
             d.bbox.x1 as f32,
             d.bbox.y1 as f32,
@@ -132,6 +137,7 @@ impl Item {
             size: (b[2] - b[0]) * (b[3] - b[1]),
             score: d.score,
             class: d.class,
+            index: index as u32,
         }
     }
 }
@@ -226,9 +232,9 @@ impl CenterTrack {
         self.low.clear();
         for (i, d) in detections.iter().enumerate() {
             if d.score > p.track_thresh {
-                self.items.push(Item::new(d, offset(i)));
+                self.items.push(Item::new(i, d, offset(i)));
             } else if p.recover_low && d.score > p.low_thresh {
-                self.low.push(Item::new(d, offset(i)));
+                self.low.push(Item::new(i, d, offset(i)));
             }
         }
         let by_score = |a: &Item, b: &Item| b.score.total_cmp(&a.score);
@@ -336,6 +342,7 @@ impl CenterTrack {
                 active: 1,
                 hits: 1,
                 frames: 1,
+                det_index: Some(item.index),
                 kf,
             };
             self.push(t);
@@ -351,6 +358,7 @@ impl CenterTrack {
             t.age += 1;
             t.active = 0;
             t.frames += 1;
+            t.det_index = None;
             if let Some(st) = &t.kf {
                 let [l, tp, w, h] = st.tlwh();
                 t.bbox = [l as f32, tp as f32, (l + w) as f32, (tp + h) as f32];
@@ -379,6 +387,7 @@ impl CenterTrack {
             active: old.active + 1,
             hits: old.hits + 1,
             frames: old.frames + 1,
+            det_index: Some(item.index),
             kf,
         };
         self.push(t);
@@ -398,6 +407,7 @@ impl CenterTrack {
             age: t.frames,
             hits: t.hits,
             time_since_update: (t.age - 1) as u32,
+            det_index: t.det_index,
         });
         self.next.push(t);
     }

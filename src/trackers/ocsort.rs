@@ -209,8 +209,16 @@ struct OcTrack {
 }
 
 impl OcTrack {
-    /// A new track, in `spare`'s storage when given one (so that its buffer is reused).
-    fn new(spare: Option<OcTrack>, det: &Obs, class: i32, id: u64, delta_t: u32) -> Self {
+    /// A new track from detection `index` of this frame, in `spare`'s storage when given one (so that its
+    /// buffer is reused).
+    fn new(
+        spare: Option<OcTrack>,
+        det: &Obs,
+        class: i32,
+        index: usize,
+        id: u64,
+        delta_t: u32,
+    ) -> Self {
         let mut recent = match spare {
             Some(t) => t.recent,
             // The bound `observe` keeps, plus the entry pushed before it trims.
@@ -219,7 +227,7 @@ impl OcTrack {
         recent.clear();
         OcTrack {
             kf: OruKalman::new(det),
-            life: TrackLife::new(id, det[4], class),
+            life: TrackLife::new(id, det[4], class, index),
             last_observation: NO_OBS,
             recent,
             velocity: None,
@@ -251,7 +259,7 @@ impl OcTrack {
         self.kf.kf.bbox()
     }
 
-    fn update(&mut self, det: &Obs, class: i32, delta_t: u32) {
+    fn update(&mut self, det: &Obs, class: i32, index: usize, delta_t: u32) {
         if has_obs(&self.last_observation) {
             let previous = self.previous_obs(delta_t);
             self.velocity = Some(speed_direction(&previous, det));
@@ -260,17 +268,19 @@ impl OcTrack {
         let age = self.life.age;
         self.recent.push((age, *det));
         self.recent.retain(|&(a, _)| age - a < delta_t);
-        self.life.matched(det[4], class);
+        self.life.matched(det[4], class, index);
         self.kf.update(obs_to_z(det));
     }
 }
 
-/// One frame's detections of one score band, as the original's `dets` arrays.
+/// One frame's detections of one score band, as the original's `dets` arrays, with each one's position in
+/// the frame's input.
 #[derive(Debug, Clone, Default)]
 struct Dets {
     obs: Vec<Obs>,
     boxes: Vec<BBox>,
     class: Vec<i32>,
+    index: Vec<usize>,
 }
 
 impl Dets {
@@ -278,13 +288,15 @@ impl Dets {
         self.obs.clear();
         self.boxes.clear();
         self.class.clear();
+        self.index.clear();
     }
 
-    fn push(&mut self, d: &Detection) {
+    fn push(&mut self, index: usize, d: &Detection) {
         let b = d.bbox;
         self.obs.push([b.x1, b.y1, b.x2, b.y2, d.score]);
         self.boxes.push(b);
         self.class.push(d.class);
+        self.index.push(index);
     }
 
     fn is_empty(&self) -> bool {
@@ -359,11 +371,11 @@ impl Tracker for OcSort {
         // Detections above det_thresh take part; with BYTE, 0.1 < score < det_thresh go to its round.
         self.high.clear();
         self.low.clear();
-        for d in detections {
+        for (i, d) in detections.iter().enumerate() {
             if d.score > p.det_thresh {
-                self.high.push(d);
+                self.high.push(i, d);
             } else if d.score > LOW_SCORE && d.score < p.det_thresh {
-                self.low.push(d);
+                self.low.push(i, d);
             }
         }
 
@@ -395,7 +407,7 @@ impl Tracker for OcSort {
             direction_cost(&high.obs[d], &k_obs[t], velocities[t], p.inertia)
         });
         for &(d, t) in &a.matches {
-            self.tracks[t].update(&high.obs[d], high.class[d], p.delta_t);
+            self.tracks[t].update(&high.obs[d], high.class[d], high.index[d], p.delta_t);
         }
 
         // BYTE: low-score detections against the still unmatched tracks' predictions. The original sorts
@@ -408,7 +420,8 @@ impl Tracker for OcSort {
                 self.done.clear();
                 for &(d, j) in &a.pairs {
                     let t = a.unmatched_trks[j];
-                    self.tracks[t].update(&self.low.obs[d], self.low.class[d], p.delta_t);
+                    let low = &self.low;
+                    self.tracks[t].update(&low.obs[d], low.class[d], low.index[d], p.delta_t);
                     self.done.push(t);
                 }
                 setdiff_sorted(&mut a.unmatched_trks, &self.done);
@@ -426,7 +439,7 @@ impl Tracker for OcSort {
             if a.rematch(&self.left_dets, &self.left_trks, p.iou_threshold) {
                 for &(i, j) in &a.pairs {
                     let (d, t) = (a.unmatched_dets[i], a.unmatched_trks[j]);
-                    self.tracks[t].update(&high.obs[d], high.class[d], p.delta_t);
+                    self.tracks[t].update(&high.obs[d], high.class[d], high.index[d], p.delta_t);
                 }
                 self.done.clear();
                 self.done
@@ -446,7 +459,8 @@ impl Tracker for OcSort {
         // New tracks for the detections still unmatched.
         for &d in &a.unmatched_dets {
             let id = self.ids.next_id();
-            let t = OcTrack::new(self.spare.pop(), &high.obs[d], high.class[d], id, p.delta_t);
+            let (obs, class, index) = (&high.obs[d], high.class[d], high.index[d]);
+            let t = OcTrack::new(self.spare.pop(), obs, class, index, id, p.delta_t);
             self.tracks.push(t);
         }
 

@@ -37,11 +37,13 @@ pub(crate) struct TrackLife {
     /// Score and class of the latest detection (the birth detection until the first match).
     pub(crate) score: f64,
     pub(crate) class: i32,
+    /// The detection (index in this frame's input) that started or updated the track this frame.
+    pub(crate) det_index: Option<u32>,
 }
 
 impl TrackLife {
-    /// A track just born from a detection.
-    pub(crate) fn new(id: u64, score: f64, class: i32) -> Self {
+    /// A track just born from detection `det_index` of this frame.
+    pub(crate) fn new(id: u64, score: f64, class: i32, det_index: usize) -> Self {
         TrackLife {
             id,
             time_since_update: 0,
@@ -50,6 +52,7 @@ impl TrackLife {
             age: 0,
             score,
             class,
+            det_index: Some(det_index as u32),
         }
     }
 
@@ -60,15 +63,17 @@ impl TrackLife {
             self.hit_streak = 0;
         }
         self.time_since_update += 1;
+        self.det_index = None;
     }
 
-    /// `update`'s counters, with the matched detection's score and class.
-    pub(crate) fn matched(&mut self, score: f64, class: i32) {
+    /// `update`'s counters, with the matched detection's score, class and index.
+    pub(crate) fn matched(&mut self, score: f64, class: i32, det_index: usize) {
         self.time_since_update = 0;
         self.hits += 1;
         self.hit_streak += 1;
         self.score = score;
         self.class = class;
+        self.det_index = Some(det_index as u32);
     }
 
     /// Whether the track is reported in frame `frame_count` of the run: matched in it, and matched in
@@ -88,6 +93,7 @@ impl TrackLife {
             age: self.age,
             hits: self.hits,
             time_since_update: self.time_since_update,
+            det_index: self.det_index,
         }
     }
 }
@@ -169,7 +175,8 @@ impl Tracker for Sort {
         for &(d, t) in &a.matches {
             let trk = &mut self.tracks[t];
             trk.kf.update(&detections[d].bbox);
-            trk.life.matched(detections[d].score, detections[d].class);
+            trk.life
+                .matched(detections[d].score, detections[d].class, d);
         }
 
         // Step 4: start a track for each unmatched detection, in the original's order (which decides the
@@ -178,7 +185,7 @@ impl Tracker for Sort {
             let det = &detections[d];
             self.tracks.push(SortTrack {
                 kf: SortKalman::new(&det.bbox),
-                life: TrackLife::new(self.ids.next_id(), det.score, det.class),
+                life: TrackLife::new(self.ids.next_id(), det.score, det.class, d),
             });
         }
 

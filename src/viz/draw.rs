@@ -8,7 +8,7 @@
 //! use kestrel::{BBox, Track, TrackState};
 //! let mut img = image::RgbImage::new(120, 80);
 //! let track = Track { id: 3, bbox: BBox::new(10.0, 10.0, 50.0, 60.0), score: 0.9, class: 0,
-//!                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0 };
+//!                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0, det_index: None };
 //! let mut ann = Annotator::new(12);
 //! ann.annotate(&mut img, &[track], &["frame 1".to_string()]);
 //! assert_eq!(*img.get_pixel(10, 30), id_colour(3));   // the box's left edge
@@ -438,6 +438,7 @@ mod tests {
             age: 0,
             hits: 0,
             time_since_update: 0,
+            det_index: None,
         };
         let mut trails = Trails::new(3);
         for k in 0..5 {

@@ -435,7 +435,7 @@ pub fn probe_frame_rate(path: &Path) -> Option<f64> {
 /// let opts = VideoOptions { ffmpeg: "no-such-ffmpeg".into(), ..VideoOptions::default() };
 /// let mut video = TrackVideo::new(dir.join("out.mp4"), opts, 12);
 /// let track = Track { id: 3, bbox: BBox::new(10.0, 10.0, 50.0, 60.0), score: 0.9, class: 0,
-///                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0 };
+///                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0, det_index: None };
 /// let frame = image::RgbImage::new(120, 80);
 /// video.frame(&frame, &[track], &["frame 1".to_string()]).unwrap();
 /// assert!(video.notice().unwrap().contains("writing PNG frames"));

@@ -394,6 +394,7 @@ fn jsonl_file_round_trip() {
         age: 1,
         hits: 1,
         time_since_update: 0,
+        det_index: None,
     };
     let recs: Vec<FrameRecord> = (1..=20)
         .map(|f| FrameRecord {

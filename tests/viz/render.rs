@@ -162,6 +162,7 @@ fn track(id: u64, b: BBox) -> Track {
         age: 1,
         hits: 1,
         time_since_update: 0,
+        det_index: None,
     }
 }
 
