@@ -342,7 +342,7 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     let pb = progress(Some(files.len()), false);
     for f in &files {
         let t = Instant::now();
-        let image = kestrel::detect::source::load_rgb(f)?;
+        let image = kestrel::io::frames::load_rgb(f)?;
         let decode_ms = t.elapsed().as_secs_f64() * 1e3;
         det.detect_into(&image, &mut dets)?;
         stages.push(decode_ms, det.last_times().unwrap_or_default());

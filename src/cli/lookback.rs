@@ -126,6 +126,11 @@ pub struct Args {
     /// Write the table here as JSON ({"runs": [...]}).
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write the detector's answer for every frame, the detections the sweep used, as a MOTChallenge
+    /// detection file (the rows `kestrel detect --out` writes). Virtual clock only: under the real clock
+    /// the detector sees only the frames it takes.
+    #[arg(long, value_name = "FILE")]
+    pub dets_out: Option<PathBuf>,
     /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG (YOLBO Fig. 7).
     #[arg(long, value_parser = crate::cli::png_path)]
     pub plot: Option<PathBuf>,
@@ -205,7 +210,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         print!("{}", LookbackParams::default().describe());
         return Ok(());
     }
-    super::check_outputs(&[args.json.as_deref(), args.plot.as_deref()])?;
+    super::check_outputs(&[
+        args.json.as_deref(),
+        args.plot.as_deref(),
+        args.dets_out.as_deref(),
+    ])?;
+    if args.dets_out.is_some() && args.clock == ClockArg::Real {
+        anyhow::bail!(
+            "--dets-out needs the virtual clock: under the real clock the detector sees only the frames it takes"
+        );
+    }
     let params = lookback_params(args.keep_alive, &args.set)?;
     let dir = args.frames.clone().context("--frames DIR is required")?;
     let mut frames = list_images(&dir)?;
@@ -294,6 +308,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let frames = sim_frames.clone().unwrap_or_default();
         Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))
     };
+    // With --dets-out, the one detector of a virtual-clock sweep (run once on every frame) keeps a copy of
+    // each answer.
+    let answers: Answers = Default::default();
+    let make_recorded = || -> kestrel::Result<Box<dyn DetectorSource>> {
+        let inner = make()?;
+        Ok(match &args.dets_out {
+            Some(_) => Box::new(Recording {
+                inner,
+                answers: answers.clone(),
+            }),
+            None => inner,
+        })
+    };
     let cfg = SweepConfig {
         modes,
         skips,
@@ -316,12 +343,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         b
     };
-    let result = sweep(&frames, &make, &cfg, &|| bar.inc(1)).with_context(|| match &args.gt {
-        // The multi-object scores read the ground truth in memory, so its errors name row numbers of
-        // a `<ground truth>`: say which file that is.
-        Some(p) => format!("look-back sweep (ground truth: {})", p.display()),
-        None => "look-back sweep".to_string(),
-    })?;
+    let result =
+        sweep(&frames, &make_recorded, &cfg, &|| bar.inc(1)).with_context(|| match &args.gt {
+            // The multi-object scores read the ground truth in memory, so its errors name row numbers of
+            // a `<ground truth>`: say which file that is.
+            Some(p) => format!("look-back sweep (ground truth: {})", p.display()),
+            None => "look-back sweep".to_string(),
+        })?;
     bar.finish_and_clear();
     print_table(&result);
     for r in &result.runs {
@@ -340,6 +368,56 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_plot(p, &result)?;
         eprintln!("wrote {}", p.display());
     }
+    if let Some(p) = &args.dets_out {
+        write_answers(p, &answers, n)?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// The answers a [`Recording`] detector gave: (0-based frame, detections).
+type Answers = std::sync::Arc<std::sync::Mutex<Vec<(usize, Vec<kestrel::Detection>)>>>;
+
+/// A detector source that keeps a copy of every answer of the one it wraps (`--dets-out`).
+struct Recording {
+    inner: Box<dyn DetectorSource>,
+    answers: Answers,
+}
+
+impl DetectorSource for Recording {
+    fn detect(
+        &mut self,
+        frame_index: usize,
+        image: &image::RgbImage,
+    ) -> kestrel::Result<Vec<kestrel::Detection>> {
+        let dets = self.inner.detect(frame_index, image)?;
+        self.answers
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((frame_index, dets.clone()));
+        Ok(dets)
+    }
+    fn needs_image(&self) -> bool {
+        self.inner.needs_image()
+    }
+}
+
+/// Writes the recorded answers, one per frame of the `n`, as MOTChallenge detection rows.
+fn write_answers(path: &Path, answers: &Answers, n: usize) -> anyhow::Result<()> {
+    let mut answers = std::mem::take(&mut *answers.lock().unwrap_or_else(|e| e.into_inner()));
+    answers.sort_by_key(|(k, _)| *k);
+    let frames: Vec<usize> = answers.iter().map(|(k, _)| *k).collect();
+    if frames != (0..n).collect::<Vec<_>>() {
+        anyhow::bail!(
+            "--dets-out: the detector answered {} times for {n} frames (expected once per frame)",
+            frames.len()
+        );
+    }
+    let mut text = Vec::new();
+    for (k, dets) in &answers {
+        kestrel::detect::write_det_rows(&mut text, *k as u32 + 1, dets)?;
+    }
+    kestrel::io::atomic::write_atomic_bytes(path, &text)?;
     Ok(())
 }
 

@@ -30,7 +30,6 @@
 
 pub mod classes;
 pub mod decode;
-pub mod jpeg;
 pub mod nms;
 #[cfg(feature = "ort")]
 pub mod ort_backend;

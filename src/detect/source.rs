@@ -1,6 +1,7 @@
 //! Frame sources: an image folder (sorted by file name) or a video file decoded by the `ffmpeg` command.
 //!
-//! Decoding runs ahead of the consumer in its own thread and hands frames over a bounded channel, so JPEG
+//! Image files are decoded by [`crate::io::frames::load_rgb`], the frame loader of every path. Decoding runs
+//! ahead of the consumer in its own thread and hands frames over a bounded channel, so JPEG
 //! or video decoding overlaps inference without unbounded memory. A source is an iterator of
 //! `Result<(index, RgbImage)>`; `index` is 0-based (MOTChallenge frame numbers are `index + 1`).
 //!
@@ -33,30 +34,6 @@ pub const VIDEO_EXTENSIONS: [&str; 9] = [
 ];
 
 type Item = Result<(usize, RgbImage)>;
-
-/// Loads an image as RGB. Baseline JPEGs go through [`crate::detect::jpeg`], which reproduces libjpeg-turbo
-/// (OpenCV, Pillow) exactly, so detections match pipelines written against OpenCV; other files (and JPEG
-/// variants that decoder does not handle) through [`crate::io::frames::load_rgb`].
-pub fn load_rgb(path: &Path) -> Result<RgbImage> {
-    let is_jpeg = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("jpg") || e.eq_ignore_ascii_case("jpeg"));
-    if is_jpeg {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        crate::io::frames::check_jpeg_complete(&bytes, path)?;
-        return match super::jpeg::decode_rgb(&bytes) {
-            Ok(Some(img)) => Ok(img),
-            // A JPEG variant the exact decoder does not handle: the same bytes, to `image`.
-            Ok(None) => crate::io::frames::load_rgb_from_bytes(bytes, path),
-            Err(e) => Err(Error::invalid(
-                crate::error::Location::file(path),
-                e.to_string(),
-            )),
-        };
-    }
-    crate::io::frames::load_rgb(path)
-}
 
 /// Frames decoded ahead in a background thread.
 #[derive(Debug)]
@@ -204,7 +181,7 @@ impl FrameSource {
             .name("kestrel-decode".into())
             .spawn(move || {
                 for (i, f) in files.iter().enumerate() {
-                    let item = load_rgb(f).map(|img| (i, img));
+                    let item = crate::io::frames::load_rgb(f).map(|img| (i, img));
                     let stop = item.is_err();
                     if tx.send(item).is_err() || stop {
                         return;

@@ -1,8 +1,12 @@
-//! Folders of images: listing them in order and decoding them.
+//! Folders of images: listing them in order, and the one frame loader every path of kestrel reads frames
+//! with (`kestrel detect`, `track --frames`, `lookback`, `flow`, the demo, the benchmarks and examples).
 //!
-//! Decoding is done by the `image` crate (PNG, JPEG and BMP are enabled). [`load_gray`] uses `image`'s own
-//! luma conversion; the optical-flow code converts RGB with OpenCV's BT.601 rounding itself
-//! (`flow::rgb_to_gray`) when results must match OpenCV.
+//! JPEGs are decoded by [`jpeg`](super::jpeg), which reproduces libjpeg-turbo's default output (what
+//! OpenCV's `imread` and Pillow return) bit for bit, so the same frames give the same pixels, and so the
+//! same boxes and flow, whichever command reads them. What that decoder leaves to others (progressive or
+//! arithmetic-coded JPEGs, 12-bit, CMYK) and the other formats (PNG, BMP) are decoded by the `image` crate.
+//! [`load_gray`] converts the same RGB with `image`'s luma weights; the optical-flow code converts RGB with
+//! OpenCV's BT.601 rounding itself (`flow::rgb_to_gray`) when results must match OpenCV.
 
 use crate::error::{Error, Location, Result};
 use std::path::{Path, PathBuf};
@@ -59,14 +63,23 @@ pub fn check_jpeg_complete(bytes: &[u8], path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Reads and decodes an image file (see the module docs for which decoder reads what).
 fn decode(path: &Path) -> Result<image::DynamicImage> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    check_jpeg_complete(&bytes, path)?;
-    decode_checked(bytes, path)
+    decode_bytes(bytes, path)
 }
 
-/// Decodes the bytes of an image file already read and checked (`path` names it in errors).
-fn decode_checked(bytes: Vec<u8>, path: &Path) -> Result<image::DynamicImage> {
+/// Decodes the bytes of an image file; `path` names it in errors.
+fn decode_bytes(bytes: Vec<u8>, path: &Path) -> Result<image::DynamicImage> {
+    check_jpeg_complete(&bytes, path)?;
+    if bytes.starts_with(&[0xFF, 0xD8]) {
+        match super::jpeg::decode_rgb(&bytes) {
+            Ok(Some(img)) => return Ok(image::DynamicImage::ImageRgb8(img)),
+            // A JPEG variant the exact decoder leaves to `image`: the same bytes, below.
+            Ok(None) => {}
+            Err(e) => return Err(Error::invalid(Location::file(path), e.to_string())),
+        }
+    }
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
@@ -84,14 +97,14 @@ pub fn load_rgb(path: &Path) -> Result<image::RgbImage> {
     Ok(decode(path)?.into_rgb8())
 }
 
-/// [`load_rgb`] on the bytes of an image file already read, so that a caller that looked at them first
-/// (another decoder, for the formats it handles) does not read the file again.
+/// [`load_rgb`] on the bytes of an image file already in memory (`path` names it in errors): frames that
+/// arrive as encoded bytes, from a camera or a network, decode as the same file would.
 pub fn load_rgb_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<image::RgbImage> {
-    check_jpeg_complete(&bytes, path)?;
-    Ok(decode_checked(bytes, path)?.into_rgb8())
+    Ok(decode_bytes(bytes, path)?.into_rgb8())
 }
 
-/// Decodes an image file as 8-bit gray (`image`'s luma conversion for colour images).
+/// Decodes an image file as 8-bit gray: a gray file's own samples; a colour file through the same RGB as
+/// [`load_rgb`], with `image`'s luma conversion.
 pub fn load_gray(path: &Path) -> Result<image::GrayImage> {
     Ok(decode(path)?.into_luma8())
 }
@@ -137,10 +150,18 @@ mod tests {
         std::fs::write(&jpg, &bytes[..bytes.len() / 2]).unwrap();
         let e = load_rgb(&jpg).unwrap_err().to_string();
         assert!(e.contains("cut.jpg: truncated JPEG"), "{e}");
-        let e = crate::detect::source::load_rgb(&jpg)
+        let e = load_rgb_from_bytes(bytes[..bytes.len() / 2].to_vec(), &jpg)
             .unwrap_err()
             .to_string();
         assert!(e.contains("cut.jpg: truncated JPEG"), "{e}");
+        // A JPEG whose markers are out of order is an error of the exact decoder, naming the file.
+        let e = load_rgb_from_bytes(vec![0xFF, 0xD8, 0xFF, 0xDA, 0, 2, 0xFF, 0xD9], &jpg)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("cut.jpg: corrupt JPEG: scan before frame header"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

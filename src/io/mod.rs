@@ -5,7 +5,8 @@
 //! | [`mot`] | MOTChallenge `det.txt`, `gt.txt` and tracker results (6 to 10 columns, 1-based frames) |
 //! | [`seqinfo`] | MOTChallenge `seqinfo.ini` |
 //! | [`layout`] | a MOTChallenge split folder `<root>/<SEQ>/{det,gt,img1,seqinfo.ini}` and TrackEval seqmaps |
-//! | [`frames`] | folders of images |
+//! | [`frames`] | folders of images: listing them, and the one frame loader every path reads frames with |
+//! | [`jpeg`] | a baseline JPEG decoder that reproduces libjpeg-turbo (OpenCV, Pillow) bit for bit |
 //! | [`kitti`] | KITTI tracking labels / results (17 or 18 columns, 0-based frames), PointRCNN detections, seqmaps |
 //! | [`otb`] | OTB `groundtruth_rect.txt` |
 //! | [`jsonl`] | one JSON object per frame, streamed |
@@ -17,6 +18,7 @@
 
 pub mod atomic;
 pub mod frames;
+pub mod jpeg;
 pub mod jsonl;
 pub mod kitti;
 pub mod layout;

@@ -78,6 +78,53 @@ fn detect_writes_one_based_rows_matching_the_reference() {
     }
 }
 
+/// `kestrel lookback --model` reads frames through the same loader as `kestrel detect`, so on the same frames
+/// and model it uses exactly the boxes `kestrel detect` writes (the detection files are byte-identical).
+#[test]
+fn lookback_with_a_model_detects_what_detect_writes() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let frames = frames_dir(&data, "cli-detect-lookback-frames", 4);
+    let out = common::temp_dir("cli-detect-lookback-out");
+    let model = data.join("models/yolox_nano.onnx");
+    let o = kestrel()
+        .args(["detect", "--arch", "yolox", "--quiet", "--model"])
+        .arg(&model)
+        .arg("--frames")
+        .arg(&frames)
+        .arg("--out")
+        .arg(out.join("detect.txt"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = kestrel()
+        .args([
+            "lookback",
+            "--arch",
+            "yolox",
+            "--quiet",
+            "--modes",
+            "every-frame",
+            "--skips",
+            "0",
+            "--model",
+        ])
+        .arg(&model)
+        .arg("--frames")
+        .arg(&frames)
+        .arg("--dets-out")
+        .arg(out.join("lookback.txt"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let detect = std::fs::read_to_string(out.join("detect.txt")).unwrap();
+    let lookback = std::fs::read_to_string(out.join("lookback.txt")).unwrap();
+    // vtest: 4-7 people (and a few other objects) per frame.
+    assert!(detect.lines().count() >= 16, "{detect}");
+    assert_eq!(lookback, detect);
+}
+
 #[test]
 fn embed_writes_npy_and_csv() {
     let Some(data) = common::data_dir() else {

@@ -1,4 +1,4 @@
-//! Detection and re-identification: the JPEG decoder, YOLOX on real frames, OSNet, video sources, the CLI.
+//! Detection and re-identification: YOLOX on real frames, OSNet, video sources, the CLI.
 //!
 //! One test binary per stage of the data path (link time); each file below is one subject.
 
@@ -6,7 +6,6 @@
 mod common;
 
 mod cli;
-mod jpeg;
 mod mot17;
 mod ort;
 mod reid;

@@ -3,7 +3,7 @@
 use crate::common;
 
 use kestrel::BBox;
-use kestrel::detect::{Arch, Detector, DetectorOptions, OnnxDetector, source};
+use kestrel::detect::{Arch, Detector, DetectorOptions, OnnxDetector};
 use kestrel::eval::det::{DetEvalOptions, GtObject, Prediction, evaluate_detections};
 
 #[test]
@@ -48,7 +48,7 @@ fn yolox_nano_person_recall_on_mot17_mini() {
                 }
                 per_seq.0 += 1;
             }
-            let image = source::load_rgb(path).unwrap();
+            let image = kestrel::io::frames::load_rgb(path).unwrap();
             for d in det.detect(&image).unwrap() {
                 if seq.name == "MOT17-09-FRCNN" && frame == 1 {
                     let iou = d

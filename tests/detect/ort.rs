@@ -8,7 +8,7 @@ use crate::common;
 
 use kestrel::BBox;
 use kestrel::detect::reid::{EmbedderOptions, OnnxEmbedder, cosine};
-use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector, source};
+use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector};
 
 fn ort_available() -> bool {
     match std::env::var_os("ORT_DYLIB_PATH") {
@@ -53,7 +53,8 @@ fn ort_yolox_matches_reference() {
     let (mut n, mut worst_score, mut worst_coord) = (0usize, 0f64, 0f64);
     for frame in 1..=100u32 {
         let img =
-            source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
+            kestrel::io::frames::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg")))
+                .unwrap();
         let dets = det.detect(&img).unwrap();
         let want: Vec<&Vec<f64>> = refs.iter().filter(|r| r[0] as u32 == frame).collect();
         assert_eq!(dets.len(), want.len(), "frame {frame}");
@@ -103,7 +104,8 @@ fn ort_osnet_matches_reference() {
     let mut raw = Vec::new();
     for frame in 1..=10u32 {
         let img =
-            source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
+            kestrel::io::frames::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg")))
+                .unwrap();
         let idx: Vec<usize> = (0..dets.len())
             .filter(|&i| dets[i][0] as u32 == frame)
             .collect();

@@ -4,8 +4,8 @@
 use crate::common;
 
 use kestrel::BBox;
+use kestrel::detect::Embedder;
 use kestrel::detect::reid::{EmbedderOptions, OnnxEmbedder, cosine, crop_bounds};
-use kestrel::detect::{Embedder, source};
 
 fn csv_rows(path: &std::path::Path, header: bool) -> Vec<Vec<f64>> {
     std::fs::read_to_string(path)
@@ -39,7 +39,8 @@ fn osnet_embeddings_match_onnxruntime() {
     let mut checked = 0;
     for frame in 1..=10u32 {
         let image =
-            source::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg"))).unwrap();
+            kestrel::io::frames::load_rgb(&data.join(format!("video/vtest_frames/{frame:06}.jpg")))
+                .unwrap();
         // The reference boxes are 0-based continuous; every box of the frame in one batch.
         let idx: Vec<usize> = (0..dets.len())
             .filter(|&i| dets[i][0] as u32 == frame)

@@ -45,9 +45,9 @@ fn video_frames_come_in_order_and_match_the_extracted_jpegs() {
         // video/vtest_frames are JPEGs of the same video: frame 1 is close (JPEG and codec noise only),
         // and frame 1 is closer to 000001.jpg than to 000003.jpg.
         let jpg1 =
-            kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000001.jpg")).unwrap();
+            kestrel::io::frames::load_rgb(&data.join("video/vtest_frames/000001.jpg")).unwrap();
         let jpg3 =
-            kestrel::detect::source::load_rgb(&data.join("video/vtest_frames/000003.jpg")).unwrap();
+            kestrel::io::frames::load_rgb(&data.join("video/vtest_frames/000003.jpg")).unwrap();
         let (d1, d3) = (
             mean_abs_diff(&frames[0].1, &jpg1),
             mean_abs_diff(&frames[0].1, &jpg3),
@@ -57,14 +57,27 @@ fn video_frames_come_in_order_and_match_the_extracted_jpegs() {
     }
 }
 
+/// The detector on frames from ffmpeg's raw pipe finds exactly what it finds on the same frames written by
+/// ffmpeg itself as PNG files and read from a folder: the pipe hands over ffmpeg's RGB pixels unchanged
+/// (size, row stride, channel order) and in order.
 #[test]
-fn detector_runs_on_video_frames() {
+fn detector_on_video_frames_matches_the_same_frames_from_a_folder() {
     let Some(data) = common::data_dir() else {
         return;
     };
     if !ffmpeg() {
         return;
     }
+    let video = data.join("video/vtest_h264.mp4");
+    let dir = common::temp_dir("detect-video-png");
+    let st = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-nostdin", "-i"])
+        .arg(&video)
+        .args(["-frames:v", "5", "-pix_fmt", "rgb24"])
+        .arg(dir.join("%06d.png"))
+        .status()
+        .unwrap();
+    assert!(st.success());
     let mut det = OnnxDetector::new(
         &data.join("models/yolox_nano.onnx"),
         Arch::Yolox,
@@ -74,14 +87,29 @@ fn detector_runs_on_video_frames() {
         },
     )
     .unwrap();
-    let src = FrameSource::video(&data.join("video/vtest_h264.mp4"), 4).unwrap();
+    let from_video: Vec<_> = FrameSource::video(&video, 4)
+        .unwrap()
+        .take(5)
+        .map(|f| f.unwrap())
+        .collect();
+    let from_folder: Vec<_> = FrameSource::images(&dir, 4)
+        .unwrap()
+        .map(|f| f.unwrap())
+        .collect();
+    assert_eq!(from_folder.len(), 5);
     let mut boxes = 0;
-    for f in src.take(5) {
-        let (_, img) = f.unwrap();
-        boxes += det.detect(&img).unwrap().len();
+    for ((i, a), (j, b)) in from_video.iter().zip(&from_folder) {
+        assert_eq!(i, j);
+        assert!(
+            a == b,
+            "frame {i}: the pipe's pixels differ from ffmpeg's PNG"
+        );
+        let dets = det.detect(a).unwrap();
+        assert_eq!(dets, det.detect(b).unwrap(), "frame {i}");
+        boxes += dets.len();
     }
-    // The reference finds 4-7 people per frame on the JPEG frames.
-    assert!((15..=40).contains(&boxes), "{boxes}");
+    // Not vacuous: vtest has 4-7 people in each of these frames.
+    assert!(boxes >= 20, "{boxes}");
 }
 
 #[test]

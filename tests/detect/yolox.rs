@@ -83,7 +83,7 @@ fn yolox_nano_matches_onnxruntime_on_vtest_jpegs() {
     };
     for (frame, want) in refs.iter().enumerate().skip(1) {
         let path = data.join(format!("video/vtest_frames/{frame:06}.jpg"));
-        let img = kestrel::detect::source::load_rgb(&path).unwrap();
+        let img = kestrel::io::frames::load_rgb(&path).unwrap();
         let dets = det.detect(&img).unwrap();
         compare(want, &dets, &mut m);
     }

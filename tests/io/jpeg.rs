@@ -1,4 +1,5 @@
-//! The libjpeg-turbo-exact JPEG decoder against OpenCV's decoded pixels (`reference/yolox_vtest/frames_png`).
+//! The libjpeg-turbo-exact JPEG decoder against OpenCV's decoded pixels (`reference/yolox_vtest/frames_png`),
+//! and the frame loader returning exactly those pixels.
 
 use crate::common;
 
@@ -10,7 +11,7 @@ fn jpeg_decoder_matches_opencv_pixels_exactly() {
     for frame in 1..=10 {
         let jpg = data.join(format!("video/vtest_frames/{frame:06}.jpg"));
         let png = data.join(format!("reference/yolox_vtest/frames_png/{frame:06}.png"));
-        let ours = kestrel::detect::jpeg::decode_rgb(&std::fs::read(&jpg).unwrap())
+        let ours = kestrel::io::jpeg::decode_rgb(&std::fs::read(&jpg).unwrap())
             .unwrap()
             .expect("baseline JPEG");
         let opencv = image::open(&png).unwrap().to_rgb8();
@@ -21,7 +22,11 @@ fn jpeg_decoder_matches_opencv_pixels_exactly() {
             .zip(opencv.as_raw())
             .filter(|(a, b)| a != b)
             .count();
-        let other = kestrel::io::frames::load_rgb(&jpg).unwrap();
+        // What the frame loader returns, and what the `image` crate alone would decode.
+        assert_eq!(kestrel::io::frames::load_rgb(&jpg).unwrap(), ours);
+        let other = image::load_from_memory(&std::fs::read(&jpg).unwrap())
+            .unwrap()
+            .to_rgb8();
         let other_diff = other
             .as_raw()
             .iter()

@@ -5,11 +5,13 @@
 //! upsampling (`jdsample.c`) and fixed-point YCbCr to RGB (`jdcolor.c`). The `image` crate's decoder differs
 //! by a few intensity levels on many pixels, which moves detector scores by more than 0.002 on a fifth of the
 //! boxes; this decoder removes that difference for the baseline Huffman JPEGs cameras and datasets use.
+//! [`crate::io::frames`] reads every frame through it.
 //!
 //! Supported: SOF0 / SOF1 (8-bit Huffman, sequential), 1 or 3 components, any sampling factors (2x1, 2x2 and
 //! 1x2 with libjpeg-turbo's fancy upsampling, others by replication), restart intervals. Anything else
-//! (progressive, arithmetic coding, 12-bit, CMYK) returns `Ok(None)` so the caller can fall back to another
-//! decoder.
+//! (progressive, arithmetic coding, 12-bit, CMYK) returns `Ok(None)`, and [`crate::io::frames`] hands the
+//! bytes to the `image` crate. `tests/io/jpeg_pillow.rs` checks every supported case against Pillow's
+//! libjpeg-turbo, pixel for pixel.
 
 use image::RgbImage;
 
@@ -461,6 +463,10 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
                 }
                 hmax = comps.iter().map(|c| c.h).max().unwrap_or(1);
                 vmax = comps.iter().map(|c| c.v).max().unwrap_or(1);
+                if comps.iter().any(|c| hmax % c.h != 0 || vmax % c.v != 0) {
+                    // Fractional upsampling ratios (3:2, ...), which libjpeg refuses too.
+                    return Ok(None);
+                }
                 let mcux = width.div_ceil(8 * hmax);
                 let mcuy = height.div_ceil(8 * vmax);
                 for c in comps.iter_mut() {
@@ -569,9 +575,14 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
     if !frame_seen {
         return Err(bad("no frame header"));
     }
+    // libjpeg's order (`default_decompress_parms`): a JFIF marker means YCbCr, then an Adobe marker's
+    // transform (0: RGB), then the component ids 'R', 'G', 'B'; anything else is YCbCr.
     let rgb_direct = comps.len() == 3
-        && (adobe_transform == Some(0)
-            || (!jfif && adobe_transform.is_none() && comps[0].id == b'R' && comps[1].id == b'G'));
+        && !jfif
+        && match adobe_transform {
+            Some(t) => t == 0,
+            None => comps.iter().map(|c| c.id).eq(*b"RGB"),
+        };
     Ok(Some(to_rgb(&comps, width, height, hmax, vmax, rgb_direct)))
 }
 
