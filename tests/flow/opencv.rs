@@ -86,9 +86,12 @@ fn lk_matches_opencv_on_vtest_pairs() {
         within * 100.0,
         status * 100.0
     );
-    assert!(median <= 0.02, "median endpoint difference {median}");
-    assert!(within >= 0.99, "only {within} within 0.1 px");
-    assert!(status >= 0.99, "status agreement {status}");
+    // As measured: every status agrees, most points are bit-identical, the largest endpoint difference
+    // (OpenCV's f32 window sums against kestrel's exact integers) is 0.0078 px.
+    assert_eq!((agree, total, n), (5000, 5000, 5000));
+    assert_eq!(median, 0.0, "median endpoint difference");
+    assert!(max <= 0.0079, "largest endpoint difference {max}");
+    assert!(err_med <= 2.5e-7, "median error difference {err_med}");
 }
 
 #[test]
@@ -125,13 +128,15 @@ fn corners_match_opencv_on_vtest_frames() {
         frac * 100.0,
         exact as f64 * 100.0 / total as f64
     );
-    assert!(frac >= 0.95, "only {frac} matched");
+    // Every corner of OpenCV's, at the same rank and the same position.
+    assert_eq!((matched, exact), (total, total), "of {total} corners");
 }
 
 #[test]
 fn gray_conversion_vs_opencv_decoder() {
-    // OpenCV read the JPEGs with IMREAD_GRAYSCALE (libjpeg's own luma); kestrel decodes RGB with `image` and
-    // converts with BT.601. Decoders differ, so this reports the agreement and only bounds it loosely.
+    // OpenCV read the JPEGs with IMREAD_GRAYSCALE, which is libjpeg's Y plane as decoded; kestrel decodes the
+    // same libjpeg-turbo RGB (its frame loader) and converts it back with BT.601. The round trip through
+    // RGB rounds, and clamps saturated colours: the agreement below is what it comes to, sample for sample.
     let Some(dir) = common::data("reference/opencv_lk") else {
         return;
     };
@@ -139,7 +144,7 @@ fn gray_conversion_vs_opencv_decoder() {
         return;
     };
     let mut gray = GrayImage::new();
-    let (mut same, mut within1, mut total, mut abs_sum) = (0usize, 0usize, 0usize, 0u64);
+    let (mut same, mut within1, mut total, mut abs_sum, mut max) = (0usize, 0usize, 0usize, 0u64, 0u32);
     for k in 1..=11 {
         let rgb = kestrel::io::frames::load_rgb(&jpgs.join(format!("{k:06}.jpg"))).unwrap();
         rgb_to_gray(&rgb, &mut gray);
@@ -151,18 +156,19 @@ fn gray_conversion_vs_opencv_decoder() {
             same += (d == 0) as usize;
             within1 += (d <= 1) as usize;
             abs_sum += d as u64;
+            max = max.max(d);
         }
     }
+    let counts = (same, within1, total, abs_sum, max);
     let (same, within1) = (same as f64 / total as f64, within1 as f64 / total as f64);
     eprintln!(
-        "rgb_to_gray(image-decoded JPEG) vs OpenCV IMREAD_GRAYSCALE: {:.2}% identical, {:.2}% within 1, mean \
+        "rgb_to_gray(decoded JPEG) vs OpenCV IMREAD_GRAYSCALE: {:.2}% identical, {:.2}% within 1, mean \
          |diff| {:.3}",
         same * 100.0,
         within1 * 100.0,
         abs_sum as f64 / total as f64
     );
-    assert!(
-        within1 > 0.9,
-        "grayscale agreement within 1 level only {within1}"
-    );
+    // 4,649,252 of 4,866,048 samples identical, 4,762,200 within 1 level, |diff| summing to 466,885, at most
+    // 19 (a saturated colour clamped in RGB).
+    assert_eq!(counts, (4_649_252, 4_762_200, 4_866_048, 466_885, 19));
 }
