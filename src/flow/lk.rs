@@ -671,29 +671,8 @@ fn extract_window_sse2(
         let (mut q11, mut q12, mut q22) = (zero, zero, zero);
         let mut x = 0;
         while x < wstride {
-            // Intensities, as in the iteration kernel.
-            // SAFETY: s0 / s1 hold at least x + 9 bytes.
-            let (v00, v01, v10, v11) = unsafe {
-                (
-                    _mm_loadl_epi64(s0.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(s0.as_ptr().add(x + 1) as *const __m128i),
-                    _mm_loadl_epi64(s1.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(s1.as_ptr().add(x + 1) as *const __m128i),
-                )
-            };
-            let p0 = _mm_unpacklo_epi8(v00, v01);
-            let p1 = _mm_unpacklo_epi8(v10, v11);
-            let lo = _mm_add_epi32(
-                _mm_madd_epi16(_mm_unpacklo_epi8(p0, zero), qw0),
-                _mm_madd_epi16(_mm_unpacklo_epi8(p1, zero), qw1),
-            );
-            let hi = _mm_add_epi32(
-                _mm_madd_epi16(_mm_unpackhi_epi8(p0, zero), qw0),
-                _mm_madd_epi16(_mm_unpackhi_epi8(p1, zero), qw1),
-            );
-            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(lo, delta_i));
-            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(hi, delta_i));
-            let ival = _mm_packs_epi32(lo, hi);
+            // Intensities, as in the iteration kernel (s0 / s1 hold at least x + 9 bytes).
+            let ival = interp8_sse2(s0, s1, x, qw0, qw1, delta_i);
             // Derivatives of pixels x..x+3 and x+4..x+7.
             let (ix_a, iy_a) = deriv4(d0, d1, 2 * x, qw0, qw1, delta_d);
             let (ix_b, iy_b) = deriv4(d0, d1, 2 * x + 8, qw0, qw1, delta_d);
@@ -788,7 +767,6 @@ fn mismatch_sse2(
     let qw0 = _mm_set1_epi32(pair(w.0, w.1));
     let qw1 = _mm_set1_epi32(pair(w.2, w.3));
     let delta = _mm_set1_epi32(1 << (W_BITS - 5 - 1));
-    let zero = _mm_setzero_si128();
     let (mut b1, mut b2) = (0i64, 0i64);
     for y in 0..win {
         let o = lj.index(ix, iy + y as isize);
@@ -803,35 +781,15 @@ fn mismatch_sse2(
         let mut acc2 = _mm_setzero_si128();
         let mut x = 0;
         while x < wstride {
-            // SAFETY: the slices above hold at least x + 9 bytes (j0, j1) and x + 8 i16 (window rows);
-            // unaligned loads.
-            let (v00, v01, v10, v11, iv, gx, gy) = unsafe {
+            // SAFETY: the window rows hold at least x + 8 i16; unaligned loads.
+            let (iv, gx, gy) = unsafe {
                 (
-                    _mm_loadl_epi64(j0.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(j0.as_ptr().add(x + 1) as *const __m128i),
-                    _mm_loadl_epi64(j1.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(j1.as_ptr().add(x + 1) as *const __m128i),
                     _mm_loadu_si128(irow.as_ptr().add(x) as *const __m128i),
                     _mm_loadu_si128(xrow.as_ptr().add(x) as *const __m128i),
                     _mm_loadu_si128(yrow.as_ptr().add(x) as *const __m128i),
                 )
             };
-            // Pixels to i16, then interleave (p[x], p[x+1]) pairs for pmaddwd with (w00, w01) / (w10, w11).
-            let t0 = _mm_unpacklo_epi8(_mm_unpacklo_epi8(v00, v01), zero);
-            let t0h = _mm_unpackhi_epi8(_mm_unpacklo_epi8(v00, v01), zero);
-            let t1 = _mm_unpacklo_epi8(_mm_unpacklo_epi8(v10, v11), zero);
-            let t1h = _mm_unpackhi_epi8(_mm_unpacklo_epi8(v10, v11), zero);
-            let lo = _mm_add_epi32(
-                _mm_add_epi32(_mm_madd_epi16(t0, qw0), _mm_madd_epi16(t1, qw1)),
-                delta,
-            );
-            let hi = _mm_add_epi32(
-                _mm_add_epi32(_mm_madd_epi16(t0h, qw0), _mm_madd_epi16(t1h, qw1)),
-                delta,
-            );
-            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(lo);
-            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(hi);
-            let diff = _mm_sub_epi16(_mm_packs_epi32(lo, hi), iv);
+            let diff = _mm_sub_epi16(interp8_sse2(j0, j1, x, qw0, qw1, delta), iv);
             acc1 = _mm_add_epi32(acc1, _mm_madd_epi16(diff, gx));
             acc2 = _mm_add_epi32(acc2, _mm_madd_epi16(diff, gy));
             x += 8;
@@ -840,6 +798,48 @@ fn mismatch_sse2(
         b2 += hsum_epi32(acc2) as i64;
     }
     (b1, b2)
+}
+
+/// Eight window intensities (pixels `x..x + 8`) bilinear from source rows `r0` / `r1`: the weight pairs
+/// `qw0` = (w00, w01), `qw1` = (w10, w11) applied to (p[x], p[x + 1]) by `pmaddwd`, rounded to 5 fractional
+/// bits (`delta` is half the divisor), packed to i16. The step every SSE2 kernel starts with.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+#[inline]
+fn interp8_sse2(
+    r0: &[u8],
+    r1: &[u8],
+    x: usize,
+    qw0: std::arch::x86_64::__m128i,
+    qw1: std::arch::x86_64::__m128i,
+    delta: std::arch::x86_64::__m128i,
+) -> std::arch::x86_64::__m128i {
+    use std::arch::x86_64::*;
+    // The loads at x + 1 read bytes x + 1 ..= x + 8.
+    assert!(r0.len() > x + 8 && r1.len() > x + 8);
+    // SAFETY: both rows hold at least x + 9 bytes (checked above); unaligned 8-byte loads.
+    let (v00, v01, v10, v11) = unsafe {
+        (
+            _mm_loadl_epi64(r0.as_ptr().add(x) as *const __m128i),
+            _mm_loadl_epi64(r0.as_ptr().add(x + 1) as *const __m128i),
+            _mm_loadl_epi64(r1.as_ptr().add(x) as *const __m128i),
+            _mm_loadl_epi64(r1.as_ptr().add(x + 1) as *const __m128i),
+        )
+    };
+    let zero = _mm_setzero_si128();
+    let p0 = _mm_unpacklo_epi8(v00, v01);
+    let p1 = _mm_unpacklo_epi8(v10, v11);
+    let lo = _mm_add_epi32(
+        _mm_madd_epi16(_mm_unpacklo_epi8(p0, zero), qw0),
+        _mm_madd_epi16(_mm_unpacklo_epi8(p1, zero), qw1),
+    );
+    let hi = _mm_add_epi32(
+        _mm_madd_epi16(_mm_unpackhi_epi8(p0, zero), qw0),
+        _mm_madd_epi16(_mm_unpackhi_epi8(p1, zero), qw1),
+    );
+    let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(lo, delta));
+    let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(hi, delta));
+    _mm_packs_epi32(lo, hi)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -911,29 +911,9 @@ fn abs_diff_sum_sse2(
         let mut acc = zero;
         let mut x = 0;
         while x < wstride {
-            // SAFETY: j0 / j1 hold at least x + 9 bytes, irow x + 8 elements; unaligned loads.
-            let (v00, v01, v10, v11, iv) = unsafe {
-                (
-                    _mm_loadl_epi64(j0.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(j0.as_ptr().add(x + 1) as *const __m128i),
-                    _mm_loadl_epi64(j1.as_ptr().add(x) as *const __m128i),
-                    _mm_loadl_epi64(j1.as_ptr().add(x + 1) as *const __m128i),
-                    _mm_loadu_si128(irow.as_ptr().add(x) as *const __m128i),
-                )
-            };
-            let p0 = _mm_unpacklo_epi8(v00, v01);
-            let p1 = _mm_unpacklo_epi8(v10, v11);
-            let lo = _mm_add_epi32(
-                _mm_madd_epi16(_mm_unpacklo_epi8(p0, zero), qw0),
-                _mm_madd_epi16(_mm_unpacklo_epi8(p1, zero), qw1),
-            );
-            let hi = _mm_add_epi32(
-                _mm_madd_epi16(_mm_unpackhi_epi8(p0, zero), qw0),
-                _mm_madd_epi16(_mm_unpackhi_epi8(p1, zero), qw1),
-            );
-            let lo = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(lo, delta));
-            let hi = _mm_srai_epi32::<{ W_BITS - 5 }>(_mm_add_epi32(hi, delta));
-            let d = _mm_sub_epi16(_mm_packs_epi32(lo, hi), iv);
+            // SAFETY: irow holds at least x + 8 elements; unaligned load.
+            let iv = unsafe { _mm_loadu_si128(irow.as_ptr().add(x) as *const __m128i) };
+            let d = _mm_sub_epi16(interp8_sse2(j0, j1, x, qw0, qw1, delta), iv);
             let mut a = _mm_max_epi16(d, _mm_sub_epi16(zero, d));
             if x + 8 > win {
                 let keep = _mm_cmpgt_epi16(_mm_set1_epi16((win - x) as i16), lanes);

@@ -340,20 +340,27 @@ const MAX_FRAME_SPAN: u32 = super::MAX_FRAMES;
 /// that a box's corners keep its size exactly (at 1e200 a width of 62 vanishes into rounding).
 const MAX_DET_COORD: f64 = 1e7;
 
-/// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
-fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+/// The first of a row's box and conf values that is not finite, as (column, value): what readers and
+/// writers both refuse.
+fn non_finite(row: &MotRow) -> Option<(&'static str, f64)> {
     let [l, t, w, h] = row.bbox.tlwh();
-    for (name, v) in [
+    [
         ("bb_left", l),
         ("bb_top", t),
         ("bb_width", w),
         ("bb_height", h),
         ("conf", row.conf),
-    ] {
-        if !v.is_finite() {
-            return Some((name, "a finite number", v));
-        }
+    ]
+    .into_iter()
+    .find(|(_, v)| !v.is_finite())
+}
+
+/// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
+fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+    if let Some((name, v)) = non_finite(row) {
+        return Some((name, "a finite number", v));
     }
+    let [l, t, w, h] = row.bbox.tlwh();
     for (name, v) in [("bb_left", l), ("bb_top", t)] {
         if v.abs() > MAX_DET_COORD {
             return Some((name, "a coordinate within ±10000000 pixels", v));
@@ -516,22 +523,13 @@ fn check_rows(path: &Path, rows: &[MotRow], what: &str, ids_required: bool) -> R
                 r.id
             )));
         }
-        let [l, t, w, h] = r.bbox.tlwh();
-        for (name, v) in [
-            ("bb_left", l),
-            ("bb_top", t),
-            ("bb_width", w),
-            ("bb_height", h),
-            ("conf", r.conf),
-        ] {
-            if !v.is_finite() {
-                return Err(bad(format!(
-                    "{what} row {i} (frame {}, id {}) has {name} = {}; every value must be finite",
-                    r.frame,
-                    r.id,
-                    fmt_found(v)
-                )));
-            }
+        if let Some((name, v)) = non_finite(r) {
+            return Err(bad(format!(
+                "{what} row {i} (frame {}, id {}) has {name} = {}; every value must be finite",
+                r.frame,
+                r.id,
+                fmt_found(v)
+            )));
         }
         if ids_required && r.id < 0 {
             return Err(bad(format!(

@@ -144,7 +144,8 @@ fn gray_conversion_vs_opencv_decoder() {
         return;
     };
     let mut gray = GrayImage::new();
-    let (mut same, mut within1, mut total, mut abs_sum, mut max) = (0usize, 0usize, 0usize, 0u64, 0u32);
+    let (mut same, mut within1, mut total, mut abs_sum, mut max) =
+        (0usize, 0usize, 0usize, 0u64, 0u32);
     for k in 1..=11 {
         let rgb = kestrel::io::frames::load_rgb(&jpgs.join(format!("{k:06}.jpg"))).unwrap();
         rgb_to_gray(&rgb, &mut gray);
