@@ -576,15 +576,20 @@ pub fn write_results_with(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> 
     })
 }
 
+/// `frame,id,left,top,width,height,conf` of a row: the columns every MOTChallenge file starts with.
+fn put_leading(w: &mut dyn Write, r: &MotRow, opts: &WriteOptions) -> std::io::Result<()> {
+    let [l, t, bw, bh] = r.bbox.tlwh();
+    write!(w, "{},{},", r.frame, r.id)?;
+    for v in [l, t, bw, bh] {
+        put(w, v, opts.decimals)?;
+        w.write_all(b",")?;
+    }
+    put(w, r.conf, opts.conf_decimals)
+}
+
 fn write_rows10(w: &mut dyn Write, rows: &[MotRow], opts: &WriteOptions) -> std::io::Result<()> {
     for r in rows {
-        let [l, t, bw, bh] = r.bbox.tlwh();
-        write!(w, "{},{},", r.frame, r.id)?;
-        for v in [l, t, bw, bh] {
-            put(w, v, opts.decimals)?;
-            w.write_all(b",")?;
-        }
-        put(w, r.conf, opts.conf_decimals)?;
+        put_leading(w, r, opts)?;
         w.write_all(b",-1,-1,-1\n")?;
     }
     Ok(())
@@ -610,13 +615,7 @@ pub fn write_gt(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> Result<()>
     write_atomic(path, |w| {
         (|| -> std::io::Result<()> {
             for r in &sorted {
-                let [l, t, bw, bh] = r.bbox.tlwh();
-                write!(w, "{},{},", r.frame, r.id)?;
-                for v in [l, t, bw, bh] {
-                    put(w, v, opts.decimals)?;
-                    w.write_all(b",")?;
-                }
-                put(w, r.conf, opts.conf_decimals)?;
+                put_leading(w, r, opts)?;
                 write!(w, ",{},", r.class)?;
                 put(w, r.visibility, None)?;
                 w.write_all(b"\n")?;
