@@ -33,6 +33,9 @@
 // Small fixed-size matrix algebra reads best as index loops that mirror the formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod lsap;
+pub mod munkres;
+
 use crate::geometry::Matrix;
 
 /// `lap`'s "infinity" (`LARGE` in its C source): the initial column minimum and second-best row cost.

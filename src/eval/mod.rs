@@ -32,7 +32,8 @@ pub mod det;
 pub mod hota;
 pub mod identity;
 pub mod kitti;
-pub mod lsap;
+/// The SciPy-exact assignment solver, shared with the trackers (it lives in [`crate::assignment`]).
+pub use crate::assignment::lsap;
 pub mod mot;
 pub mod otb;
 mod report;

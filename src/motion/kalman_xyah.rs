@@ -123,9 +123,15 @@ impl XyahKalman {
     /// Projection to measurement space: `(H mean, H cov Hᵀ + R(h))`, `R` with standard deviations
     /// `wp h, wp h, 1e-1, wp h`.
     pub fn project(&self, st: &XyahState) -> ([f64; 4], [[f64; 4]; 4]) {
+        self.project_scaled(st, 1.0)
+    }
+
+    /// [`XyahKalman::project`] with the measurement standard deviations multiplied by `scale`
+    /// (StrongSORT's noise-scale-adaptive filter passes `1 - confidence`; 1 is the plain projection).
+    pub fn project_scaled(&self, st: &XyahState, scale: f64) -> ([f64; 4], [[f64; 4]; 4]) {
         let h = st.mean[3];
         let p = self.std_weight_position * h;
-        let std = [p, p, 1e-1, p];
+        let std = [scale * p, scale * p, scale * 1e-1, scale * p];
         let mut mean = [0.0; 4];
         mean.copy_from_slice(&st.mean[..4]);
         let mut cov = [[0.0; 4]; 4];
@@ -138,7 +144,13 @@ impl XyahKalman {
 
     /// Measurement update with `z = [x, y, a, h]`.
     pub fn update(&self, st: &mut XyahState, z: &[f64; 4]) {
-        let (pmean, pcov) = self.project(st);
+        self.update_scaled(st, z, 1.0);
+    }
+
+    /// Measurement update with the measurement noise scaled as in [`XyahKalman::project_scaled`]:
+    /// StrongSORT's NSA Kalman update is `update_scaled(st, z, 1 - confidence)`.
+    pub fn update_scaled(&self, st: &mut XyahState, z: &[f64; 4], scale: f64) {
+        let (pmean, pcov) = self.project_scaled(st, scale);
         let l = cholesky4(&pcov);
         // Kalman gain K = cov Hᵀ S⁻¹, solved as S Kᵀ = (cov Hᵀ)ᵀ column by column of the 4 x 8 right side.
         let mut kt = [[0.0; 8]; 4];

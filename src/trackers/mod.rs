@@ -23,15 +23,19 @@
 //! Shared steps live here once: IoU cost matrices and thresholded matching ([`Matcher`]), and identity
 //! allocation ([`IdCounter`]). Parameters are defined in [`params`].
 
+pub mod appearance;
 pub mod bytetrack;
+pub mod deepsort;
 pub mod ocsort;
 pub mod params;
 pub mod run;
 pub mod sort;
 
 pub use bytetrack::ByteTrack;
+pub use deepsort::DeepSort;
 pub use ocsort::{OcSort, OcSortParams};
 pub use params::{ByteTrackParams, Params, SortParams};
+pub use params::{DeepSortParams, StrongSortParams};
 pub use run::{
     OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
     run_sequence,
@@ -154,15 +158,29 @@ pub enum TrackerKind {
     /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
     #[value(name = "ocsort")]
     OcSort,
+    /// DeepSORT (min_confidence, max_cosine_distance, nn_budget, max_age, n_init, ...); needs embeddings.
+    #[value(name = "deepsort")]
+    DeepSort,
+    /// StrongSORT: DeepSORT with EMA, NSA, MC and woC; needs embeddings.
+    #[value(name = "strongsort")]
+    StrongSort,
 }
 
 impl TrackerKind {
+    /// Whether the tracker compares appearance, so its detections need embeddings (a `.npy` detection
+    /// file, or a re-identification model on the frames).
+    pub fn needs_embeddings(self) -> bool {
+        matches!(self, TrackerKind::DeepSort | TrackerKind::StrongSort)
+    }
+
     /// The name used on the command line and in config files.
     pub fn name(self) -> &'static str {
         match self {
             TrackerKind::Sort => SortParams::TRACKER,
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
             TrackerKind::OcSort => OcSortParams::TRACKER,
+            TrackerKind::DeepSort => DeepSortParams::TRACKER,
+            TrackerKind::StrongSort => StrongSortParams::TRACKER,
         }
     }
 }
@@ -176,6 +194,10 @@ pub enum TrackerConfig {
     ByteTrack(ByteTrackParams),
     /// OC-SORT.
     OcSort(OcSortParams),
+    /// DeepSORT.
+    DeepSort(DeepSortParams),
+    /// StrongSORT.
+    StrongSort(StrongSortParams),
 }
 
 impl TrackerConfig {
@@ -185,6 +207,8 @@ impl TrackerConfig {
             TrackerKind::Sort => TrackerConfig::Sort(SortParams::default()),
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
+            TrackerKind::DeepSort => TrackerConfig::DeepSort(DeepSortParams::default()),
+            TrackerKind::StrongSort => TrackerConfig::StrongSort(StrongSortParams::default()),
         }
     }
 
@@ -194,6 +218,8 @@ impl TrackerConfig {
             TrackerConfig::Sort(_) => TrackerKind::Sort,
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
             TrackerConfig::OcSort(_) => TrackerKind::OcSort,
+            TrackerConfig::DeepSort(_) => TrackerKind::DeepSort,
+            TrackerConfig::StrongSort(_) => TrackerKind::StrongSort,
         }
     }
 
@@ -203,6 +229,8 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.set(key, value),
             TrackerConfig::ByteTrack(p) => p.set(key, value),
             TrackerConfig::OcSort(p) => p.set(key, value),
+            TrackerConfig::DeepSort(p) => p.set(key, value),
+            TrackerConfig::StrongSort(p) => p.set(key, value),
         }
     }
 
@@ -212,6 +240,8 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.apply_toml_file(path),
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
             TrackerConfig::OcSort(p) => p.apply_toml_file(path),
+            TrackerConfig::DeepSort(p) => p.apply_toml_file(path),
+            TrackerConfig::StrongSort(p) => p.apply_toml_file(path),
         }
     }
 
@@ -221,6 +251,8 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => params::describe(p),
             TrackerConfig::ByteTrack(p) => params::describe(p),
             TrackerConfig::OcSort(p) => params::describe(p),
+            TrackerConfig::DeepSort(p) => params::describe(p),
+            TrackerConfig::StrongSort(p) => params::describe(p),
         }
     }
 
@@ -237,6 +269,8 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => Box::new(Sort::new(p.clone())),
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
             TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
+            TrackerConfig::DeepSort(p) => Box::new(DeepSort::new(p.clone())),
+            TrackerConfig::StrongSort(p) => Box::new(DeepSort::strongsort(p.clone())),
         }
     }
 
@@ -245,7 +279,18 @@ impl TrackerConfig {
     pub fn reports_scores(&self) -> bool {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
+            TrackerConfig::DeepSort(_) | TrackerConfig::StrongSort(_) => false,
             TrackerConfig::ByteTrack(_) => true,
+        }
+    }
+
+    /// The detection step of the appearance trackers (which detections they look at, so which crops
+    /// need an embedding); `None` for trackers without appearance.
+    pub fn appearance_filter(&self) -> Option<deepsort::DetectionFilter> {
+        match self {
+            TrackerConfig::DeepSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            TrackerConfig::StrongSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            _ => None,
         }
     }
 

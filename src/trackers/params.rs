@@ -369,6 +369,75 @@ tracker_params! {
     }
 }
 
+tracker_params! {
+    /// DeepSORT's parameters (Wojke et al. 2017), named as in nwojke/deep_sort's `deep_sort_app.py` and
+    /// `Tracker`; defaults are the settings of its README's MOT16 example (`--min_confidence=0.3
+    /// --nn_budget=100`, the rest `deep_sort_app.py`'s and `Tracker`'s defaults), the run
+    /// `reference/trackers/vtest/deepsort_original` was made with.
+    pub struct DeepSortParams for "deepsort" {
+        /// Detections scoring below this are dropped before tracking (`confidence >= min_confidence` kept).
+        min_confidence: f64 = 0.3,
+        /// Detections lower than this many pixels are dropped (`create_detections`' min_height).
+        min_detection_height: f64 = 0.0,
+        /// Non-maximum suppression: a detection overlapping a higher-scoring one by more than this fraction
+        /// of its own area (+1-pixel areas) is dropped; 1 keeps every detection.
+        nms_max_overlap: f64 = 1.0 in 0.0..=1.0,
+        /// Cosine distance limit of the appearance matching (NearestNeighborDistanceMetric's
+        /// matching_threshold).
+        max_cosine_distance: f64 = 0.2 in 0.0..=2.0,
+        /// Appearance samples kept per track (the gallery); 0 keeps all.
+        nn_budget: u32 = 100,
+        /// 1 - IoU limit of the IoU matching of unconfirmed and just-missed tracks.
+        max_iou_distance: f64 = 0.7 in 0.0..=1.0,
+        /// Frames a confirmed track survives without a match (also the matching cascade's depth).
+        max_age: u32 = 30,
+        /// Consecutive matches before a track is confirmed (a tentative track that misses once is deleted).
+        n_init: u32 = 3,
+        /// Weight of the Mahalanobis distance in the appearance matching's cost, lambda d_maha + (1 -
+        /// lambda) d_cos (DeepSORT paper eq. 5, thesis eq. 4.12); 0 is the original's cosine-only cost.
+        lambda: f64 = 0.0 in 0.0..=1.0,
+    }
+}
+
+tracker_params! {
+    /// StrongSORT's parameters (Du et al. 2023), as dyhBUPT/StrongSORT's `opts.py` sets them for
+    /// `strong_sort.py MOT17 val --NSA --EMA --MC --woC` (the run `reference/trackers/vtest/
+    /// strongsort_original` was made with): DeepSORT's parameters and its four options.
+    pub struct StrongSortParams for "strongsort" {
+        /// Detections scoring below this are dropped before tracking.
+        min_confidence: f64 = 0.6,
+        /// Detections lower than this many pixels are dropped.
+        min_detection_height: f64 = 0.0,
+        /// Non-maximum suppression overlap limit (1 keeps every detection).
+        nms_max_overlap: f64 = 1.0 in 0.0..=1.0,
+        /// Cosine distance limit of the appearance matching: opts.py's 0.3 plus 0.05 with MC.
+        max_cosine_distance: f64 = 0.35 in 0.0..=2.0,
+        /// Appearance samples kept per track; 1 with EMA (the smoothed feature), 0 keeps all.
+        nn_budget: u32 = 1,
+        /// 1 - IoU limit of the IoU matching.
+        max_iou_distance: f64 = 0.7 in 0.0..=1.0,
+        /// Frames a confirmed track survives without a match.
+        max_age: u32 = 30,
+        /// Consecutive matches before a track is confirmed.
+        n_init: u32 = 3,
+        /// EMA: a track's feature is the moving average of its matches' features (else DeepSORT's gallery).
+        ema: bool = true,
+        /// EMA's weight of the old feature (opts.py's EMA_alpha).
+        ema_alpha: f64 = 0.9 in 0.0..=1.0,
+        /// NSA: the Kalman update's measurement noise is scaled by 1 - the detection's confidence.
+        nsa: bool = true,
+        /// MC: the appearance cost is mc_lambda * cosine + (1 - mc_lambda) * Mahalanobis distance.
+        mc: bool = true,
+        /// MC's weight of the cosine distance (opts.py's MC_lambda).
+        mc_lambda: f64 = 0.98 in 0.0..=1.0,
+        /// woC: one appearance matching of all confirmed tracks instead of DeepSORT's cascade.
+        woc: bool = true,
+        /// Solve with SciPy's linear_sum_assignment instead of scikit-learn 0.19.2's Hungarian solver
+        /// (StrongSORT's; they break ties differently, which changes ids).
+        scipy_assignment: bool = false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -136,10 +136,15 @@ impl Sequence {
     }
 
     /// Reads a detection file, with the sequence's `seqinfo.ini` when given; detections past its
-    /// `seqLength` are refused (their tracks would be results the evaluation rejects).
+    /// `seqLength` are refused (their tracks would be results the evaluation rejects). A `.npy` file is
+    /// read as DeepSORT's detections with appearance features ([`crate::io::npy`]; `opts` do not apply).
     pub fn read(dets: &Path, seqinfo: Option<&Path>, opts: &DetOptions) -> Result<Sequence> {
         let info = seqinfo.map(SeqInfo::read).transpose()?;
-        let d = read_detections(dets, opts)?;
+        let d = if crate::io::npy::is_npy_path(dets) {
+            crate::io::npy::read_npy_detections(dets, &Default::default())?.dets
+        } else {
+            read_detections(dets, opts)?
+        };
         if let (Some(i), Some(p)) = (&info, seqinfo) {
             check_within_sequence(dets, &d, i, p)?;
         }

@@ -8,5 +8,8 @@ mod common;
 mod assignment_bruteforce;
 mod bytetrack_reference;
 mod cli_track;
+mod deepsort_reference;
+mod munkres_sklearn;
 mod ocsort_reference;
 mod sort_reference;
+mod strongsort_reference;

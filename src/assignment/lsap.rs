@@ -5,11 +5,11 @@
 //! one scipy returns changes TrackEval's counts, so kestrel cannot use just any optimal solver: this is the
 //! same shortest-augmenting-path algorithm (Crouse 2016, as implemented in scipy's `rectangular_lsap.cpp`)
 //! with the same column scan order, the same tie rule and the same floating-point operations, so it picks
-//! the same assignment bit for bit. (`crate::assignment` solves a different problem — lapjv with a cost
+//! the same assignment bit for bit. (`crate::assignment::LapSolver` solves a different problem — lapjv with a cost
 //! limit, as SORT and ByteTrack use it — and breaks ties differently.)
 //!
 //! ```
-//! use kestrel::eval::lsap::Lsap;
+//! use kestrel::assignment::lsap::Lsap;
 //! let mut lsap = Lsap::new();
 //! // Minimise; rows 0 and 1, columns 0..3.
 //! let cost = [4.0, 1.0, 3.0,

@@ -1,0 +1,268 @@
+//! Appearance pieces shared by the trackers that compare re-identification features: L2 normalisation,
+//! cosine distances (one pair, or a matrix of track features against detection embeddings), the
+//! per-track nearest-neighbour [`Gallery`] with its budget, and the exponential moving average of a track's
+//! feature ([`ema_update`]).
+//!
+//! The originals compute these with NumPy, DeepSORT on float32 arrays (its `Detection` casts features to
+//! float32) and StrongSORT / BoT-SORT on float64 ones. [`Precision`] names which: with
+//! [`Precision::F32`] a vector is normalised as NumPy normalises a float32 row (squares rounded to f32,
+//! NumPy's pairwise sum in f32, the square root and the division in f32) and a distance is `1 - dot`
+//! rounded to f32; with [`Precision::F64`] everything is f64. Dot products are accumulated in f64 in both
+//! cases (a BLAS `sgemm` sums in an order that depends on the CPU; the f64 sum rounded once is the closest
+//! value to any of them). Normalised vectors are held as `f64` either way (an f32-normalised vector's values
+//! are f32 values, held exactly).
+//!
+//! ```
+//! use kestrel::trackers::appearance::{Gallery, Precision, cosine_distance, normalized};
+//! let a = normalized(&[3.0, 4.0], Precision::F64);
+//! assert_eq!(a, [0.6, 0.8]);
+//! let b = normalized(&[4.0, 3.0], Precision::F64);
+//! assert!((cosine_distance(&a, &b, Precision::F64) - (1.0 - 0.96)).abs() < 1e-15);
+//! // A gallery of at most two samples: the oldest is dropped, the nearest sample decides.
+//! let mut g = Gallery::new(Some(2));
+//! g.push(a.clone());
+//! g.push(b.clone());
+//! g.push(normalized(&[0.0, 1.0], Precision::F64));
+//! assert_eq!(g.len(), 2);
+//! assert!((g.nearest(&b, Precision::F64)).abs() < 1e-15);
+//! assert!((g.nearest(&a, Precision::F64) - 0.04).abs() < 1e-15);
+//! ```
+
+use crate::geometry::Matrix;
+use std::collections::VecDeque;
+
+/// The floating-point type the original does its appearance arithmetic in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    /// NumPy float32 (DeepSORT).
+    F32,
+    /// NumPy float64 (StrongSORT, BoT-SORT).
+    F64,
+}
+
+/// NumPy's pairwise summation of f32 values (`pairwise_sum_FLOAT`: blocks of up to 128 summed in eight
+/// interleaved partial sums, longer runs split in halves at a multiple of 8), which `np.add.reduce`
+/// applies along a contiguous axis: the exact f32 value of `np.square(x).sum(axis=1)` for a row.
+fn pairwise_sum_f32(a: &[f32]) -> f32 {
+    let n = a.len();
+    if n < 8 {
+        let mut res = 0.0f32;
+        for &x in a {
+            res += x;
+        }
+        res
+    } else if n <= 128 {
+        let mut r = [0.0f32; 8];
+        r.copy_from_slice(&a[..8]);
+        let mut i = 8;
+        while i < n - n % 8 {
+            for j in 0..8 {
+                r[j] += a[i + j];
+            }
+            i += 8;
+        }
+        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        while i < n {
+            res += a[i];
+            i += 1;
+        }
+        res
+    } else {
+        let mut n2 = n / 2;
+        n2 -= n2 % 8;
+        pairwise_sum_f32(&a[..n2]) + pairwise_sum_f32(&a[n2..])
+    }
+}
+
+/// `v / ||v||` in `precision` (see the module documentation). A zero vector stays zero (NumPy would give
+/// NaN; no detector output is exactly zero, and a NaN distance would poison the assignment).
+pub fn normalized(v: &[f32], precision: Precision) -> Vec<f64> {
+    match precision {
+        Precision::F32 => {
+            let squares: Vec<f32> = v.iter().map(|&x| x * x).collect();
+            let norm = pairwise_sum_f32(&squares).sqrt();
+            if norm > 0.0 {
+                v.iter().map(|&x| (x / norm) as f64).collect()
+            } else {
+                vec![0.0; v.len()]
+            }
+        }
+        Precision::F64 => normalized_f64(&v.iter().map(|&x| x as f64).collect::<Vec<_>>()),
+    }
+}
+
+/// `v / ||v||` in f64; a zero vector stays zero.
+pub fn normalized_f64(v: &[f64]) -> Vec<f64> {
+    let norm = dot(v, v).sqrt();
+    if norm > 0.0 {
+        v.iter().map(|&x| x / norm).collect()
+    } else {
+        vec![0.0; v.len()]
+    }
+}
+
+/// The dot product, accumulated in f64.
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four partial sums: the same value to rounding, and the compiler vectorises it.
+    let mut s = [0.0f64; 4];
+    let (ca, ra) = a.split_at(a.len() - a.len() % 4);
+    let (cb, rb) = b.split_at(ca.len().min(b.len()));
+    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
+/// Cosine distance `1 - a·b` of two unit vectors, in `precision`.
+#[inline]
+pub fn cosine_distance(a: &[f64], b: &[f64], precision: Precision) -> f64 {
+    let d = dot(a, b);
+    match precision {
+        Precision::F32 => (1.0f32 - d as f32) as f64,
+        Precision::F64 => 1.0 - d,
+    }
+}
+
+/// Fills `out` (`rows.len() x cols.len()`) with the cosine distances of unit vectors: track features as
+/// rows, detection embeddings as columns (`1 - rows · colsᵀ`, DeepSORT's `_cosine_distance`, BoT-SORT's
+/// `embedding_distance` before its clipping).
+pub fn cosine_distance_matrix(
+    rows: &[&[f64]],
+    cols: &[&[f64]],
+    precision: Precision,
+    out: &mut Matrix,
+) {
+    out.reset(rows.len(), cols.len(), 0.0);
+    for (i, r) in rows.iter().enumerate() {
+        for (c, col) in out.row_mut(i).iter_mut().zip(cols) {
+            *c = cosine_distance(r, col, precision);
+        }
+    }
+}
+
+/// A track's appearance gallery: the unit features of its latest matches, at most `budget` of them
+/// (DeepSORT's `NearestNeighborDistanceMetric` samples of one target, `nn_budget`; oldest dropped first).
+/// A track's distance to a detection is the smallest distance to any sample.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Gallery {
+    budget: Option<usize>,
+    samples: VecDeque<Vec<f64>>,
+}
+
+impl Gallery {
+    /// An empty gallery keeping at most `budget` samples (`None`: all).
+    pub fn new(budget: Option<usize>) -> Self {
+        Gallery {
+            budget,
+            samples: VecDeque::new(),
+        }
+    }
+
+    /// Adds a unit feature, dropping the oldest beyond the budget.
+    pub fn push(&mut self, unit: Vec<f64>) {
+        self.samples.push_back(unit);
+        if let Some(b) = self.budget {
+            while self.samples.len() > b {
+                self.samples.pop_front();
+            }
+        }
+    }
+
+    /// Number of samples held.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether no sample is held.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The samples, oldest first.
+    pub fn samples(&self) -> impl Iterator<Item = &[f64]> {
+        self.samples.iter().map(|s| s.as_slice())
+    }
+
+    /// The smallest cosine distance from `query` (a unit vector) to a sample; `f64::INFINITY` when empty.
+    pub fn nearest(&self, query: &[f64], precision: Precision) -> f64 {
+        self.samples
+            .iter()
+            .map(|s| cosine_distance(s, query, precision))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// The exponential moving average of a track's unit feature (StrongSORT's EMA, BoT-SORT's
+/// `update_features`): `smooth = alpha * smooth + (1 - alpha) * feature`, then normalised, in f64 and in that
+/// operation order.
+pub fn ema_update(smooth: &mut [f64], feature: &[f64], alpha: f64) {
+    let beta = 1.0 - alpha;
+    for (s, &f) in smooth.iter_mut().zip(feature) {
+        *s = alpha * *s + beta * f;
+    }
+    let norm = dot(smooth, smooth).sqrt();
+    if norm > 0.0 {
+        for s in smooth.iter_mut() {
+            *s /= norm;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pairwise_sum_shape_by_hand() {
+        // Below 8 values: left to right.
+        assert_eq!(pairwise_sum_f32(&[1.0, 2.0, 3.0]), 6.0);
+        // 1e8 and fifteen 1s (NumPy gives 100000008): partial sum 0 stays 1e8 (1e8 + 1 rounds back), the
+        // other seven are 2; (1e8 + 2) + 4 rounds to 1e8, then + 8 is exact. Left to right, every 1 is lost.
+        let mut v = vec![1.0f32; 16];
+        v[0] = 1e8;
+        assert_eq!(pairwise_sum_f32(&v), 100_000_008.0);
+        assert_eq!(v.iter().sum::<f32>(), 100_000_000.0);
+        // 300 values split as 144 + 156 (150 rounded down to a multiple of 8), each summed in blocks.
+        let w: Vec<f32> = (0..300).map(|i| i as f32 * 0.1).collect();
+        let halves = pairwise_sum_f32(&w[..144]) + pairwise_sum_f32(&w[144..]);
+        assert_eq!(pairwise_sum_f32(&w), halves);
+    }
+
+    #[test]
+    fn normalisation_and_distances() {
+        let u = normalized(&[3.0, 4.0], Precision::F32);
+        assert_eq!(u, [0.6f32 as f64, 0.8f32 as f64]);
+        assert_eq!(normalized(&[0.0, 0.0], Precision::F32), [0.0, 0.0]);
+        // f32: 1 - 0.96 rounded to f32.
+        let v = normalized(&[4.0, 3.0], Precision::F32);
+        let d = cosine_distance(&u, &v, Precision::F32);
+        assert_eq!(d as f32 as f64, d);
+        assert!((d - 0.04).abs() < 1e-7);
+        let mut m = Matrix::default();
+        cosine_distance_matrix(&[&u, &v], &[&v], Precision::F64, &mut m);
+        assert_eq!((m.rows(), m.cols()), (2, 1));
+        assert!(m.get(1, 0).abs() < 1e-7);
+        let mut g = Gallery::new(None);
+        assert_eq!(g.nearest(&u, Precision::F64), f64::INFINITY);
+        for _ in 0..5 {
+            g.push(u.clone());
+        }
+        assert_eq!(g.len(), 5);
+    }
+
+    #[test]
+    fn ema_by_hand() {
+        // 0.9 * (1, 0) + 0.1 * (0, 1) = (0.9, 0.1), normalised.
+        let mut s = vec![1.0, 0.0];
+        ema_update(&mut s, &[0.0, 1.0], 0.9);
+        let n = (0.81f64 + (1.0f64 - 0.9).powi(2)).sqrt();
+        assert!((s[0] - 0.9 / n).abs() < 1e-15 && (s[1] - (1.0 - 0.9) / n).abs() < 1e-15);
+    }
+}
