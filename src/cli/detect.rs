@@ -26,7 +26,7 @@ pub struct ModelArgs {
     /// ONNX runtime: tract (pure Rust, built in) or ort (onnxruntime; needs the `ort` cargo feature and
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
-    backend: Backend,
+    pub(crate) backend: Backend,
     /// Network input size, `N` (square) or `WxH`; default: the size fixed in the model.
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
     input_size: Option<(u32, u32)>,
@@ -51,7 +51,7 @@ pub struct ModelArgs {
     max_det: Option<usize>,
     /// Inference threads (tract runs on 1; ort uses this many intra-op threads).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
-    threads: usize,
+    pub(crate) threads: usize,
 }
 
 /// Parses `--arch` (shared by every command that loads a detector).
@@ -407,7 +407,7 @@ pub struct EmbedArgs {
     batch: usize,
     /// ONNX runtime: tract or ort.
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
-    backend: Backend,
+    pub(crate) backend: Backend,
     /// Inference threads (ort only).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
     threads: usize,

@@ -35,13 +35,15 @@ pub struct Args {
     #[arg(long)]
     tracker: TrackerChoice,
 
-    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track. With --frames and
-    /// a look-back tracker, it stands in for the detector: the run replays it under the virtual clock
-    /// (frame j's detections are seen at frame j + skip + 1), which is deterministic.
+    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track, or DeepSORT's
+    /// `.npy` (the 10 detection columns, then each detection's appearance feature) for deepsort /
+    /// strongsort. With --frames and a look-back tracker, it stands in for the detector: the run replays
+    /// it under the virtual clock (frame j's detections are seen at frame j + skip + 1), which is
+    /// deterministic. With --frames / --video and --reid-model, its boxes are embedded from the frames.
     #[arg(
         long,
         value_name = "FILE",
-        conflicts_with_all = ["mot_dir", "video"],
+        conflicts_with_all = ["mot_dir"],
         requires = "out"
     )]
     dets: Option<PathBuf>,
@@ -241,10 +243,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let params = args.lookback_params()?;
         if let Some(setup) = args.setup() {
             setup.config(None)?;
-            if args.dets.is_some() {
+            if args.dets.is_some() && args.video.reid_model.is_none() {
                 bail!(
                     "--dets with --frames replays a detection file through the look-back trackers; \
-                     for {} give --dets FILE alone",
+                     for {} give --dets FILE alone, or add --reid-model FILE.onnx to embed its boxes \
+                     from the frames",
                     args.tracker.name()
                 );
             }
@@ -263,6 +266,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     // Check the parameters once up front, so a typo fails before any work.
     setup.config(None)?;
+    if setup.kind.needs_embeddings()
+        && let Some(dets) = &args.dets
+        && !kestrel::io::npy::is_npy_path(dets)
+    {
+        bail!(
+            "{} compares appearance and {} has no features: give DeepSORT's detections with features \
+             (--dets FILE.npy), or embed the boxes with --reid-model FILE.onnx and --frames / --video",
+            setup.kind.name(),
+            dets.display()
+        );
+    }
+    if setup.kind.needs_embeddings() && args.mot_dir.is_some() {
+        bail!(
+            "{} compares appearance: --mot-dir reads text detections without features; track each \
+             sequence with --dets SEQ.npy",
+            setup.kind.name()
+        );
+    }
     let opts = DetOptions {
         skip_invalid: args.skip_invalid,
         ..Default::default()

@@ -8,6 +8,7 @@ mod common;
 mod assignment_bruteforce;
 mod bytetrack_reference;
 mod cli_track;
+mod deepsort_cli;
 mod deepsort_reference;
 mod munkres_sklearn;
 mod ocsort_reference;

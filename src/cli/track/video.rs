@@ -69,6 +69,15 @@ pub struct VideoArgs {
     /// Read frames at the video's frame rate (a live camera) instead of as fast as they decode.
     #[arg(long)]
     realtime: bool,
+    /// A re-identification model (OSNet and other torchreid ONNX exports) for deepsort / strongsort: each
+    /// frame's boxes (from --model, or from --dets) are cropped and embedded, on --backend with --threads.
+    /// Only boxes the tracker looks at are embedded (those its detection step keeps).
+    #[arg(long, value_name = "FILE.onnx")]
+    pub(crate) reid_model: Option<PathBuf>,
+    /// Embed every box, also those the tracker's detection step drops (the output is the same; for
+    /// checking that and for timing).
+    #[arg(long, requires = "reid_model")]
+    embed_all_crops: bool,
 }
 
 impl VideoArgs {
@@ -207,6 +216,7 @@ pub fn run(
     let mut emitted = Vec::new();
     let mut frames_seen = 0usize;
     let mut overlay = Vec::with_capacity(3);
+    let mut crops: Option<(u64, u64)> = None;
     let mut on_frame =
         |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
             if let Some(j) = jsonl.as_mut() {
@@ -333,13 +343,29 @@ pub fn run(
                 (res.wall_seconds, res.detector_frames.len())
             }
         }
-        TrackerChoice::ByDetection(_) => {
+        TrackerChoice::ByDetection(kind) => {
             let cfg = args
                 .setup()
                 .context("a tracker by detection")?
                 .config(Some(fps))?;
             let mut tracker = cfg.build();
-            let mut detector = detector.context("a detector is needed: give --model FILE.onnx")?;
+            if kind.needs_embeddings() && v.reid_model.is_none() {
+                bail!(
+                    "{} compares appearance: give --reid-model FILE.onnx to embed the boxes",
+                    kind.name()
+                );
+            }
+            // The boxes: the detector's, or a detection file's frame by frame.
+            let mut boxes = match &replay {
+                Some(path) => Boxes::File(path.clone(), read_boxes(path)?),
+                None => Boxes::Detector(
+                    detector.context("a detector is needed: give --model FILE.onnx")?,
+                ),
+            };
+            let mut reid = match &v.reid_model {
+                Some(m) => Some(Reid::open(m, v, cfg.appearance_filter())?),
+                None => None,
+            };
             let src = open_source(v)?;
             let bar = progress(
                 src.len_hint()
@@ -352,9 +378,22 @@ pub fn run(
                 let (index, img) = item?;
                 let capture = start.elapsed();
                 dets.clear();
-                detector
-                    .detect_into(&img, &mut dets)
-                    .with_context(|| format!("detecting in frame {}", index + 1))?;
+                match &mut boxes {
+                    Boxes::Detector(d) => d
+                        .detect_into(&img, &mut dets)
+                        .with_context(|| format!("detecting in frame {}", index + 1))?,
+                    Boxes::File(_, file) => dets.extend_from_slice(file.dets.get(index as u32 + 1)),
+                }
+                if let Some(r) = reid.as_mut() {
+                    r.embed(&img, &mut dets)
+                        .with_context(|| format!("embedding the boxes of frame {}", index + 1))?;
+                    if let (Boxes::File(path, file), Some(dim)) = (&boxes, r.dim)
+                        && let Some(file_dim) = file.feature_dim
+                    {
+                        let shape = format!("({}, {})", file.dets.len(), 10 + file_dim);
+                        kestrel::io::npy::check_feature_dim(path, file_dim, &shape, dim)?;
+                    }
+                }
                 let tracks = tracker.update(&dets).to_vec();
                 let emit = start.elapsed();
                 let latency_ms = (emit - capture).as_secs_f64() * 1000.0;
@@ -374,7 +413,14 @@ pub fn run(
                 bar.inc(1);
             }
             bar.finish_and_clear();
-            (t_loop.elapsed().as_secs_f64(), frames_seen)
+            if let Some(r) = &reid {
+                crops = Some((r.embedded, r.skipped));
+            }
+            let detector_runs = match boxes {
+                Boxes::Detector(_) => frames_seen,
+                Boxes::File(..) => 0,
+            };
+            (t_loop.elapsed().as_secs_f64(), detector_runs)
         }
     };
 
@@ -406,6 +452,29 @@ pub fn run(
     } else {
         0.0
     };
+    if let Some((embedded, skipped)) = crops {
+        let line = format!(
+            "re-identification: {embedded} crops embedded, {skipped} skipped (boxes the tracker drops)"
+        );
+        if quiet {
+            eprintln!("{line}")
+        } else {
+            println!("{line}")
+        }
+    }
+    if let Some(path) = &args.timing_json {
+        let (embedded, skipped) = crops.unwrap_or((0, 0));
+        let json = serde_json::json!({
+            "frames": frames_seen,
+            "wall_seconds": wall,
+            "fps": (wall > 0.0).then_some(fps_out),
+            "crops_embedded": embedded,
+            "crops_skipped": skipped,
+        });
+        kestrel::io::atomic::write_atomic(path, |w| {
+            writeln!(w, "{json}").map_err(|e| kestrel::Error::io(path, e))
+        })?;
+    }
     let summary = format!(
         "{}: {} frames, {} detector runs, {} tracks, {} rows -> {}; {:.2} s = {:.1} FPS; latency per frame \
          mean {:.1} ms, p99 {:.1} ms",
@@ -441,4 +510,108 @@ pub fn run(
         }
     }
     Ok(())
+}
+
+/// Where the frame loop of a tracker by detection gets its boxes.
+enum Boxes {
+    /// The ONNX detector on each frame.
+    Detector(kestrel::detect::OnnxDetector),
+    /// A detection file (its path, for errors), frame `k` of the file for the `k`-th frame.
+    File(PathBuf, FileBoxes),
+}
+
+/// A detection file's boxes, and the feature width when it is a `.npy` with features.
+struct FileBoxes {
+    dets: kestrel::io::mot::FrameDets,
+    feature_dim: Option<usize>,
+}
+
+fn read_boxes(path: &Path) -> anyhow::Result<FileBoxes> {
+    Ok(if kestrel::io::npy::is_npy_path(path) {
+        let f = kestrel::io::npy::read_npy_detections(path, &Default::default())?;
+        FileBoxes {
+            dets: f.dets,
+            feature_dim: Some(f.feature_dim),
+        }
+    } else {
+        FileBoxes {
+            dets: kestrel::io::mot::read_detections(path, &Default::default())?,
+            feature_dim: None,
+        }
+    })
+}
+
+/// The re-identification step of the frame loop: embeds the boxes the tracker will look at (its
+/// detection step's survivors, [`kestrel::trackers::deepsort::DetectionFilter`]) and counts the crops
+/// embedded and skipped.
+struct Reid {
+    embedder: kestrel::detect::reid::OnnxEmbedder,
+    filter: Option<kestrel::trackers::deepsort::DetectionFilter>,
+    kept: Vec<usize>,
+    boxes: Vec<kestrel::BBox>,
+    dim: Option<usize>,
+    embedded: u64,
+    skipped: u64,
+}
+
+impl Reid {
+    fn open(
+        model: &Path,
+        v: &VideoArgs,
+        filter: Option<kestrel::trackers::deepsort::DetectionFilter>,
+    ) -> anyhow::Result<Reid> {
+        use kestrel::detect::reid::{EmbedderOptions, OnnxEmbedder};
+        let embedder = OnnxEmbedder::new(
+            model,
+            &EmbedderOptions {
+                backend: v.model.backend,
+                threads: v.model.threads,
+                ..Default::default()
+            },
+        )
+        .with_context(|| format!("loading {}", model.display()))?;
+        Ok(Reid {
+            embedder,
+            filter: if v.embed_all_crops { None } else { filter },
+            kept: Vec::new(),
+            boxes: Vec::new(),
+            dim: None,
+            embedded: 0,
+            skipped: 0,
+        })
+    }
+
+    /// Sets the embedding of every box the tracker looks at (the others get none).
+    fn embed(
+        &mut self,
+        img: &image::RgbImage,
+        dets: &mut [kestrel::Detection],
+    ) -> anyhow::Result<()> {
+        use kestrel::detect::Embedder;
+        match &self.filter {
+            Some(f) => f.survivors_into(dets, &mut self.kept),
+            None => {
+                self.kept.clear();
+                self.kept.extend(0..dets.len());
+            }
+        }
+        self.kept.sort_unstable();
+        self.boxes.clear();
+        self.boxes.extend(self.kept.iter().map(|&i| dets[i].bbox));
+        let embeddings = if self.boxes.is_empty() {
+            Vec::new()
+        } else {
+            self.embedder.embed(img, &self.boxes)?
+        };
+        for d in dets.iter_mut() {
+            d.embedding = None;
+        }
+        for (&i, e) in self.kept.iter().zip(embeddings) {
+            self.dim = Some(e.len());
+            dets[i].embedding = Some(e);
+        }
+        self.embedded += self.kept.len() as u64;
+        self.skipped += (dets.len() - self.kept.len()) as u64;
+        Ok(())
+    }
 }
