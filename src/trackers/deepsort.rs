@@ -99,7 +99,8 @@ impl DetectionFilter {
         let cand: Vec<usize> = (0..dets.len())
             .filter(|&i| {
                 let [_, _, _, h] = dets[i].bbox.tlwh();
-                !(h < self.min_detection_height) && dets[i].score >= self.min_confidence
+                (h >= self.min_detection_height || h.is_nan())
+                    && dets[i].score >= self.min_confidence
             })
             .collect();
         // application_util/preprocessing.py: boxes as x1, y1, x2 = x + w, y2 = y + h, +1-pixel areas; the
@@ -123,7 +124,11 @@ impl DetectionFilter {
                 let (x1, y1, x2, y2) = corner(k);
                 let w = (ix2.min(x2) - ix1.max(x1) + 1.0).max(0.0);
                 let h = (iy2.min(y2) - iy1.max(y1) + 1.0).max(0.0);
-                !((w * h) / area(k) > self.nms_max_overlap)
+                {
+                    // Kept unless the overlap is over the limit (a NaN overlap is kept, as by np.where).
+                    let overlap = (w * h) / area(k);
+                    overlap <= self.nms_max_overlap || overlap.is_nan()
+                }
             });
         }
     }
@@ -789,13 +794,13 @@ impl PySet {
                 table[i] = Slot::Key(key);
                 return;
             }
-            if i + LINEAR_PROBES <= mask {
-                for j in i + 1..=i + LINEAR_PROBES {
-                    if table[j] == Slot::Empty {
-                        table[j] = Slot::Key(key);
-                        return;
-                    }
-                }
+            if i + LINEAR_PROBES <= mask
+                && let Some(slot) = table[i + 1..=i + LINEAR_PROBES]
+                    .iter_mut()
+                    .find(|s| **s == Slot::Empty)
+            {
+                *slot = Slot::Key(key);
+                return;
             }
             perturb >>= PERTURB_SHIFT;
             i = (i * 5 + 1 + perturb) & mask;
@@ -853,6 +858,40 @@ mod tests {
             [0, 1, 2, 3, 33, 20]
         );
         assert!(py_set_difference(&[1, 2], &[1, 2]).is_empty());
+    }
+
+    /// One stationary confirmed track, then two candidates: A 5 px to the right with the track's own
+    /// feature (cosine 0, Mahalanobis about 1.7), B exactly at the prediction with another feature
+    /// (cosine 1 - 1/sqrt(1.25) = 0.106, Mahalanobis 0). The cosine-only cost (lambda 0) takes A; the
+    /// thesis's weighted cost with lambda 0.9 takes B (0.9 * 0 + 0.1 * 0.106 < 0.9 * 1.7 + 0.1 * 0).
+    #[test]
+    fn lambda_weighs_motion_against_appearance() {
+        let det = |x: f64, e: Vec<f32>| {
+            let mut d = Detection::new(BBox::from_tlwh(x, 50.0, 40.0, 100.0), 0.9);
+            d.embedding = Some(e);
+            d
+        };
+        let first_x = |lambda: f64| {
+            let mut t = DeepSort::new(DeepSortParams {
+                lambda,
+                ..Default::default()
+            });
+            for _ in 0..3 {
+                t.update(&[det(100.0, vec![1.0, 0.0, 0.0])]);
+            }
+            let tracks = t.update(&[
+                det(105.0, vec![1.0, 0.0, 0.0]),
+                det(100.0, vec![1.0, 0.5, 0.0]),
+            ]);
+            let one = tracks
+                .iter()
+                .find(|tr| tr.id == 1)
+                .expect("track 1 reported");
+            one.bbox.x1
+        };
+        let (cosine_only, weighted) = (first_x(0.0), first_x(0.9));
+        assert!(cosine_only > 101.0, "took A: {cosine_only}");
+        assert!((weighted - 100.0).abs() < 1e-9, "took B: {weighted}");
     }
 
     #[test]

@@ -77,7 +77,7 @@ for line in sys.stdin:
         path = file.display().to_string(),
         sha = SKLEARN_SHA256
     );
-    let mut rng = Rng(0x5eed_0019_2);
+    let mut rng = Rng(0x0005_eed0_0192);
     let mut cases = Vec::new();
     let mut input = String::new();
     let values = [0.1, 0.35001, 0.2, 0.70001, 0.3, 0.05];

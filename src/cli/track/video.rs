@@ -358,9 +358,9 @@ pub fn run(
             // The boxes: the detector's, or a detection file's frame by frame.
             let mut boxes = match &replay {
                 Some(path) => Boxes::File(path.clone(), read_boxes(path)?),
-                None => Boxes::Detector(
+                None => Boxes::Detector(Box::new(
                     detector.context("a detector is needed: give --model FILE.onnx")?,
-                ),
+                )),
             };
             let mut reid = match &v.reid_model {
                 Some(m) => Some(Reid::open(m, v, cfg.appearance_filter())?),
@@ -514,8 +514,8 @@ pub fn run(
 
 /// Where the frame loop of a tracker by detection gets its boxes.
 enum Boxes {
-    /// The ONNX detector on each frame.
-    Detector(kestrel::detect::OnnxDetector),
+    /// The ONNX detector on each frame (boxed: it is far larger than the other variant).
+    Detector(Box<kestrel::detect::OnnxDetector>),
     /// A detection file (its path, for errors), frame `k` of the file for the `k`-th frame.
     File(PathBuf, FileBoxes),
 }
