@@ -356,7 +356,7 @@ fn non_finite(row: &MotRow) -> Option<(&'static str, f64)> {
 }
 
 /// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
-fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+pub(crate) fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
     if let Some((name, v)) = non_finite(row) {
         return Some((name, "a finite number", v));
     }

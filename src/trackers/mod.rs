@@ -24,9 +24,11 @@
 //! Shared steps live once: the association steps in [`association`] (the SORT family's [`SortAssociation`],
 //! ByteTrack's [`Matcher`]), identity allocation ([`IdCounter`]) here, every parameter in [`params`].
 
+pub mod appearance;
 pub mod association;
 pub mod bytetrack;
 pub mod centertrack;
+pub mod deepsort;
 pub mod kitti;
 pub mod ocsort;
 pub mod params;
@@ -36,8 +38,10 @@ pub mod sort;
 pub use association::{Matcher, SortAssociation};
 pub use bytetrack::ByteTrack;
 pub use centertrack::{CenterTrack, CenterTrackParams};
+pub use deepsort::DeepSort;
 pub use ocsort::OcSort;
 pub use params::{ByteTrackParams, OcSortParams, Params, SortParams};
+pub use params::{DeepSortParams, StrongSortParams};
 pub use run::{
     OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
     run_sequence,
@@ -92,9 +96,21 @@ pub enum TrackerKind {
     /// CenterTrack's greedy centre association (track_thresh, new_thresh, max_age, kalman, recover_low, ...).
     #[value(name = "centertrack")]
     CenterTrack,
+    /// DeepSORT (min_confidence, max_cosine_distance, nn_budget, max_age, n_init, ...); needs embeddings.
+    #[value(name = "deepsort")]
+    DeepSort,
+    /// StrongSORT: DeepSORT with EMA, NSA, MC and woC; needs embeddings.
+    #[value(name = "strongsort")]
+    StrongSort,
 }
 
 impl TrackerKind {
+    /// Whether the tracker compares appearance, so its detections need embeddings (a `.npy` detection
+    /// file, or a re-identification model on the frames).
+    pub fn needs_embeddings(self) -> bool {
+        matches!(self, TrackerKind::DeepSort | TrackerKind::StrongSort)
+    }
+
     /// The name used on the command line and in config files.
     pub fn name(self) -> &'static str {
         match self {
@@ -102,6 +118,8 @@ impl TrackerKind {
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
             TrackerKind::OcSort => OcSortParams::TRACKER,
             TrackerKind::CenterTrack => CenterTrackParams::TRACKER,
+            TrackerKind::DeepSort => DeepSortParams::TRACKER,
+            TrackerKind::StrongSort => StrongSortParams::TRACKER,
         }
     }
 }
@@ -117,6 +135,10 @@ pub enum TrackerConfig {
     OcSort(OcSortParams),
     /// CenterTrack.
     CenterTrack(CenterTrackParams),
+    /// DeepSORT.
+    DeepSort(DeepSortParams),
+    /// StrongSORT.
+    StrongSort(StrongSortParams),
 }
 
 impl TrackerConfig {
@@ -127,6 +149,8 @@ impl TrackerConfig {
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
             TrackerKind::CenterTrack => TrackerConfig::CenterTrack(CenterTrackParams::default()),
+            TrackerKind::DeepSort => TrackerConfig::DeepSort(DeepSortParams::default()),
+            TrackerKind::StrongSort => TrackerConfig::StrongSort(StrongSortParams::default()),
         }
     }
 
@@ -137,6 +161,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
             TrackerConfig::OcSort(_) => TrackerKind::OcSort,
             TrackerConfig::CenterTrack(_) => TrackerKind::CenterTrack,
+            TrackerConfig::DeepSort(_) => TrackerKind::DeepSort,
+            TrackerConfig::StrongSort(_) => TrackerKind::StrongSort,
         }
     }
 
@@ -147,6 +173,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => p.set(key, value),
             TrackerConfig::OcSort(p) => p.set(key, value),
             TrackerConfig::CenterTrack(p) => p.set(key, value),
+            TrackerConfig::DeepSort(p) => p.set(key, value),
+            TrackerConfig::StrongSort(p) => p.set(key, value),
         }
     }
 
@@ -157,6 +185,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
             TrackerConfig::OcSort(p) => p.apply_toml_file(path),
             TrackerConfig::CenterTrack(p) => p.apply_toml_file(path),
+            TrackerConfig::DeepSort(p) => p.apply_toml_file(path),
+            TrackerConfig::StrongSort(p) => p.apply_toml_file(path),
         }
     }
 
@@ -167,6 +197,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => params::describe(p),
             TrackerConfig::OcSort(p) => params::describe(p),
             TrackerConfig::CenterTrack(p) => params::describe(p),
+            TrackerConfig::DeepSort(p) => params::describe(p),
+            TrackerConfig::StrongSort(p) => params::describe(p),
         }
     }
 
@@ -184,6 +216,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
             TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
             TrackerConfig::CenterTrack(p) => Box::new(CenterTrack::new(p.clone())),
+            TrackerConfig::DeepSort(p) => Box::new(DeepSort::new(p.clone())),
+            TrackerConfig::StrongSort(p) => Box::new(DeepSort::strongsort(p.clone())),
         }
     }
 
@@ -193,6 +227,17 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
             TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
+            TrackerConfig::DeepSort(_) | TrackerConfig::StrongSort(_) => false,
+        }
+    }
+
+    /// The detection step of the appearance trackers (which detections they look at, so which crops
+    /// need an embedding); `None` for trackers without appearance.
+    pub fn appearance_filter(&self) -> Option<deepsort::DetectionFilter> {
+        match self {
+            TrackerConfig::DeepSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            TrackerConfig::StrongSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            _ => None,
         }
     }
 
