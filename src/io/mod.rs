@@ -3,9 +3,11 @@
 //! | module | files |
 //! |---|---|
 //! | [`mot`] | MOTChallenge `det.txt`, `gt.txt` and tracker results (6 to 10 columns, 1-based frames) |
+//! | [`npy`] | DeepSORT's detection files: `.npy`, the 10 detection columns then the appearance feature |
 //! | [`seqinfo`] | MOTChallenge `seqinfo.ini` |
 //! | [`layout`] | a MOTChallenge split folder `<root>/<SEQ>/{det,gt,img1,seqinfo.ini}` and TrackEval seqmaps |
-//! | [`frames`] | folders of images |
+//! | [`frames`] | folders of images: listing them, and the one frame loader every path reads frames with |
+//! | [`jpeg`] | a baseline JPEG decoder that reproduces libjpeg-turbo (OpenCV, Pillow) bit for bit |
 //! | [`kitti`] | KITTI tracking labels / results (17 or 18 columns, 0-based frames), PointRCNN detections, seqmaps |
 //! | [`kitti_dets`] | KITTI detection folders read for a seqmap (type codes and frames checked), grouped by frame |
 //! | [`otb`] | OTB `groundtruth_rect.txt` |
@@ -18,11 +20,13 @@
 
 pub mod atomic;
 pub mod frames;
+pub mod jpeg;
 pub mod jsonl;
 pub mod kitti;
 pub mod kitti_dets;
 pub mod layout;
 pub mod mot;
+pub mod npy;
 pub mod otb;
 pub mod seqinfo;
 mod text;
