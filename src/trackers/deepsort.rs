@@ -248,6 +248,8 @@ struct DsTrack {
     /// The metric's samples of this target (held only while confirmed).
     gallery: Gallery,
     score: f64,
+    /// The detection (index in this frame's input) that started or updated the track this frame.
+    det_index: Option<u32>,
 }
 
 impl DsTrack {
@@ -268,6 +270,8 @@ struct Det {
     score: f64,
     /// The unit feature (`None` without an embedding: such a detection is never matched by appearance).
     feature: Option<Vec<f64>>,
+    /// Position in the frame's input.
+    index: u32,
 }
 
 /// Which cost [`DeepSort::min_cost_matching`] builds.
@@ -542,6 +546,7 @@ impl Tracker for DeepSort {
                     .embedding
                     .as_deref()
                     .map(|e| normalized(e, self.s.precision)),
+                index: i as u32,
             });
         }
         self.kept = kept;
@@ -551,6 +556,7 @@ impl Tracker for DeepSort {
             self.kf.predict(&mut t.kf);
             t.age += 1;
             t.time_since_update += 1;
+            t.det_index = None;
         }
 
         // tracker.update()
@@ -573,6 +579,7 @@ impl Tracker for DeepSort {
                 }
             }
             t.score = det.score;
+            t.det_index = Some(det.index);
             t.hits += 1;
             t.time_since_update = 0;
             if t.state == State::Tentative && t.hits >= self.s.n_init {
@@ -597,6 +604,7 @@ impl Tracker for DeepSort {
                 features: det.feature.iter().cloned().collect(),
                 gallery: Gallery::new(self.s.nn_budget),
                 score: det.score,
+                det_index: Some(det.index),
             });
             self.next_id += 1;
         }
@@ -635,6 +643,7 @@ impl Tracker for DeepSort {
                 age: t.age,
                 hits: t.hits,
                 time_since_update: t.time_since_update,
+                det_index: t.det_index,
             });
         }
         &self.out
