@@ -1,0 +1,348 @@
+//! The `kestrel._kestrel` extension module: a thin binding of the kestrel library for the `kestrel` Python
+//! package (python/kestrel). Everything here converts and validates; the tracking and scoring are the
+//! library's own.
+//!
+//! The trackers are one Python-visible class, [`PyTracker`], built from a tracker name and keyword
+//! parameters; the package's `ByteTrack`, `SORT`, ... subclasses only fix the name. Parameters go through
+//! `trackers::params` (`TrackerConfig::set`), so a new parameter, its range check and its default need no
+//! change here, and a new tracker is one line in [`kind_by_name`].
+
+use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
+use kestrel::trackers::{Tracker, TrackerConfig, TrackerKind};
+use kestrel::{BBox, Detection};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+use std::sync::Mutex;
+
+/// Every tracker the binding knows, by the name `kestrel track --tracker` takes.
+const KINDS: [TrackerKind; 6] = [
+    TrackerKind::Sort,
+    TrackerKind::ByteTrack,
+    TrackerKind::OcSort,
+    TrackerKind::CenterTrack,
+    TrackerKind::DeepSort,
+    TrackerKind::StrongSort,
+];
+
+fn kind_by_name(name: &str) -> PyResult<TrackerKind> {
+    KINDS.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+        let known: Vec<&str> = KINDS.iter().map(|k| k.name()).collect();
+        PyValueError::new_err(format!(
+            "unknown tracker {name:?}; known: {}",
+            known.join(", ")
+        ))
+    })
+}
+
+/// A Python value as the text `TrackerConfig::set` parses (the `--set key=value` syntax), so that the
+/// library's own parser and range checks decide; `None` is `none` (an optional limit switched off).
+fn param_text(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if v.is_none() {
+        Ok("none".into())
+    } else if v.is_instance_of::<PyBool>() {
+        Ok(if v.extract::<bool>()? {
+            "true"
+        } else {
+            "false"
+        }
+        .into())
+    } else if v.is_instance_of::<PyInt>() {
+        Ok(v.str()?.to_string())
+    } else if v.is_instance_of::<PyFloat>() {
+        // Rust's shortest round-trip form: the parsed value is the float given.
+        Ok(format!("{}", v.extract::<f64>()?))
+    } else if v.is_instance_of::<PyString>() {
+        Ok(v.extract::<String>()?)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "parameter `{key}`: expected a number, a bool or None, found {}",
+            v.get_type().name()?
+        )))
+    }
+}
+
+/// The parameters of tracker `name`: `(name, type, default, documentation)` in declaration order.
+#[pyfunction]
+fn param_defs(name: &str) -> PyResult<Vec<(String, String, String, String)>> {
+    let cfg = TrackerConfig::defaults(kind_by_name(name)?);
+    Ok(defs_of(&cfg)
+        .iter()
+        .map(|d| {
+            (
+                d.name.to_string(),
+                d.kind.to_string(),
+                d.default.to_string(),
+                d.doc.trim().to_string(),
+            )
+        })
+        .collect())
+}
+
+fn defs_of(cfg: &TrackerConfig) -> &'static [kestrel::trackers::params::ParamDef] {
+    use kestrel::trackers::params::Params;
+    match cfg {
+        TrackerConfig::Sort(_) => kestrel::trackers::SortParams::DEFS,
+        TrackerConfig::ByteTrack(_) => kestrel::trackers::ByteTrackParams::DEFS,
+        TrackerConfig::OcSort(_) => kestrel::trackers::OcSortParams::DEFS,
+        TrackerConfig::CenterTrack(_) => kestrel::trackers::CenterTrackParams::DEFS,
+        TrackerConfig::DeepSort(_) => kestrel::trackers::DeepSortParams::DEFS,
+        TrackerConfig::StrongSort(_) => kestrel::trackers::StrongSortParams::DEFS,
+    }
+}
+
+/// The tracker names, in the CLI's order.
+#[pyfunction]
+fn tracker_names() -> Vec<&'static str> {
+    KINDS.iter().map(|k| k.name()).collect()
+}
+
+struct Inner {
+    tracker: Box<dyn Tracker + Send>,
+    /// The frame's detections, reused from call to call.
+    dets: Vec<Detection>,
+}
+
+/// A kestrel tracker (the package's `ByteTrack`, `SORT`, ... subclass it with their name fixed).
+#[pyclass(subclass, module = "kestrel._kestrel", name = "Tracker")]
+struct PyTracker {
+    config: TrackerConfig,
+    /// A mutex makes the class shareable between threads (Python objects may be); it is never contended
+    /// in single-threaded use.
+    inner: Mutex<Inner>,
+}
+
+/// Reads `a` as `(n, cols)` f64 into `out` (row-major), with the argument's name in errors.
+fn check_finite(name: &str, i: usize, v: f64) -> PyResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name}[{i}]: expected finite values, found {v}"
+        )))
+    }
+}
+
+#[pymethods]
+impl PyTracker {
+    /// `Tracker(name, params)`: tracker `name` with `params` (a dict of parameter name -> value) over its
+    /// defaults. Unknown names and bad values raise ValueError naming the parameter.
+    #[new]
+    #[pyo3(signature = (name, params = None))]
+    fn new(name: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let mut config = TrackerConfig::defaults(kind_by_name(name)?);
+        if let Some(params) = params {
+            for (k, v) in params.iter() {
+                let key: String = k.extract()?;
+                let text = param_text(&key, &v)?;
+                config
+                    .set(&key, &text)
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            }
+        }
+        let tracker = config.build();
+        Ok(PyTracker {
+            config,
+            inner: Mutex::new(Inner {
+                tracker,
+                dets: Vec::new(),
+            }),
+        })
+    }
+
+    /// The tracker's name.
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.config.kind().name()
+    }
+
+    /// Whether the tracker compares appearance (its `update` needs `embeddings`).
+    #[getter]
+    fn needs_embeddings(&self) -> bool {
+        self.config.kind().needs_embeddings()
+    }
+
+    /// Every parameter's current value, as text (the `--set` syntax).
+    #[getter]
+    fn params(&self) -> Vec<(String, String)> {
+        use kestrel::trackers::params::Params;
+        let get = |k: &str| match &self.config {
+            TrackerConfig::Sort(p) => p.get(k),
+            TrackerConfig::ByteTrack(p) => p.get(k),
+            TrackerConfig::OcSort(p) => p.get(k),
+            TrackerConfig::CenterTrack(p) => p.get(k),
+            TrackerConfig::DeepSort(p) => p.get(k),
+            TrackerConfig::StrongSort(p) => p.get(k),
+        };
+        defs_of(&self.config)
+            .iter()
+            .map(|d| (d.name.to_string(), get(d.name).unwrap_or_default()))
+            .collect()
+    }
+
+    /// One frame: boxes `(N, 4)` x1, y1, x2, y2 (float64), `scores` `(N,)` (float64), `classes` `(N,)`
+    /// (int64) or None, `embeddings` `(N, D)` (float32) or None. Returns `(M, 8)` float64 rows x1, y1, x2,
+    /// y2, id, score, class, detection index (-1 for a track reported while coasting).
+    #[pyo3(signature = (xyxy, scores, classes = None, embeddings = None))]
+    fn update<'py>(
+        &self,
+        py: Python<'py>,
+        xyxy: PyReadonlyArray2<'py, f64>,
+        scores: PyReadonlyArray1<'py, f64>,
+        classes: Option<PyReadonlyArray1<'py, i64>>,
+        embeddings: Option<PyReadonlyArray2<'py, f32>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let boxes = xyxy.as_array();
+        let scores = scores.as_array();
+        let n = boxes.nrows();
+        if boxes.ncols() != 4 {
+            return Err(PyValueError::new_err(format!(
+                "xyxy: expected shape (N, 4), found ({n}, {})",
+                boxes.ncols()
+            )));
+        }
+        if scores.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "scores: expected shape ({n},) to match xyxy, found ({},)",
+                scores.len()
+            )));
+        }
+        let classes = classes.as_ref().map(|c| c.as_array());
+        if let Some(c) = &classes {
+            if c.len() != n {
+                return Err(PyValueError::new_err(format!(
+                    "classes: expected shape ({n},) to match xyxy, found ({},)",
+                    c.len()
+                )));
+            }
+        }
+        let embeddings = embeddings.as_ref().map(|e| e.as_array());
+        if let Some(e) = &embeddings {
+            if e.nrows() != n {
+                return Err(PyValueError::new_err(format!(
+                    "embeddings: expected shape ({n}, D) to match xyxy, found ({}, {})",
+                    e.nrows(),
+                    e.ncols()
+                )));
+            }
+        } else if self.config.kind().needs_embeddings() && n > 0 {
+            return Err(PyValueError::new_err(format!(
+                "{} compares appearance: update needs embeddings of shape (N, D)",
+                self.config.kind().name()
+            )));
+        }
+        let mut guard = self
+            .inner
+            .lock()
+            .map_err(|_| PyValueError::new_err("the tracker was poisoned by an earlier panic"))?;
+        let inner = &mut *guard;
+        inner.dets.clear();
+        for i in 0..n {
+            let b = [0, 1, 2, 3].map(|j| boxes[[i, j]]);
+            for v in b {
+                check_finite("xyxy", i, v)?;
+            }
+            if b[2] < b[0] || b[3] < b[1] {
+                return Err(PyValueError::new_err(format!(
+                    "xyxy[{i}]: expected x1 <= x2 and y1 <= y2, found {b:?} (negative width or height)"
+                )));
+            }
+            let score = check_finite("scores", i, scores[i])?;
+            let class = match &classes {
+                Some(c) => i32::try_from(c[i]).map_err(|_| {
+                    PyValueError::new_err(format!("classes[{i}]: {} is out of range", c[i]))
+                })?,
+                None => -1,
+            };
+            let embedding = match &embeddings {
+                Some(e) => {
+                    let row: Vec<f32> = e.row(i).to_vec();
+                    if row.iter().any(|x| !x.is_finite()) {
+                        return Err(PyValueError::new_err(format!(
+                            "embeddings[{i}]: expected finite values"
+                        )));
+                    }
+                    Some(row)
+                }
+                None => None,
+            };
+            inner.dets.push(Detection {
+                bbox: BBox::new(b[0], b[1], b[2], b[3]),
+                score,
+                class,
+                embedding,
+            });
+        }
+        let tracks = inner.tracker.update(&inner.dets);
+        let mut out = Vec::with_capacity(tracks.len() * 8);
+        for t in tracks {
+            let b = &t.bbox;
+            out.extend_from_slice(&[
+                b.x1,
+                b.y1,
+                b.x2,
+                b.y2,
+                t.id as f64,
+                t.score,
+                t.class as f64,
+                t.det_index.map_or(-1.0, f64::from),
+            ]);
+        }
+        let m = tracks.len();
+        let arr = Array2::from_shape_vec((m, 8), out).expect("8 values per track");
+        Ok(arr.into_pyarray(py))
+    }
+
+    /// Forgets every track and restarts identities, as a fresh tracker.
+    fn reset(&self) -> PyResult<()> {
+        let mut guard = self
+            .inner
+            .lock()
+            .map_err(|_| PyValueError::new_err("the tracker was poisoned by an earlier panic"))?;
+        guard.tracker.reset();
+        Ok(())
+    }
+}
+
+/// Scores a MOTChallenge split as TrackEval does: `gt_dir/<SEQ>/gt/gt.txt` (+ `seqinfo.ini`) against
+/// `results_dir/<SEQ>.txt`; `sequences` None scores those with a result file; `threads` 0 uses every core
+/// (1 in worker processes that each have a core). Returns the JSON text of
+/// `SplitResults::to_json` (the package parses it).
+#[pyfunction]
+#[pyo3(signature = (gt_dir, results_dir, benchmark = "MOT17", sequences = None, threads = 0))]
+fn eval_mot_json(
+    py: Python<'_>,
+    gt_dir: std::path::PathBuf,
+    results_dir: std::path::PathBuf,
+    benchmark: &str,
+    sequences: Option<Vec<String>>,
+    threads: usize,
+) -> PyResult<String> {
+    let bench = Benchmark::parse(benchmark).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "benchmark: expected MOT15, MOT16, MOT17 or MOT20, found {benchmark:?}"
+        ))
+    })?;
+    let mut cfg = SplitConfig::new(SplitRules::Mot(bench), gt_dir, results_dir);
+    cfg.sequences = match sequences {
+        Some(names) => SequenceList::Names(names),
+        None => SequenceList::Results,
+    };
+    cfg.threads = threads;
+    let res = py
+        .detach(|| evaluate_split(&cfg))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(res.to_json().to_string())
+}
+
+/// The extension module.
+#[pymodule]
+fn _kestrel(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTracker>()?;
+    m.add_function(wrap_pyfunction!(param_defs, m)?)?;
+    m.add_function(wrap_pyfunction!(tracker_names, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_mot_json, m)?)?;
+    Ok(())
+}
