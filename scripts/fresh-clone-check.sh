@@ -5,6 +5,9 @@
 #   cargo run --release -- demo
 #   cargo test --all-features
 #
+# and then the README's Python lines in a fresh venv: the wheel built with maturin, installed with pip, and
+# examples/python/track_video.py run with it.
+#
 # Not part of the test suite: it builds everything from scratch (tens of minutes on two cores).
 #
 #   scripts/fresh-clone-check.sh [--keep] [--seed-target DIR]
@@ -67,4 +70,13 @@ echo "== $test_cmd"
 start=$(date +%s)
 $test_cmd
 echo "== tests finished after $(( $(date +%s) - start )) s"
+echo "== Python: the README's wheel in a fresh venv, then examples/python/track_video.py"
+start=$(date +%s)
+python3 -m venv "$tmp/venv"
+"$tmp/venv/bin/pip" install -q --disable-pip-version-check maturin==1.16.0 supervision==0.33.4 opencv-python
+"$tmp/venv/bin/maturin" build --release -q -m python/Cargo.toml --out dist
+"$tmp/venv/bin/pip" install -q --disable-pip-version-check dist/kestrel-*.whl
+echo "== wheel built and installed after $(( $(date +%s) - start )) s"
+(cd "$tmp" && "$tmp/venv/bin/python" "$tmp/kestrel/examples/python/track_video.py" --out "$tmp/tracks.mp4")
+[ -s "$tmp/tracks.mp4" ] || { echo "error: track_video.py wrote no $tmp/tracks.mp4" >&2; exit 1; }
 echo "fresh-clone check passed"

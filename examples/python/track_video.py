@@ -12,6 +12,7 @@ Needs supervision and OpenCV (``pip install supervision opencv-python``).
 """
 
 import argparse
+import os
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,8 @@ import supervision as sv
 
 import kestrel
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+# The shared data: $KESTREL_SHARED_DATA, else ../shared/data beside the repository (as the tests).
+DATA = Path(os.environ.get("KESTREL_SHARED_DATA", Path(__file__).resolve().parents[2].parent / "shared" / "data"))
 
 
 def main() -> None:
@@ -33,7 +35,9 @@ def main() -> None:
     det = np.loadtxt(a.dets, delimiter=",", ndmin=2)
     by_frame = {int(f): det[det[:, 0] == f] for f in np.unique(det[:, 0])}
     tracker = kestrel.Tracker(a.tracker)
-    boxes, labels = sv.BoxAnnotator(), sv.LabelAnnotator()
+    # Colours by track id, so an identity keeps its colour.
+    by_track = sv.ColorLookup.TRACK
+    boxes, labels = sv.BoxAnnotator(color_lookup=by_track), sv.LabelAnnotator(color_lookup=by_track)
     info = sv.VideoInfo.from_video_path(str(a.video))
     n_tracks, ids = 0, set()
     with sv.VideoSink(str(a.out), info) as sink:
