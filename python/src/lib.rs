@@ -114,7 +114,7 @@ struct PyTracker {
     inner: Mutex<Inner>,
 }
 
-/// Reads `a` as `(n, cols)` f64 into `out` (row-major), with the argument's name in errors.
+/// `v` when finite; else a ValueError naming the argument and the row.
 fn check_finite(name: &str, i: usize, v: f64) -> PyResult<f64> {
     if v.is_finite() {
         Ok(v)
@@ -293,6 +293,16 @@ impl PyTracker {
         let m = tracks.len();
         let arr = Array2::from_shape_vec((m, 8), out).expect("8 values per track");
         Ok(arr.into_pyarray(py))
+    }
+
+    /// Pickling is refused with a clear message rather than Python's generic one: the tracker state is
+    /// not serialisable yet, so a worker process builds its own tracker from the parameters.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "kestrel {} trackers cannot be pickled yet (their state is not serialisable): build one in \
+             each worker process from its parameters",
+            self.config.kind().name()
+        )))
     }
 
     /// Forgets every track and restarts identities, as a fresh tracker.

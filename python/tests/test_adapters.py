@@ -52,3 +52,17 @@ def test_adapter_names_without_an_exact_equivalent_are_refused():
     with pytest.raises(ValueError, match="track_activation_threshold"):
         ByteTrackTracker(track_activation_threshold=0.7)
     ByteTrackTracker(lost_track_buffer=60, frame_rate=25.0, track_thresh=0.5)
+
+
+def test_roboflow_trackers_and_the_adapter_keep_the_same_contract():
+    # roboflow's own ByteTrackTracker and kestrel's behind its interface, on the same frames: both give
+    # back sv.Detections holding every input box once, with integer tracker ids (-1 for no track).
+    roboflow = pytest.importorskip("trackers")
+    theirs, ours = roboflow.ByteTrackTracker(), ByteTrackTracker()
+    for _f, xyxy, scores in sequence()[:100]:
+        for tracker in (theirs, ours):
+            out = tracker.update(sv.Detections(xyxy=xyxy.copy(), confidence=scores.copy()))
+            assert isinstance(out, sv.Detections) and len(out) == len(xyxy)
+            key = lambda a: sorted(map(tuple, np.round(a, 6)))
+            assert key(out.xyxy) == key(xyxy)
+            assert out.tracker_id.dtype.kind == "i" and out.tracker_id.min() >= -1

@@ -200,3 +200,10 @@ def test_appearance_trackers_reproduce_the_originals_on_vtest(tracker, reference
     assert indexed > 0.8 * got.shape[0]
     np.testing.assert_array_equal(got[:, :2], want[:, :2])
     np.testing.assert_allclose(np.round(got[:, 2:], 2), want[:, 2:6], atol=0.0100001, rtol=0)
+
+
+def test_pickling_is_refused_with_a_clear_message():
+    import pickle
+
+    with pytest.raises(TypeError, match="cannot be pickled yet"):
+        pickle.dumps(kestrel.ByteTrack())
