@@ -207,3 +207,20 @@ def test_pickling_is_refused_with_a_clear_message():
 
     with pytest.raises(TypeError, match="cannot be pickled yet"):
         pickle.dumps(kestrel.ByteTrack())
+
+
+@pytest.mark.parametrize(
+    "make", [lambda: kestrel.OCSORT(use_byte=True), lambda: kestrel.CenterTrack(track_thresh=0.5, new_thresh=0.6)]
+)
+def test_det_index_points_at_the_reported_detection(make):
+    # OC-SORT and CenterTrack report the matched detection's box (OC-SORT through its observation's
+    # conversions, CenterTrack in float32): with the index it must be that box, to a thousandth of a pixel.
+    det = read_mot(data("MOT17/val_half/MOT17-09-FRCNN/det/det.txt"))
+    t = make()
+    checked = 0
+    for _f, xyxy, scores in frames_of(det, int(det[:, 0].min()), int(det[:, 0].max())):
+        rows = t.update(xyxy, scores)
+        for r in rows[rows[:, 7] >= 0]:
+            np.testing.assert_allclose(r[:4], xyxy[int(r[7])], atol=1e-3, rtol=0)
+            checked += 1
+    assert checked > 2000

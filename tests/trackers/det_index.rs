@@ -5,9 +5,10 @@
 //!   one track; the index must point at that object's detection whichever position it has.
 //! - On real data: on the MOT17 val-half detections (ByteTrack, OC-SORT, CenterTrack) and SORT's MOT15
 //!   detections, every index is in range and points at the detection the track's box came from: the same
-//!   box for OC-SORT and CenterTrack, which report the matched detection itself; for SORT and ByteTrack,
-//!   whose boxes are the Kalman filter's after the update, the detection overlapping the reported box
-//!   most, and no other detection closer to it than the IoU threshold allows.
+//!   box (to 1e-3 px: OC-SORT's observation conversions, CenterTrack's float32) for OC-SORT and CenterTrack,
+//!   which report the matched detection itself; for SORT and ByteTrack, whose boxes are the Kalman
+//!   filter's after the update, a detection with the track's score (the matched detection's, exactly)
+//!   that overlaps the reported box (IoU > 0.3; in a crowd a neighbour may overlap it more).
 use crate::common;
 
 use kestrel::geometry::PixelConvention;
@@ -103,10 +104,9 @@ fn the_index_follows_each_object_whatever_its_position() {
 /// What a reported track's index must satisfy against the frame's detections.
 #[derive(Clone, Copy)]
 enum BoxFrom {
-    /// The reported box is the detection's own.
+    /// The reported box is the detection's own (to 1e-3 px).
     Detection,
-    /// The reported box is a Kalman update with the detection (`iou_threshold` is the tracker's matching
-    /// threshold).
+    /// The reported box is a Kalman update with the detection, and the score the detection's.
     Kalman,
 }
 
@@ -133,16 +133,25 @@ fn check_real(name: &str, tracker: &mut dyn Tracker, det_file: &str, rule: BoxFr
                 d.len()
             );
             match rule {
-                BoxFrom::Detection => assert_eq!(t.bbox, d[i].bbox, "{name} frame {frame}"),
-                BoxFrom::Kalman => {
-                    let iou = |b: &BBox| t.bbox.iou(b, PixelConvention::Continuous);
-                    let own = iou(&d[i].bbox);
-                    let best = d.iter().map(|x| iou(&x.bbox)).fold(0.0, f64::max);
+                BoxFrom::Detection => {
+                    let (a, b) = (t.bbox.tlwh(), d[i].bbox.tlwh());
                     assert!(
-                        own == best && own > 0.5,
-                        "{name} {det_file} frame {frame}: track {} IoU {own} with its detection {i}, \
-                         best {best}",
+                        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-3),
+                        "{name} frame {frame}: track {} box {a:?}, its detection {i} {b:?}",
                         t.id
+                    );
+                }
+                BoxFrom::Kalman => {
+                    // The Kalman update pulls the box part way to its detection, which in a crowd may
+                    // leave it overlapping a neighbour more; the score is the detection's own, exactly.
+                    let own = t.bbox.iou(&d[i].bbox, PixelConvention::Continuous);
+                    assert!(
+                        t.score == d[i].score && own > 0.3,
+                        "{name} {det_file} frame {frame}: track {} score {} IoU {own} with its \
+                         detection {i} (score {})",
+                        t.id,
+                        t.score,
+                        d[i].score
                     );
                 }
             }
