@@ -72,7 +72,7 @@ def bench_trackforge(seqs):
 
 def bench_edgefirst(seqs):
     from edgefirst.tracker import ByteTrack
-    inputs = [[(xyxy.astype(np.float32), scores.astype(np.float32), np.zeros(len(scores), dtype=np.uint32))
+    inputs = [[(xyxy.astype(np.float32), scores.astype(np.float32), np.zeros(len(scores), dtype=np.uint64))
                for xyxy, scores in frames] for frames in seqs]
     def run():
         n = 0
