@@ -13,6 +13,7 @@ mod centertrack_reference;
 mod cli_track;
 mod deepsort_cli;
 mod deepsort_reference;
+mod det_index;
 mod munkres_sklearn;
 mod ocsort_reference;
 mod ocsort_use_byte;
