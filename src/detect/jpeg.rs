@@ -429,6 +429,10 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
         let seg = &data[i + 2..i + len];
         match m {
             0xC0 | 0xC1 => {
+                if frame_seen {
+                    // libjpeg's JERR_SOF_DUPLICATE.
+                    return Err(bad("two frame headers (SOF markers)"));
+                }
                 if seg.len() < 6 || seg[0] != 8 {
                     return Ok(None);
                 }
@@ -461,6 +465,13 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
                 }
                 hmax = comps.iter().map(|c| c.h).max().unwrap_or(1);
                 vmax = comps.iter().map(|c| c.v).max().unwrap_or(1);
+                if let Some(c) = comps.iter().find(|c| hmax % c.h != 0 || vmax % c.v != 0) {
+                    // libjpeg's JERR_FRACT_SAMPLE_NOTIMPL: upsampling by 3/2 is not defined.
+                    return Err(bad(format!(
+                        "sampling factors {}x{} do not divide the largest, {hmax}x{vmax} (libjpeg refuses such files too)",
+                        c.h, c.v
+                    )));
+                }
                 let mcux = width.div_ceil(8 * hmax);
                 let mcuy = height.div_ceil(8 * vmax);
                 for c in comps.iter_mut() {
@@ -468,6 +479,19 @@ pub fn decode_rgb(data: &[u8]) -> Result<Option<RgbImage>> {
                     c.dh = (height * c.v).div_ceil(vmax);
                     c.bw = mcux * c.h;
                     c.bh = mcuy * c.v;
+                }
+                // Every 8x8 block takes at least 2 bits of coded data (1-bit DC and end-of-block codes),
+                // so a file codes at most 4 blocks (256 plane bytes) per byte; 4 times that for blocks
+                // padded to whole MCUs, and 1 MiB for small frames. A header declaring more than the
+                // file can hold is refused before the planes are allocated for it.
+                let plane_bytes: usize = comps.iter().map(|c| c.bw * 8 * c.bh * 8).sum();
+                if plane_bytes > 1024 * data.len() + (1 << 20) {
+                    return Err(bad(format!(
+                        "a {width}x{height} frame cannot be coded in the file's {} bytes (was it cut short?)",
+                        data.len()
+                    )));
+                }
+                for c in comps.iter_mut() {
                     c.plane = vec![0u8; c.bw * 8 * c.bh * 8];
                 }
                 frame_seen = true;

@@ -19,8 +19,9 @@ pub fn load_frame(path: &Path, out: &mut GrayImage) -> Result<()> {
 /// Reads points from a CSV file: one `x,y` per line (0-based pixel coordinates, pixel centres at integers),
 /// an optional header line `x,y`, blank lines and `#` comments ignored, extra columns ignored.
 pub fn read_points_csv(path: &Path) -> Result<Vec<Point2>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_points_csv(&text, path)
+    // The text readers' conversion: a non-UTF-8 byte is an error naming its line.
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_points_csv(&crate::io::text_from_bytes(bytes, path)?, path)
 }
 
 /// [`read_points_csv`] on text already read; `path` names the source in errors.

@@ -65,12 +65,55 @@ fn decode(path: &Path) -> Result<image::DynamicImage> {
     decode_checked(bytes, path)
 }
 
+/// Decoded pixels an image file may declare per byte it holds, its size rounded up to whole 32 x 32
+/// blocks. PNG's deflate expands at most 1032-fold and a JPEG needs at least 2 bits per 8x8 block (18
+/// blocks for a 32 x 32 MCU at most), so no complete PNG, JPEG or uncompressed BMP holds more; a header
+/// that claims more (a few bytes declaring a 60000 x 60000 image) is refused before the decoder
+/// allocates the image. (Run-length BMPs that skip most pixels with delta codes could legally
+/// exceed it; frames are not written that way.)
+const MAX_PIXELS_PER_BYTE: u64 = 1032;
+
+/// Images up to this many pixels pass the check above whatever their file size.
+const SMALL_IMAGE_PIXELS: u64 = 1 << 16;
+
+/// Refuses an image whose header declares more pixels than its bytes can hold (see
+/// [`MAX_PIXELS_PER_BYTE`]). A header the decoder cannot read is left to the decoder's error.
+fn check_declared_size(bytes: &[u8], path: &Path) -> Result<()> {
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    if let Ok((w, h)) = reader.into_dimensions() {
+        // Rounded up to whole 32-pixel blocks: JPEG decoders allocate whole MCUs (up to 32 x 32 pixels),
+        // so a 60000 x 1 image costs as much as a 60000 x 32 one.
+        let pixels = u64::from(w).next_multiple_of(32) * u64::from(h).next_multiple_of(32);
+        if pixels > MAX_PIXELS_PER_BYTE * bytes.len() as u64 + SMALL_IMAGE_PIXELS {
+            return Err(Error::invalid(
+                Location::file(path),
+                format!(
+                    "the header declares a {w}x{h} image, more pixels than the file's {} bytes can hold \
+                     (was it cut short?)",
+                    bytes.len()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Decodes the bytes of an image file already read and checked (`path` names it in errors).
 fn decode_checked(bytes: Vec<u8>, path: &Path) -> Result<image::DynamicImage> {
+    check_declared_size(&bytes, path)?;
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
     reader.decode().map_err(|e| match e {
+        // The bytes are in memory: running out of them is the file's fault, not the system's.
+        image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            Error::invalid(
+                Location::file(path),
+                "truncated image: the file ends before its pixels do (was it cut short?)",
+            )
+        }
         image::ImageError::IoError(io) => Error::io(path, io),
         other => Error::invalid(
             Location::file(path),

@@ -419,9 +419,14 @@ pub struct KittiSeqmapEntry {
 /// Reads a KITTI seqmap: `seq empty first_frame last_frame` per line (white-space separated).
 pub fn read_kitti_seqmap(path: &Path) -> Result<Vec<KittiSeqmapEntry>> {
     let text = read_text(path)?;
+    parse_kitti_seqmap(&text, path)
+}
+
+/// [`read_kitti_seqmap`] on text already read; `path` names the source in errors.
+pub fn parse_kitti_seqmap(text: &str, path: &Path) -> Result<Vec<KittiSeqmapEntry>> {
     let mut out = Vec::new();
     let mut f = [""; MAX_FIELDS];
-    for (line_no, line) in numbered_lines(&text) {
+    for (line_no, line) in numbered_lines(text) {
         if is_blank(line) {
             continue;
         }

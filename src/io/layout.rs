@@ -102,10 +102,15 @@ pub fn read_split(root: &Path) -> Result<Vec<MotSequence>> {
 /// says, so a missing header would silently lose a sequence: here it is an error.
 pub fn read_seqmap(path: &Path) -> Result<Vec<String>> {
     let text = read_text(path)?;
+    parse_seqmap(&text, path)
+}
+
+/// [`read_seqmap`] on text already read; `path` names the source in errors.
+pub fn parse_seqmap(text: &str, path: &Path) -> Result<Vec<String>> {
     let mut names = Vec::new();
     let mut header_seen = false;
     let mut f = [""; MAX_FIELDS];
-    for (line_no, line) in numbered_lines(&text) {
+    for (line_no, line) in numbered_lines(text) {
         let n = split_fields(line, &mut f);
         if n == 0 || f[0].is_empty() {
             continue;

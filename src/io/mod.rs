@@ -27,6 +27,22 @@ mod text;
 
 pub use atomic::write_atomic;
 
+/// The bytes of a text file as text, exactly as every reader here converts what it read: a UTF-8 byte-order
+/// mark is dropped, other non-UTF-8 bytes are an error naming the line (`path` names the file). For callers
+/// that hold a file's bytes already (and the fuzz targets, which feed the `parse_*` functions without
+/// touching the disk).
+///
+/// ```
+/// use std::path::Path;
+/// let p = Path::new("det.txt");
+/// assert_eq!(kestrel::io::text_from_bytes(b"\xEF\xBB\xBF1,2\n".to_vec(), p).unwrap(), "1,2\n");
+/// let e = kestrel::io::text_from_bytes(b"1,2\n\xff\n".to_vec(), p).unwrap_err();
+/// assert_eq!(e.to_string(), "det.txt:2: not UTF-8 text (is this a binary file?)");
+/// ```
+pub fn text_from_bytes(bytes: Vec<u8>, path: &std::path::Path) -> crate::Result<String> {
+    text::into_text(bytes, path)
+}
+
 /// The most frames one sequence may have (a `seqLength`, a KITTI seqmap's last frame, the frame span of a
 /// MOTChallenge file). Larger values are refused with an error rather than allocating per-frame tables
 /// for them: at 60 fps this is over nine days of video.

@@ -278,7 +278,10 @@ pub struct FrameDets {
     pub first_frame: u32,
     /// Last frame holding a detection (0 when there are none, so that [`frames`](Self::frames) is empty).
     pub last_frame: u32,
-    /// `dets[offsets[k]..offsets[k + 1]]` are frame `first_frame + k`'s detections.
+    /// The frames holding detections, increasing. Only those are indexed, so that the memory held is
+    /// proportional to the detections, whatever frame numbers the file names.
+    with_dets: Vec<u32>,
+    /// `dets[offsets[k]..offsets[k + 1]]` are frame `with_dets[k]`'s detections.
     offsets: Vec<usize>,
     dets: Vec<Detection>,
     skipped: usize,
@@ -298,7 +301,16 @@ impl FrameDets {
         if frame < self.first_frame || frame > self.last_frame {
             return &[];
         }
-        let k = (frame - self.first_frame) as usize;
+        let k = if self.with_dets.len() as u64 == u64::from(self.last_frame - self.first_frame) + 1
+        {
+            // Every frame of the range holds detections (the usual case): no search.
+            (frame - self.first_frame) as usize
+        } else {
+            match self.with_dets.binary_search(&frame) {
+                Ok(k) => k,
+                Err(_) => return &[],
+            }
+        };
         &self.dets[self.offsets[k]..self.offsets[k + 1]]
     }
 
@@ -418,21 +430,22 @@ fn fmt_found(v: f64) -> String {
     }
 }
 
-/// Counting sort by frame: O(n), keeps file order within a frame (the reference drivers take a frame's
-/// rows in file order, and the trackers' results depend on that order).
+/// Groups by frame with a stable sort, keeping file order within a frame (the reference drivers take a
+/// frame's rows in file order, and the trackers' results depend on that order). Files written frame by
+/// frame are one sorted run, which the sort passes over in O(n). Only frames holding detections are
+/// indexed: a file naming frames 1 and 40,000,000 costs two index entries, not forty million.
 fn group_by_frame(
-    rows: Vec<(u32, Detection)>,
+    mut rows: Vec<(u32, Detection)>,
     skipped: usize,
     below: usize,
     path: &Path,
 ) -> Result<FrameDets> {
-    let (Some(first), Some(last)) = (
-        rows.iter().map(|r| r.0).min(),
-        rows.iter().map(|r| r.0).max(),
-    ) else {
+    rows.sort_by_key(|r| r.0);
+    let (Some(&(first, _)), Some(&(last, _))) = (rows.first(), rows.last()) else {
         return Ok(FrameDets {
             first_frame: 1,
             last_frame: 0,
+            with_dets: Vec::new(),
             offsets: vec![0],
             dets: Vec::new(),
             skipped,
@@ -447,28 +460,23 @@ fn group_by_frame(
             ),
         ));
     }
-    let span = (last - first + 1) as usize;
-    let mut offsets = vec![0usize; span + 1];
-    for (f, _) in &rows {
-        offsets[(f - first) as usize + 1] += 1;
-    }
-    for k in 0..span {
-        offsets[k + 1] += offsets[k];
-    }
-    let mut slot: Vec<Option<Detection>> = vec![None; rows.len()];
-    let mut next = offsets.clone();
+    let mut with_dets = Vec::new();
+    let mut offsets = vec![0];
+    let mut dets = Vec::with_capacity(rows.len());
     for (f, d) in rows {
-        let k = (f - first) as usize;
-        slot[next[k]] = Some(d);
-        next[k] += 1;
+        if with_dets.last() != Some(&f) {
+            if !with_dets.is_empty() {
+                offsets.push(dets.len());
+            }
+            with_dets.push(f);
+        }
+        dets.push(d);
     }
-    let dets = slot
-        .into_iter()
-        .map(|d| d.expect("every slot filled"))
-        .collect();
+    offsets.push(dets.len());
     Ok(FrameDets {
         first_frame: first,
         last_frame: last,
+        with_dets,
         offsets,
         dets,
         skipped,
@@ -724,6 +732,20 @@ mod tests {
         assert!(d.get(3).is_empty() && d.get(0).is_empty() && d.get(6).is_empty());
         assert_eq!(d.len(), 4);
         assert_eq!(d.iter().count(), 5);
+    }
+
+    #[test]
+    fn frames_far_apart_are_indexed_sparsely() {
+        // Found by fuzzing: the index held an entry per frame of the span (800 MB for a two-line file
+        // naming frames 1 and 50000000).
+        let text = "40000000,-1,0,0,2,2,0.2\n1,-1,0,0,1,1,0.1\n1,-1,0,0,3,3,0.3\n";
+        let d = parse_detections(text, p(), &DetOptions::default()).unwrap();
+        assert_eq!(d.frames(), 1..=40_000_000);
+        assert_eq!((d.with_dets.len(), d.offsets.len()), (2, 3));
+        let s: Vec<f64> = d.get(1).iter().map(|x| x.score).collect();
+        assert_eq!(s, [0.1, 0.3]);
+        assert!(d.get(2).is_empty() && d.get(39_999_999).is_empty());
+        assert_eq!(d.get(40_000_000)[0].score, 0.2);
     }
 
     #[test]

@@ -666,6 +666,11 @@ impl Tracker for OcSort {
         self.dets_second.clear();
         self.second_class.clear();
         for d in detections {
+            // The (centre, area, aspect) state cannot hold a box without area: such a detection would
+            // start a track reported with a NaN box (as in the original). It takes no part.
+            if !d.bbox.is_valid() {
+                continue;
+            }
             let o = [d.bbox.x1, d.bbox.y1, d.bbox.x2, d.bbox.y2, d.score];
             if d.score > p.det_thresh {
                 self.dets.push(o);

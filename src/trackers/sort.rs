@@ -190,6 +190,17 @@ impl Sort {
 
 impl Tracker for Sort {
     fn update(&mut self, detections: &[Detection]) -> &[Track] {
+        // The (centre, area, aspect) state cannot hold a box without area: such a detection would start
+        // a track reported with a NaN box (as in the original). It takes no part; the copy is only made
+        // for a frame that has one.
+        if detections.iter().any(|d| !d.bbox.is_valid()) {
+            let usable: Vec<Detection> = detections
+                .iter()
+                .filter(|d| d.bbox.is_valid())
+                .cloned()
+                .collect();
+            return self.update(&usable);
+        }
         self.frame_count += 1;
 
         // Step 1: predict the existing tracks' boxes in this frame.

@@ -3,13 +3,17 @@
 
 use crate::common;
 
+use kestrel::detect::classes::ClassNames;
+use kestrel::flow::sequence::read_points_csv;
+use kestrel::io::frames;
 use kestrel::io::jsonl::read_jsonl;
 use kestrel::io::kitti::{read_kitti, read_kitti_detections, read_kitti_seqmap};
 use kestrel::io::layout::read_seqmap;
 use kestrel::io::mot::{DetOptions, read_detections, read_results, read_rows, write_results};
 use kestrel::io::otb::read_otb;
 use kestrel::io::seqinfo::SeqInfo;
-use std::path::PathBuf;
+use kestrel::trackers::{ByteTrackParams, Params};
+use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
     common::repo_dir()
@@ -88,6 +92,13 @@ fn detections_nan_negative_zero() {
         "det_huge_left.txt",
         dets,
         ":2: field `bb_left`: expected a coordinate within ±10000000 pixels, found \"1e200\"",
+    );
+    // Frames further apart than `io::MAX_FRAMES` are one error for the file (found by fuzzing, which
+    // also found that frames far apart but within it held an index entry per frame between them).
+    check(
+        "det_frame_span_huge.txt",
+        dets,
+        ": frames span 1..60000002: more than 50000000 frames in one sequence",
     );
     // With skip_invalid the same files load, and the dropped rows are counted for the warning.
     let skip = DetOptions {
@@ -173,6 +184,11 @@ fn seqinfo() {
         ":1: `key=value` before any section header; expected [Sequence] first",
     );
     check(
+        "seqinfo_duplicate_key.ini",
+        SeqInfo::read,
+        ":6: key `seqLength` given twice",
+    );
+    check(
         "seqmap_no_header.txt",
         read_seqmap,
         ":1: field `header`: expected the header line `name` (TrackEval skips the first line), found \"MOT17-02-FRCNN\"",
@@ -216,15 +232,110 @@ fn otb_and_jsonl() {
         read_otb,
         ":2: blank line between boxes; every line of an OTB file is one frame",
     );
-    let e = read_jsonl(&fixture("jsonl_bad_track.jsonl"))
-        .unwrap_err()
-        .to_string();
-    let prefix = format!(
-        "{}:2: expected a frame record",
-        fixture("jsonl_bad_track.jsonl").display()
+    check(
+        "jsonl_bad_track.jsonl",
+        read_jsonl,
+        ":2: expected a frame record {\"frame\": N, \"tracks\": [...]}: missing field `bbox` at line 1 column 29",
     );
-    assert!(e.starts_with(&prefix), "{e}");
-    assert!(e.contains("missing field `bbox`"), "{e}");
+}
+
+fn bytetrack_config(p: &Path) -> kestrel::Result<ByteTrackParams> {
+    let mut b = ByteTrackParams::default();
+    b.apply_toml_file(p)?;
+    Ok(b)
+}
+
+#[test]
+fn tracker_config_toml() {
+    // A key or value of the table has no position once parsed: these name the file and the key.
+    check(
+        "toml_unknown_key.toml",
+        bytetrack_config,
+        ": unknown parameter `track_treshold` for tracker bytetrack; known: track_thresh, match_thresh, \
+         track_buffer, frame_rate, min_box_area, aspect_ratio_thresh, mot20",
+    );
+    check(
+        "toml_out_of_range.toml",
+        bytetrack_config,
+        ": parameter `bytetrack.match_thresh`: expected a value in 0..=1, found 1.5",
+    );
+    // A table header of empty keys (found by fuzzing: the parser's error path holds 70 KB, which the
+    // fuzz target's allocation bound for TOML allows).
+    check(
+        "toml_empty_keys.toml",
+        bytetrack_config,
+        ":1: not valid TOML: unquoted keys cannot be empty, expected letters, numbers, `-`, `_`",
+    );
+    // A syntax error has a position: its line.
+    check(
+        "toml_syntax.toml",
+        bytetrack_config,
+        ":2: not valid TOML: extra `=`, expected nothing",
+    );
+}
+
+#[test]
+fn points_and_class_names() {
+    check(
+        "points_bad_y.csv",
+        read_points_csv,
+        ":3: field `y`: expected a finite number, found \"abc\"",
+    );
+    check(
+        "points_none.csv",
+        read_points_csv,
+        ": no points: expected lines `x,y`",
+    );
+    check(
+        "names_empty.txt",
+        ClassNames::read,
+        ": the class names file has no names (expected one class name per line)",
+    );
+}
+
+/// Frames whose header promises more than the file holds, found by fuzzing: refused before anything is
+/// allocated for the promised size, by both decoders.
+#[test]
+fn images() {
+    let rgb = |p: &Path| frames::load_rgb(p).map(|i| i.dimensions());
+    let exact = |p: &Path| kestrel::detect::source::load_rgb(p).map(|i| i.dimensions());
+    check(
+        "png_huge_dimensions.png",
+        rgb,
+        ": the header declares a 60000x60000 image, more pixels than the file's 74 bytes can hold \
+         (was it cut short?)",
+    );
+    check(
+        "jpeg_huge_frame.jpg",
+        exact,
+        ": corrupt JPEG: a 65000x65000 frame cannot be coded in the file's 686 bytes (was it cut short?)",
+    );
+    check(
+        "jpeg_huge_frame.jpg",
+        rgb,
+        ": the header declares a 65000x65000 image, more pixels than the file's 686 bytes can hold \
+         (was it cut short?)",
+    );
+    // libjpeg refuses a second frame header too (JERR_SOF_DUPLICATE); the decoder read it as three more
+    // components and indexed past its planes.
+    check(
+        "jpeg_two_frame_headers.jpg",
+        exact,
+        ": corrupt JPEG: two frame headers (SOF markers)",
+    );
+    // Found by fuzzing: luma 2x2 beside a 3x2 chroma made a 3/2 upsampling that the decoder read past a
+    // row for; libjpeg refuses such files (JERR_FRACT_SAMPLE_NOTIMPL), and so does it now.
+    check(
+        "jpeg_fractional_sampling.jpg",
+        exact,
+        ": corrupt JPEG: sampling factors 2x2 do not divide the largest, 3x2 (libjpeg refuses such files too)",
+    );
+    // The decoder ran out of bytes (it used to say only "failed to fill whole buffer").
+    check(
+        "bmp_cut_short.bmp",
+        rgb,
+        ": truncated image: the file ends before its pixels do (was it cut short?)",
+    );
 }
 
 #[test]
