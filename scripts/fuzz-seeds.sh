@@ -60,6 +60,7 @@ for f in "$mal"/*; do
     jpeg_*) put jpeg "$f"; put frames "$f" ;;
     png_*|bmp_*|image_*) put frames "$f" ;;
     names_*) put class_names "$f" ;;
+    npy_*) put npy "$f" ;;
     *) echo "note: $f: no target for this fixture" >&2 ;;
   esac
 done

@@ -1,7 +1,7 @@
-//! The libjpeg-exact baseline JPEG decoder: `detect::jpeg::decode_rgb`. What it decodes has the size the
+//! The libjpeg-exact baseline JPEG decoder: `io::jpeg::decode_rgb`. What it decodes has the size the
 //! `image` crate's decoder gives the same bytes.
 #![no_main]
-use kestrel::detect::jpeg::decode_rgb;
+use kestrel::io::jpeg::decode_rgb;
 use kestrel_fuzz::*;
 use libfuzzer_sys::fuzz_target;
 

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use kestrel::detect::classes::ClassNames;
 use kestrel::detect::reid::{EmbedderOptions, EmbeddingRow, OnnxEmbedder};
 use kestrel::detect::source::FrameSource;
@@ -26,7 +26,7 @@ pub struct ModelArgs {
     /// ONNX runtime: tract (pure Rust, built in) or ort (onnxruntime; needs the `ort` cargo feature and
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
-    backend: Backend,
+    pub(crate) backend: Backend,
     /// Network input size, `N` (square) or `WxH`; default: the size fixed in the model.
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
     input_size: Option<(u32, u32)>,
@@ -51,7 +51,7 @@ pub struct ModelArgs {
     max_det: Option<usize>,
     /// Inference threads (tract runs on 1; ort uses this many intra-op threads).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
-    threads: usize,
+    pub(crate) threads: usize,
 }
 
 /// Parses `--arch` (shared by every command that loads a detector).
@@ -177,19 +177,9 @@ pub struct Args {
     quiet: bool,
 }
 
+/// The frame loop's bar.
 fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let pb = match len {
-        Some(n) => ProgressBar::new(n as u64),
-        None => ProgressBar::no_length(),
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb
+    super::progress::bar("detecting", len.map(|n| n as u64), "frames", !quiet)
 }
 
 /// Per-stage samples in milliseconds.
@@ -325,10 +315,7 @@ pub struct BenchArgs {
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     super::check_outputs(&[args.json.as_deref()])?;
     let mut det = args.model.load()?;
-    let mut files = kestrel::io::frames::list_images(&args.frames)?;
-    if let Some(l) = args.limit {
-        files.truncate(l);
-    }
+    let files = super::frame_files(&args.frames, args.limit, 1)?;
     if files.len() <= args.warmup {
         bail!(
             "{}: {} images, need more than the {} warm-up frames",
@@ -342,7 +329,7 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     let pb = progress(Some(files.len()), false);
     for f in &files {
         let t = Instant::now();
-        let image = kestrel::detect::source::load_rgb(f)?;
+        let image = kestrel::io::frames::load_rgb(f)?;
         let decode_ms = t.elapsed().as_secs_f64() * 1e3;
         det.detect_into(&image, &mut dets)?;
         stages.push(decode_ms, det.last_times().unwrap_or_default());
@@ -420,7 +407,7 @@ pub struct EmbedArgs {
     batch: usize,
     /// ONNX runtime: tract or ort.
     #[arg(long, default_value = "tract", value_parser = parse_backend)]
-    backend: Backend,
+    pub(crate) backend: Backend,
     /// Inference threads (ort only).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
     threads: usize,

@@ -352,20 +352,27 @@ const MAX_FRAME_SPAN: u32 = super::MAX_FRAMES;
 /// that a box's corners keep its size exactly (at 1e200 a width of 62 vanishes into rounding).
 const MAX_DET_COORD: f64 = 1e7;
 
-/// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
-fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+/// The first of a row's box and conf values that is not finite, as (column, value): what readers and
+/// writers both refuse.
+fn non_finite(row: &MotRow) -> Option<(&'static str, f64)> {
     let [l, t, w, h] = row.bbox.tlwh();
-    for (name, v) in [
+    [
         ("bb_left", l),
         ("bb_top", t),
         ("bb_width", w),
         ("bb_height", h),
         ("conf", row.conf),
-    ] {
-        if !v.is_finite() {
-            return Some((name, "a finite number", v));
-        }
+    ]
+    .into_iter()
+    .find(|(_, v)| !v.is_finite())
+}
+
+/// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
+pub(crate) fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+    if let Some((name, v)) = non_finite(row) {
+        return Some((name, "a finite number", v));
     }
+    let [l, t, w, h] = row.bbox.tlwh();
     for (name, v) in [("bb_left", l), ("bb_top", t)] {
         if v.abs() > MAX_DET_COORD {
             return Some((name, "a coordinate within ±10000000 pixels", v));
@@ -524,22 +531,13 @@ fn check_rows(path: &Path, rows: &[MotRow], what: &str, ids_required: bool) -> R
                 r.id
             )));
         }
-        let [l, t, w, h] = r.bbox.tlwh();
-        for (name, v) in [
-            ("bb_left", l),
-            ("bb_top", t),
-            ("bb_width", w),
-            ("bb_height", h),
-            ("conf", r.conf),
-        ] {
-            if !v.is_finite() {
-                return Err(bad(format!(
-                    "{what} row {i} (frame {}, id {}) has {name} = {}; every value must be finite",
-                    r.frame,
-                    r.id,
-                    fmt_found(v)
-                )));
-            }
+        if let Some((name, v)) = non_finite(r) {
+            return Err(bad(format!(
+                "{what} row {i} (frame {}, id {}) has {name} = {}; every value must be finite",
+                r.frame,
+                r.id,
+                fmt_found(v)
+            )));
         }
         if ids_required && r.id < 0 {
             return Err(bad(format!(
@@ -586,15 +584,20 @@ pub fn write_results_with(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> 
     })
 }
 
+/// `frame,id,left,top,width,height,conf` of a row: the columns every MOTChallenge file starts with.
+fn put_leading(w: &mut dyn Write, r: &MotRow, opts: &WriteOptions) -> std::io::Result<()> {
+    let [l, t, bw, bh] = r.bbox.tlwh();
+    write!(w, "{},{},", r.frame, r.id)?;
+    for v in [l, t, bw, bh] {
+        put(w, v, opts.decimals)?;
+        w.write_all(b",")?;
+    }
+    put(w, r.conf, opts.conf_decimals)
+}
+
 fn write_rows10(w: &mut dyn Write, rows: &[MotRow], opts: &WriteOptions) -> std::io::Result<()> {
     for r in rows {
-        let [l, t, bw, bh] = r.bbox.tlwh();
-        write!(w, "{},{},", r.frame, r.id)?;
-        for v in [l, t, bw, bh] {
-            put(w, v, opts.decimals)?;
-            w.write_all(b",")?;
-        }
-        put(w, r.conf, opts.conf_decimals)?;
+        put_leading(w, r, opts)?;
         w.write_all(b",-1,-1,-1\n")?;
     }
     Ok(())
@@ -620,13 +623,7 @@ pub fn write_gt(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> Result<()>
     write_atomic(path, |w| {
         (|| -> std::io::Result<()> {
             for r in &sorted {
-                let [l, t, bw, bh] = r.bbox.tlwh();
-                write!(w, "{},{},", r.frame, r.id)?;
-                for v in [l, t, bw, bh] {
-                    put(w, v, opts.decimals)?;
-                    w.write_all(b",")?;
-                }
-                put(w, r.conf, opts.conf_decimals)?;
+                put_leading(w, r, opts)?;
                 write!(w, ",{},", r.class)?;
                 put(w, r.visibility, None)?;
                 w.write_all(b"\n")?;

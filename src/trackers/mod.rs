@@ -3,6 +3,7 @@
 //! - [`Sort`]: SORT (Bewley et al. 2016), the original `abewley/sort` behaviour.
 //! - [`ByteTrack`]: ByteTrack (Zhang et al. 2022), the original `ifzhang/ByteTrack` tracker.
 //! - [`OcSort`]: OC-SORT (Cao et al. 2023), the original `noahcao/OC_SORT` tracker.
+//! - [`CenterTrack`]: CenterTrack's association (Zhou et al. 2020), `xingyizhou/CenterTrack`'s tracker module.
 //!
 //! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
 //!
@@ -20,22 +21,34 @@
 //! }
 //! ```
 //!
-//! Shared steps live here once: IoU cost matrices and thresholded matching ([`Matcher`]), and identity
-//! allocation ([`IdCounter`]). Parameters are defined in [`params`].
+//! Shared steps live once: the association steps in [`association`] (the SORT family's [`SortAssociation`],
+//! ByteTrack's [`Matcher`]), identity allocation ([`IdCounter`]) here, every parameter in [`params`].
 
+pub mod appearance;
+pub mod association;
 pub mod bytetrack;
+pub mod centertrack;
+pub mod deepsort;
+pub mod kitti;
 pub mod ocsort;
 pub mod params;
+pub mod run;
 pub mod sort;
 
+pub use association::{Matcher, SortAssociation};
 pub use bytetrack::ByteTrack;
-pub use ocsort::{OcSort, OcSortParams};
-pub use params::{ByteTrackParams, Params, SortParams};
+pub use centertrack::{CenterTrack, CenterTrackParams};
+pub use deepsort::DeepSort;
+pub use ocsort::OcSort;
+pub use params::{ByteTrackParams, OcSortParams, Params, SortParams};
+pub use params::{DeepSortParams, StrongSortParams};
+pub use run::{
+    OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
+    run_sequence,
+};
 pub use sort::Sort;
 
-use crate::assignment::{Assignment, LapSolver};
 use crate::error::Result;
-use crate::geometry::{BBox, Matrix, PixelConvention};
 use crate::types::{Detection, Track};
 use std::path::Path;
 
@@ -68,75 +81,6 @@ impl IdCounter {
     }
 }
 
-/// Reusable buffers for "IoU cost matrix, then assignment with a threshold", the step every tracker
-/// repeats in each association.
-#[derive(Debug, Clone, Default)]
-pub struct Matcher {
-    /// The last cost (or similarity) matrix computed.
-    pub cost: Matrix,
-    /// The last assignment.
-    pub result: Assignment,
-    solver: LapSolver,
-    col_area: Vec<f64>,
-}
-
-impl Matcher {
-    /// An empty matcher.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Fills [`Matcher::cost`] with `1 - IoU(rows[i], cols[j])`, and with `1 - (1 - cost) * scores[j]` (the
-    /// reference's score fusion, in its operation order) when `fuse_scores` is given.
-    ///
-    /// The same values as [`BBox::iou`], computed branch-free with each box's area taken once.
-    pub fn iou_cost(
-        &mut self,
-        rows: &[BBox],
-        cols: &[BBox],
-        conv: PixelConvention,
-        fuse_scores: Option<&[f64]>,
-    ) {
-        let nc = cols.len();
-        self.cost.reset(rows.len(), nc, 0.0);
-        self.col_area.clear();
-        self.col_area.extend(cols.iter().map(|b| b.area(conv)));
-        let e = match conv {
-            PixelConvention::Continuous => 0.0,
-            PixelConvention::Inclusive => 1.0,
-        };
-        for (i, a) in rows.iter().enumerate() {
-            let area_a = a.area(conv);
-            let row = self.cost.row_mut(i);
-            for ((c, b), &area_b) in row.iter_mut().zip(cols).zip(&self.col_area) {
-                let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
-                let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
-                let inter = iw * ih;
-                let union = area_a + area_b - inter;
-                let iou = if inter > 0.0 && union > 0.0 {
-                    inter / union
-                } else {
-                    0.0
-                };
-                *c = 1.0 - iou;
-            }
-            if let Some(scores) = fuse_scores {
-                for (c, &s) in row.iter_mut().zip(scores) {
-                    let sim = 1.0 - *c;
-                    *c = 1.0 - sim * s;
-                }
-            }
-        }
-    }
-
-    /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
-    /// [`Matcher::result`].
-    pub fn assign(&mut self, limit: f64) -> &Assignment {
-        self.solver.solve(&self.cost, limit, &mut self.result);
-        &self.result
-    }
-}
-
 /// The trackers `kestrel track --tracker` knows. A new tracker adds a variant here and in
 /// [`TrackerConfig`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -149,15 +93,33 @@ pub enum TrackerKind {
     /// OC-SORT (det_thresh, iou_threshold, delta_t, inertia, ...).
     #[value(name = "ocsort")]
     OcSort,
+    /// CenterTrack's greedy centre association (track_thresh, new_thresh, max_age, kalman, recover_low, ...).
+    #[value(name = "centertrack")]
+    CenterTrack,
+    /// DeepSORT (min_confidence, max_cosine_distance, nn_budget, max_age, n_init, ...); needs embeddings.
+    #[value(name = "deepsort")]
+    DeepSort,
+    /// StrongSORT: DeepSORT with EMA, NSA, MC and woC; needs embeddings.
+    #[value(name = "strongsort")]
+    StrongSort,
 }
 
 impl TrackerKind {
+    /// Whether the tracker compares appearance, so its detections need embeddings (a `.npy` detection
+    /// file, or a re-identification model on the frames).
+    pub fn needs_embeddings(self) -> bool {
+        matches!(self, TrackerKind::DeepSort | TrackerKind::StrongSort)
+    }
+
     /// The name used on the command line and in config files.
     pub fn name(self) -> &'static str {
         match self {
             TrackerKind::Sort => SortParams::TRACKER,
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
             TrackerKind::OcSort => OcSortParams::TRACKER,
+            TrackerKind::CenterTrack => CenterTrackParams::TRACKER,
+            TrackerKind::DeepSort => DeepSortParams::TRACKER,
+            TrackerKind::StrongSort => StrongSortParams::TRACKER,
         }
     }
 }
@@ -171,6 +133,12 @@ pub enum TrackerConfig {
     ByteTrack(ByteTrackParams),
     /// OC-SORT.
     OcSort(OcSortParams),
+    /// CenterTrack.
+    CenterTrack(CenterTrackParams),
+    /// DeepSORT.
+    DeepSort(DeepSortParams),
+    /// StrongSORT.
+    StrongSort(StrongSortParams),
 }
 
 impl TrackerConfig {
@@ -180,6 +148,9 @@ impl TrackerConfig {
             TrackerKind::Sort => TrackerConfig::Sort(SortParams::default()),
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
+            TrackerKind::CenterTrack => TrackerConfig::CenterTrack(CenterTrackParams::default()),
+            TrackerKind::DeepSort => TrackerConfig::DeepSort(DeepSortParams::default()),
+            TrackerKind::StrongSort => TrackerConfig::StrongSort(StrongSortParams::default()),
         }
     }
 
@@ -189,6 +160,9 @@ impl TrackerConfig {
             TrackerConfig::Sort(_) => TrackerKind::Sort,
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
             TrackerConfig::OcSort(_) => TrackerKind::OcSort,
+            TrackerConfig::CenterTrack(_) => TrackerKind::CenterTrack,
+            TrackerConfig::DeepSort(_) => TrackerKind::DeepSort,
+            TrackerConfig::StrongSort(_) => TrackerKind::StrongSort,
         }
     }
 
@@ -198,6 +172,9 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.set(key, value),
             TrackerConfig::ByteTrack(p) => p.set(key, value),
             TrackerConfig::OcSort(p) => p.set(key, value),
+            TrackerConfig::CenterTrack(p) => p.set(key, value),
+            TrackerConfig::DeepSort(p) => p.set(key, value),
+            TrackerConfig::StrongSort(p) => p.set(key, value),
         }
     }
 
@@ -207,6 +184,9 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => p.apply_toml_file(path),
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
             TrackerConfig::OcSort(p) => p.apply_toml_file(path),
+            TrackerConfig::CenterTrack(p) => p.apply_toml_file(path),
+            TrackerConfig::DeepSort(p) => p.apply_toml_file(path),
+            TrackerConfig::StrongSort(p) => p.apply_toml_file(path),
         }
     }
 
@@ -216,6 +196,9 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => params::describe(p),
             TrackerConfig::ByteTrack(p) => params::describe(p),
             TrackerConfig::OcSort(p) => params::describe(p),
+            TrackerConfig::CenterTrack(p) => params::describe(p),
+            TrackerConfig::DeepSort(p) => params::describe(p),
+            TrackerConfig::StrongSort(p) => params::describe(p),
         }
     }
 
@@ -232,6 +215,9 @@ impl TrackerConfig {
             TrackerConfig::Sort(p) => Box::new(Sort::new(p.clone())),
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
             TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
+            TrackerConfig::CenterTrack(p) => Box::new(CenterTrack::new(p.clone())),
+            TrackerConfig::DeepSort(p) => Box::new(DeepSort::new(p.clone())),
+            TrackerConfig::StrongSort(p) => Box::new(DeepSort::strongsort(p.clone())),
         }
     }
 
@@ -240,7 +226,18 @@ impl TrackerConfig {
     pub fn reports_scores(&self) -> bool {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
-            TrackerConfig::ByteTrack(_) => true,
+            TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
+            TrackerConfig::DeepSort(_) | TrackerConfig::StrongSort(_) => false,
+        }
+    }
+
+    /// The detection step of the appearance trackers (which detections they look at, so which crops
+    /// need an embedding); `None` for trackers without appearance.
+    pub fn appearance_filter(&self) -> Option<deepsort::DetectionFilter> {
+        match self {
+            TrackerConfig::DeepSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            TrackerConfig::StrongSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            _ => None,
         }
     }
 

@@ -3,7 +3,7 @@
 //! `--list-params`.
 //!
 //! Names are the reference implementations' own (`max_age`, `track_thresh`, ...). Defaults are those of the
-//! reference code: SORT's `Sort.__init__`, ByteTrack's demo script.
+//! reference code: SORT's `Sort.__init__`, ByteTrack's demo script, OC-SORT's `OCSort.__init__`.
 //!
 //! ```
 //! use kestrel::trackers::params::{ByteTrackParams, Params};
@@ -95,6 +95,24 @@ impl ParamValue for usize {
         match v {
             toml::Value::Integer(i) if *i >= 0 => Ok(*i as usize),
             other => Err(format!("expected a non-negative integer, found {other}")),
+        }
+    }
+}
+
+impl ParamValue for i32 {
+    fn to_text(&self) -> String {
+        self.to_string()
+    }
+    const KIND: &'static str = "integer";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        s.trim()
+            .parse::<i32>()
+            .map_err(|_| format!("expected an integer, found {s:?}"))
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::Integer(i) if i32::try_from(*i).is_ok() => Ok(*i as i32),
+            other => Err(format!("expected an integer, found {other}")),
         }
     }
 }
@@ -334,6 +352,9 @@ macro_rules! tracker_params {
     };
 }
 
+// Trackers defined in their own files declare their parameters with the same macro.
+pub(crate) use tracker_params;
+
 tracker_params! {
     /// SORT's parameters (Bewley et al. 2016; `abewley/sort` `Sort.__init__` defaults).
     pub struct SortParams for "sort" {
@@ -366,6 +387,96 @@ tracker_params! {
         aspect_ratio_thresh: f64 = 1.6,
         /// MOT20 mode: no fusion of the IoU with the detection score.
         mot20: bool = false,
+    }
+}
+
+tracker_params! {
+    /// OC-SORT's parameters (Cao et al. 2023), the original `OCSort.__init__` defaults with `det_thresh` = the
+    /// MOT17 evaluation's `track_thresh`.
+    pub struct OcSortParams for "ocsort" {
+        /// Detections scoring above this are associated and start tracks.
+        det_thresh: f64 = 0.6 in 0.0..=1.0,
+        /// Frames a track is kept without a matched detection before it is deleted.
+        max_age: u32 = 30,
+        /// Consecutive matched frames before a track is reported (also reported in the first min_hits frames).
+        min_hits: u32 = 3,
+        /// Minimum IoU for a match, in the first association and in the recovery (OCR) association.
+        iou_threshold: f64 = 0.3 in 0.0..=1.0,
+        /// Frames between the two observations that estimate a track's direction of motion (OCM).
+        delta_t: u32 = 3 in 0..=1000,
+        /// Weight of the direction-consistency cost (OCM) added to the IoU.
+        inertia: f64 = 0.2 in 0.0..=100.0,
+        /// Also match detections with 0.1 < score < det_thresh to unmatched tracks (BYTE), before OCR.
+        use_byte: bool = false,
+    }
+}
+
+tracker_params! {
+    /// DeepSORT's parameters (Wojke et al. 2017), named as in nwojke/deep_sort's `deep_sort_app.py` and
+    /// `Tracker`; defaults are the settings of its README's MOT16 example (`--min_confidence=0.3
+    /// --nn_budget=100`, the rest `deep_sort_app.py`'s and `Tracker`'s defaults), the run
+    /// `reference/trackers/vtest/deepsort_original` was made with.
+    pub struct DeepSortParams for "deepsort" {
+        /// Detections scoring below this are dropped before tracking (`confidence >= min_confidence` kept).
+        min_confidence: f64 = 0.3,
+        /// Detections lower than this many pixels are dropped (`create_detections`' min_height).
+        min_detection_height: f64 = 0.0,
+        /// Non-maximum suppression: a detection overlapping a higher-scoring one by more than this fraction
+        /// of its own area (+1-pixel areas) is dropped; 1 keeps every detection.
+        nms_max_overlap: f64 = 1.0 in 0.0..=1.0,
+        /// Cosine distance limit of the appearance matching (NearestNeighborDistanceMetric's
+        /// matching_threshold).
+        max_cosine_distance: f64 = 0.2 in 0.0..=2.0,
+        /// Appearance samples kept per track (the gallery); 0 keeps all.
+        nn_budget: u32 = 100,
+        /// 1 - IoU limit of the IoU matching of unconfirmed and just-missed tracks.
+        max_iou_distance: f64 = 0.7 in 0.0..=1.0,
+        /// Frames a confirmed track survives without a match (also the matching cascade's depth).
+        max_age: u32 = 30,
+        /// Consecutive matches before a track is confirmed (a tentative track that misses once is deleted).
+        n_init: u32 = 3,
+        /// Weight of the Mahalanobis distance in the appearance matching's cost, lambda d_maha + (1 -
+        /// lambda) d_cos (DeepSORT paper eq. 5, thesis eq. 4.12); 0 is the original's cosine-only cost.
+        lambda: f64 = 0.0 in 0.0..=1.0,
+    }
+}
+
+tracker_params! {
+    /// StrongSORT's parameters (Du et al. 2023), as dyhBUPT/StrongSORT's `opts.py` sets them for
+    /// `strong_sort.py MOT17 val --NSA --EMA --MC --woC` (the run `reference/trackers/vtest/
+    /// strongsort_original` was made with): DeepSORT's parameters and its four options.
+    pub struct StrongSortParams for "strongsort" {
+        /// Detections scoring below this are dropped before tracking.
+        min_confidence: f64 = 0.6,
+        /// Detections lower than this many pixels are dropped.
+        min_detection_height: f64 = 0.0,
+        /// Non-maximum suppression overlap limit (1 keeps every detection).
+        nms_max_overlap: f64 = 1.0 in 0.0..=1.0,
+        /// Cosine distance limit of the appearance matching: opts.py's 0.3 plus 0.05 with MC.
+        max_cosine_distance: f64 = 0.35 in 0.0..=2.0,
+        /// Appearance samples kept per track; 1 with EMA (the smoothed feature), 0 keeps all.
+        nn_budget: u32 = 1,
+        /// 1 - IoU limit of the IoU matching.
+        max_iou_distance: f64 = 0.7 in 0.0..=1.0,
+        /// Frames a confirmed track survives without a match.
+        max_age: u32 = 30,
+        /// Consecutive matches before a track is confirmed.
+        n_init: u32 = 3,
+        /// EMA: a track's feature is the moving average of its matches' features (else DeepSORT's gallery).
+        ema: bool = true,
+        /// EMA's weight of the old feature (opts.py's EMA_alpha).
+        ema_alpha: f64 = 0.9 in 0.0..=1.0,
+        /// NSA: the Kalman update's measurement noise is scaled by 1 - the detection's confidence.
+        nsa: bool = true,
+        /// MC: the appearance cost is mc_lambda * cosine + (1 - mc_lambda) * Mahalanobis distance.
+        mc: bool = true,
+        /// MC's weight of the cosine distance (opts.py's MC_lambda).
+        mc_lambda: f64 = 0.98 in 0.0..=1.0,
+        /// woC: one appearance matching of all confirmed tracks instead of DeepSORT's cascade.
+        woc: bool = true,
+        /// Solve with SciPy's linear_sum_assignment instead of scikit-learn 0.19.2's Hungarian solver
+        /// (StrongSORT's; they break ties differently, which changes ids).
+        scipy_assignment: bool = false,
     }
 }
 

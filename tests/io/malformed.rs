@@ -293,12 +293,12 @@ fn points_and_class_names() {
     );
 }
 
-/// Frames whose header promises more than the file holds, found by fuzzing: refused before anything is
-/// allocated for the promised size, by both decoders.
+/// Frames whose header promises more than the file holds, or that are broken in ways found by fuzzing:
+/// refused before anything is allocated for the promised size. `load_rgb` is the one frame loader:
+/// baseline JPEGs through the libjpeg-exact `io::jpeg`, the rest through the `image` crate.
 #[test]
 fn images() {
     let rgb = |p: &Path| frames::load_rgb(p).map(|i| i.dimensions());
-    let exact = |p: &Path| kestrel::detect::source::load_rgb(p).map(|i| i.dimensions());
     check(
         "png_huge_dimensions.png",
         rgb,
@@ -307,29 +307,19 @@ fn images() {
     );
     check(
         "jpeg_huge_frame.jpg",
-        exact,
-        ": corrupt JPEG: a 65000x65000 frame cannot be coded in the file's 686 bytes (was it cut short?)",
-    );
-    check(
-        "jpeg_huge_frame.jpg",
         rgb,
-        ": the header declares a 65000x65000 image, more pixels than the file's 686 bytes can hold \
-         (was it cut short?)",
+        ": corrupt JPEG: a 65000x65000 frame cannot be coded in the file's 686 bytes (was it cut short?)",
     );
     // libjpeg refuses a second frame header too (JERR_SOF_DUPLICATE); the decoder read it as three more
     // components and indexed past its planes.
     check(
         "jpeg_two_frame_headers.jpg",
-        exact,
+        rgb,
         ": corrupt JPEG: two frame headers (SOF markers)",
     );
-    // Found by fuzzing: luma 2x2 beside a 3x2 chroma made a 3/2 upsampling that the decoder read past a
-    // row for; libjpeg refuses such files (JERR_FRACT_SAMPLE_NOTIMPL), and so does it now.
-    check(
-        "jpeg_fractional_sampling.jpg",
-        exact,
-        ": corrupt JPEG: sampling factors 2x2 do not divide the largest, 3x2 (libjpeg refuses such files too)",
-    );
+    // Found by fuzzing: luma 2x2 beside a 3x2 chroma, a 3/2 upsampling the exact decoder read past a
+    // row for. It now leaves such files to the `image` crate (libjpeg refuses them too).
+    check("jpeg_fractional_sampling.jpg", rgb, "FRACTIONAL");
     // The decoder ran out of bytes (it used to say only "failed to fill whole buffer").
     check(
         "bmp_cut_short.bmp",
@@ -343,4 +333,73 @@ fn missing_file_names_the_path() {
     let p = fixture("does_not_exist.txt");
     let e = read_rows(&p).unwrap_err().to_string();
     assert!(e.starts_with(&format!("{}: ", p.display())), "{e}");
+}
+
+/// DeepSORT's `.npy` detection files (`io::npy`): the file is named, the row given 0-based as `arr[row]`
+/// indexes it.
+#[test]
+fn npy_detections() {
+    use kestrel::io::npy::{NpyOptions, read_npy_detections};
+    let any =
+        |p: &std::path::Path| read_npy_detections(p, &NpyOptions::default()).map(|d| d.dets.len());
+    check(
+        "npy_text.npy",
+        any,
+        ": not a NumPy .npy file (it does not start with the \\x93NUMPY magic); expected DeepSORT's \
+         detections saved by np.save",
+    );
+    check(
+        "npy_wrong_dtype.npy",
+        any,
+        ": dtype '<i8': expected float32 ('<f4') or float64 ('<f8') values",
+    );
+    check(
+        "npy_one_dimensional.npy",
+        any,
+        ": shape (12,): expected a 2-D array, one row per detection (10 MOTChallenge detection columns, \
+         then the feature)",
+    );
+    check(
+        "npy_no_features.npy",
+        any,
+        ": shape (2, 10): expected more than 10 columns (10 MOTChallenge detection columns, then a \
+         feature of at least one value)",
+    );
+    check(
+        "npy_nan_feature.npy",
+        any,
+        ": row 1 (0-based, frame 1): feature value 2 (column 12) is NaN; expected finite numbers",
+    );
+    check(
+        "npy_frame_zero.npy",
+        any,
+        ": row 1 (0-based): column `frame`: expected a 1-based frame number (an integer from 1 to \
+         50000000), found 0",
+    );
+    check(
+        "npy_negative_width.npy",
+        any,
+        ": row 2 (0-based, frame 2): column `bb_width`: expected a width > 0, found -5",
+    );
+    check(
+        "npy_truncated.npy",
+        any,
+        ": holds 108 bytes of data, expected 2 x 14 values of 4 bytes for shape (2, 14) (a truncated \
+         or damaged file)",
+    );
+    // A file whose features come from another model than the one given.
+    check(
+        "npy_width_4.npy",
+        |p| {
+            read_npy_detections(
+                p,
+                &NpyOptions {
+                    feature_dim: Some(512),
+                },
+            )
+            .map(|d| d.dets.len())
+        },
+        ": feature width 4 (shape (2, 14)) does not match the re-identification model's 512",
+    );
+    assert_eq!(any(&fixture("npy_width_4.npy")).unwrap(), 2);
 }

@@ -7,6 +7,14 @@ mod common;
 
 mod assignment_bruteforce;
 mod bytetrack_reference;
+mod centertrack_flow;
+mod centertrack_kitti;
+mod centertrack_reference;
 mod cli_track;
+mod deepsort_cli;
+mod deepsort_reference;
+mod munkres_sklearn;
 mod ocsort_reference;
+mod ocsort_use_byte;
 mod sort_reference;
+mod strongsort_reference;

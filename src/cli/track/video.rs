@@ -6,30 +6,29 @@
 //! detector runs on every frame, in the frame loop) or from the look-back pipeline
 //! [`kestrel::lookback::run_real_from`] (the detector runs in its own thread on the newest frame it can
 //! take, optical flow answers every frame meanwhile). Both write their outputs per frame as soon as the
-//! frame's tracks are ready: annotated frames drawn by [`kestrel::viz::draw::Annotator`] and encoded by
-//! [`VideoWriter`], `--jsonl` records through [`JsonlWriter`]; the tracks file is written, atomically, at
-//! the end.
+//! frame's tracks are ready: annotated frames through [`TrackVideo`], `--jsonl` records through
+//! [`JsonlWriter`]; the tracks file is written, atomically, at the end.
 //!
 //! Latency of a frame is measured from the moment the frame loop takes the decoded frame from the source
 //! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
 //! loop started; drawing, encoding and writing are outside it.
 
-use super::{Args, OutputFilter, TrackerChoice, tracker_config};
+use super::{Args, TrackerChoice};
 use crate::cli::detect::ModelArgs;
+use crate::cli::{frame_files, progress};
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use kestrel::detect::source::FrameSource;
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
-use kestrel::io::mot::{MotRow, WriteOptions, write_results_with};
+use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, Mode, OnnxSource,
-    RunConfig, run_real_from, run_virtual_with,
+    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, OnnxSource,
+    RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
+use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
-use kestrel::viz::draw::Annotator;
-use kestrel::viz::video::{VideoOptions, VideoOutput, VideoWriter};
-use std::collections::HashSet;
+use kestrel::viz::video::{TrackVideo, VideoOptions, VideoOutput, probe_frame_rate};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -70,6 +69,15 @@ pub struct VideoArgs {
     /// Read frames at the video's frame rate (a live camera) instead of as fast as they decode.
     #[arg(long)]
     realtime: bool,
+    /// A re-identification model (OSNet and other torchreid ONNX exports) for deepsort / strongsort: each
+    /// frame's boxes (from --model, or from --dets) are cropped and embedded, on --backend with --threads.
+    /// Only boxes the tracker looks at are embedded (those its detection step keeps).
+    #[arg(long, value_name = "FILE.onnx")]
+    pub(crate) reid_model: Option<PathBuf>,
+    /// Embed every box, also those the tracker's detection step drops (the output is the same; for
+    /// checking that and for timing).
+    #[arg(long, requires = "reid_model")]
+    embed_all_crops: bool,
 }
 
 impl VideoArgs {
@@ -77,23 +85,6 @@ impl VideoArgs {
     pub fn is_set(&self) -> bool {
         self.video.is_some() || self.frames.is_some()
     }
-}
-
-/// The video's frame rate from ffprobe (`r_frame_rate`, e.g. `10/1`), when it says.
-fn probe_fps(path: &Path) -> Option<f64> {
-    let out = std::process::Command::new("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
-        .args(["stream=r_frame_rate", "-of", "default=nw=1:nk=1"])
-        .arg(path)
-        .output()
-        .ok()?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().next()?.trim();
-    let fps = match line.split_once('/') {
-        Some((a, b)) => a.parse::<f64>().ok()? / b.parse::<f64>().ok()?,
-        None => line.parse().ok()?,
-    };
-    (fps.is_finite() && fps > 0.0).then_some(fps)
 }
 
 /// Where `--jsonl` goes.
@@ -140,66 +131,6 @@ impl Jsonl {
     }
 }
 
-/// The annotated output (`--render`), opened at the first frame (its size).
-struct Render {
-    path: PathBuf,
-    opts: VideoOptions,
-    writer: Option<VideoWriter>,
-    annotator: Option<Annotator>,
-    /// The frame being drawn on (the source's image stays untouched), reused from frame to frame.
-    canvas: image::RgbImage,
-}
-
-impl Render {
-    fn new(path: PathBuf, fps: f64, ffmpeg: PathBuf) -> Render {
-        Render {
-            path,
-            opts: VideoOptions {
-                fps,
-                ffmpeg,
-                ..VideoOptions::default()
-            },
-            writer: None,
-            annotator: None,
-            canvas: image::RgbImage::new(0, 0),
-        }
-    }
-
-    fn frame(
-        &mut self,
-        img: &image::RgbImage,
-        tracks: &[Track],
-        overlay: &[String],
-    ) -> anyhow::Result<()> {
-        if self.writer.is_none() {
-            let w = VideoWriter::create(&self.path, img.width(), img.height(), &self.opts)?;
-            if let Some(n) = w.notice() {
-                eprintln!("note: {n}");
-            }
-            self.writer = Some(w);
-            self.annotator = Some(Annotator::for_width(TRAIL, img.width()));
-        }
-        let (Some(w), Some(a)) = (self.writer.as_mut(), self.annotator.as_mut()) else {
-            unreachable!("opened above");
-        };
-        if self.canvas.dimensions() == img.dimensions() {
-            self.canvas.copy_from_slice(img);
-        } else {
-            self.canvas = img.clone();
-        }
-        a.annotate(&mut self.canvas, tracks, overlay);
-        w.write_frame(&self.canvas)?;
-        Ok(())
-    }
-
-    fn finish(self) -> anyhow::Result<Option<VideoOutput>> {
-        self.writer
-            .map(|w| w.finish())
-            .transpose()
-            .map_err(Into::into)
-    }
-}
-
 /// Everything one frame produced, for the outputs.
 struct Emitted {
     /// 0-based frame index.
@@ -235,44 +166,16 @@ fn open_source(v: &VideoArgs) -> anyhow::Result<FrameSource> {
     Ok(match (&v.video, &v.frames) {
         (Some(p), _) => FrameSource::video(p, QUEUE)?,
         (None, Some(d)) => {
-            let mut files = kestrel::io::frames::list_images(d)?;
-            if let Some(n) = v.max_frames {
-                files.truncate(n);
-            }
-            if files.is_empty() {
-                bail!("{}: no frames (.jpg/.png/.bmp) found", d.display());
-            }
+            let files = frame_files(d, v.max_frames, 1)?;
             FrameSource::image_files(files, QUEUE, d.display().to_string())?
         }
         (None, None) => bail!("give --video FILE or --frames DIR"),
     })
 }
 
+/// The frame loop's bar (hidden while the JSON lines go to standard output).
 fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = match len {
-        Some(n) => ProgressBar::new(n as u64),
-        None => ProgressBar::no_length(),
-    };
-    bar.with_style(
-        ProgressStyle::with_template("tracking [{bar:40}] {pos}/{len} frames {per_sec} ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    )
-}
-
-fn mean_p99(lat: &[f64]) -> (f64, f64) {
-    if lat.is_empty() {
-        return (0.0, 0.0);
-    }
-    let mean = lat.iter().sum::<f64>() / lat.len() as f64;
-    let mut s = lat.to_vec();
-    s.sort_by(f64::total_cmp);
-    // Nearest-rank percentile.
-    let rank = ((0.99 * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    (mean, s[rank - 1])
+    progress::bar("tracking", len.map(|n| n as u64), "frames", !quiet)
 }
 
 /// Runs decode -> detect -> track and writes the outputs. With `--dets` (look-back trackers and `--frames`
@@ -286,7 +189,7 @@ pub fn run(
     let v = &args.video;
     let fps = args
         .frame_rate
-        .or_else(|| v.video.as_deref().and_then(probe_fps))
+        .or_else(|| v.video.as_deref().and_then(probe_frame_rate))
         .unwrap_or(30.0);
     if !(fps.is_finite() && fps > 0.0) {
         bail!("--frame-rate must be a positive number, found {fps}");
@@ -294,10 +197,15 @@ pub fn run(
     crate::cli::check_outputs(&[v.render.as_deref()])?;
     let quiet = v.jsonl.as_deref() == Some("-");
     let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
-    let mut render = v
-        .render
-        .clone()
-        .map(|p| Render::new(p, fps, v.ffmpeg.clone()));
+    let mut render = v.render.clone().map(|p| {
+        let opts = VideoOptions {
+            fps,
+            ffmpeg: v.ffmpeg.clone(),
+            ..VideoOptions::default()
+        };
+        TrackVideo::new(p, opts, TRAIL)
+    });
+    let mut noted = false;
     let rendering = render.is_some();
     let replay = args.dets.clone();
     let detector = match &replay {
@@ -308,6 +216,7 @@ pub fn run(
     let mut emitted = Vec::new();
     let mut frames_seen = 0usize;
     let mut overlay = Vec::with_capacity(3);
+    let mut crops: Option<(u64, u64)> = None;
     let mut on_frame =
         |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
             if let Some(j) = jsonl.as_mut() {
@@ -325,30 +234,23 @@ pub fn run(
                 overlay.push(format!("latency {:.1} ms", e.latency_ms));
                 overlay.push(format!("{fps_now:.1} FPS"));
                 r.frame(img, &e.tracks, &overlay)?;
+                if let Some(n) = r.notice().filter(|_| !noted) {
+                    eprintln!("note: {n}");
+                    noted = true;
+                }
             }
             emitted.push(e);
             Ok(())
         };
 
     let (wall, detector_frames) = match args.tracker {
-        TrackerChoice::Lookback | TrackerChoice::LookbackPlus => {
-            let mode = if args.tracker == TrackerChoice::Lookback {
-                Mode::Lookback
-            } else {
-                Mode::LookbackPlus
-            };
+        TrackerChoice::Lookback(mode) => {
             if let Some(dets) = &replay {
                 let dir = v
                     .frames
                     .as_deref()
                     .context("--dets with a look-back tracker needs --frames DIR")?;
-                let mut frames = kestrel::io::frames::list_images(dir)?;
-                if let Some(n) = v.max_frames {
-                    frames.truncate(n);
-                }
-                if frames.is_empty() {
-                    bail!("{}: no frames (.jpg/.png/.bmp) found", dir.display());
-                }
+                let frames = frame_files(dir, v.max_frames, 1)?;
                 let cfg = RunConfig {
                     mode,
                     skip: v.skip,
@@ -441,10 +343,29 @@ pub fn run(
                 (res.wall_seconds, res.detector_frames.len())
             }
         }
-        _ => {
-            let cfg = tracker_config(args, Some(fps))?;
+        TrackerChoice::ByDetection(kind) => {
+            let cfg = args
+                .setup()
+                .context("a tracker by detection")?
+                .config(Some(fps))?;
             let mut tracker = cfg.build();
-            let mut detector = detector.context("a detector is needed: give --model FILE.onnx")?;
+            if kind.needs_embeddings() && v.reid_model.is_none() {
+                bail!(
+                    "{} compares appearance: give --reid-model FILE.onnx to embed the boxes",
+                    kind.name()
+                );
+            }
+            // The boxes: the detector's, or a detection file's frame by frame.
+            let mut boxes = match &replay {
+                Some(path) => Boxes::File(path.clone(), read_boxes(path)?),
+                None => Boxes::Detector(Box::new(
+                    detector.context("a detector is needed: give --model FILE.onnx")?,
+                )),
+            };
+            let mut reid = match &v.reid_model {
+                Some(m) => Some(Reid::open(m, v, cfg.appearance_filter())?),
+                None => None,
+            };
             let src = open_source(v)?;
             let bar = progress(
                 src.len_hint()
@@ -457,9 +378,22 @@ pub fn run(
                 let (index, img) = item?;
                 let capture = start.elapsed();
                 dets.clear();
-                detector
-                    .detect_into(&img, &mut dets)
-                    .with_context(|| format!("detecting in frame {}", index + 1))?;
+                match &mut boxes {
+                    Boxes::Detector(d) => d
+                        .detect_into(&img, &mut dets)
+                        .with_context(|| format!("detecting in frame {}", index + 1))?,
+                    Boxes::File(_, file) => dets.extend_from_slice(file.dets.get(index as u32 + 1)),
+                }
+                if let Some(r) = reid.as_mut() {
+                    r.embed(&img, &mut dets)
+                        .with_context(|| format!("embedding the boxes of frame {}", index + 1))?;
+                    if let (Boxes::File(path, file), Some(dim)) = (&boxes, r.dim)
+                        && let Some(file_dim) = file.feature_dim
+                    {
+                        let shape = format!("({}, {})", file.dets.len(), 10 + file_dim);
+                        kestrel::io::npy::check_feature_dim(path, file_dim, &shape, dim)?;
+                    }
+                }
                 let tracks = tracker.update(&dets).to_vec();
                 let emit = start.elapsed();
                 let latency_ms = (emit - capture).as_secs_f64() * 1000.0;
@@ -479,39 +413,32 @@ pub fn run(
                 bar.inc(1);
             }
             bar.finish_and_clear();
-            (t_loop.elapsed().as_secs_f64(), frames_seen)
+            if let Some(r) = &reid {
+                crops = Some((r.embedded, r.skipped));
+            }
+            let detector_runs = match boxes {
+                Boxes::Detector(_) => frames_seen,
+                Boxes::File(..) => 0,
+            };
+            (t_loop.elapsed().as_secs_f64(), detector_runs)
         }
     };
 
     // The tracks file: MOTChallenge rows, 1-based frames and pixels. The detector's boxes are 0-based; a
     // replayed detection file's are written in its own convention, as `kestrel track --dets` does.
     let shift = if replay.is_some() { 0.0 } else { 1.0 };
-    let tracker_cfg = args
-        .tracker
-        .kind()
-        .map(|_| tracker_config(args, Some(fps)))
-        .transpose()?;
-    let mut rows = Vec::new();
-    let mut ids = HashSet::new();
-    let mut lat = Vec::with_capacity(emitted.len());
+    let tracker_cfg = args.setup().map(|s| s.config(Some(fps))).transpose()?;
+    let mut rows = ResultRows::new(filter, shift);
     for e in &emitted {
-        lat.push(e.latency_ms);
-        for t in &e.tracks {
-            let [x, y, w, h] = t.bbox.tlwh();
-            let b = kestrel::BBox::from_tlwh(x + shift, y + shift, w, h);
-            if !filter.keep(&b) {
-                continue;
-            }
-            ids.insert(t.id);
-            let conf = tracker_cfg.as_ref().map_or(t.score, |c| c.result_conf(t));
-            rows.push(MotRow::result(e.index as u32 + 1, t.id as i64, b, conf));
-        }
+        rows.push(e.index as u32 + 1, &e.tracks, tracker_cfg.as_ref());
     }
+    let lat: Vec<f64> = emitted.iter().map(|e| e.latency_ms).collect();
     let wopts = WriteOptions {
         decimals: Some(args.decimals as usize),
         conf_decimals: Some(args.decimals as usize),
     };
-    write_results_with(out, &rows, &wopts).with_context(|| format!("writing {}", out.display()))?;
+    write_results_with(out, rows.rows(), &wopts)
+        .with_context(|| format!("writing {}", out.display()))?;
     if let Some(j) = jsonl {
         j.finish()?;
     }
@@ -519,20 +446,43 @@ pub fn run(
         Some(r) => r.finish()?,
         None => None,
     };
-    let (mean, p99) = mean_p99(&lat);
+    let (mean, p99, _) = latency_stats(&lat);
     let fps_out = if wall > 0.0 {
         emitted.len() as f64 / wall
     } else {
         0.0
     };
+    if let Some((embedded, skipped)) = crops {
+        let line = format!(
+            "re-identification: {embedded} crops embedded, {skipped} skipped (boxes the tracker drops)"
+        );
+        if quiet {
+            eprintln!("{line}")
+        } else {
+            println!("{line}")
+        }
+    }
+    if let Some(path) = &args.timing_json {
+        let (embedded, skipped) = crops.unwrap_or((0, 0));
+        let json = serde_json::json!({
+            "frames": frames_seen,
+            "wall_seconds": wall,
+            "fps": (wall > 0.0).then_some(fps_out),
+            "crops_embedded": embedded,
+            "crops_skipped": skipped,
+        });
+        kestrel::io::atomic::write_atomic(path, |w| {
+            writeln!(w, "{json}").map_err(|e| kestrel::Error::io(path, e))
+        })?;
+    }
     let summary = format!(
         "{}: {} frames, {} detector runs, {} tracks, {} rows -> {}; {:.2} s = {:.1} FPS; latency per frame \
          mean {:.1} ms, p99 {:.1} ms",
         args.tracker.name(),
         frames_seen,
         detector_frames,
-        ids.len(),
-        rows.len(),
+        rows.tracks(),
+        rows.rows().len(),
         out.display(),
         wall,
         fps_out,
@@ -560,4 +510,108 @@ pub fn run(
         }
     }
     Ok(())
+}
+
+/// Where the frame loop of a tracker by detection gets its boxes.
+enum Boxes {
+    /// The ONNX detector on each frame (boxed: it is far larger than the other variant).
+    Detector(Box<kestrel::detect::OnnxDetector>),
+    /// A detection file (its path, for errors), frame `k` of the file for the `k`-th frame.
+    File(PathBuf, FileBoxes),
+}
+
+/// A detection file's boxes, and the feature width when it is a `.npy` with features.
+struct FileBoxes {
+    dets: kestrel::io::mot::FrameDets,
+    feature_dim: Option<usize>,
+}
+
+fn read_boxes(path: &Path) -> anyhow::Result<FileBoxes> {
+    Ok(if kestrel::io::npy::is_npy_path(path) {
+        let f = kestrel::io::npy::read_npy_detections(path, &Default::default())?;
+        FileBoxes {
+            dets: f.dets,
+            feature_dim: Some(f.feature_dim),
+        }
+    } else {
+        FileBoxes {
+            dets: kestrel::io::mot::read_detections(path, &Default::default())?,
+            feature_dim: None,
+        }
+    })
+}
+
+/// The re-identification step of the frame loop: embeds the boxes the tracker will look at (its
+/// detection step's survivors, [`kestrel::trackers::deepsort::DetectionFilter`]) and counts the crops
+/// embedded and skipped.
+struct Reid {
+    embedder: kestrel::detect::reid::OnnxEmbedder,
+    filter: Option<kestrel::trackers::deepsort::DetectionFilter>,
+    kept: Vec<usize>,
+    boxes: Vec<kestrel::BBox>,
+    dim: Option<usize>,
+    embedded: u64,
+    skipped: u64,
+}
+
+impl Reid {
+    fn open(
+        model: &Path,
+        v: &VideoArgs,
+        filter: Option<kestrel::trackers::deepsort::DetectionFilter>,
+    ) -> anyhow::Result<Reid> {
+        use kestrel::detect::reid::{EmbedderOptions, OnnxEmbedder};
+        let embedder = OnnxEmbedder::new(
+            model,
+            &EmbedderOptions {
+                backend: v.model.backend,
+                threads: v.model.threads,
+                ..Default::default()
+            },
+        )
+        .with_context(|| format!("loading {}", model.display()))?;
+        Ok(Reid {
+            embedder,
+            filter: if v.embed_all_crops { None } else { filter },
+            kept: Vec::new(),
+            boxes: Vec::new(),
+            dim: None,
+            embedded: 0,
+            skipped: 0,
+        })
+    }
+
+    /// Sets the embedding of every box the tracker looks at (the others get none).
+    fn embed(
+        &mut self,
+        img: &image::RgbImage,
+        dets: &mut [kestrel::Detection],
+    ) -> anyhow::Result<()> {
+        use kestrel::detect::Embedder;
+        match &self.filter {
+            Some(f) => f.survivors_into(dets, &mut self.kept),
+            None => {
+                self.kept.clear();
+                self.kept.extend(0..dets.len());
+            }
+        }
+        self.kept.sort_unstable();
+        self.boxes.clear();
+        self.boxes.extend(self.kept.iter().map(|&i| dets[i].bbox));
+        let embeddings = if self.boxes.is_empty() {
+            Vec::new()
+        } else {
+            self.embedder.embed(img, &self.boxes)?
+        };
+        for d in dets.iter_mut() {
+            d.embedding = None;
+        }
+        for (&i, e) in self.kept.iter().zip(embeddings) {
+            self.dim = Some(e.len());
+            dets[i].embedding = Some(e);
+        }
+        self.embedded += self.kept.len() as u64;
+        self.skipped += (dets.len() - self.kept.len()) as u64;
+        Ok(())
+    }
 }
