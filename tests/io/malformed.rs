@@ -319,7 +319,8 @@ fn images() {
     );
     // Found by fuzzing: luma 2x2 beside a 3x2 chroma, a 3/2 upsampling the exact decoder read past a
     // row for. It now leaves such files to the `image` crate (libjpeg refuses them too).
-    check("jpeg_fractional_sampling.jpg", rgb, "FRACTIONAL");
+    let bytes = std::fs::read(fixture("jpeg_fractional_sampling.jpg")).unwrap();
+    assert!(matches!(kestrel::io::jpeg::decode_rgb(&bytes), Ok(None)));
     // The decoder ran out of bytes (it used to say only "failed to fill whole buffer").
     check(
         "bmp_cut_short.bmp",
