@@ -59,8 +59,13 @@ fuzz_target!(|data: &[u8]| {
                 "a row was neither kept nor counted"
             );
             check_grouping(d);
-            for (_, dets) in d.iter() {
-                assert!(dets.iter().all(|x| x.score >= 0.5));
+            // `iter` visits every frame of the range: only short ranges (a 45-byte file naming frames 1
+            // and 20000004 took the harness, not the reader, past libFuzzer's timeout).
+            let span = u64::from(*d.frames().end()).saturating_sub(u64::from(*d.frames().start()));
+            if span <= 1 << 12 {
+                for (_, dets) in d.iter() {
+                    assert!(dets.iter().all(|x| x.score >= 0.5));
+                }
             }
         }
         Err(e) => check_error(e, data, WHOLE_FILE),
