@@ -372,6 +372,11 @@ impl Tracker for OcSort {
         self.high.clear();
         self.low.clear();
         for (i, d) in detections.iter().enumerate() {
+            // The (centre, area, aspect) state cannot hold a box without area: such a detection would
+            // start a track reported with a NaN box (as in the original). It takes no part.
+            if !d.bbox.is_valid() {
+                continue;
+            }
             if d.score > p.det_thresh {
                 self.high.push(i, d);
             } else if d.score > LOW_SCORE && d.score < p.det_thresh {
