@@ -25,10 +25,8 @@
 //! ```
 
 use crate::error::{Error, Result};
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Writes `path` atomically: `f` writes the whole content into a buffered temporary file beside `path`,
 /// which then replaces `path`. If `f` (or the flush, or the rename) fails, the temporary file is removed
@@ -113,17 +111,14 @@ pub fn check_destination(dest: &Path) -> Result<PathBuf> {
     Ok(dir)
 }
 
-/// Distinguishes temporary files of concurrent writers in one process.
-static COUNTER: AtomicU64 = AtomicU64::new(0);
-
 /// An output file being written atomically, for writers that stream (for example [JSON
 /// Lines](crate::io::jsonl)): write to it, then [`commit`](AtomicFile::commit). Dropped without a
 /// commit (an error, a panic), it removes its temporary file and the destination is untouched.
 #[derive(Debug)]
 pub struct AtomicFile {
     dest: PathBuf,
-    temp: PathBuf,
-    writer: Option<BufWriter<File>>,
+    /// `tempfile` removes the file when this is dropped unpersisted, which is the clean-up on error.
+    writer: BufWriter<tempfile::NamedTempFile>,
 }
 
 impl AtomicFile {
@@ -131,20 +126,22 @@ impl AtomicFile {
     pub fn create(dest: &Path) -> Result<AtomicFile> {
         let dir = check_destination(dest)?;
         let name = dest.file_name().expect("checked by check_destination");
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let mut temp_name = std::ffi::OsString::from(".");
-        temp_name.push(name);
-        temp_name.push(format!(".{}.{}.tmp", std::process::id(), n));
-        let temp = dir.join(temp_name);
-        let file = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&temp)
-            .map_err(|e| Error::io(dest, e))?;
+        let mut prefix = std::ffi::OsString::from(".");
+        prefix.push(name);
+        prefix.push(".");
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix).suffix(".tmp");
+        // tempfile creates owner-only (0600) files; an output should get the permissions a plain
+        // `File::create` gives (0666 less the umask), as it did before the rename.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let temp = builder.tempfile_in(&dir).map_err(|e| Error::io(dest, e))?;
         Ok(AtomicFile {
             dest: dest.to_path_buf(),
-            temp,
-            writer: Some(BufWriter::with_capacity(1 << 16, file)),
+            writer: BufWriter::with_capacity(1 << 16, temp),
         })
     }
 
@@ -154,40 +151,28 @@ impl AtomicFile {
     }
 
     /// Flushes and renames the temporary file over the destination.
-    pub fn commit(mut self) -> Result<()> {
-        let writer = self.writer.take().expect("writer present until commit");
-        let file = writer
+    pub fn commit(self) -> Result<()> {
+        let temp = self
+            .writer
             .into_inner()
             .map_err(|e| Error::io(&self.dest, e.into_error()))?;
-        drop(file);
-        std::fs::rename(&self.temp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
-        // Renamed: nothing left to clean up.
-        self.temp = PathBuf::new();
+        temp.persist(&self.dest)
+            .map_err(|e| Error::io(&self.dest, e.error))?;
         Ok(())
     }
 }
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.writer.as_mut().expect("not committed").write(buf)
+        self.writer.write(buf)
     }
 
     fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        self.writer.as_mut().expect("not committed").write_all(buf)
+        self.writer.write_all(buf)
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        self.writer.as_mut().expect("not committed").flush()
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        // Close the file before removing it (needed on Windows).
-        drop(self.writer.take());
-        if !self.temp.as_os_str().is_empty() {
-            let _ = std::fs::remove_file(&self.temp);
-        }
+        self.writer.flush()
     }
 }
 
@@ -241,5 +226,32 @@ mod tests {
         let e = write_atomic_bytes(p, b"x").unwrap_err().to_string();
         assert!(e.starts_with("/nonexistent-kestrel-dir/x.txt: "), "{e}");
         assert!(e.contains("does not exist"), "{e}");
+    }
+
+    #[test]
+    fn streamed_file_dropped_uncommitted_leaves_nothing() {
+        let d = tmp("drop");
+        let p = d.join("c.jsonl");
+        let mut f = AtomicFile::create(&p).unwrap();
+        // More than the 64 KiB buffer, so part of it has reached the temporary file.
+        f.write_all(&vec![b'x'; 100_000]).unwrap();
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        drop(f);
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn output_gets_the_permissions_of_a_plain_create() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = tmp("mode");
+        let plain = d.join("plain.txt");
+        std::fs::write(&plain, "x").unwrap();
+        let atomic = d.join("atomic.txt");
+        write_atomic_bytes(&atomic, b"x").unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&atomic), mode(&plain));
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }
