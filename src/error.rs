@@ -85,10 +85,27 @@ pub enum Error {
     #[error("{0}")]
     Config(String),
 
-    /// An error from an ONNX backend, an external tool (ffmpeg) or another component.
+    /// A failure of an ONNX backend, an external tool (ffmpeg), a thread or an encoder, kept with the
+    /// error that caused it ([`std::error::Error::source`] returns it, so a caller can inspect it or walk
+    /// the chain down to, for example, the [`std::io::Error`]).
+    #[error("{context}: {source}")]
+    Caused {
+        /// What kestrel was doing, naming the file or tool where known (for example `could not start
+        /// ffmpeg`).
+        context: String,
+        /// The underlying error.
+        #[source]
+        source: BoxError,
+    },
+
+    /// A failure of an ONNX backend, an external tool or another component that has no underlying error
+    /// to keep (a model output of the wrong shape, a tool's non-zero exit).
     #[error("{0}")]
     Other(String),
 }
+
+/// An underlying error of any type, as [`Error::Caused`] holds it.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 impl Error {
     /// Wraps an I/O error with the path it concerns.
@@ -126,5 +143,70 @@ impl Error {
     /// A configuration error.
     pub fn config(message: impl Into<String>) -> Self {
         Error::Config(message.into())
+    }
+
+    /// A failure while doing `context`, caused by `source` (kept as [`std::error::Error::source`]).
+    pub fn caused(context: impl Into<String>, source: impl Into<BoxError>) -> Self {
+        Error::Caused {
+            context: context.into(),
+            source: source.into(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error as _;
+
+    /// Walks `err`'s source chain to the first `std::io::Error`.
+    fn io_cause(err: &(dyn std::error::Error + 'static)) -> Option<&std::io::Error> {
+        let mut cur = err.source();
+        while let Some(e) = cur {
+            if let Some(io) = e.downcast_ref::<std::io::Error>() {
+                return Some(io);
+            }
+            cur = e.source();
+        }
+        None
+    }
+
+    #[test]
+    fn caused_keeps_the_io_error_as_its_source() {
+        let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "denied");
+        let e = Error::caused("could not start ffmpeg", io);
+        assert_eq!(e.to_string(), "could not start ffmpeg: denied");
+        let cause = io_cause(&e).expect("the io error is in the chain");
+        assert_eq!(cause.kind(), std::io::ErrorKind::PermissionDenied);
+    }
+
+    #[test]
+    fn caused_chain_reaches_an_io_error_two_levels_down() {
+        let path = Path::new("/nonexistent-kestrel-error-test/model.onnx");
+        let inner = std::fs::read(path)
+            .map_err(|e| Error::io(path, e))
+            .unwrap_err();
+        let e = Error::caused("loading the detector", inner);
+        assert!(e.source().unwrap().is::<Error>());
+        assert_eq!(io_cause(&e).unwrap().kind(), std::io::ErrorKind::NotFound);
+        assert!(
+            e.to_string()
+                .starts_with("loading the detector: /nonexistent-kestrel-error-test/model.onnx: "),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn failed_read_reaches_the_io_error() {
+        let path = Path::new("/nonexistent-kestrel-error-test/gt.txt");
+        let err = std::fs::read(path)
+            .map_err(|e| Error::io(path, e))
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("/nonexistent-kestrel-error-test/gt.txt: "),
+            "{err}"
+        );
+        assert_eq!(io_cause(&err).unwrap().kind(), std::io::ErrorKind::NotFound);
     }
 }

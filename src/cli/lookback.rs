@@ -301,7 +301,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 None => args
                     .model
                     .load()
-                    .map_err(|e| kestrel::Error::Other(format!("{e:#}")))?,
+                    .map_err(|e| kestrel::Error::caused("loading the detector", e))?,
             };
             return Ok(Box::new(OnnxSource(det)));
         }

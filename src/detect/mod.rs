@@ -48,6 +48,7 @@ use image::RgbImage;
 pub use decode::{Arch, DecodeParams};
 pub use preprocess::{Geometry, PreprocessConfig, Preprocessor};
 
+use crate::error::Location;
 use crate::{Detection, Error, Result};
 
 /// A scored box in network-input pixels, before NMS.
@@ -114,18 +115,20 @@ impl InputShape {
     /// Combines the request with the model's declared `[N, C, H, W]`; height and width must end up known.
     pub fn resolve(&self, declared: &[Option<usize>], path: &Path) -> Result<Vec<Option<usize>>> {
         if declared.len() != 4 {
-            return Err(Error::Other(format!(
-                "{}: the model input has {} dimensions, expected 4 (N, C, H, W)",
-                path.display(),
-                declared.len()
-            )));
+            return Err(Error::invalid(
+                Location::file(path),
+                format!(
+                    "the model input has {} dimensions, expected 4 (N, C, H, W)",
+                    declared.len()
+                ),
+            ));
         }
         let c = declared[1].unwrap_or(3);
         if c != 3 {
-            return Err(Error::Other(format!(
-                "{}: the model input has {c} channels, expected 3",
-                path.display()
-            )));
+            return Err(Error::invalid(
+                Location::file(path),
+                format!("the model input has {c} channels, expected 3"),
+            ));
         }
         let pick = |req: Option<usize>, dec: Option<usize>, name: &str| -> Result<usize> {
             match (req, dec) {

@@ -9,16 +9,23 @@
 //! threads and one inter-op thread.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::value::TensorRef;
 
 use super::{InferenceBackend, InputShape};
+use crate::error::BoxError;
 use crate::{Error, Result};
 
-static ENV: OnceLock<std::result::Result<ort::environment::Environment, String>> = OnceLock::new();
+/// The environment, or why it could not be made (with the error it came from, shared because every later
+/// call reports the same failure: the library is loaded once per process).
+type EnvResult =
+    std::result::Result<ort::environment::Environment, (String, Option<Arc<DynError>>)>;
+type DynError = dyn std::error::Error + Send + Sync + 'static;
+
+static ENV: OnceLock<EnvResult> = OnceLock::new();
 
 /// The `ORT_DYLIB_PATH` library, or an error saying how to get one.
 pub fn dylib_path() -> Result<PathBuf> {
@@ -44,15 +51,20 @@ pub fn dylib_path() -> Result<PathBuf> {
 
 fn environment() -> Result<&'static ort::environment::Environment> {
     let env = ENV.get_or_init(|| {
-        let path = dylib_path().map_err(|e| e.to_string())?;
-        let builder = ort::init_from(&path)
-            .map_err(|e| format!("could not load onnxruntime from {}: {e}", path.display()))?;
-        builder
-            .with_name("kestrel")
-            .build()
-            .map_err(|e| format!("could not create the onnxruntime environment: {e}"))
+        let path = dylib_path().map_err(|e| (e.to_string(), None))?;
+        let builder = ort::init_from(&path).map_err(|e| {
+            let msg = format!("could not load onnxruntime from {}", path.display());
+            (msg, Some(Arc::new(e) as Arc<DynError>))
+        })?;
+        builder.with_name("kestrel").build().map_err(|e| {
+            let msg = "could not create the onnxruntime environment".to_string();
+            (msg, Some(Arc::new(e) as Arc<DynError>))
+        })
     });
-    env.as_ref().map_err(|e| Error::Other(e.clone()))
+    env.as_ref().map_err(|(msg, source)| match source {
+        Some(e) => Error::caused(msg.clone(), e.clone()),
+        None => Error::Other(msg.clone()),
+    })
 }
 
 /// A model in an onnxruntime session.
@@ -71,11 +83,11 @@ impl std::fmt::Debug for OrtBackend {
     }
 }
 
-fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
-    Error::Other(format!(
-        "{}: onnxruntime could not {what}: {e}",
-        path.display()
-    ))
+fn ort_err(path: &Path, what: &str, e: impl Into<BoxError>) -> Error {
+    Error::caused(
+        format!("{}: onnxruntime could not {what}", path.display()),
+        e,
+    )
 }
 
 impl OrtBackend {
@@ -123,14 +135,14 @@ impl InferenceBackend for OrtBackend {
 
     fn run(&mut self, input: &[f32], shape: &[usize], output: &mut Vec<f32>) -> Result<Vec<usize>> {
         let tensor = TensorRef::from_array_view((shape.to_vec(), input))
-            .map_err(|e| Error::Other(format!("onnxruntime: input tensor {shape:?}: {e}")))?;
+            .map_err(|e| Error::caused(format!("onnxruntime: input tensor {shape:?}"), e))?;
         let outputs = self
             .session
             .run(ort::inputs![self.input_name.as_str() => tensor])
-            .map_err(|e| Error::Other(format!("onnxruntime inference failed: {e}")))?;
+            .map_err(|e| Error::caused("onnxruntime inference failed", e))?;
         let (out_shape, data) = outputs[0]
             .try_extract_tensor::<f32>()
-            .map_err(|e| Error::Other(format!("onnxruntime: model output is not f32: {e}")))?;
+            .map_err(|e| Error::caused("onnxruntime: model output is not f32", e))?;
         output.clear();
         output.extend_from_slice(data);
         Ok(out_shape.iter().map(|&d| d.max(0) as usize).collect())

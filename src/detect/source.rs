@@ -74,7 +74,7 @@ pub fn check_tool(tool: &str) -> Result<()> {
         Ok(s) if s.success() => Ok(()),
         Ok(s) => Err(Error::Other(format!("`{tool} -version` failed ({s})"))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(tool_missing(tool)),
-        Err(e) => Err(Error::Other(format!("could not run `{tool}`: {e}"))),
+        Err(e) => Err(Error::caused(format!("could not run `{tool}`"), e)),
     }
 }
 
@@ -101,7 +101,7 @@ pub fn probe_video(path: &Path) -> Result<VideoInfo> {
         .arg(path)
         .stdin(Stdio::null())
         .output()
-        .map_err(|e| Error::Other(format!("could not run ffprobe: {e}")))?;
+        .map_err(|e| Error::caused("could not run ffprobe", e))?;
     if !out.status.success() {
         return Err(Error::invalid(
             crate::error::Location::file(path),
@@ -188,7 +188,7 @@ impl FrameSource {
                     }
                 }
             })
-            .map_err(|e| Error::Other(format!("could not start the decoding thread: {e}")))?;
+            .map_err(|e| Error::caused("could not start the decoding thread", e))?;
         Ok(FrameSource {
             rx: Some(rx),
             thread: Some(thread),
@@ -210,14 +210,14 @@ impl FrameSource {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .map_err(|e| Error::Other(format!("could not start ffmpeg: {e}")))?;
+            .map_err(|e| Error::caused("could not start ffmpeg", e))?;
         let stdout = child.stdout.take().expect("piped stdout");
         let (tx, rx) = sync_channel::<Item>(queue.max(1));
         let p = path.to_path_buf();
         let thread = std::thread::Builder::new()
             .name("kestrel-ffmpeg".into())
             .spawn(move || read_frames(child, stdout, info, p, tx))
-            .map_err(|e| Error::Other(format!("could not start the decoding thread: {e}")))?;
+            .map_err(|e| Error::caused("could not start the decoding thread", e))?;
         Ok(FrameSource {
             rx: Some(rx),
             thread: Some(thread),
@@ -318,7 +318,7 @@ fn read_frames(
             )));
         }
         Err(e) => {
-            let _ = tx.send(Err(Error::Other(format!("waiting for ffmpeg: {e}"))));
+            let _ = tx.send(Err(Error::caused("waiting for ffmpeg", e)));
         }
     }
 }
@@ -358,6 +358,19 @@ impl Drop for FrameSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tool_that_cannot_be_run_keeps_the_io_error_as_source() {
+        // A directory is found but cannot be executed: the spawn's PermissionDenied is the error's source.
+        let dir = std::env::temp_dir();
+        let err = check_tool(dir.to_str().unwrap()).unwrap_err();
+        assert!(err.to_string().starts_with("could not run `"), "{err}");
+        let source = std::error::Error::source(&err).expect("a source");
+        let io = source
+            .downcast_ref::<std::io::Error>()
+            .expect("an io::Error");
+        assert_eq!(io.kind(), std::io::ErrorKind::PermissionDenied);
+    }
 
     #[test]
     fn probe_output_parsing() {

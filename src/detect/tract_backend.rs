@@ -12,10 +12,11 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
 use super::{InferenceBackend, InputShape};
+use crate::error::BoxError;
 use crate::{Error, Result};
 
-fn tract_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
-    Error::Other(format!("{}: tract could not {what}: {e}", path.display()))
+fn tract_err(path: &Path, what: &str, e: impl Into<BoxError>) -> Error {
+    Error::caused(format!("{}: tract could not {what}", path.display()), e)
 }
 
 /// A model prepared by tract.
@@ -112,7 +113,7 @@ impl InferenceBackend for TractBackend {
         let mut tensor = match self.input.take() {
             Some(t) if t.shape() == shape => t,
             _ => Tensor::zero::<f32>(shape)
-                .map_err(|e| Error::Other(format!("tract: input tensor {shape:?}: {e}")))?,
+                .map_err(|e| Error::caused(format!("tract: input tensor {shape:?}"), e))?,
         };
         tensor
             .try_as_plain_ram_mut()
@@ -120,12 +121,12 @@ impl InferenceBackend for TractBackend {
                 v.as_slice_mut::<f32>()?.copy_from_slice(input);
                 Ok(())
             })
-            .map_err(|e| Error::Other(format!("tract: {e}")))?;
+            .map_err(|e| Error::caused("tract: filling the input tensor", e))?;
         let arc = Arc::new(tensor);
         let result = self
             .state
             .run(tvec!(TValue::from_const(arc.clone())))
-            .map_err(|e| Error::Other(format!("tract inference failed: {e}")));
+            .map_err(|e| Error::caused("tract inference failed", e));
         // Recover the input allocation when tract has let go of it.
         self.input = Arc::try_unwrap(arc).ok();
         let outputs = result?;
@@ -134,10 +135,10 @@ impl InferenceBackend for TractBackend {
             .ok_or_else(|| Error::Other("tract: the model produced no output".into()))?;
         let plain = out
             .try_as_plain_ram()
-            .map_err(|e| Error::Other(format!("tract: model output: {e}")))?;
+            .map_err(|e| Error::caused("tract: model output", e))?;
         let view = plain
             .as_slice::<f32>()
-            .map_err(|e| Error::Other(format!("tract: model output is not f32: {e}")))?;
+            .map_err(|e| Error::caused("tract: model output is not f32", e))?;
         output.clear();
         output.extend_from_slice(view);
         Ok(out.shape().to_vec())

@@ -192,7 +192,7 @@ pub fn evaluate_split_with_progress(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.threads)
         .build()
-        .map_err(|e| Error::config(format!("cannot start {} threads: {e}", cfg.threads)))?;
+        .map_err(|e| Error::caused(format!("cannot start {} threads", cfg.threads), e))?;
     pool.install(|| evaluate_in_pool(cfg, on_sequence))
 }
 

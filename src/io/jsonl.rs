@@ -96,7 +96,7 @@ impl<W: Write> JsonlWriter<W> {
         check_finite(rec).map_err(|m| Error::invalid(Location::file(&self.name), m))?;
         self.line.clear();
         serde_json::to_writer(&mut self.line, rec)
-            .map_err(|e| Error::Other(format!("{}: {e}", self.name.display())))?;
+            .map_err(|e| Error::caused(self.name.display().to_string(), e))?;
         self.line.push(b'\n');
         // One write per line, so concurrent readers of a pipe never see half a record.
         self.out

@@ -95,7 +95,7 @@ impl DetectorWorker {
                         }
                     }
                 })
-                .map_err(|e| Error::Other(format!("cannot start the detector thread: {e}")))?
+                .map_err(|e| Error::caused("cannot start the detector thread", e))?
         };
         Ok(DetectorWorker {
             slot,

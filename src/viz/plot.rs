@@ -137,8 +137,8 @@ fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> Error {
-    Error::Other(format!("drawing a plot: {e}"))
+fn draw_err<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> Error {
+    Error::caused("drawing a plot", e)
 }
 
 /// A range that includes every value, padded; from zero when all values are non-negative and the data
@@ -180,7 +180,7 @@ impl Plot {
         let img = self.to_image(width, height)?;
         let mut out = Vec::new();
         img.write_with_encoder(image::codecs::png::PngEncoder::new(&mut out))
-            .map_err(|e| Error::Other(format!("encoding a plot as PNG: {e}")))?;
+            .map_err(|e| Error::caused("encoding a plot as PNG", e))?;
         Ok(out)
     }
 

@@ -208,17 +208,24 @@ impl VideoWriter {
                 if let Err(e) = pipe.write_all(img.as_raw()) {
                     // ffmpeg quit early: its own message says why.
                     let msg = self.abort();
-                    return Err(Error::Other(format!(
-                        "{}: ffmpeg stopped ({e}): {msg}",
-                        self.dest.display()
-                    )));
+                    let said = match msg.trim() {
+                        "" => String::new(),
+                        m => format!(", saying: {m}"),
+                    };
+                    return Err(Error::caused(
+                        format!(
+                            "{}: ffmpeg stopped{said}; writing to it gave",
+                            self.dest.display()
+                        ),
+                        e,
+                    ));
                 }
             }
             Sink::Frames { dir } => {
                 let path = dir.join(format!("{:06}.png", self.frames + 1));
                 let mut bytes = Vec::new();
                 img.write_with_encoder(image::codecs::png::PngEncoder::new(&mut bytes))
-                    .map_err(|e| Error::Other(format!("{}: encoding PNG: {e}", path.display())))?;
+                    .map_err(|e| Error::caused(format!("{}: encoding PNG", path.display()), e))?;
                 write_atomic_bytes(&path, &bytes)?;
             }
         }
@@ -360,7 +367,7 @@ fn spawn_ffmpeg(
         .stderr(Stdio::piped());
     let mut child = cmd
         .spawn()
-        .map_err(|e| Error::Other(format!("starting {}: {e}", opts.ffmpeg.display())))?;
+        .map_err(|e| Error::caused(format!("starting {}", opts.ffmpeg.display()), e))?;
     let stdin = child.stdin.take();
     let mut err_pipe = child.stderr.take();
     let stderr = std::thread::spawn(move || {
@@ -385,7 +392,7 @@ pub fn probe_frame_count(path: &Path) -> Result<u64> {
         .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
         .arg(path)
         .output()
-        .map_err(|e| Error::Other(format!("running ffprobe on {}: {e}", path.display())))?;
+        .map_err(|e| Error::caused(format!("running ffprobe on {}", path.display()), e))?;
     if !out.status.success() {
         return Err(Error::Other(format!(
             "ffprobe {}: {}",
@@ -394,12 +401,15 @@ pub fn probe_frame_count(path: &Path) -> Result<u64> {
         )));
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    text.trim().trim_end_matches(',').parse().map_err(|_| {
-        Error::Other(format!(
-            "ffprobe {}: expected a frame count, found {:?}",
-            path.display(),
-            text.trim()
-        ))
+    text.trim().trim_end_matches(',').parse().map_err(|e| {
+        Error::caused(
+            format!(
+                "ffprobe {}: expected a frame count, found {:?}",
+                path.display(),
+                text.trim()
+            ),
+            e,
+        )
     })
 }
 
