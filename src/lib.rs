@@ -20,6 +20,7 @@
 //! - [`eval`]: TrackEval-exact HOTA / CLEAR / Identity, KITTI, OTB and detection metrics.
 //! - [`refine`]: offline refinement of results: interpolation, Gaussian smoothing, short-track removal.
 //! - [`ttc`]: time to collision per track from the scale change of its boxes, scored against KITTI depth.
+//! - [`rng`]: the seeded PRNG (SplitMix64) every deterministic draw uses.
 //! - [`scene`]: synthetic videos with ground truth.
 //! - [`viz`]: plots, annotated frames, HTML reports.
 #![warn(missing_docs)]
@@ -34,6 +35,7 @@ pub mod io;
 pub mod lookback;
 pub mod motion;
 pub mod refine;
+pub mod rng;
 pub mod scene;
 pub mod trackers;
 pub mod ttc;

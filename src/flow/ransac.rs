@@ -5,6 +5,7 @@
 
 use super::Point2;
 use super::transform::Transform;
+use crate::rng::SplitMix64;
 use nalgebra::{SMatrix, SVector};
 
 /// Which transform family to fit.
@@ -57,22 +58,6 @@ impl Default for RansacParams {
             refine: true,
             seed: 0x6b65_7374_7265_6c21,
         }
-    }
-}
-
-/// splitmix64: small, fast, good enough to draw RANSAC samples.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64 * n as f64) as usize % n
     }
 }
 
@@ -131,7 +116,7 @@ pub fn estimate_motion_into(
         return None;
     }
     let thr2 = ransac.threshold * ransac.threshold;
-    let mut rng = Rng(ransac.seed);
+    let mut rng = SplitMix64::new(ransac.seed);
     let mut best: Option<Transform> = None;
     let mut best_count = 0usize;
     let mut best_cost = f64::INFINITY;
@@ -147,7 +132,7 @@ pub fn estimate_motion_into(
         for k in 0..m {
             let mut tries = 0;
             loop {
-                let c = rng.below(n);
+                let c = rng.index(n);
                 if !idx[..k].contains(&c) {
                     idx[k] = c;
                     break;

@@ -4,6 +4,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::BBox;
 use crate::io::mot::{DetOptions, FrameDets, read_detections};
+use crate::rng::SplitMix64;
 use crate::types::Detection;
 use std::path::Path;
 
@@ -188,11 +189,11 @@ impl SimulatedDetector {
     /// The simulated detections of frame `k` (deterministic).
     pub fn frame(&self, k: usize) -> Vec<Detection> {
         let mut rng =
-            SplitMix::new(self.params.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            SplitMix64::new(self.params.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let mut out = Vec::new();
         let p = &self.params;
         for b in self.frames.get(k).map(Vec::as_slice).unwrap_or(&[]) {
-            if rng.uniform() < p.miss_rate {
+            if rng.next_f64() < p.miss_rate {
                 continue;
             }
             let [cx, cy, w, h] = b.cxcywh();
@@ -202,19 +203,19 @@ impl SimulatedDetector {
                 (w * (1.0 + rng.normal() * p.noise)).max(1.0),
                 (h * (1.0 + rng.normal() * p.noise)).max(1.0),
             );
-            out.push(Detection::new(nb, 0.5 + 0.5 * rng.uniform()));
+            out.push(Detection::new(nb, 0.5 + 0.5 * rng.next_f64()));
         }
         if p.max_false_positives > 0 {
             let per_slot = (p.false_positives / p.max_false_positives as f64).min(1.0);
             for _ in 0..p.max_false_positives {
-                if rng.uniform() < per_slot {
-                    let w = 16.0 + rng.uniform() * 0.15 * self.width;
-                    let h = 16.0 + rng.uniform() * 0.25 * self.height;
-                    let x = rng.uniform() * (self.width - w).max(0.0);
-                    let y = rng.uniform() * (self.height - h).max(0.0);
+                if rng.next_f64() < per_slot {
+                    let w = 16.0 + rng.next_f64() * 0.15 * self.width;
+                    let h = 16.0 + rng.next_f64() * 0.25 * self.height;
+                    let x = rng.next_f64() * (self.width - w).max(0.0);
+                    let y = rng.next_f64() * (self.height - h).max(0.0);
                     out.push(Detection::new(
                         BBox::from_tlwh(x, y, w, h),
-                        0.3 + 0.3 * rng.uniform(),
+                        0.3 + 0.3 * rng.next_f64(),
                     ));
                 }
             }
@@ -230,32 +231,6 @@ impl DetectorSource for SimulatedDetector {
 
     fn needs_image(&self) -> bool {
         false
-    }
-}
-
-/// SplitMix64: small, seedable, and the same on every platform.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn new(seed: u64) -> Self {
-        SplitMix(seed)
-    }
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Standard normal (Box-Muller).
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
 }
 

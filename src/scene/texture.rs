@@ -3,7 +3,7 @@
 //! Textures are stored as linear `f32` RGB (0..255) and sampled bilinearly, so sub-pixel motion of the
 //! camera or of an object changes the rendered pixels smoothly — what Lucas-Kanade needs to see motion.
 
-use super::rng::{SplitMix64, hash_unit};
+use crate::rng::{SplitMix64, hash_unit};
 
 /// An RGB texture of `f32` samples in 0..255, texel `(i, j)` centred at `(i + 0.5, j + 0.5)`.
 #[derive(Debug, Clone)]

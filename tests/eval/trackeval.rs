@@ -51,17 +51,10 @@ fn compare_all(label: &str, ours: &Value, theirs: &Value) {
     eprintln!("{label}: {n} values equal to TrackEval");
 }
 
-/// splitmix64: deterministic pseudo-random numbers for the perturbations.
-fn mix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E3779B97F4A7C15);
-    let mut z = x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-    z ^ (z >> 31)
-}
-
+/// A deterministic uniform number in `[0, 1)` for the perturbations: the first draw of the library's
+/// SplitMix64 seeded with `seed`.
 fn unit(seed: u64) -> f64 {
-    (mix(seed) >> 11) as f64 / (1u64 << 53) as f64
+    kestrel::rng::SplitMix64::new(seed).next_f64()
 }
 
 fn mot_eval(

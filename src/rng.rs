@@ -1,5 +1,6 @@
-//! A small seeded PRNG (SplitMix64) and a stateless hash, written here so scenes never change with a crate
-//! version.
+//! The one seeded PRNG of kestrel (SplitMix64) and a stateless hash, written here so that synthetic scenes,
+//! RANSAC samples, simulated detectors and test perturbations never change with a crate version: every
+//! output is a pure function of the seed and the number of draws, on every platform.
 
 /// SplitMix64 (Steele, Lea, Flood 2014): tiny state, good statistical quality, and every output is a pure
 /// function of the seed and the number of draws.
@@ -30,9 +31,22 @@ impl SplitMix64 {
         lo + (hi - lo) * self.next_f64()
     }
 
-    /// Uniform integer in `0..n` (`n > 0`). The modulo bias is below 2^-40 for the small `n` used here.
+    /// Uniform integer in `0..n` (`n > 0`) by modulo. The bias is below 2^-40 for the small `n` used here.
     pub fn below(&mut self, n: u64) -> u64 {
         self.next_u64() % n
+    }
+
+    /// Uniform index in `0..n` (`n > 0`) by scaling [`next_f64`](Self::next_f64), not by modulo: the
+    /// draw RANSAC has always used, so its samples (and results) stay what they were.
+    pub fn index(&mut self, n: usize) -> usize {
+        (self.next_f64() * n as f64) as usize % n
+    }
+
+    /// Standard normal by Box-Muller from two uniform draws (the cosine branch only).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.next_f64().max(1e-300);
+        let u2 = self.next_f64();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
 
     /// A child generator for an independent stream (one per object, one for the background, ...), so adding
@@ -75,6 +89,24 @@ mod tests {
         assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
         assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
         assert_eq!(r.next_u64(), 0x06C4_5D18_8009_454F);
+    }
+
+    #[test]
+    fn index_and_normal_use_the_uniform_draw() {
+        // Written out from the definitions: one draw each, the same stream as next_f64.
+        let mut a = SplitMix64::new(42);
+        let mut b = SplitMix64::new(42);
+        let u = b.next_f64();
+        assert_eq!(a.index(10), (u * 10.0) as usize);
+        let (u1, u2) = (b.next_f64(), b.next_f64());
+        let z = (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos();
+        assert_eq!(a.normal().to_bits(), z.to_bits());
+        // Seed 0's first output 0xE220A8397B1DCDAF: its top 53 bits over 2^53.
+        let mut c = SplitMix64::new(0);
+        assert_eq!(
+            c.next_f64(),
+            (0xE220_A839_7B1D_CDAFu64 >> 11) as f64 / 9_007_199_254_740_992.0
+        );
     }
 
     #[test]
