@@ -34,6 +34,7 @@ pub mod geometry;
 pub mod io;
 pub mod lookback;
 pub mod motion;
+mod numeric;
 pub mod refine;
 pub mod rng;
 pub mod scene;

@@ -210,37 +210,11 @@ pub(crate) fn mean(a: &[f64]) -> f64 {
     np_sum(a) / a.len() as f64
 }
 
-/// `np.sum` of a contiguous f64 array: numpy's pairwise summation (8-way unrolled blocks of up to 128).
-/// TrackEval's HOTA uses row sums of the similarity matrix inside its matching scores; summing in numpy's
-/// order keeps those scores identical to the last bit, and with them the Hungarian matches.
+/// `np.sum` of a contiguous f64 array (numpy's pairwise summation). TrackEval's HOTA uses row sums of the
+/// similarity matrix inside its matching scores; summing in numpy's order keeps those scores identical to
+/// the last bit, and with them the Hungarian matches.
 pub(crate) fn np_sum(a: &[f64]) -> f64 {
-    let n = a.len();
-    if n < 8 {
-        let mut res = 0.0;
-        for &x in a {
-            res += x;
-        }
-        res
-    } else if n <= 128 {
-        let mut r = [a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]];
-        let mut i = 8;
-        while i < n - (n % 8) {
-            for k in 0..8 {
-                r[k] += a[i + k];
-            }
-            i += 8;
-        }
-        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        while i < n {
-            res += a[i];
-            i += 1;
-        }
-        res
-    } else {
-        let mut n2 = n / 2;
-        n2 -= n2 % 8;
-        np_sum(&a[..n2]) + np_sum(&a[n2..])
-    }
+    crate::numeric::pairwise_sum(a)
 }
 
 /// TrackEval's `_calculate_box_ious` for one pair of boxes (corners; no +1 pixel): the intersection is
@@ -415,15 +389,6 @@ mod tests {
         let z = BBox::from_tlwh(1.0, 1.0, 0.0, 0.0);
         assert_eq!(box_iou(&z, &z), 0.0);
         assert_eq!(box_ioa(&b, &a), 0.25);
-    }
-
-    #[test]
-    fn pairwise_sum_order() {
-        // 1e16 + 1 + ... loses the ones sequentially but not in numpy's 8-way blocks.
-        let mut v = vec![1.0; 16];
-        v[0] = 1e16;
-        assert_eq!(np_sum(&v), 1e16 + 8.0 + 6.0);
-        assert_eq!(np_sum(&[1.0, 2.0, 3.0]), 6.0);
     }
 
     #[test]

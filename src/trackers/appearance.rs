@@ -40,47 +40,13 @@ pub enum Precision {
     F64,
 }
 
-/// NumPy's pairwise summation of f32 values (`pairwise_sum_FLOAT`: blocks of up to 128 summed in eight
-/// interleaved partial sums, longer runs split in halves at a multiple of 8), which `np.add.reduce`
-/// applies along a contiguous axis: the exact f32 value of `np.square(x).sum(axis=1)` for a row.
-fn pairwise_sum_f32(a: &[f32]) -> f32 {
-    let n = a.len();
-    if n < 8 {
-        let mut res = 0.0f32;
-        for &x in a {
-            res += x;
-        }
-        res
-    } else if n <= 128 {
-        let mut r = [0.0f32; 8];
-        r.copy_from_slice(&a[..8]);
-        let mut i = 8;
-        while i < n - n % 8 {
-            for j in 0..8 {
-                r[j] += a[i + j];
-            }
-            i += 8;
-        }
-        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        while i < n {
-            res += a[i];
-            i += 1;
-        }
-        res
-    } else {
-        let mut n2 = n / 2;
-        n2 -= n2 % 8;
-        pairwise_sum_f32(&a[..n2]) + pairwise_sum_f32(&a[n2..])
-    }
-}
-
 /// `v / ||v||` in `precision` (see the module documentation). A zero vector stays zero (NumPy would give
 /// NaN; no detector output is exactly zero, and a NaN distance would poison the assignment).
 pub fn normalized(v: &[f32], precision: Precision) -> Vec<f64> {
     match precision {
         Precision::F32 => {
             let squares: Vec<f32> = v.iter().map(|&x| x * x).collect();
-            let norm = pairwise_sum_f32(&squares).sqrt();
+            let norm = crate::numeric::pairwise_sum(&squares).sqrt();
             if norm > 0.0 {
                 v.iter().map(|&x| (x / norm) as f64).collect()
             } else {
@@ -218,22 +184,6 @@ pub fn ema_update(smooth: &mut [f64], feature: &[f64], alpha: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn pairwise_sum_shape_by_hand() {
-        // Below 8 values: left to right.
-        assert_eq!(pairwise_sum_f32(&[1.0, 2.0, 3.0]), 6.0);
-        // 1e8 and fifteen 1s (NumPy gives 100000008): partial sum 0 stays 1e8 (1e8 + 1 rounds back), the
-        // other seven are 2; (1e8 + 2) + 4 rounds to 1e8, then + 8 is exact. Left to right, every 1 is lost.
-        let mut v = vec![1.0f32; 16];
-        v[0] = 1e8;
-        assert_eq!(pairwise_sum_f32(&v), 100_000_008.0);
-        assert_eq!(v.iter().sum::<f32>(), 100_000_000.0);
-        // 300 values split as 144 + 156 (150 rounded down to a multiple of 8), each summed in blocks.
-        let w: Vec<f32> = (0..300).map(|i| i as f32 * 0.1).collect();
-        let halves = pairwise_sum_f32(&w[..144]) + pairwise_sum_f32(&w[144..]);
-        assert_eq!(pairwise_sum_f32(&w), halves);
-    }
 
     #[test]
     fn normalisation_and_distances() {
