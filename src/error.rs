@@ -160,7 +160,7 @@ mod tests {
     use std::error::Error as _;
 
     /// Walks `err`'s source chain to the first `std::io::Error`.
-    fn io_cause(err: &(dyn std::error::Error + 'static)) -> Option<&std::io::Error> {
+    fn io_cause<'a>(err: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
         let mut cur = err.source();
         while let Some(e) = cur {
             if let Some(io) = e.downcast_ref::<std::io::Error>() {
