@@ -13,6 +13,7 @@
 //! - [`io`]: MOTChallenge, KITTI, OTB and JSON Lines formats; atomic writes.
 //! - [`motion`]: Kalman filters.
 //! - [`assignment`]: linear assignment with a cost limit, greedy matching.
+//! - [`bench`]: benchmark crowds of a chosen density and tracker timings.
 //! - [`trackers`]: SORT, ByteTrack and the trackers built on them.
 //! - [`flow`]: corners, pyramidal Lucas-Kanade, global motion.
 //! - [`detect`]: ONNX detectors and re-identification models, frame sources.
@@ -21,10 +22,12 @@
 //! - [`refine`]: offline refinement of results: interpolation, Gaussian smoothing, short-track removal.
 //! - [`ttc`]: time to collision per track from the scale change of its boxes, scored against KITTI depth.
 //! - [`scene`]: synthetic videos with ground truth.
+//! - [`streams`]: many independent trackers (cameras) on a thread pool.
 //! - [`viz`]: plots, annotated frames, HTML reports.
 #![warn(missing_docs)]
 
 pub mod assignment;
+pub mod bench;
 pub mod detect;
 pub mod error;
 pub mod eval;
@@ -35,6 +38,7 @@ pub mod lookback;
 pub mod motion;
 pub mod refine;
 pub mod scene;
+pub mod streams;
 pub mod trackers;
 pub mod ttc;
 pub mod types;

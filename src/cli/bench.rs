@@ -1,6 +1,13 @@
 //! `kestrel bench ...`: benchmarks that print figures and write JSON.
 
 use clap::Subcommand;
+use kestrel::bench::{CrowdParams, TrackTiming, mot20_crowd, synthetic_crowd, time_tracker};
+use kestrel::io::mot::{DetOptions, FrameDets, MotRow, WriteOptions, read_detections};
+use kestrel::streams::{PacedRun, StreamPool, run_paced};
+use kestrel::trackers::{TrackerKind, TrackerSetup};
+use kestrel::viz::plot::{LinePlot, Plot, Series};
+use serde_json::json;
+use std::path::PathBuf;
 
 /// Benchmarks.
 #[derive(Debug, clap::Args)]
@@ -19,6 +26,10 @@ enum What {
     Detect(super::detect::BenchArgs),
     /// Real-time latency of the look-back modes against detecting every frame, side by side.
     Lookback(super::lookback::BenchArgs),
+    /// Tracker speed (frames/s, microseconds per object) on a crowd of a chosen density or a detection file.
+    Track(TrackArgs),
+    /// Many independent streams (cameras) paced at 30 fps on a thread pool: p99 latency per frame.
+    Streams(StreamsArgs),
 }
 
 /// Runs the chosen benchmark.
@@ -28,5 +39,291 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Eval(a) => super::eval::run_bench(a),
         What::Detect(a) => super::detect::run_bench(a),
         What::Lookback(a) => super::lookback::run_bench(a),
+        What::Track(a) => run_track(a),
+        What::Streams(a) => run_streams(a),
     }
+}
+
+/// Where the detections come from.
+#[derive(Debug, clap::Args)]
+struct CrowdArgs {
+    /// People per frame: a seeded synthetic crowd (1920 x 1080), or with --mot20-gt the N smallest visible
+    /// pedestrian identities of each frame of that ground truth.
+    #[arg(long, value_parser = crate::cli::at_least_one)]
+    density: Option<usize>,
+    /// MOT20 ground truth (e.g. ../shared/data/MOT20/train/MOT20-01/gt/gt.txt) made into detections.
+    #[arg(long, value_name = "GT", requires = "density")]
+    mot20_gt: Option<PathBuf>,
+    /// A MOTChallenge detection file instead of a crowd.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["density", "mot20_gt"])]
+    dets: Option<PathBuf>,
+    /// Frames of the synthetic crowd.
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u32).range(1..))]
+    frames: u32,
+    /// Seed of the synthetic crowd.
+    #[arg(long, default_value_t = 20)]
+    seed: u64,
+}
+
+impl CrowdArgs {
+    /// The detections and a name for them.
+    fn load(&self) -> anyhow::Result<(FrameDets, String)> {
+        Ok(match (&self.dets, self.density, &self.mot20_gt) {
+            (Some(p), _, _) => (
+                read_detections(p, &DetOptions::default())?,
+                p.display().to_string(),
+            ),
+            (None, Some(n), Some(gt)) => (mot20_crowd(gt, n)?, format!("mot20:{n}")),
+            (None, Some(n), None) => (
+                synthetic_crowd(&CrowdParams {
+                    density: n,
+                    frames: self.frames,
+                    seed: self.seed,
+                    ..CrowdParams::default()
+                }),
+                format!("synthetic:{n}"),
+            ),
+            (None, None, _) => {
+                anyhow::bail!("give --density N (with or without --mot20-gt) or --dets FILE")
+            }
+        })
+    }
+}
+
+/// `kestrel bench track`.
+#[derive(Debug, clap::Args)]
+pub struct TrackArgs {
+    /// Tracker.
+    #[arg(long, value_enum, default_value = "bytetrack")]
+    tracker: TrackerKind,
+    #[command(flatten)]
+    crowd: CrowdArgs,
+    /// Set a tracker parameter (repeatable); see `kestrel track --list-params`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Passes over the frames, each with a fresh tracker; the fastest is reported.
+    #[arg(long, default_value_t = 5, value_parser = crate::cli::at_least_one)]
+    passes: usize,
+    /// Write the detections used as a MOTChallenge detection file (for a peer tracker).
+    #[arg(long, value_name = "FILE")]
+    write_dets: Option<PathBuf>,
+    /// Write the figures as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+fn run_track(args: TrackArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[args.write_dets.as_deref(), args.json.as_deref()])?;
+    if args.tracker.needs_embeddings() {
+        anyhow::bail!(
+            "--tracker {} needs appearance embeddings, which bench track does not make",
+            args.tracker.name()
+        );
+    }
+    let (dets, source) = args.crowd.load()?;
+    if let Some(p) = &args.write_dets {
+        let mut rows: Vec<MotRow> = Vec::with_capacity(dets.len());
+        for (f, d) in dets.iter() {
+            kestrel::io::mot::detections_to_rows(f, d, &mut rows);
+        }
+        kestrel::io::mot::write_detections(p, &rows, &WriteOptions::default())?;
+    }
+    let mut setup = TrackerSetup::new(args.tracker);
+    setup.set = args.set.clone();
+    let cfg = setup.config(None)?;
+    let t: TrackTiming = time_tracker(&cfg, &dets, args.passes);
+    let per_frame = t.detections as f64 / t.frames.max(1) as f64;
+    println!(
+        "{:<10} {source:<14} {:>5} frames {:>7.1} objects/frame  best {:>9.4} s (median {:.4})  {:>10.0} frames/s  {:>7.3} us/object",
+        args.tracker.name(),
+        t.frames,
+        per_frame,
+        t.best_seconds,
+        t.median_seconds,
+        t.fps(),
+        t.us_per_object()
+    );
+    if let Some(p) = &args.json {
+        super::write_json(
+            p,
+            &json!({
+                "tracker": args.tracker.name(),
+                "source": source,
+                "frames": t.frames,
+                "detections": t.detections,
+                "objects_per_frame": per_frame,
+                "reported_tracks": t.reported,
+                "passes": args.passes,
+                "best_seconds": t.best_seconds,
+                "median_seconds": t.median_seconds,
+                "frames_per_second": t.fps(),
+                "us_per_object": t.us_per_object(),
+            }),
+        )?;
+    }
+    Ok(())
+}
+
+/// `kestrel bench streams`.
+#[derive(Debug, clap::Args)]
+pub struct StreamsArgs {
+    /// Numbers of streams to run, comma-separated (e.g. 1,10,100).
+    #[arg(long, value_delimiter = ',', default_value = "1", value_parser = crate::cli::at_least_one)]
+    streams: Vec<usize>,
+    /// After the given counts, keep doubling the last one until the p99 latency breaks one frame interval.
+    #[arg(long)]
+    until_break: bool,
+    /// Tracker of every stream.
+    #[arg(long, value_enum, default_value = "bytetrack")]
+    tracker: TrackerKind,
+    /// People per frame in every stream (seeded synthetic crowds, one seed per stream up to 16 then reused).
+    #[arg(long, default_value_t = 20, value_parser = crate::cli::at_least_one)]
+    objects: usize,
+    /// Threads of the pool.
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::at_least_one)]
+    threads: usize,
+    /// Frames per stream.
+    #[arg(long, default_value_t = 150, value_parser = crate::cli::at_least_one)]
+    frames: usize,
+    /// Arrival rate of each stream's frames.
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::finite)]
+    fps: f64,
+    /// Write the curve as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Plot p99 latency against streams here (.svg or .png).
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
+}
+
+/// Distinct seeded crowds behind the streams: enough that neighbouring streams differ, few enough that a
+/// thousand streams do not hold a thousand copies.
+const DISTINCT_CROWDS: usize = 16;
+
+fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[args.json.as_deref(), args.plot.as_deref()])?;
+    if !(args.fps > 0.0) {
+        anyhow::bail!("--fps must be positive, found {}", args.fps);
+    }
+    if args.tracker.needs_embeddings() {
+        anyhow::bail!(
+            "--tracker {} needs appearance embeddings",
+            args.tracker.name()
+        );
+    }
+    let cfg = TrackerSetup::new(args.tracker).config(Some(args.fps))?;
+    let crowds: Vec<FrameDets> = (0..DISTINCT_CROWDS)
+        .map(|i| {
+            synthetic_crowd(&CrowdParams {
+                density: args.objects,
+                frames: args.frames as u32,
+                seed: 1000 + i as u64,
+                ..CrowdParams::default()
+            })
+        })
+        .collect();
+    let budget_ms = 1000.0 / args.fps;
+    println!(
+        "{} streams of {} objects/frame at {} fps on {} thread(s); budget {budget_ms:.1} ms per frame",
+        args.tracker.name(),
+        args.objects,
+        args.fps,
+        args.threads
+    );
+    println!(
+        "{:>8} {:>10} {:>10} {:>10}  keeps up",
+        "streams", "p50 ms", "p99 ms", "max ms"
+    );
+    let mut runs: Vec<PacedRun> = Vec::new();
+    let mut counts = args.streams.clone();
+    let mut k = 0;
+    while k < counts.len() {
+        let n = counts[k];
+        let mut pool = StreamPool::new(&cfg, n, args.threads)?;
+        let run = run_paced(&mut pool, args.frames, args.fps, |i, f| {
+            crowds[i % DISTINCT_CROWDS].get(f as u32 + 1)
+        });
+        println!(
+            "{n:>8} {:>10.3} {:>10.3} {:>10.3}  {}",
+            1e3 * run.quantile(0.5),
+            1e3 * run.quantile(0.99),
+            1e3 * run.quantile(1.0),
+            if run.keeps_up() { "yes" } else { "no" }
+        );
+        let broke = !run.keeps_up();
+        runs.push(run);
+        if args.until_break && !broke && k + 1 == counts.len() {
+            counts.push(n * 2);
+        }
+        k += 1;
+    }
+    let best = runs
+        .iter()
+        .filter(|r| r.keeps_up())
+        .map(|r| r.streams)
+        .max();
+    match best {
+        Some(n) => println!(
+            "sustained: {n} streams with p99 < {budget_ms:.1} ms = {:.1} streams per core",
+            n as f64 / args.threads as f64
+        ),
+        None => println!("no stream count kept p99 under {budget_ms:.1} ms"),
+    }
+    if let Some(p) = &args.plot {
+        let p99: Vec<(f64, f64)> = runs
+            .iter()
+            .map(|r| (r.streams as f64, 1e3 * r.quantile(0.99)))
+            .collect();
+        let budget = runs.iter().map(|r| (r.streams as f64, budget_ms)).collect();
+        let plot = Plot::Line(LinePlot {
+            title: format!(
+                "{} streams, {} objects/frame, {} thread(s)",
+                args.tracker.name(),
+                args.objects,
+                args.threads
+            ),
+            x_label: "streams".into(),
+            y_label: "p99 latency per frame (ms)".into(),
+            series: vec![
+                Series {
+                    name: "p99".into(),
+                    points: p99,
+                },
+                Series {
+                    name: format!("{budget_ms:.1} ms budget"),
+                    points: budget,
+                },
+            ],
+            y_range: None,
+        });
+        plot.write(p, 800, 500)?;
+    }
+    if let Some(p) = &args.json {
+        let rows: Vec<_> = runs
+            .iter()
+            .map(|r| {
+                json!({
+                    "streams": r.streams,
+                    "p50_ms": 1e3 * r.quantile(0.5),
+                    "p99_ms": 1e3 * r.quantile(0.99),
+                    "max_ms": 1e3 * r.quantile(1.0),
+                    "keeps_up": r.keeps_up(),
+                })
+            })
+            .collect();
+        super::write_json(
+            p,
+            &json!({
+                "tracker": args.tracker.name(),
+                "objects": args.objects,
+                "threads": args.threads,
+                "fps": args.fps,
+                "frames": args.frames,
+                "runs": rows,
+                "sustained_streams": best,
+                "streams_per_core": best.map(|n| n as f64 / args.threads as f64),
+            }),
+        )?;
+    }
+    Ok(())
 }
