@@ -184,6 +184,39 @@ pub struct Matcher {
     pub result: Assignment,
     solver: LapSolver,
     col_area: Vec<f64>,
+    sweep: Sweep,
+    split: Split,
+}
+
+/// Below this many rows x columns the IoU matrix is filled densely and solved whole: the sweep and the
+/// split only pay for themselves in crowds.
+const SPARSE_MIN_PAIRS: usize = 32 * 32;
+
+/// Columns sorted by left edge, for finding the ones a row's box can overlap (the sweep on x).
+#[derive(Debug, Clone, Default)]
+struct Sweep {
+    order: Vec<usize>,
+    x1: Vec<f64>,
+}
+
+/// Buffers of [`Matcher::assign`]'s split into independent blocks.
+#[derive(Debug, Clone, Default)]
+struct Split {
+    parent: Vec<usize>,
+    label: Vec<usize>,
+    start: Vec<usize>,
+    members: Vec<usize>,
+    sub: Matrix,
+    sub_result: Assignment,
+}
+
+/// The root of `i` in a union-find forest, halving the path on the way.
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
 }
 
 impl Matcher {
@@ -211,20 +244,56 @@ impl Matcher {
             PixelConvention::Continuous => 0.0,
             PixelConvention::Inclusive => 1.0,
         };
+        let iou = |a: &BBox, area_a: f64, b: &BBox, area_b: f64| {
+            let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
+            let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
+            let inter = iw * ih;
+            let union = area_a + area_b - inter;
+            if inter > 0.0 && union > 0.0 {
+                inter / union
+            } else {
+                0.0
+            }
+        };
+        let finite = |b: &BBox| b.x1.is_finite() && b.x2.is_finite();
+        let sparse = rows.len() * nc >= SPARSE_MIN_PAIRS
+            && rows.iter().all(finite)
+            && cols.iter().all(finite);
+        if sparse {
+            // A pair whose boxes do not overlap on x has IoU 0, cost 1 - 0 = 1 (and fused 1 - 0 * s = 1, the
+            // scores being finite): fill every cost with 1, then compute, with the same formula as the dense
+            // loop, only the columns whose left edge lies within (x1 - e - widest, x2 + e) of the row's box.
+            self.cost.reset(rows.len(), nc, 1.0);
+            let sw = &mut self.sweep;
+            sw.order.clear();
+            sw.order.extend(0..nc);
+            sw.order
+                .sort_unstable_by(|&i, &j| cols[i].x1.total_cmp(&cols[j].x1));
+            sw.x1.clear();
+            sw.x1.extend(sw.order.iter().map(|&j| cols[j].x1));
+            let widest = cols.iter().map(|b| b.x2 - b.x1).fold(0.0, f64::max);
+            for (i, a) in rows.iter().enumerate() {
+                let area_a = a.area(conv);
+                // One pixel of slack on each side keeps rounding from ever dropping a pair the dense
+                // loop would give an overlap; the extra candidates get the same formula's 1.
+                let lo = sw.x1.partition_point(|&x| x < a.x1 - e - widest - 1.0);
+                let hi = sw.x1.partition_point(|&x| x < a.x2 + e + 1.0);
+                let row = self.cost.row_mut(i);
+                for &j in &sw.order[lo..hi.max(lo)] {
+                    let v = 1.0 - iou(a, area_a, &cols[j], self.col_area[j]);
+                    row[j] = match fuse_scores {
+                        Some(scores) => 1.0 - (1.0 - v) * scores[j],
+                        None => v,
+                    };
+                }
+            }
+            return;
+        }
         for (i, a) in rows.iter().enumerate() {
             let area_a = a.area(conv);
             let row = self.cost.row_mut(i);
             for ((c, b), &area_b) in row.iter_mut().zip(cols).zip(&self.col_area) {
-                let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
-                let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
-                let inter = iw * ih;
-                let union = area_a + area_b - inter;
-                let iou = if inter > 0.0 && union > 0.0 {
-                    inter / union
-                } else {
-                    0.0
-                };
-                *c = 1.0 - iou;
+                *c = 1.0 - iou(a, area_a, b, area_b);
             }
             if let Some(scores) = fuse_scores {
                 for (c, &s) in row.iter_mut().zip(scores) {
@@ -237,8 +306,133 @@ impl Matcher {
 
     /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
     /// [`Matcher::result`].
+    ///
+    /// In a crowd (at least 32 x 32 pairs, a finite limit) the problem is first split into
+    /// independent blocks: rows and columns joined by a pair with `cost <= limit`, transitively. A pair
+    /// across blocks costs more than leaving its row and column unmatched (`limit`), so no optimal
+    /// assignment uses it, and the optimum is the union of the blocks' optima, each solved as `lap` solves
+    /// it on the block's rows and columns in their original order. The result is `lap`'s whenever the
+    /// optimum is unique; where several assignments cost exactly the same, the block's solve picks among
+    /// them as `lap` does on the block alone (the reference tests, MOT17-04 among them, run through here).
     pub fn assign(&mut self, limit: f64) -> &Assignment {
-        self.solver.solve(&self.cost, limit, &mut self.result);
+        let (nr, nc) = (self.cost.rows(), self.cost.cols());
+        if !limit.is_finite() || nr * nc < SPARSE_MIN_PAIRS {
+            self.solver.solve(&self.cost, limit, &mut self.result);
+            return &self.result;
+        }
+        let sp = &mut self.split;
+        let n = nr + nc;
+        sp.parent.clear();
+        sp.parent.extend(0..n);
+        let mut edges = false;
+        for r in 0..nr {
+            for (c, &v) in self.cost.row(r).iter().enumerate() {
+                if v.is_finite() && v <= limit {
+                    edges = true;
+                    let (a, b) = (find(&mut sp.parent, r), find(&mut sp.parent, nr + c));
+                    if a != b {
+                        sp.parent[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+        self.result.matches.clear();
+        self.result.unmatched_rows.clear();
+        self.result.unmatched_cols.clear();
+        if !edges {
+            self.result.unmatched_rows.extend(0..nr);
+            self.result.unmatched_cols.extend(0..nc);
+            return &self.result;
+        }
+        // Label the blocks with more than one member 0, 1, ... (a lone row or column is unmatched), then
+        // bucket the members by label, rows before columns and each in increasing order.
+        sp.label.clear();
+        sp.label.resize(n, usize::MAX);
+        let mut blocks = 0;
+        let mut size_of_root = std::mem::take(&mut sp.start);
+        size_of_root.clear();
+        size_of_root.resize(n, 0);
+        for i in 0..n {
+            let root = find(&mut sp.parent, i);
+            sp.parent[i] = root;
+            size_of_root[root] += 1;
+        }
+        for i in 0..n {
+            let root = sp.parent[i];
+            if size_of_root[root] > 1 && sp.label[root] == usize::MAX {
+                sp.label[root] = blocks;
+                blocks += 1;
+            }
+        }
+        if blocks == 1 {
+            sp.start = size_of_root;
+            self.solver.solve(&self.cost, limit, &mut self.result);
+            return &self.result;
+        }
+        let mut start = size_of_root;
+        start.clear();
+        start.resize(blocks + 1, 0);
+        for i in 0..n {
+            match sp.label[sp.parent[i]] {
+                usize::MAX if i < nr => self.result.unmatched_rows.push(i),
+                usize::MAX => self.result.unmatched_cols.push(i - nr),
+                b => start[b + 1] += 1,
+            }
+        }
+        for b in 0..blocks {
+            start[b + 1] += start[b];
+        }
+        sp.members.clear();
+        sp.members.resize(start[blocks], 0);
+        {
+            // `start[b]` walks forward as block b's members are placed, then is restored below.
+            for i in 0..n {
+                let b = sp.label[sp.parent[i]];
+                if b != usize::MAX {
+                    sp.members[start[b]] = i;
+                    start[b] += 1;
+                }
+            }
+            for b in (1..=blocks).rev() {
+                start[b] = start[b - 1];
+            }
+            start[0] = 0;
+        }
+        for b in 0..blocks {
+            let m = &sp.members[start[b]..start[b + 1]];
+            let k = m.partition_point(|&i| i < nr);
+            let (rows, cols) = (&m[..k], &m[k..]);
+            if rows.is_empty() || cols.is_empty() {
+                self.result.unmatched_rows.extend_from_slice(rows);
+                self.result
+                    .unmatched_cols
+                    .extend(cols.iter().map(|&c| c - nr));
+                continue;
+            }
+            sp.sub.reset(rows.len(), cols.len(), 0.0);
+            for (si, &r) in rows.iter().enumerate() {
+                let src = self.cost.row(r);
+                for (d, &c) in sp.sub.row_mut(si).iter_mut().zip(cols) {
+                    *d = src[c - nr];
+                }
+            }
+            self.solver.solve(&sp.sub, limit, &mut sp.sub_result);
+            let res = &mut self.result;
+            res.matches.extend(
+                sp.sub_result
+                    .matches
+                    .iter()
+                    .map(|&(i, j)| (rows[i], cols[j] - nr)),
+            );
+            res.unmatched_rows
+                .extend(sp.sub_result.unmatched_rows.iter().map(|&i| rows[i]));
+            res.unmatched_cols
+                .extend(sp.sub_result.unmatched_cols.iter().map(|&j| cols[j] - nr));
+        }
+        sp.start = start;
+        self.result.matches.sort_unstable();
+        self.result.unmatched_rows.sort_unstable();
+        self.result.unmatched_cols.sort_unstable();
         &self.result
     }
 }
@@ -246,6 +440,7 @@ impl Matcher {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::assignment::LapSolver;
 
     fn b(x: f64, w: f64) -> BBox {
         BBox::from_tlwh(x, 0.0, w, 10.0)
@@ -296,6 +491,61 @@ mod tests {
             (a.matches.len(), a.unmatched_dets.as_slice()),
             (0, [0, 1].as_slice())
         );
+    }
+
+    #[test]
+    fn crowd_costs_and_split_assignment_equal_the_dense_ones() {
+        use crate::scene::SplitMix64;
+        let mut rng = SplitMix64::new(7);
+        let mut m = Matcher::new();
+        let mut whole = Assignment::default();
+        let mut solver = LapSolver::default();
+        let (mut split_runs, mut matched) = (0, 0);
+        for round in 0..60 {
+            // Boxes on a coarse grid (whole pixels, few sizes) so that equal costs, hence ties, are common.
+            let n = 30 + rng.below(50) as usize;
+            let boxes = |rng: &mut SplitMix64, k: usize| -> Vec<BBox> {
+                (0..k)
+                    .map(|_| {
+                        let (x, y) = (rng.below(60) as f64 * 8.0, rng.below(20) as f64 * 8.0);
+                        BBox::from_tlwh(x, y, 16.0 + 8.0 * rng.below(2) as f64, 40.0)
+                    })
+                    .collect()
+            };
+            let rows = boxes(&mut rng, n);
+            let cols = boxes(&mut rng, n + rng.below(10) as usize);
+            let scores: Vec<f64> = (0..cols.len())
+                .map(|_| rng.below(4) as f64 * 0.25)
+                .collect();
+            let conv = if round % 2 == 0 {
+                PixelConvention::Inclusive
+            } else {
+                PixelConvention::Continuous
+            };
+            let fuse = (round % 3 == 0).then_some(scores.as_slice());
+            m.iou_cost(&rows, &cols, conv, fuse);
+            for (i, a) in rows.iter().enumerate() {
+                for (j, b) in cols.iter().enumerate() {
+                    let mut c = 1.0 - a.iou(b, conv);
+                    if let Some(s) = fuse {
+                        c = 1.0 - (1.0 - c) * s[j];
+                    }
+                    assert_eq!(
+                        m.cost.get(i, j).to_bits(),
+                        c.to_bits(),
+                        "round {round} ({i}, {j})"
+                    );
+                }
+            }
+            for limit in [0.8, 0.5] {
+                solver.solve(&m.cost, limit, &mut whole);
+                assert_eq!(m.assign(limit), &whole, "round {round} limit {limit}");
+                split_runs += 1;
+                matched += whole.matches.len();
+            }
+        }
+        assert_eq!(split_runs, 120);
+        assert!(matched > 120 * 10, "{matched}");
     }
 
     #[test]
