@@ -185,11 +185,9 @@ pub struct Matcher {
     solver: LapSolver,
     col_area: Vec<f64>,
     sweep: Sweep,
-    split: Split,
 }
 
-/// Below this many rows x columns the IoU matrix is filled densely and solved whole: the sweep and the
-/// split only pay for themselves in crowds.
+/// Below this many rows x columns the IoU matrix is filled densely: the sweep only pays in crowds.
 const SPARSE_MIN_PAIRS: usize = 32 * 32;
 
 /// Columns sorted by left edge, for finding the ones a row's box can overlap (the sweep on x).
@@ -197,26 +195,6 @@ const SPARSE_MIN_PAIRS: usize = 32 * 32;
 struct Sweep {
     order: Vec<usize>,
     x1: Vec<f64>,
-}
-
-/// Buffers of [`Matcher::assign`]'s split into independent blocks.
-#[derive(Debug, Clone, Default)]
-struct Split {
-    parent: Vec<usize>,
-    label: Vec<usize>,
-    start: Vec<usize>,
-    members: Vec<usize>,
-    sub: Matrix,
-    sub_result: Assignment,
-}
-
-/// The root of `i` in a union-find forest, halving the path on the way.
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
 }
 
 impl Matcher {
@@ -307,132 +285,11 @@ impl Matcher {
     /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
     /// [`Matcher::result`].
     ///
-    /// In a crowd (at least 32 x 32 pairs, a finite limit) the problem is first split into
-    /// independent blocks: rows and columns joined by a pair with `cost <= limit`, transitively. A pair
-    /// across blocks costs more than leaving its row and column unmatched (`limit`), so no optimal
-    /// assignment uses it, and the optimum is the union of the blocks' optima, each solved as `lap` solves
-    /// it on the block's rows and columns in their original order. The result is `lap`'s whenever the
-    /// optimum is unique; where several assignments cost exactly the same, the block's solve picks among
-    /// them as `lap` does on the block alone (the reference tests, MOT17-04 among them, run through here).
+    /// The whole matrix is solved at once, even in a crowd: splitting it into independent blocks (rows and
+    /// columns joined by pairs under the limit) gives an assignment of the same cost but, where several cost
+    /// exactly the same, not always `lap`'s choice (a tie-heavy test found one), so it is not done.
     pub fn assign(&mut self, limit: f64) -> &Assignment {
-        let (nr, nc) = (self.cost.rows(), self.cost.cols());
-        if !limit.is_finite() || nr * nc < SPARSE_MIN_PAIRS {
-            self.solver.solve(&self.cost, limit, &mut self.result);
-            return &self.result;
-        }
-        let sp = &mut self.split;
-        let n = nr + nc;
-        sp.parent.clear();
-        sp.parent.extend(0..n);
-        let mut edges = false;
-        for r in 0..nr {
-            for (c, &v) in self.cost.row(r).iter().enumerate() {
-                if v.is_finite() && v <= limit {
-                    edges = true;
-                    let (a, b) = (find(&mut sp.parent, r), find(&mut sp.parent, nr + c));
-                    if a != b {
-                        sp.parent[a.max(b)] = a.min(b);
-                    }
-                }
-            }
-        }
-        self.result.matches.clear();
-        self.result.unmatched_rows.clear();
-        self.result.unmatched_cols.clear();
-        if !edges {
-            self.result.unmatched_rows.extend(0..nr);
-            self.result.unmatched_cols.extend(0..nc);
-            return &self.result;
-        }
-        // Label the blocks with more than one member 0, 1, ... (a lone row or column is unmatched), then
-        // bucket the members by label, rows before columns and each in increasing order.
-        sp.label.clear();
-        sp.label.resize(n, usize::MAX);
-        let mut blocks = 0;
-        let mut size_of_root = std::mem::take(&mut sp.start);
-        size_of_root.clear();
-        size_of_root.resize(n, 0);
-        for i in 0..n {
-            let root = find(&mut sp.parent, i);
-            sp.parent[i] = root;
-            size_of_root[root] += 1;
-        }
-        for i in 0..n {
-            let root = sp.parent[i];
-            if size_of_root[root] > 1 && sp.label[root] == usize::MAX {
-                sp.label[root] = blocks;
-                blocks += 1;
-            }
-        }
-        if blocks == 1 {
-            sp.start = size_of_root;
-            self.solver.solve(&self.cost, limit, &mut self.result);
-            return &self.result;
-        }
-        let mut start = size_of_root;
-        start.clear();
-        start.resize(blocks + 1, 0);
-        for i in 0..n {
-            match sp.label[sp.parent[i]] {
-                usize::MAX if i < nr => self.result.unmatched_rows.push(i),
-                usize::MAX => self.result.unmatched_cols.push(i - nr),
-                b => start[b + 1] += 1,
-            }
-        }
-        for b in 0..blocks {
-            start[b + 1] += start[b];
-        }
-        sp.members.clear();
-        sp.members.resize(start[blocks], 0);
-        {
-            // `start[b]` walks forward as block b's members are placed, then is restored below.
-            for i in 0..n {
-                let b = sp.label[sp.parent[i]];
-                if b != usize::MAX {
-                    sp.members[start[b]] = i;
-                    start[b] += 1;
-                }
-            }
-            for b in (1..=blocks).rev() {
-                start[b] = start[b - 1];
-            }
-            start[0] = 0;
-        }
-        for b in 0..blocks {
-            let m = &sp.members[start[b]..start[b + 1]];
-            let k = m.partition_point(|&i| i < nr);
-            let (rows, cols) = (&m[..k], &m[k..]);
-            if rows.is_empty() || cols.is_empty() {
-                self.result.unmatched_rows.extend_from_slice(rows);
-                self.result
-                    .unmatched_cols
-                    .extend(cols.iter().map(|&c| c - nr));
-                continue;
-            }
-            sp.sub.reset(rows.len(), cols.len(), 0.0);
-            for (si, &r) in rows.iter().enumerate() {
-                let src = self.cost.row(r);
-                for (d, &c) in sp.sub.row_mut(si).iter_mut().zip(cols) {
-                    *d = src[c - nr];
-                }
-            }
-            self.solver.solve(&sp.sub, limit, &mut sp.sub_result);
-            let res = &mut self.result;
-            res.matches.extend(
-                sp.sub_result
-                    .matches
-                    .iter()
-                    .map(|&(i, j)| (rows[i], cols[j] - nr)),
-            );
-            res.unmatched_rows
-                .extend(sp.sub_result.unmatched_rows.iter().map(|&i| rows[i]));
-            res.unmatched_cols
-                .extend(sp.sub_result.unmatched_cols.iter().map(|&j| cols[j] - nr));
-        }
-        sp.start = start;
-        self.result.matches.sort_unstable();
-        self.result.unmatched_rows.sort_unstable();
-        self.result.unmatched_cols.sort_unstable();
+        self.solver.solve(&self.cost, limit, &mut self.result);
         &self.result
     }
 }
@@ -440,7 +297,6 @@ impl Matcher {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::assignment::LapSolver;
 
     fn b(x: f64, w: f64) -> BBox {
         BBox::from_tlwh(x, 0.0, w, 10.0)
@@ -494,13 +350,11 @@ mod tests {
     }
 
     #[test]
-    fn crowd_costs_and_split_assignment_equal_the_dense_ones() {
+    fn crowd_costs_equal_the_dense_ones_bit_for_bit() {
         use crate::scene::SplitMix64;
         let mut rng = SplitMix64::new(7);
         let mut m = Matcher::new();
-        let mut whole = Assignment::default();
-        let mut solver = LapSolver::default();
-        let (mut split_runs, mut matched) = (0, 0);
+        let mut sparse_rounds = 0;
         for round in 0..60 {
             // Boxes on a coarse grid (whole pixels, few sizes) so that equal costs, hence ties, are common.
             let n = 30 + rng.below(50) as usize;
@@ -513,7 +367,8 @@ mod tests {
                     .collect()
             };
             let rows = boxes(&mut rng, n);
-            let cols = boxes(&mut rng, n + rng.below(10) as usize);
+            let nc = n + rng.below(10) as usize;
+            let cols = boxes(&mut rng, nc);
             let scores: Vec<f64> = (0..cols.len())
                 .map(|_| rng.below(4) as f64 * 0.25)
                 .collect();
@@ -537,15 +392,9 @@ mod tests {
                     );
                 }
             }
-            for limit in [0.8, 0.5] {
-                solver.solve(&m.cost, limit, &mut whole);
-                assert_eq!(m.assign(limit), &whole, "round {round} limit {limit}");
-                split_runs += 1;
-                matched += whole.matches.len();
-            }
+            sparse_rounds += usize::from(rows.len() * cols.len() >= SPARSE_MIN_PAIRS);
         }
-        assert_eq!(split_runs, 120);
-        assert!(matched > 120 * 10, "{matched}");
+        assert!(sparse_rounds > 30, "{sparse_rounds}");
     }
 
     #[test]
