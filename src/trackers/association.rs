@@ -184,6 +184,17 @@ pub struct Matcher {
     pub result: Assignment,
     solver: LapSolver,
     col_area: Vec<f64>,
+    sweep: Sweep,
+}
+
+/// Below this many rows x columns the IoU matrix is filled densely: the sweep only pays in crowds.
+const SPARSE_MIN_PAIRS: usize = 32 * 32;
+
+/// Columns sorted by left edge, for finding the ones a row's box can overlap (the sweep on x).
+#[derive(Debug, Clone, Default)]
+struct Sweep {
+    order: Vec<usize>,
+    x1: Vec<f64>,
 }
 
 impl Matcher {
@@ -211,20 +222,56 @@ impl Matcher {
             PixelConvention::Continuous => 0.0,
             PixelConvention::Inclusive => 1.0,
         };
+        let iou = |a: &BBox, area_a: f64, b: &BBox, area_b: f64| {
+            let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
+            let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
+            let inter = iw * ih;
+            let union = area_a + area_b - inter;
+            if inter > 0.0 && union > 0.0 {
+                inter / union
+            } else {
+                0.0
+            }
+        };
+        let finite = |b: &BBox| b.x1.is_finite() && b.x2.is_finite();
+        let sparse = rows.len() * nc >= SPARSE_MIN_PAIRS
+            && rows.iter().all(finite)
+            && cols.iter().all(finite);
+        if sparse {
+            // A pair whose boxes do not overlap on x has IoU 0, cost 1 - 0 = 1 (and fused 1 - 0 * s = 1, the
+            // scores being finite): fill every cost with 1, then compute, with the same formula as the dense
+            // loop, only the columns whose left edge lies within (x1 - e - widest, x2 + e) of the row's box.
+            self.cost.reset(rows.len(), nc, 1.0);
+            let sw = &mut self.sweep;
+            sw.order.clear();
+            sw.order.extend(0..nc);
+            sw.order
+                .sort_unstable_by(|&i, &j| cols[i].x1.total_cmp(&cols[j].x1));
+            sw.x1.clear();
+            sw.x1.extend(sw.order.iter().map(|&j| cols[j].x1));
+            let widest = cols.iter().map(|b| b.x2 - b.x1).fold(0.0, f64::max);
+            for (i, a) in rows.iter().enumerate() {
+                let area_a = a.area(conv);
+                // One pixel of slack on each side keeps rounding from ever dropping a pair the dense
+                // loop would give an overlap; the extra candidates get the same formula's 1.
+                let lo = sw.x1.partition_point(|&x| x < a.x1 - e - widest - 1.0);
+                let hi = sw.x1.partition_point(|&x| x < a.x2 + e + 1.0);
+                let row = self.cost.row_mut(i);
+                for &j in &sw.order[lo..hi.max(lo)] {
+                    let v = 1.0 - iou(a, area_a, &cols[j], self.col_area[j]);
+                    row[j] = match fuse_scores {
+                        Some(scores) => 1.0 - (1.0 - v) * scores[j],
+                        None => v,
+                    };
+                }
+            }
+            return;
+        }
         for (i, a) in rows.iter().enumerate() {
             let area_a = a.area(conv);
             let row = self.cost.row_mut(i);
             for ((c, b), &area_b) in row.iter_mut().zip(cols).zip(&self.col_area) {
-                let iw = (a.x2.min(b.x2) - a.x1.max(b.x1) + e).max(0.0);
-                let ih = (a.y2.min(b.y2) - a.y1.max(b.y1) + e).max(0.0);
-                let inter = iw * ih;
-                let union = area_a + area_b - inter;
-                let iou = if inter > 0.0 && union > 0.0 {
-                    inter / union
-                } else {
-                    0.0
-                };
-                *c = 1.0 - iou;
+                *c = 1.0 - iou(a, area_a, b, area_b);
             }
             if let Some(scores) = fuse_scores {
                 for (c, &s) in row.iter_mut().zip(scores) {
@@ -237,6 +284,10 @@ impl Matcher {
 
     /// Solves [`Matcher::cost`] like `lap.lapjv(cost, extend_cost=True, cost_limit=limit)` into
     /// [`Matcher::result`].
+    ///
+    /// The whole matrix is solved at once, even in a crowd: splitting it into independent blocks (rows and
+    /// columns joined by pairs under the limit) gives an assignment of the same cost but, where several cost
+    /// exactly the same, not always `lap`'s choice (a tie-heavy test found one), so it is not done.
     pub fn assign(&mut self, limit: f64) -> &Assignment {
         self.solver.solve(&self.cost, limit, &mut self.result);
         &self.result
@@ -296,6 +347,54 @@ mod tests {
             (a.matches.len(), a.unmatched_dets.as_slice()),
             (0, [0, 1].as_slice())
         );
+    }
+
+    #[test]
+    fn crowd_costs_equal_the_dense_ones_bit_for_bit() {
+        use crate::scene::SplitMix64;
+        let mut rng = SplitMix64::new(7);
+        let mut m = Matcher::new();
+        let mut sparse_rounds = 0;
+        for round in 0..60 {
+            // Boxes on a coarse grid (whole pixels, few sizes) so that equal costs, hence ties, are common.
+            let n = 30 + rng.below(50) as usize;
+            let boxes = |rng: &mut SplitMix64, k: usize| -> Vec<BBox> {
+                (0..k)
+                    .map(|_| {
+                        let (x, y) = (rng.below(60) as f64 * 8.0, rng.below(20) as f64 * 8.0);
+                        BBox::from_tlwh(x, y, 16.0 + 8.0 * rng.below(2) as f64, 40.0)
+                    })
+                    .collect()
+            };
+            let rows = boxes(&mut rng, n);
+            let nc = n + rng.below(10) as usize;
+            let cols = boxes(&mut rng, nc);
+            let scores: Vec<f64> = (0..cols.len())
+                .map(|_| rng.below(4) as f64 * 0.25)
+                .collect();
+            let conv = if round % 2 == 0 {
+                PixelConvention::Inclusive
+            } else {
+                PixelConvention::Continuous
+            };
+            let fuse = (round % 3 == 0).then_some(scores.as_slice());
+            m.iou_cost(&rows, &cols, conv, fuse);
+            for (i, a) in rows.iter().enumerate() {
+                for (j, b) in cols.iter().enumerate() {
+                    let mut c = 1.0 - a.iou(b, conv);
+                    if let Some(s) = fuse {
+                        c = 1.0 - (1.0 - c) * s[j];
+                    }
+                    assert_eq!(
+                        m.cost.get(i, j).to_bits(),
+                        c.to_bits(),
+                        "round {round} ({i}, {j})"
+                    );
+                }
+            }
+            sparse_rounds += usize::from(rows.len() * cols.len() >= SPARSE_MIN_PAIRS);
+        }
+        assert!(sparse_rounds > 30, "{sparse_rounds}");
     }
 
     #[test]
