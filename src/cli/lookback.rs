@@ -13,12 +13,14 @@ use kestrel::lookback::{
 };
 use std::path::{Path, PathBuf};
 
-/// Which clock drives the runs.
+/// Which clock drives the look-back runs (`--clock` of `kestrel lookback` and `kestrel track`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ClockArg {
-    /// Deterministic: frame k read at k/fps, the detector's answer for frame j usable from frame j+skip+1.
+    /// Deterministic: frame k read at k / fps, each detector answer seen at the first frame after the
+    /// detector time (--det-ms) has passed; the same tracks on every run, whatever the machine's load.
     Virtual,
-    /// Wall clock: a detector thread beside the frame loop, measured latencies.
+    /// Wall clock: a detector thread beside the frame loop, measured latencies; the tracks depend on the
+    /// machine's speed and load.
     Real,
 }
 
@@ -102,7 +104,8 @@ pub struct Args {
     /// Format of --gt.
     #[arg(long, value_enum, default_value_t = GtFormat::Otb)]
     pub gt_format: GtFormat,
-    /// Clock.
+    /// Clock (as `kestrel track --clock`; here the virtual clock's detector time defaults to
+    /// (skip + 1) / fps, so that the sweep's skip s means "answer usable s + 1 frames later").
     #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
     pub clock: ClockArg,
     /// Frame rate: the virtual clock's, or the pace of the real clock (real: unpaced when omitted).

@@ -31,8 +31,9 @@ pub mod video;
     kestrel track --video vtest.mp4 --model yolox_nano.onnx --arch yolox --classes person \\\n      \
     --tracker lookback --out tracks.txt --render out.mp4 --jsonl -")]
 pub struct Args {
-    /// The tracker to run. `lookback` / `lookback-plus` need --video or --frames: the detector runs in its
-    /// own thread and the look-back tracker answers every frame from optical flow meanwhile.
+    /// The tracker to run. `lookback` / `lookback-plus` need --video or --frames: the look-back tracker
+    /// answers every frame from optical flow while the detector works on an earlier one (under the virtual
+    /// clock on a file, the real one with --realtime; see --clock).
     #[arg(long)]
     tracker: TrackerChoice,
 

@@ -7,7 +7,7 @@
 
 use super::detectors::DetectorSource;
 use super::params::RunConfig;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::flow::{GrayImage, Pyramid, rgb_to_gray};
 use crate::io::frames::load_rgb;
 use crate::types::Detection;
@@ -35,9 +35,22 @@ pub trait FrameProvider: PyramidHistory {
     fn image(&self, k: usize) -> Option<&image::RgbImage>;
 }
 
-/// A folder of frames decoded on demand into a ring of pyramids (the streaming source of both clocks).
+/// Where a [`FrameFolder`] reads its frames.
+enum Frames {
+    /// Image files, decoded when asked for (in any order).
+    Paths(Vec<PathBuf>),
+    /// Decoded frames handed over in order (a video), `len` of them; `next` is the index of the next one.
+    Stream {
+        images: Box<dyn Iterator<Item = Result<image::RgbImage>> + Send>,
+        len: usize,
+        next: usize,
+    },
+}
+
+/// A folder of frames (or a video's frames, in order) decoded on demand into a ring of pyramids (the
+/// streaming source of both clocks).
 pub struct FrameFolder {
-    paths: Vec<PathBuf>,
+    frames: Frames,
     levels: usize,
     ring: Vec<(Option<usize>, Pyramid)>,
     gray: GrayImage,
@@ -48,8 +61,12 @@ pub struct FrameFolder {
 impl FrameFolder {
     /// A source over `paths` keeping the pyramids of the last `history` frames.
     pub fn new(paths: Vec<PathBuf>, levels: usize, history: usize, keep_image: bool) -> Self {
+        Self::with_frames(Frames::Paths(paths), levels, history, keep_image)
+    }
+
+    fn with_frames(frames: Frames, levels: usize, history: usize, keep_image: bool) -> Self {
         FrameFolder {
-            paths,
+            frames,
             levels,
             ring: (0..history.max(2))
                 .map(|_| (None, Pyramid::new()))
@@ -66,6 +83,27 @@ impl FrameFolder {
     pub fn for_config(paths: Vec<PathBuf>, cfg: &RunConfig, keep_image: bool) -> Self {
         FrameFolder::new(
             paths,
+            cfg.params.lk.max_level,
+            cfg.mode.history_frames(cfg.longest_skip()),
+            keep_image,
+        )
+    }
+
+    /// A source over `len` frames decoded elsewhere and handed over in order (a video's frames, from
+    /// [`crate::detect::source::FrameSource`]), sized for `cfg` as [`FrameFolder::for_config`]. Frames
+    /// must be loaded in order; the stream ending before `len` frames is an error.
+    pub fn from_stream(
+        images: impl Iterator<Item = Result<image::RgbImage>> + Send + 'static,
+        len: usize,
+        cfg: &RunConfig,
+        keep_image: bool,
+    ) -> Self {
+        Self::with_frames(
+            Frames::Stream {
+                images: Box::new(images),
+                len,
+                next: 0,
+            },
             cfg.params.lk.max_level,
             cfg.mode.history_frames(cfg.longest_skip()),
             keep_image,
@@ -92,10 +130,27 @@ impl PyramidHistory for FrameFolder {
 
 impl FrameProvider for FrameFolder {
     fn len(&self) -> usize {
-        self.paths.len()
+        match &self.frames {
+            Frames::Paths(p) => p.len(),
+            Frames::Stream { len, .. } => *len,
+        }
     }
     fn load(&mut self, k: usize) -> Result<()> {
-        let rgb = load_rgb(&self.paths[k])?;
+        let rgb = match &mut self.frames {
+            Frames::Paths(p) => load_rgb(&p[k])?,
+            Frames::Stream { images, len, next } => {
+                if k != *next {
+                    return Err(Error::Other(format!(
+                        "frame {k} asked of a stream of frames whose next one is {next}"
+                    )));
+                }
+                let rgb = images.next().transpose()?.ok_or_else(|| {
+                    Error::Other(format!("the frames ended after {k} of the {len} expected"))
+                })?;
+                *next += 1;
+                rgb
+            }
+        };
         self.ingest(k, &rgb);
         if self.keep_image {
             self.image = Some((k, rgb));

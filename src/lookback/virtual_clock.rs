@@ -57,10 +57,10 @@ pub fn run_virtual_with(
     let mut read_time = vec![0.0f64; n];
     let mut out_times: Vec<f64> = Vec::with_capacity(n);
     let empty = image::RgbImage::new(0, 0);
-    let mut call =
-        |frames: &dyn FrameProvider, k: usize, out: &mut RunOutput| -> Option<Vec<Detection>> {
-            let img = frames.image(k).unwrap_or(&empty);
-            match detector.detect(k, img) {
+    let needs_image = detector.needs_image();
+    let mut call_image =
+        |k: usize, img: Option<&image::RgbImage>, out: &mut RunOutput| -> Option<Vec<Detection>> {
+            match detector.detect(k, img.unwrap_or(&empty)) {
                 Ok(v) => Some(v),
                 Err(e) => {
                     out.detector_errors.push(format!("frame {k}: {e}"));
@@ -101,7 +101,7 @@ pub fn run_virtual_with(
             frames.load(k)?;
             engine.begin_frame(k, frames);
             engine.detector_frame(k);
-            if let Some(dets) = call(frames, k, &mut out) {
+            if let Some(dets) = call_image(k, frames.image(k), &mut out) {
                 engine.apply_detections(k, &dets, frames);
             }
             out.detector_frames.push(k);
@@ -119,7 +119,7 @@ pub fn run_virtual_with(
     } else {
         let mut keys = KeyFrames::new(cfg.skip, &cfg.params.key_frames);
         let mut sim = DetectorSim::new(d);
-        let mut jobs: Vec<(usize, Option<Vec<Detection>>)> = Vec::new();
+        let mut jobs: Vec<(usize, Job)> = Vec::new();
         let (mut fin, mut started) = (Vec::new(), Vec::new());
         for k in 0..n {
             let t = sched.read_time(k);
@@ -129,16 +129,28 @@ pub fn run_virtual_with(
             // Decided on the motion alone, before any answer lands, as in the real-time loop.
             let offer = keys.offer(k, |j| engine.drift_since(j));
             fin.clear();
+            started.clear();
             sim.poll(t, &mut fin, &mut started);
+            run_started(&mut jobs, &started, &mut call_image, &mut out);
             for &(j, _) in &fin {
                 deliver(&mut engine, &mut jobs, j, frames, &mut out);
             }
             if offer {
-                let res = call(frames, k, &mut out);
+                let free = !sim.busy();
                 if let Some(old) = sim.offer(k, t) {
                     engine.offer_withdrawn(old);
+                    jobs.retain(|(f, _)| *f != old);
                 }
-                jobs.push((k, res));
+                // The detector looks at a frame when it takes it, as the real one does: at once when it is
+                // free, else when the job before finishes (the frame's image is kept till then). Offers
+                // replaced while they wait are never run, so a slow detector costs one inference per
+                // answer, not one per offer.
+                let job = if free {
+                    Job::Done(call_image(k, frames.image(k), &mut out))
+                } else {
+                    Job::Waiting(frames.image(k).filter(|_| needs_image).cloned())
+                };
+                jobs.push((k, job));
                 engine.detector_frame(k);
             }
             engine.end_frame(k, frames, &mut emitted);
@@ -154,7 +166,9 @@ pub fn run_virtual_with(
         // Frames still waiting for an answer (interp-delayed) get it when the detector finishes.
         while engine.waiting() && sim.busy() {
             fin.clear();
+            started.clear();
             sim.drain(&mut fin, &mut started);
+            run_started(&mut jobs, &started, &mut call_image, &mut out);
             for &(j, done) in &fin {
                 deliver(&mut engine, &mut jobs, j, frames, &mut out);
                 if let Some(last) = n.checked_sub(1) {
@@ -185,20 +199,43 @@ pub fn run_virtual_with(
     Ok(out)
 }
 
-/// Hands the answer for frame `j` (if the detector produced one) to the engine; offers the detector never
-/// took (replaced by newer ones) are dropped.
+/// A frame the virtual detector was offered: waiting for the detector (with the frame's image when the
+/// detector reads pixels), or run (its answer; `None` when the detector failed on it).
+enum Job {
+    Waiting(Option<image::RgbImage>),
+    Done(Option<Vec<Detection>>),
+}
+
+/// Runs the detector on the waiting frames it has just taken (`started`).
+fn run_started(
+    jobs: &mut [(usize, Job)],
+    started: &[usize],
+    call: &mut impl FnMut(usize, Option<&image::RgbImage>, &mut RunOutput) -> Option<Vec<Detection>>,
+    out: &mut RunOutput,
+) {
+    for &p in started {
+        if let Some((_, job)) = jobs.iter_mut().find(|(f, _)| *f == p)
+            && let Job::Waiting(img) = job
+        {
+            let res = call(p, img.as_ref(), out);
+            *job = Job::Done(res);
+        }
+    }
+}
+
+/// Hands the answer for frame `j` (if the detector produced one) to the engine.
 fn deliver(
     engine: &mut Engine,
-    jobs: &mut Vec<(usize, Option<Vec<Detection>>)>,
+    jobs: &mut Vec<(usize, Job)>,
     j: usize,
     hist: &dyn PyramidHistory,
     out: &mut RunOutput,
 ) {
     jobs.retain(|(f, _)| *f >= j);
     if let Some(pos) = jobs.iter().position(|(f, _)| *f == j) {
-        let (_, res) = jobs.remove(pos);
+        let (_, job) = jobs.remove(pos);
         out.detector_frames.push(j);
-        if let Some(dets) = res {
+        if let Job::Done(Some(dets)) = job {
             engine.apply_detections(j, &dets, hist);
         }
     }

@@ -241,13 +241,9 @@ fn lookback_streams_jsonl_to_stdout() {
     let Some(d) = data() else { return };
     let dir = common::temp_dir("track_e2e_lookback");
     let out = dir.join("tracks.txt");
-    // Paced like a 10 fps camera, so the detector (its own thread) answers during the run.
-    let o = track_frames(
-        &d,
-        "lookback",
-        &out,
-        &["--jsonl", "-", "--realtime", "--frame-rate", "10"],
-    );
+    // A frame folder runs under the virtual clock: the detector's answers come at the frames its measured
+    // time says, whatever else the machine is doing, so what follows holds on every run.
+    let o = track_frames(&d, "lookback", &out, &["--jsonl", "-", "--frame-rate", "10"]);
     check_results(&out);
     let stdout = String::from_utf8(o.stdout).unwrap();
     let recs = parse_jsonl(&stdout, Path::new("<stdout>")).unwrap();
@@ -257,7 +253,7 @@ fn lookback_streams_jsonl_to_stdout() {
     assert_eq!(frames, (1..=N).collect::<Vec<_>>());
     check_timing(&recs);
     // The look-back tracker answers every frame from the detector's first answer on (tracks survive 10
-    // frames without a fresh answer; a slow, loaded machine may let a few lapse).
+    // frames without a fresh answer).
     let first = recs
         .iter()
         .position(|r| !r.tracks.is_empty())
@@ -266,12 +262,100 @@ fn lookback_streams_jsonl_to_stdout() {
         .iter()
         .filter(|r| !r.tracks.is_empty())
         .count();
-    assert!(2 * with >= recs.len() - first, "{first} {with}");
+    assert_eq!(with, recs.len() - first, "{first} {with}");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("lookback:") && stderr.contains("FPS"),
+        stderr.contains("lookback:") && stderr.contains("FPS") && stderr.contains("; virtual clock"),
         "{stderr}"
     );
+    assert!(stderr.contains("clock: virtual (the default on a file or a frame folder"), "{stderr}");
+}
+
+/// The detector time the virtual clock used, from the line `kestrel track` prints ("... as with --det-ms
+/// MS").
+fn printed_det_ms(stderr: &str) -> String {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("clock: virtual"))
+        .unwrap_or_else(|| panic!("no clock line: {stderr}"));
+    line.rsplit("--det-ms ")
+        .next()
+        .unwrap()
+        .trim()
+        .to_string()
+}
+
+/// Issue 21 item 1: look-back on a video file gives the same tracks on every run whatever the machine's
+/// load: byte-identical `--out` files without and with `--render`, and with a busy loop on another core;
+/// the same as giving the measured detector time with `--det-ms`. `--realtime` runs the real clock and
+/// says so.
+#[test]
+fn lookback_on_a_file_does_not_depend_on_machine_load() {
+    let Some((d, video)) = video_data() else {
+        return;
+    };
+    let dir = common::temp_dir("track_e2e_lookback_determinism");
+    let run = |name: &str, extra: &[&str]| -> (Vec<u8>, String) {
+        let out = dir.join(name);
+        let mut args = vec![
+            "track",
+            "--video",
+            s(&video),
+            "--max-frames",
+            "40",
+            "--model",
+            s(&d.model),
+            "--arch",
+            "yolox",
+            "--classes",
+            "person",
+            "--tracker",
+            "lookback-plus",
+            "--out",
+            s(&out),
+        ];
+        args.extend_from_slice(extra);
+        let o = kestrel(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{name}: {stderr}");
+        (std::fs::read(&out).unwrap(), stderr)
+    };
+    let (plain, stderr) = run("plain.txt", &[]);
+    assert!(!plain.is_empty());
+    assert!(
+        stderr.contains("clock: virtual (the default on a file or a frame folder")
+            && stderr.contains("the fastest of 3 inferences after a warm-up"),
+        "{stderr}"
+    );
+    let det_ms = printed_det_ms(&stderr);
+    let render = dir.join("render.mp4");
+    let (rendered, _) = run("rendered.txt", &["--render", s(&render)]);
+    assert!(plain == rendered, "--render changed the tracks");
+    // A busy loop on another core while the run goes.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let busy = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut x = 0u64;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+            }
+        })
+    };
+    let (loaded, stderr_loaded) = run("loaded.txt", &[]);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    busy.join().unwrap();
+    assert_eq!(printed_det_ms(&stderr_loaded), det_ms, "{stderr_loaded}");
+    assert!(plain == loaded, "a busy core changed the tracks");
+    let (given, stderr) = run("given.txt", &["--det-ms", &det_ms]);
+    assert!(stderr.contains(&format!("clock: virtual (the default on a file or a frame folder: the same tracks on every run whatever the machine's load; --realtime paces the frames like a live camera); --det-ms {det_ms}")), "{stderr}");
+    assert!(plain == given, "--det-ms {det_ms} changed the tracks");
+    // A slower detector (answers 3 frames later) changes them.
+    let (slower, _) = run("slower.txt", &["--det-ms", "300"]);
+    assert!(plain != slower);
+    let (_, stderr) = run("real.txt", &["--realtime"]);
+    assert!(stderr.contains("clock: real (asked for"), "{stderr}");
+    assert!(stderr.contains("; real clock"), "{stderr}");
 }
 
 /// Look-back straight from the video (no frame files): one timed JSON line per frame on stdout, each

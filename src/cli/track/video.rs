@@ -15,6 +15,7 @@
 
 use super::{Args, TrackerChoice};
 use crate::cli::detect::ModelArgs;
+use crate::cli::lookback::ClockArg;
 use crate::cli::{frame_files, progress};
 use anyhow::{Context, bail};
 use indicatif::ProgressBar;
@@ -23,8 +24,8 @@ use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, OnnxSource,
-    RunConfig, latency_stats, run_real_from, run_virtual_with,
+    Clock, DetectorSource, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
+    OnnxSource, RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
 use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
@@ -66,9 +67,22 @@ pub struct VideoArgs {
     /// Look-back: offer every (N+1)-th frame to the detector (0: whenever it is free, the newest frame).
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=kestrel::lookback::MAX_SKIP as i64))]
     skip: u32,
-    /// Read frames at the video's frame rate (a live camera) instead of as fast as they decode.
-    #[arg(long)]
+    /// Look-back clock. `virtual`, the default on a file or a frame folder: frame k is taken at
+    /// k / frame rate and each detector answer is seen once the detector time has passed (measured on the
+    /// first inferences and printed, or --det-ms), so the tracks are the same on every run whatever the
+    /// machine's load, and follow the real detector's speed. `real`: frames paced at the frame rate like a
+    /// live camera, the detector in its own thread; the tracks then depend on the machine's speed and load.
+    /// A live source (a camera or a stream) always runs in real time. The clock that ran is printed.
+    #[arg(long, value_enum, value_name = "CLOCK")]
+    clock: Option<ClockArg>,
+    /// The same as --clock real: read frames at the frame rate, as from a live camera.
+    #[arg(long, conflicts_with = "clock")]
     realtime: bool,
+    /// Look-back detector time per inference in ms. Virtual clock: the detector time (default: measured
+    /// on the first frame, rounded up to whole frame periods; with --dets, skip + 1 frame periods). Real
+    /// clock: every inference is padded to at least this.
+    #[arg(long, value_name = "MS", value_parser = crate::cli::detector_ms, allow_negative_numbers = true)]
+    det_ms: Option<f64>,
     /// A re-identification model (OSNet and other torchreid ONNX exports) for deepsort / strongsort: each
     /// frame's boxes (from --model, or from --dets) are cropped and embedded, on --backend with --threads.
     /// Only boxes the tracker looks at are embedded (those its detection step keeps).
@@ -78,6 +92,61 @@ pub struct VideoArgs {
     /// checking that and for timing).
     #[arg(long, requires = "reid_model")]
     embed_all_crops: bool,
+}
+
+/// Timed inferences (after one warm-up) of the virtual clock's detector measurement.
+const TIMED: usize = 3;
+
+/// Whether `path` names a live source (a stream URL or a camera device) rather than a file.
+fn is_live(path: &Path) -> bool {
+    let s = path.to_string_lossy();
+    s.contains("://") || s.starts_with("/dev/video")
+}
+
+/// The look-back clock of a run, and why (for the output): see `--clock`.
+fn choose_clock(v: &VideoArgs) -> anyhow::Result<(ClockArg, &'static str)> {
+    let asked = if v.realtime {
+        Some(ClockArg::Real)
+    } else {
+        v.clock
+    };
+    let live = v.video.as_deref().is_some_and(is_live);
+    Ok(match (live, asked) {
+        (true, Some(ClockArg::Virtual)) => bail!(
+            "--clock virtual needs a file or a frame folder: a live source runs in real time"
+        ),
+        (true, _) => (ClockArg::Real, "a live source runs in real time"),
+        (false, Some(ClockArg::Real)) => (
+            ClockArg::Real,
+            "asked for: frames paced at the frame rate like a live camera; the tracks depend on the \
+             machine's speed and load",
+        ),
+        (false, _) => (
+            ClockArg::Virtual,
+            "the default on a file or a frame folder: the same tracks on every run whatever the machine's \
+             load; --realtime paces the frames like a live camera",
+        ),
+    })
+}
+
+/// The detector's time on `img` in ms: the fastest of [`TIMED`] inferences after a warm-up (the fastest
+/// is the least disturbed by other work on the machine).
+fn time_detector(det: &mut dyn DetectorSource, img: &image::RgbImage) -> anyhow::Result<f64> {
+    det.detect(0, img).context("detecting in frame 1")?;
+    let mut best = f64::INFINITY;
+    for _ in 0..TIMED {
+        let t = Instant::now();
+        det.detect(0, img).context("detecting in frame 1")?;
+        best = best.min(t.elapsed().as_secs_f64() * 1000.0);
+    }
+    Ok(best)
+}
+
+/// The measured detector time as whole frame periods (at least one): the virtual clock sees an answer
+/// only at a frame, so whole periods lose nothing, and rounding makes the run immune to the small
+/// differences between measurements.
+fn detector_periods(ms: f64, fps: f64) -> u32 {
+    ((ms * fps / 1000.0 - 1e-9).ceil().max(1.0)) as u32
 }
 
 impl VideoArgs {
@@ -217,6 +286,7 @@ pub fn run(
     let mut frames_seen = 0usize;
     let mut overlay = Vec::with_capacity(3);
     let mut crops: Option<(u64, u64)> = None;
+    let mut clock_name: Option<&str> = None;
     let mut on_frame =
         |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
             if let Some(j) = jsonl.as_mut() {
@@ -245,39 +315,96 @@ pub fn run(
 
     let (wall, detector_frames) = match args.tracker {
         TrackerChoice::Lookback(mode) => {
-            if let Some(dets) = &replay {
-                let dir = v
-                    .frames
-                    .as_deref()
-                    .context("--dets with a look-back tracker needs --frames DIR")?;
-                let frames = frame_files(dir, v.max_frames, 1)?;
+            let (clock, why) = choose_clock(v)?;
+            // The detector: a detection file's answers (--dets), or the model on the frames.
+            let (mut det, det_ms): (Box<dyn DetectorSource>, Option<f64>) = match &replay {
+                Some(dets) => {
+                    if v.frames.is_none() {
+                        bail!("--dets with a look-back tracker needs --frames DIR");
+                    }
+                    let fd = FileDetector::from_file(dets)?;
+                    if let Some(dir) = &v.frames {
+                        let n = frame_files(dir, v.max_frames, 1)?.len();
+                        crate::cli::lookback::note_unused_dets(dets, &fd, n);
+                    }
+                    (Box::new(fd), v.det_ms)
+                }
+                None => {
+                    let d = detector.context("a detector is needed: give --model FILE.onnx")?;
+                    (Box::new(OnnxSource(d)), v.det_ms)
+                }
+            };
+            let limit = v.max_frames.unwrap_or(usize::MAX);
+            let mut src = open_source(v)?;
+            let len = src.len_hint().map(|n| n.min(limit));
+            if clock == ClockArg::Virtual {
+                let len = len.with_context(|| {
+                    format!(
+                        "{}: the container does not say how many frames it holds, which the virtual clock \
+                         needs; give --max-frames N or --realtime",
+                        src.description()
+                    )
+                })?;
+                // The first frame, for timing the detector; it goes back in front of the stream.
+                let first = match src.next() {
+                    Some(item) => item?.1,
+                    None => bail!("{}: no frames", src.description()),
+                };
+                let (det_ms, how) = match (det_ms, &replay) {
+                    (Some(ms), _) => (Some(ms), format!("--det-ms {ms}")),
+                    (None, Some(_)) => (
+                        None,
+                        format!(
+                            "a replay: frame j's detections are seen at frame j + {} (--det-ms sets \
+                             the detector time)",
+                            v.skip + 1
+                        ),
+                    ),
+                    (None, None) => {
+                        let measured = time_detector(det.as_mut(), &first)?;
+                        let periods = detector_periods(measured, fps);
+                        let ms = periods as f64 * 1000.0 / fps;
+                        (
+                            Some(ms),
+                            format!(
+                                "the detector took {measured:.1} ms per frame (the fastest of {TIMED} \
+                                 inferences after a warm-up): its answers arrive {periods} frame(s) \
+                                 later at {fps} fps, as with --det-ms {ms}"
+                            ),
+                        )
+                    }
+                };
                 let cfg = RunConfig {
                     mode,
                     skip: v.skip,
                     clock: Clock::Virtual {
                         fps,
-                        detector_ms: None,
+                        detector_ms: det_ms,
                     },
                     params: params.clone(),
                     frame_rate: fps,
                 };
-                eprintln!(
-                    "replaying {} through {} under the virtual clock (skip {}, {fps} fps: frame j's \
-                     detections are seen at frame j + {})",
-                    dets.display(),
-                    args.tracker.name(),
-                    v.skip,
-                    v.skip + 1
-                );
-                // The replay's times are the virtual clock's: frame k is read at k / fps and output
-                // after the modelled wait (none for look-back). Each frame is decoded once, for the run
-                // and (with --render) for drawing.
-                let mut detector = FileDetector::from_file(dets)?;
-                crate::cli::lookback::note_unused_dets(dets, &detector, frames.len());
-                let mut src = FrameFolder::for_config(frames, &cfg, rendering);
-                let bar = progress(Some(src.len()), quiet);
+                eprintln!("clock: virtual ({why}); {how}");
+                let keep_image = rendering || replay.is_none();
+                let mut frames = match &v.frames {
+                    Some(dir) => {
+                        drop(src);
+                        FrameFolder::for_config(frame_files(dir, v.max_frames, 1)?, &cfg, keep_image)
+                    }
+                    None => {
+                        let rest = src.map(|item| item.map(|(_, img)| img));
+                        FrameFolder::from_stream(
+                            std::iter::once(Ok(first)).chain(rest),
+                            len,
+                            &cfg,
+                            keep_image,
+                        )
+                    }
+                };
+                let bar = progress(Some(frames.len()), quiet);
                 let mut output_error = None;
-                let res = run_virtual_with(&mut src, &mut detector, &cfg, &mut |ev| {
+                let t0 = Instant::now();
+                let res = run_virtual_with(&mut frames, det.as_mut(), &cfg, &mut |ev| {
                     on_frame(Emitted::from_event(ev), ev.image, fps)
                         .map_err(|err| keep_output_error(&mut output_error, err))?;
                     bar.inc(1);
@@ -288,14 +415,14 @@ pub fn run(
                     Err(e) => return Err(output_error.unwrap_or_else(|| e.into())),
                 };
                 bar.finish_and_clear();
+                for e in &res.detector_errors {
+                    eprintln!("warning: detector: {e}");
+                }
                 frames_seen = res.frames.len();
-                let wall = frames_seen.saturating_sub(1) as f64 / fps;
-                (wall, res.detector_frames.len())
+                clock_name = Some("virtual");
+                (t0.elapsed().as_secs_f64(), res.detector_frames.len())
             } else {
-                let detector = detector.context("a detector is needed: give --model FILE.onnx")?;
-                let src = open_source(v)?;
-                let limit = v.max_frames.unwrap_or(usize::MAX);
-                let len = src.len_hint().map(|n| n.min(limit));
+                eprintln!("clock: real ({why})");
                 if !quiet {
                     eprintln!(
                         "look-back over {} (the detector runs in its own thread)...",
@@ -306,8 +433,8 @@ pub fn run(
                     mode,
                     v.skip,
                     Clock::Real {
-                        fps: v.realtime.then_some(fps),
-                        detector_ms: None,
+                        fps: Some(fps),
+                        detector_ms: det_ms,
                     },
                 );
                 cfg.frame_rate = fps;
@@ -317,20 +444,14 @@ pub fn run(
                 // an output error stops the run.
                 let mut output_error = None;
                 let mut outputs = 0usize;
-                let res = run_real_from(
-                    src.take(limit),
-                    len,
-                    Box::new(OnnxSource(detector)),
-                    &cfg,
-                    |ev| {
-                        outputs += 1;
-                        let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
-                        on_frame(Emitted::from_event(ev), ev.image, fps_now)
-                            .map_err(|err| keep_output_error(&mut output_error, err))?;
-                        bar.inc(1);
-                        Ok(())
-                    },
-                );
+                let res = run_real_from(src.take(limit), len, det, &cfg, |ev| {
+                    outputs += 1;
+                    let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
+                    on_frame(Emitted::from_event(ev), ev.image, fps_now)
+                        .map_err(|err| keep_output_error(&mut output_error, err))?;
+                    bar.inc(1);
+                    Ok(())
+                });
                 bar.finish_and_clear();
                 let res = match res {
                     Ok(r) => r,
@@ -340,6 +461,7 @@ pub fn run(
                     eprintln!("warning: detector: {e}");
                 }
                 frames_seen = res.frames.len();
+                clock_name = Some("real");
                 (res.wall_seconds, res.detector_frames.len())
             }
         }
@@ -470,14 +592,16 @@ pub fn run(
             "fps": (wall > 0.0).then_some(fps_out),
             "crops_embedded": embedded,
             "crops_skipped": skipped,
+            "clock": clock_name,
         });
         kestrel::io::atomic::write_atomic(path, |w| {
             writeln!(w, "{json}").map_err(|e| kestrel::Error::io(path, e))
         })?;
     }
+    let clock_note = clock_name.map_or(String::new(), |c| format!("; {c} clock"));
     let summary = format!(
         "{}: {} frames, {} detector runs, {} tracks, {} rows -> {}; {:.2} s = {:.1} FPS; latency per frame \
-         mean {:.1} ms, p99 {:.1} ms",
+         mean {:.1} ms, p99 {:.1} ms{}",
         args.tracker.name(),
         frames_seen,
         detector_frames,
@@ -487,7 +611,8 @@ pub fn run(
         wall,
         fps_out,
         mean,
-        p99
+        p99,
+        clock_note
     );
     let where_ = match video_out {
         Some(VideoOutput::Video { path, frames }) => {
