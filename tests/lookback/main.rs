@@ -7,6 +7,7 @@ mod common;
 
 mod blurcar2;
 mod cli;
+mod identity;
 mod layers;
 mod modes;
 mod pipeline;
