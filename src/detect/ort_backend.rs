@@ -16,7 +16,6 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::value::TensorRef;
 
 use super::{InferenceBackend, InputShape};
-use crate::error::BoxError;
 use crate::{Error, Result};
 
 /// The environment, or why it could not be made (with the error it came from, shared because every later
@@ -83,10 +82,12 @@ impl std::fmt::Debug for OrtBackend {
     }
 }
 
-fn ort_err(path: &Path, what: &str, e: impl Into<BoxError>) -> Error {
+/// onnxruntime's session-builder errors carry the builder, which is not `Send`; the error's text is kept
+/// as the source instead.
+fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
     Error::caused(
         format!("{}: onnxruntime could not {what}", path.display()),
-        e,
+        e.to_string(),
     )
 }
 
