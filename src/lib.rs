@@ -35,6 +35,7 @@ pub mod lookback;
 pub mod motion;
 pub mod refine;
 pub mod scene;
+pub mod soak;
 pub mod trackers;
 pub mod ttc;
 pub mod types;

@@ -7,9 +7,9 @@ use kestrel::geometry::BBox;
 use kestrel::io::frames::list_images;
 use kestrel::io::mot::{MotRow, read_rows};
 use kestrel::lookback::{
-    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, OnnxSource,
-    SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips,
-    summaries_to_json, sweep,
+    Clock, DetectorSource, DetectorStatus, Fault, FaultyDetector, FileDetector, LookbackParams, Mode,
+    NcdThreshold, OnnxSource, SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth,
+    SweepResult, parse_skips, summaries_to_json, sweep,
 };
 use std::path::{Path, PathBuf};
 
@@ -129,10 +129,27 @@ pub struct Args {
     /// Write latency and IoU TP (or HOTA) against skip, one line per mode, as a PNG (YOLBO Fig. 7).
     #[arg(long, value_parser = crate::cli::png_path)]
     pub plot: Option<PathBuf>,
+    /// Inject a detector fault (needs --clock real): `error:P` (an inference fails with probability P),
+    /// `panic:J` (inference J panics), `hang:J` (inference J never returns), `slow:F:J-K` (inferences J
+    /// to K take F times as long), `garbage:P` (boxes with NaN, negative sizes or outside the image, with
+    /// probability P); inferences are counted from 1. Exit status 3 when a run lost its detector.
+    #[arg(long, value_name = "KIND", value_parser = fault_kind)]
+    pub fault: Option<Fault>,
+    /// Seed of --fault (which frames error:P and garbage:P hit, and the garbage).
+    #[arg(long, default_value_t = 1, requires = "fault")]
+    pub fault_seed: u64,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
+
+fn fault_kind(s: &str) -> Result<Fault, String> {
+    s.parse().map_err(|e: kestrel::Error| e.to_string())
+}
+
+/// The exit status of `kestrel lookback` when a run lost its detector (it panicked or hung) but answered
+/// every frame.
+pub const EXIT_DETECTOR_LOST: i32 = 3;
 
 /// The look-back parameters: the defaults, `keep_alive`, then every `--set key=value` in order.
 pub fn lookback_params(keep_alive: u32, sets: &[String]) -> anyhow::Result<LookbackParams> {
@@ -216,6 +233,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         anyhow::bail!("{}: no frames (.jpg/.png/.bmp) found", dir.display());
     }
     let n = frames.len();
+    if args.fault.is_some() && args.clock != ClockArg::Real {
+        anyhow::bail!(
+            "--fault needs --clock real (the virtual clock runs the detector on every frame before the \
+             runs, so no fault can reach a frame loop)"
+        );
+    }
     let modes = Mode::parse_list(&args.modes)?;
     let skips = parse_skips(&args.skips).context("--skips")?;
     let gt = match (&args.gt, args.gt_format) {
@@ -274,7 +297,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .then(|| args.model.load())
         .transpose()?;
     let model_slot = std::sync::Mutex::new(model_check);
-    let make = || -> kestrel::Result<Box<dyn DetectorSource>> {
+    let make_plain = || -> kestrel::Result<Box<dyn DetectorSource>> {
         if let Some(fd) = &file_dets {
             return Ok(Box::new(fd.clone()));
         }
@@ -293,6 +316,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let frames = sim_frames.clone().unwrap_or_default();
         Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))
+    };
+    let make = || -> kestrel::Result<Box<dyn DetectorSource>> {
+        let det = make_plain()?;
+        Ok(match args.fault {
+            Some(f) => Box::new(
+                FaultyDetector::new(det, f, args.fault_seed)
+                    .with_nominal_ms(args.det_ms)
+                    .with_frame_size(w, h),
+            ),
+            None => det,
+        })
     };
     let cfg = SweepConfig {
         modes,
@@ -324,14 +358,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     print_table(&result);
-    for r in &result.runs {
-        if r.detector_errors > 0 {
-            eprintln!(
-                "warning: {} skip {}: {} detector errors (tracks coasted on motion)",
-                r.mode, r.skip, r.detector_errors
-            );
-        }
-    }
+    let lost = report_detectors(&result)?;
     if let Some(p) = &args.json {
         super::write_json(p, &summaries_to_json(&result))?;
         eprintln!("wrote {}", p.display());
@@ -340,7 +367,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_plot(p, &result)?;
         eprintln!("wrote {}", p.display());
     }
+    if lost > 0 {
+        eprintln!(
+            "detector lost in {lost} of {} run(s); every frame was answered (exit status {})",
+            result.runs.len(),
+            EXIT_DETECTOR_LOST
+        );
+        // Every output is written; a detector thread left behind hung ends with the process.
+        std::process::exit(EXIT_DETECTOR_LOST);
+    }
     Ok(())
+}
+
+/// Prints what each run saw of its detector (faults with their counts, frames answered) to stderr;
+/// returns how many runs lost it. A run that answered fewer frames than it read is an error.
+fn report_detectors(result: &SweepResult) -> anyhow::Result<usize> {
+    let mut lost = 0;
+    for r in &result.runs {
+        let status = r.detector.status();
+        if status != DetectorStatus::Ok || r.detector_errors > 0 {
+            eprintln!(
+                "warning: {} skip {}: {}; {} of {} frames answered, {} track-frames coasting \
+                 (detector {})",
+                r.mode,
+                r.skip,
+                r.detector.describe(),
+                r.frames_answered,
+                r.frames_read,
+                r.coasting_track_frames,
+                status.name()
+            );
+        }
+        if r.frames_answered != r.frames_read {
+            anyhow::bail!(
+                "{} skip {}: {} of {} frames answered",
+                r.mode,
+                r.skip,
+                r.frames_answered,
+                r.frames_read
+            );
+        }
+        lost += usize::from(status == DetectorStatus::Lost);
+    }
+    Ok(lost)
 }
 
 fn pct(v: Option<f64>) -> String {

@@ -14,7 +14,9 @@
 //!    frame `k` read at `k / fps` and an answer for frame `j` usable from the first frame read at or after
 //!    `j / fps + D`, or real time; [`KeyFrames`]), `detectors` ([`DetectorSource`]: [`FileDetector`],
 //!    [`SimulatedDetector`], [`OnnxSource`]);
-//! 2. `params`: [`LookbackParams`] and [`PlusParams`] by name, [`RunConfig`];
+//! 2. `params`: [`LookbackParams`] and [`PlusParams`] by name, [`RunConfig`]; `faults`: detector faults
+//!    injected ([`Fault`], [`FaultyDetector`]), bad boxes kept out ([`sanitize_detections`]), what a run
+//!    saw of its detector ([`DetectorHealth`]);
 //! 3. `frames`: the pyramids of past frames ([`PyramidHistory`]) and their providers, [`FrameFolder`] and
 //!    [`PreparedFrames`];
 //! 4. `track`: one track, its phase ([`Phase`]), motion log and snapshots;
@@ -62,6 +64,7 @@ mod core;
 pub mod demo;
 mod detectors;
 mod engine;
+mod faults;
 mod frames;
 mod mode;
 mod output;
@@ -79,6 +82,10 @@ pub use self::core::speed_adaptive_roi;
 pub use clock::{Clock, DetectorSim, KeyFrameParams, KeyFrames, VirtualSchedule};
 pub use detectors::{DetectorSource, FileDetector, OnnxSource, SimulatedDetector, SimulatedParams};
 pub use engine::Engine;
+pub use faults::{
+    DetectorHealth, DetectorStatus, Fault, FaultLog, FaultyDetector, Injected, fault_draw,
+    sanitize_detections,
+};
 pub use frames::{FrameFolder, FrameProvider, PreparedFrames, PyramidHistory};
 pub use mode::{MAX_SKIP, Mode, parse_skips};
 pub use output::{FrameEvent, FrameOutput, RunOutput, latency_stats};

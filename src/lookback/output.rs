@@ -2,6 +2,7 @@
 //! tracks were ready ([`FrameOutput`], handed to a run's callback as a [`FrameEvent`]), and the run's
 //! totals ([`RunOutput`], [`latency_stats`]).
 
+use super::faults::DetectorHealth;
 use crate::io::mot::{MotRow, tracks_to_rows};
 use crate::types::Track;
 
@@ -49,8 +50,13 @@ pub struct RunOutput {
     pub fps: f64,
     /// Frames the detector answered, in order.
     pub detector_frames: Vec<usize>,
-    /// Detector errors (`frame N: message`); the tracks coasted on motion through them.
+    /// Detector errors (`frame N: message`); the tracks coasted on motion through them. In real time
+    /// also a panic, a hang, and a hung detector's late answer, each as a message.
     pub detector_errors: Vec<String>,
+    /// Frames the run read from its source (every one is answered: `frames.len()` equals it).
+    pub frames_read: usize,
+    /// What the run saw of its detector: faults by kind, inference times, whether it was lost.
+    pub detector: DetectorHealth,
 }
 
 /// One frame's output, handed to the `on_frame` callback of [`run_real_from`](super::run_real_from) the
@@ -99,6 +105,22 @@ impl RunOutput {
             tracks_to_rows(f.frame as u32 + 1, &f.tracks, &mut rows);
         }
         rows
+    }
+
+    /// Track-frames that went more than `stride` frames without a matched detection (coasting on
+    /// motion past the detector's stride), and the most such tracks in one frame.
+    pub fn coasting(&self, stride: usize) -> (usize, usize) {
+        let (mut total, mut most) = (0, 0);
+        for f in &self.frames {
+            let n = f
+                .tracks
+                .iter()
+                .filter(|t| t.time_since_update as usize > stride)
+                .count();
+            total += n;
+            most = most.max(n);
+        }
+        (total, most)
     }
 
     /// Puts the frames in frame order and sets the latencies, the wall time (the last output time) and

@@ -4,19 +4,21 @@
 //! The frame loop never waits for the detector (except in `every-frame`, which is the point of that
 //! baseline): the detector's mailbox holds one frame (a newer offer replaces an older one) and its answers
 //! come back through a bounded channel polled every frame. Each frame is decoded once and its pyramid built
-//! once; the detector thread gets the same decoded image behind an `Arc`.
+//! once; the detector thread gets the same decoded image behind an `Arc`. A detector that fails, panics,
+//! hangs or answers garbage does not stop the loop: see [`run_real_from`].
 
 use super::clock::{Clock, KeyFrames};
 use super::detectors::DetectorSource;
 use super::engine::Engine;
 use super::frames::FrameFolder;
 use super::mode::Mode;
+use super::faults::DetectorHealth;
 use super::output::{FrameEvent, FrameOutput, RunOutput};
 use super::params::RunConfig;
-use super::worker::{Answer, DetectorWorker};
+use super::worker::{Answer, Closed, DetectorWorker, Outcome};
 use crate::error::{Error, Result};
 use crate::io::frames::load_rgb;
-use crate::types::Track;
+use crate::types::{Detection, Track};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{RecvTimeoutError, TryRecvError};
@@ -106,6 +108,21 @@ impl Emitter {
 /// `skip + 1`-th) when it is free; its answers come back through a bounded channel polled every frame.
 /// Images are held only for the frame in hand and the one waiting in the detector's mailbox.
 ///
+/// Whatever the detector does, every frame read is answered (from motion alone while no answer comes),
+/// and [`RunOutput::detector`] says what happened ([`DetectorHealth`]):
+/// - an error is counted and the run goes on; the detector is offered the next frames as before;
+/// - an answer's boxes with NaN or infinite numbers, sizes of zero or less or outside the frame are
+///   dropped and counted, boxes partly outside are clipped
+///   ([`sanitize_detections`](crate::lookback::sanitize_detections), in the detector
+///   thread);
+/// - a panic is caught in the detector thread (the detector is then lost: the thread ends and drops it);
+/// - an inference running longer than `max(2 s, 20 x the median inference)` (before the first answer,
+///   `max(10 s, 20 x detector_ms)`) is declared hung: `every-frame` stops waiting for answers, the
+///   tracks coast and expire by keep-alive. Should it answer later, it is back. At the end of the run a
+///   hung detector's thread is not waited for but left behind, detached: it holds the detector and its
+///   frame until the inference returns, if ever, then ends (its answer goes nowhere) and drops them; a
+///   process that exits first ends it with the rest.
+///
 /// ```
 /// use kestrel::lookback::{Clock, DetectorSource, Mode, RunConfig, run_real_from};
 /// use kestrel::types::Detection;
@@ -158,15 +175,7 @@ where
     let mut out = RunOutput::default();
     out.frames.reserve(cap);
     let mut emitted = Vec::new();
-    let mut worker_gone = false;
-    let handle = |a: Answer, engine: &mut Engine, src: &FrameFolder, out: &mut RunOutput| {
-        let (j, res) = a;
-        out.detector_frames.push(j);
-        match res {
-            Ok(dets) => engine.apply_detections(j, &dets, src),
-            Err(e) => out.detector_errors.push(format!("frame {j}: {e}")),
-        }
-    };
+    let mut watch = Watch::new(pad_ms);
     let mut frames = frames.into_iter();
     let start = Instant::now();
     let mut em = Emitter {
@@ -201,50 +210,25 @@ where
             }
         };
         em.read_at.push(read);
+        out.frames_read = k + 1;
         src.ingest(k, &rgb);
         // Shared with the detector thread when it is offered, and with the callback.
         let rgb = Arc::new(rgb);
         engine.begin_frame(k, &src);
         let offer = cfg.mode == Mode::EveryFrame || keys.offer(k, |j| engine.drift_since(j));
-        if offer && !worker_gone {
+        // A hung detector is still offered frames: should it come back, it takes the newest.
+        if offer && !watch.gone {
             let image = needs_image.then(|| rgb.clone());
-            if let Some(old) = worker.offer(k, image) {
+            if let Some(old) = worker.offer(k, rgb.dimensions(), image) {
                 engine.offer_withdrawn(old);
             }
             engine.detector_frame(k);
         }
-        if cfg.mode == Mode::EveryFrame && !worker_gone {
-            // The detect-every-frame pipeline waits for this frame's answer.
-            loop {
-                match worker.recv() {
-                    Ok(a) => {
-                        let j = a.0;
-                        handle(a, &mut engine, &src, &mut out);
-                        if j >= k {
-                            break;
-                        }
-                    }
-                    Err(_) => {
-                        worker_gone = true;
-                        out.detector_errors.push("detector thread stopped".into());
-                        break;
-                    }
-                }
-            }
+        if cfg.mode == Mode::EveryFrame && !watch.gone && watch.hung.is_none() {
+            // The detect-every-frame pipeline waits for this frame's answer (not for a hung detector).
+            watch.wait_for(&worker, Some(k), &mut engine, &src, &mut out);
         } else {
-            loop {
-                match worker.try_recv() {
-                    Ok(a) => handle(a, &mut engine, &src, &mut out),
-                    Err(TryRecvError::Empty) => break,
-                    Err(TryRecvError::Disconnected) => {
-                        if !worker_gone {
-                            worker_gone = true;
-                            out.detector_errors.push("detector thread stopped".into());
-                        }
-                        break;
-                    }
-                }
-            }
+            watch.poll(&worker, &mut engine, &src, &mut out);
         }
         engine.end_frame(k, &src, &mut emitted);
         if let Err(e) = em.emit(&mut emitted, Some((k, &*rgb)), &mut out, &mut on_frame) {
@@ -257,23 +241,18 @@ where
     drop(frames);
     // Frames still waiting for an answer (interp-delayed) get the detector's last answers.
     let last = k.checked_sub(1);
-    while engine.waiting() && !worker_gone && result.is_ok() {
-        match worker.recv_timeout(Duration::from_secs(30)) {
-            Ok(a) => {
-                handle(a, &mut engine, &src, &mut out);
-                if let Some(l) = last {
-                    engine.end_frame(l, &src, &mut emitted);
-                }
-                if let Err(e) = em.emit(&mut emitted, None, &mut out, &mut on_frame) {
-                    result = Err(e);
-                }
-            }
-            Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => break,
+    while engine.waiting() && !watch.gone && watch.hung.is_none() && result.is_ok() {
+        if !watch.wait_for(&worker, None, &mut engine, &src, &mut out) {
+            break;
+        }
+        if let Some(l) = last {
+            engine.end_frame(l, &src, &mut emitted);
+        }
+        if let Err(e) = em.emit(&mut emitted, None, &mut out, &mut on_frame) {
+            result = Err(e);
         }
     }
-    if !worker.close() {
-        out.detector_errors.push("detector thread panicked".into());
-    }
+    watch.close(worker, &mut out);
     result?;
     engine.finish(&src, &mut emitted);
     em.emit(&mut emitted, None, &mut out, &mut on_frame)?;
@@ -285,4 +264,213 @@ where
         0.0
     };
     Ok(out)
+}
+
+/// An inference is declared hung once it has run this long, at the least.
+const HANG_FLOOR: Duration = Duration::from_secs(2);
+/// ... or this many times the run's median inference.
+const HANG_FACTOR: f64 = 20.0;
+/// Before any inference has finished (a first inference may load or compile a model), the floor is this.
+const FIRST_HANG_FLOOR: Duration = Duration::from_secs(10);
+
+/// What the frame loop knows of its detector thread: gone (panicked or died), hung, the time of every
+/// finished inference, and the counts of [`DetectorHealth`].
+struct Watch {
+    pad: Duration,
+    /// The thread ended: it panicked, or died.
+    gone: bool,
+    /// The frame of the inference declared hung, while it is.
+    hung: Option<usize>,
+    inference_ms: Vec<f64>,
+    health: DetectorHealth,
+}
+
+impl Watch {
+    fn new(pad_ms: Option<f64>) -> Self {
+        Watch {
+            pad: Duration::from_secs_f64(pad_ms.unwrap_or(0.0).max(0.0) / 1000.0),
+            gone: false,
+            hung: None,
+            inference_ms: Vec::new(),
+            health: DetectorHealth::default(),
+        }
+    }
+
+    /// How long an inference may run before it is declared hung: `max(2 s, 20 x the median inference)`,
+    /// or before any has finished, `max(10 s, 20 x the padding)`.
+    fn limit(&self) -> Duration {
+        if self.inference_ms.is_empty() {
+            return FIRST_HANG_FLOOR.max(self.pad.mul_f64(HANG_FACTOR));
+        }
+        let mut s = self.inference_ms.clone();
+        s.sort_unstable_by(f64::total_cmp);
+        let median = Duration::from_secs_f64(s[s.len() / 2] / 1000.0);
+        HANG_FLOOR.max(median.mul_f64(HANG_FACTOR))
+    }
+
+    /// Hands an answer to the engine and counts what it says of the detector.
+    fn handle(&mut self, a: Answer, engine: &mut Engine, src: &FrameFolder, out: &mut RunOutput) {
+        let j = a.frame;
+        if let Some(dets) = self.record(a, out) {
+            engine.apply_detections(j, &dets, src);
+        }
+    }
+
+    /// Counts what an answer says of the detector; its boxes, if it has some.
+    fn record(&mut self, a: Answer, out: &mut RunOutput) -> Option<Vec<Detection>> {
+        let j = a.frame;
+        if self.hung.take().is_some() {
+            out.detector_errors
+                .push(format!("frame {j}: the hung detector answered after {:.0} ms", a.ms));
+        }
+        out.detector_frames.push(j);
+        self.health.inferences += 1;
+        self.inference_ms.push(a.ms);
+        self.health.boxes_dropped += a.dropped;
+        self.health.boxes_clipped += a.clipped;
+        if a.dropped > 0 {
+            self.health.garbage_answers += 1;
+        }
+        match a.outcome {
+            Outcome::Boxes(dets) => return Some(dets),
+            Outcome::Failed(e) => {
+                self.health.errors += 1;
+                out.detector_errors.push(format!("frame {j}: {e}"));
+            }
+            Outcome::Panicked(msg) => {
+                self.health.panics += 1;
+                self.lose(j);
+                out.detector_errors
+                    .push(format!("frame {j}: the detector panicked: {msg}"));
+            }
+        }
+        None
+    }
+
+    fn lose(&mut self, frame: usize) {
+        self.gone = true;
+        self.health.lost = true;
+        self.health.lost_at_frame.get_or_insert(frame);
+    }
+
+    /// The thread ended without a word (a panic the thread could not catch).
+    fn died(&mut self, out: &mut RunOutput) {
+        if !self.gone {
+            self.gone = true;
+            self.health.lost = true;
+            out.detector_errors.push("detector thread stopped".into());
+        }
+    }
+
+    /// Declares the inference in progress hung once it has run past the limit; whether it is hung.
+    fn check_hang(&mut self, worker: &DetectorWorker, out: &mut RunOutput) -> bool {
+        if self.hung.is_some() {
+            return true;
+        }
+        if let Some((f, ran)) = worker.in_progress()
+            && ran > HANG_FLOOR.min(FIRST_HANG_FLOOR)
+            && ran > self.limit()
+        {
+            self.hung = Some(f);
+            self.health.hangs += 1;
+            self.health.lost_at_frame = Some(f);
+            out.detector_errors.push(format!(
+                "frame {f}: the detector hung (no answer after {:.1} s); tracks coast on motion",
+                ran.as_secs_f64()
+            ));
+            return true;
+        }
+        false
+    }
+
+    /// Every answer that is in, without waiting.
+    fn poll(
+        &mut self,
+        worker: &DetectorWorker,
+        engine: &mut Engine,
+        src: &FrameFolder,
+        out: &mut RunOutput,
+    ) {
+        while !self.gone {
+            match worker.try_recv() {
+                Ok(a) => self.handle(a, engine, src, out),
+                Err(TryRecvError::Empty) => {
+                    self.check_hang(worker, out);
+                    break;
+                }
+                Err(TryRecvError::Disconnected) => self.died(out),
+            }
+        }
+    }
+
+    /// Waits for the answer for frame `k` (`None`: for the next answer), or until the detector is gone
+    /// or hung; whether an answer came.
+    fn wait_for(
+        &mut self,
+        worker: &DetectorWorker,
+        k: Option<usize>,
+        engine: &mut Engine,
+        src: &FrameFolder,
+        out: &mut RunOutput,
+    ) -> bool {
+        while !self.gone {
+            match worker.recv_timeout(Duration::from_millis(50)) {
+                Ok(a) => {
+                    let j = a.frame;
+                    self.handle(a, engine, src, out);
+                    if k.is_none_or(|k| j >= k) {
+                        return true;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    if self.check_hang(worker, out) {
+                        return false;
+                    }
+                }
+                Err(RecvTimeoutError::Disconnected) => self.died(out),
+            }
+        }
+        false
+    }
+
+    /// Stops the thread: a hung one at once, otherwise after its inference in hand (at most until that
+    /// one would be declared hung), and sets the run's [`DetectorHealth`].
+    fn close(mut self, worker: DetectorWorker, out: &mut RunOutput) {
+        let wait = match (self.hung, worker.in_progress()) {
+            (Some(_), _) => Duration::ZERO,
+            (None, Some((_, ran))) => self.limit().saturating_sub(ran),
+            (None, None) => self.limit(),
+        };
+        let in_hand = worker.in_progress().map(|(f, _)| f);
+        let (closed, late) = worker.close(wait);
+        // Answers after the last frame: too late for any output, but what they say of the detector counts.
+        for a in late {
+            self.record(a, out);
+        }
+        match closed {
+            Closed::Joined => {}
+            Closed::Died => self.died(out),
+            Closed::Detached => {
+                if self.hung.is_none() {
+                    // It ran past the limit while the run waited for it to finish.
+                    self.health.hangs += 1;
+                    out.detector_errors
+                        .push("the detector hung at the end of the run".into());
+                }
+                let f = self.hung.or(in_hand);
+                self.health.lost = true;
+                if let Some(f) = f {
+                    self.health.lost_at_frame = Some(f);
+                }
+            }
+        }
+        if self.hung.is_some() {
+            self.health.lost = true;
+        }
+        if !self.health.lost {
+            self.health.lost_at_frame = None;
+        }
+        self.health.set_timings(&self.inference_ms);
+        out.detector = self.health;
+    }
 }

@@ -1,7 +1,8 @@
 //! The experiment runner: modes x skips, each run scored for latency and accuracy (YOLBO tables 1-4 and
 //! Fig. 7), written as `{"runs": [{"mode", "skip", "clock", "latency_ms_mean", "latency_ms_p99",
-//! "latency_ms_max", "iou_tp", "ncd_tp", "fps", "hota", "idf1"}]}` (fractions; `null` where a figure
-//! does not apply).
+//! "latency_ms_max", "iou_tp", "ncd_tp", "fps", "hota", "idf1", "mota", "detector_errors", "inferences",
+//! "frames_read", "frames_answered", "detector_faults", "detector_status", "coasting_track_frames",
+//! "detector": {...}}]}` (fractions; `null` where a figure does not apply; [`RunSummary`]).
 //!
 //! Accuracy against a single-target OTB ground truth: per frame, the output box with the best IoU
 //! against the target ([`crate::eval::otb::best_iou_box`]); IoU TP = frames with IoU > 0.5; NCD TP = frames
@@ -12,6 +13,7 @@
 
 use super::clock::Clock;
 use super::detectors::DetectorSource;
+use super::faults::DetectorHealth;
 use super::frames::PreparedFrames;
 use super::mode::Mode;
 use super::output::{RunOutput, latency_stats};
@@ -99,6 +101,20 @@ pub struct RunSummary {
     pub detector_errors: usize,
     /// Frames the detector answered (its inferences: the energy a skip, or adaptive key frames, save).
     pub inferences: usize,
+    /// Frames the run read.
+    pub frames_read: usize,
+    /// Frames the run answered (output tracks for): all it read, whatever the detector did.
+    pub frames_answered: usize,
+    /// Detector faults counted ([`DetectorHealth::faults`]: errors, panics, hangs, garbage answers, slow
+    /// inferences).
+    pub detector_faults: usize,
+    /// `ok`, `recovered` or `lost` ([`DetectorHealth::status`]).
+    pub detector_status: String,
+    /// Track-frames output more than one detector stride (the longest gap between offered frames) past
+    /// their last matched detection: coasting on motion.
+    pub coasting_track_frames: usize,
+    /// The faults by kind and the inference times.
+    pub detector: DetectorHealth,
 }
 
 /// A sweep's table and the threshold used for NCD.
@@ -381,6 +397,14 @@ fn score(
             mota: None,
             detector_errors: o.detector_errors.len(),
             inferences: o.detector_frames.len(),
+            frames_read: o.frames_read,
+            frames_answered: o.frames.len(),
+            detector_faults: o.detector.faults(),
+            detector_status: o.detector.status().name().to_string(),
+            coasting_track_frames: o
+                .coasting(cfg.params.key_frames.max_skip.max(*skip) as usize + 1)
+                .0,
+            detector: o.detector.clone(),
         };
         let mot_gt: Option<(&[MotRow], Benchmark)> = match &cfg.gt {
             SweepGroundTruth::Otb(_) => {

@@ -63,6 +63,7 @@ pub fn run_virtual_with(
             match detector.detect(k, img) {
                 Ok(v) => Some(v),
                 Err(e) => {
+                    out.detector.errors += 1;
                     out.detector_errors.push(format!("frame {k}: {e}"));
                     None
                 }
@@ -181,6 +182,8 @@ pub fn run_virtual_with(
             &mut out_times,
         )?;
     }
+    out.frames_read = n;
+    out.detector.inferences = out.detector_frames.len();
     out.finish(&out_times, fps);
     Ok(out)
 }

@@ -96,7 +96,9 @@ pub const PALETTE: [RGBColor; 10] = [
 /// use kestrel::viz::plot::{Plot, sweep_plot};
 /// let run = |mode: &str, skip, lat| RunSummary { mode: mode.into(), skip, clock: "virtual".into(),
 ///     latency_ms_mean: lat, latency_ms_p99: lat, latency_ms_max: lat, iou_tp: None, ncd_tp: None,
-///     fps: 30.0, hota: None, idf1: None, mota: None, detector_errors: 0, inferences: 0 };
+///     fps: 30.0, hota: None, idf1: None, mota: None, detector_errors: 0, inferences: 0, frames_read: 9,
+///     frames_answered: 9, detector_faults: 0, detector_status: "ok".into(), coasting_track_frames: 0,
+///     detector: Default::default() };
 /// let runs = [run("lookback", 0, 1.0), run("lookback", 1, 0.5), run("every-frame", 0, 30.0)];
 /// let Plot::Line(p) = sweep_plot(&runs, "Latency", "ms", false, |r| Some(r.latency_ms_mean)) else { panic!() };
 /// assert_eq!(p.series.len(), 2);

@@ -8,6 +8,7 @@ mod common;
 mod eval_support;
 
 mod cli;
+mod determinism;
 mod lsap_scipy;
 mod reference;
 mod trackeval;

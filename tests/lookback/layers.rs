@@ -11,7 +11,7 @@ use std::collections::BTreeSet;
 /// Lowest first; the files of one layer do not use each other.
 const LAYERS: &[&[&str]] = &[
     &["mode", "clock", "detectors"],
-    &["params"],
+    &["params", "faults"],
     &["frames"],
     &["track"],
     &["core"],

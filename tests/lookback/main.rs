@@ -7,6 +7,8 @@ mod common;
 
 mod blurcar2;
 mod cli;
+mod determinism;
+mod faults;
 mod layers;
 mod modes;
 mod pipeline;

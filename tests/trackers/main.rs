@@ -11,6 +11,7 @@ mod centertrack_flow;
 mod centertrack_kitti;
 mod centertrack_reference;
 mod cli_track;
+mod determinism;
 mod ocsort_reference;
 mod ocsort_use_byte;
 mod sort_reference;

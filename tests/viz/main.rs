@@ -6,5 +6,6 @@
 mod common;
 
 mod demo;
+mod determinism;
 mod render;
 mod scene;

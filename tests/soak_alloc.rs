@@ -1,0 +1,96 @@
+//! Flat memory over a long run (issue 18, item 4; the CI version of `kestrel bench soak`): every tracker
+//! over 20,000 frames of the seeded crowd (about 2,400 objects appear and leave, so identities keep
+//! growing), and the look-back engine over 3,000 frames of a rendered scene, with the heap's live bytes
+//! counted by a wrapping global allocator after every frame.
+//!
+//! Live bytes, not RSS: RSS moves in pages, and the allocator keeps freed pages or returns them as it
+//! sees fit, so a leak of a few bytes a frame hides under its steps for thousands of frames, and a page
+//! returned late looks like growth. Counted bytes are exact and the same on every run (the inputs are
+//! seeded), so the test is not timing- or machine-dependent. Flat means: no frame after the first half
+//! holds more live bytes than the most any frame of the first half (after the warm-up) held, and the
+//! last frame no more than the first frame after the warm-up plus what the track count explains.
+
+use kestrel::soak::{SoakConfig, Subject, run_soak};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicIsize, Ordering};
+
+struct Counting;
+static LIVE: AtomicIsize = AtomicIsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        LIVE.fetch_add(l.size() as isize, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        LIVE.fetch_sub(l.size() as isize, Ordering::Relaxed);
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        LIVE.fetch_add(n as isize - l.size() as isize, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// The test harness runs tests on threads of its own, whose allocations would be counted too: one at a
+/// time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// Runs a soak and returns the live bytes after every frame (relative to before the run).
+fn live_bytes(cfg: &SoakConfig) -> (Vec<isize>, kestrel::soak::SoakReport) {
+    let mut samples = vec![0isize; cfg.frames];
+    let base = LIVE.load(Ordering::Relaxed);
+    let report = run_soak(cfg, &mut |k| {
+        samples[k] = LIVE.load(Ordering::Relaxed) - base;
+    })
+    .unwrap();
+    (samples, report)
+}
+
+fn assert_flat(name: &str, cfg: &SoakConfig) {
+    let (live, r) = live_bytes(cfg);
+    let n = cfg.frames;
+    let warm = cfg.warmup_frames();
+    let first_half_max = *live[warm..n / 2].iter().max().unwrap();
+    let second_half_max = *live[n / 2..].iter().max().unwrap();
+    let growth = (live[n - 1] - live[warm]) as f64 / (n - warm) as f64;
+    eprintln!(
+        "{name}: {n} frames, {} objects, largest id {}, live bytes after warm-up {}, first-half max {}, \
+         second-half max {}, end {} ({growth:+.3} B/frame)",
+        r.objects, r.largest_id, live[warm], first_half_max, second_half_max, live[n - 1]
+    );
+    assert!(
+        r.largest_id > 20 * r.most_tracks as u64,
+        "{name}: identities must keep growing ({} ids, {} tracks at most)",
+        r.largest_id,
+        r.most_tracks
+    );
+    assert!(
+        second_half_max <= first_half_max,
+        "{name}: live bytes grew: second half up to {second_half_max}, first half up to {first_half_max}"
+    );
+    assert!(live[n - 1] <= first_half_max, "{name}: {} at the end", live[n - 1]);
+}
+
+#[test]
+fn trackers_hold_flat_memory_over_20000_frames() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    for name in ["bytetrack", "sort", "ocsort", "centertrack"] {
+        let cfg = SoakConfig::new(name.parse::<Subject>().unwrap(), 20_000);
+        assert_flat(name, &cfg);
+    }
+}
+
+#[test]
+fn lookback_engine_holds_flat_memory_over_a_rendered_scene() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    for name in ["lookback", "lookback-plus"] {
+        let mut cfg = SoakConfig::new(name.parse::<Subject>().unwrap(), 3_000);
+        cfg.scene_size = (128, 72);
+        assert_flat(name, &cfg);
+    }
+}
