@@ -28,7 +28,7 @@ use crate::lookback::{
     DetectorSim, Engine, FrameProvider, KeyFrames, LookbackParams, Mode, PyramidHistory,
     SimulatedDetector, SimulatedParams, VirtualSchedule,
 };
-use crate::scene::rng::SplitMix64;
+use crate::scene::SplitMix64;
 use crate::scene::{Scene, SceneConfig};
 use crate::trackers::{TrackerConfig, TrackerKind};
 use crate::types::{Detection, Track};
@@ -156,7 +156,12 @@ pub fn rss_kb() -> Option<(u64, u64)> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let field = |name: &str| -> Option<u64> {
         let line = s.lines().find(|l| l.starts_with(name))?;
-        line[name.len()..].trim().trim_end_matches("kB").trim().parse().ok()
+        line[name.len()..]
+            .trim()
+            .trim_end_matches("kB")
+            .trim()
+            .parse()
+            .ok()
     };
     Some((field("VmRSS:")?, field("VmHWM:")?))
 }
@@ -314,7 +319,7 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
     let warmup = cfg.warmup_frames();
     let mut tally = Tally::default();
     let mut rss = (0, 0);
-    let mut sample = |rss: &mut (u64, u64)| {
+    let sample = |rss: &mut (u64, u64)| {
         if let Some((now, _)) = rss_kb() {
             rss.0 = now;
         }
@@ -337,7 +342,12 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
                     after = sample(&mut rss);
                 }
             }
-            (start_kb, after, t0.elapsed().as_secs_f64(), crowd.appeared())
+            (
+                start_kb,
+                after,
+                t0.elapsed().as_secs_f64(),
+                crowd.appeared(),
+            )
         }
         Subject::Lookback(mode) => {
             let frames = u32::try_from(cfg.frames)

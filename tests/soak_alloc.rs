@@ -61,7 +61,12 @@ fn assert_flat(name: &str, cfg: &SoakConfig) {
     eprintln!(
         "{name}: {n} frames, {} objects, largest id {}, live bytes after warm-up {}, first-half max {}, \
          second-half max {}, end {} ({growth:+.3} B/frame)",
-        r.objects, r.largest_id, live[warm], first_half_max, second_half_max, live[n - 1]
+        r.objects,
+        r.largest_id,
+        live[warm],
+        first_half_max,
+        second_half_max,
+        live[n - 1]
     );
     assert!(
         r.largest_id > 20 * r.most_tracks as u64,
@@ -73,7 +78,11 @@ fn assert_flat(name: &str, cfg: &SoakConfig) {
         second_half_max <= first_half_max,
         "{name}: live bytes grew: second half up to {second_half_max}, first half up to {first_half_max}"
     );
-    assert!(live[n - 1] <= first_half_max, "{name}: {} at the end", live[n - 1]);
+    assert!(
+        live[n - 1] <= first_half_max,
+        "{name}: {} at the end",
+        live[n - 1]
+    );
 }
 
 #[test]

@@ -26,7 +26,7 @@
 use super::detectors::DetectorSource;
 use crate::error::{Error, Result};
 use crate::geometry::BBox;
-use crate::scene::rng::{SplitMix64, mix};
+use crate::scene::SplitMix64;
 use crate::types::Detection;
 use serde::Serialize;
 use std::fmt;
@@ -117,9 +117,9 @@ impl FromStr for Fault {
     type Err = Error;
 
     fn from_str(s: &str) -> Result<Fault> {
-        let (kind, rest) = s.split_once(':').ok_or_else(|| {
-            Error::config(format!("fault {s:?}: expected one of {GRAMMAR}"))
-        })?;
+        let (kind, rest) = s
+            .split_once(':')
+            .ok_or_else(|| Error::config(format!("fault {s:?}: expected one of {GRAMMAR}")))?;
         match kind {
             "error" => Ok(Fault::Error {
                 probability: probability(kind, rest)?,
@@ -169,7 +169,9 @@ impl FromStr for Fault {
 /// (it hits when the draw is below `P`): a function of the seed and the frame alone, so the frames hit
 /// can be replayed from the frames the detector took.
 pub fn fault_draw(seed: u64, frame: usize) -> f64 {
-    SplitMix64::new(seed ^ mix((frame as u64).wrapping_add(0x5EED))).next_f64()
+    SplitMix64::new(seed)
+        .fork((frame as u64).wrapping_add(0x5EED))
+        .next_f64()
 }
 
 /// What an injector has done so far (see [`FaultLog::injected`]).
@@ -321,9 +323,9 @@ impl FaultyDetector {
     /// Corrupts `dets` (the wrapped detector's answer for `frame`): about half its boxes replaced by
     /// garbage, one to three garbage boxes added, and now and then a box partly outside the image.
     fn corrupt(&self, frame: usize, size: (f64, f64), dets: &mut Vec<Detection>) -> (u64, u64) {
-        let mut rng = SplitMix64::new(self.seed ^ mix(frame as u64 ^ 0x6A4B_A6E5));
+        let mut rng = SplitMix64::new(self.seed).fork(frame as u64 ^ 0x6A4B_A6E5);
         let (w, h) = size;
-        let mut garbage = |rng: &mut SplitMix64, d: &mut Detection| {
+        let garbage = |rng: &mut SplitMix64, d: &mut Detection| {
             let b = d.bbox;
             match rng.below(7) {
                 0 => d.bbox.x1 = f64::NAN,
@@ -353,7 +355,10 @@ impl FaultyDetector {
         let mut partly = 0;
         if rng.next_f64() < 0.5 {
             // Over the top-left corner: clipped to (0, 0)-(20, 20).
-            dets.push(Detection::new(BBox::from_xyxy(-20.0, -20.0, 20.0, 20.0), 0.8));
+            dets.push(Detection::new(
+                BBox::from_xyxy(-20.0, -20.0, 20.0, 20.0),
+                0.8,
+            ));
             partly = 1;
         }
         (n, partly)

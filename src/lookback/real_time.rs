@@ -10,9 +10,9 @@
 use super::clock::{Clock, KeyFrames};
 use super::detectors::DetectorSource;
 use super::engine::Engine;
+use super::faults::DetectorHealth;
 use super::frames::FrameFolder;
 use super::mode::Mode;
-use super::faults::DetectorHealth;
 use super::output::{FrameEvent, FrameOutput, RunOutput};
 use super::params::RunConfig;
 use super::worker::{Answer, Closed, DetectorWorker, Outcome};
@@ -320,8 +320,10 @@ impl Watch {
     fn record(&mut self, a: Answer, out: &mut RunOutput) -> Option<Vec<Detection>> {
         let j = a.frame;
         if self.hung.take().is_some() {
-            out.detector_errors
-                .push(format!("frame {j}: the hung detector answered after {:.0} ms", a.ms));
+            out.detector_errors.push(format!(
+                "frame {j}: the hung detector answered after {:.0} ms",
+                a.ms
+            ));
         }
         out.detector_frames.push(j);
         self.health.inferences += 1;

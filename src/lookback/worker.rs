@@ -141,7 +141,8 @@ impl DetectorWorker {
                         let t0 = Instant::now();
                         *busy.lock().unwrap_or_else(|e| e.into_inner()) = Some((job.frame, t0));
                         let img = job.image.as_deref().unwrap_or(&empty);
-                        let res = catch_unwind(AssertUnwindSafe(|| detector.detect(job.frame, img)));
+                        let res =
+                            catch_unwind(AssertUnwindSafe(|| detector.detect(job.frame, img)));
                         if let Some(ms) = pad_ms {
                             let target = t0 + Duration::from_secs_f64(ms / 1000.0);
                             let now = Instant::now();
@@ -153,7 +154,8 @@ impl DetectorWorker {
                         let outcome = match res {
                             Ok(Ok(mut dets)) => {
                                 let (w, h) = job.size;
-                                (dropped, clipped) = sanitize_detections(&mut dets, w as f64, h as f64);
+                                (dropped, clipped) =
+                                    sanitize_detections(&mut dets, w as f64, h as f64);
                                 Outcome::Boxes(dets)
                             }
                             Ok(Err(e)) => Outcome::Failed(e),

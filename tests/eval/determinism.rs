@@ -6,7 +6,7 @@ use crate::common;
 
 use kestrel::io::mot::{MotRow, write_results};
 use kestrel::soak::Crowd;
-use kestrel::trackers::{Tracker, TrackerConfig, TrackerKind};
+use kestrel::trackers::{TrackerConfig, TrackerKind};
 use std::path::Path;
 use std::process::Command;
 

@@ -142,8 +142,7 @@ fn cli_virtual_runs_are_byte_identical_across_runs_and_threads() {
     write_sequence(&dir);
     let (img, det, gt) = (dir.join("img1"), dir.join("det.txt"), dir.join("gt.txt"));
     let read = |p: &Path| std::fs::read(p).unwrap();
-    let modes =
-        "lookback,lookback-plus,motion-off,roi-every-frame,full-frame-flow,every-frame,interp-delayed";
+    let modes = "lookback,lookback-plus,motion-off,roi-every-frame,full-frame-flow,every-frame,interp-delayed";
     let mut sweeps = Vec::new();
     let mut tracks = Vec::new();
     for (i, threads) in ["1", "2", "1"].iter().enumerate() {

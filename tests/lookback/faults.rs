@@ -94,7 +94,11 @@ fn assert_every_frame_answered(out: &RunOutput, n: usize) {
     assert!(out.frames.iter().enumerate().all(|(k, f)| f.frame == k));
     for f in &out.frames {
         for t in &f.tracks {
-            assert!(t.bbox.is_valid() && t.score.is_finite(), "frame {}: {t:?}", f.frame);
+            assert!(
+                t.bbox.is_valid() && t.score.is_finite(),
+                "frame {}: {t:?}",
+                f.frame
+            );
         }
     }
 }
@@ -194,7 +198,12 @@ fn a_panic_is_caught_tracks_coast_then_expire() {
     let last = last_with_tracks.map_or(0, |f| f.frame);
     assert!(last > lost, "tracks coasted past the panic at {lost}");
     assert!(out.frames[n - 1].tracks.is_empty());
-    assert!(out.frames[last].tracks.iter().all(|t| t.time_since_update == 10));
+    assert!(
+        out.frames[last]
+            .tracks
+            .iter()
+            .all(|t| t.time_since_update == 10)
+    );
     // The thread ended and dropped the detector.
     assert!(log.wait_dropped(Duration::from_secs(5)));
 }
@@ -346,10 +355,16 @@ fn cli_reports_faults_in_json_and_stderr_with_exit_status() {
         assert!(expected > 0);
         assert_eq!(d[kind], expected, "{fault}: {r}");
         // The total is the sum of the kinds (a busy machine may add slow inferences to it).
-        let total: u64 = ["errors", "panics", "hangs", "garbage_answers", "slow_inferences"]
-            .iter()
-            .map(|k| d[*k].as_u64().unwrap())
-            .sum();
+        let total: u64 = [
+            "errors",
+            "panics",
+            "hangs",
+            "garbage_answers",
+            "slow_inferences",
+        ]
+        .iter()
+        .map(|k| d[*k].as_u64().unwrap())
+        .sum();
         assert_eq!(r["detector_faults"], total, "{fault}: {r}");
         assert_eq!(total - d["slow_inferences"].as_u64().unwrap(), expected);
         assert!(
