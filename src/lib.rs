@@ -41,6 +41,7 @@ mod numeric;
 pub mod refine;
 pub mod rng;
 pub mod scene;
+pub mod soak;
 pub mod streams;
 pub mod trackers;
 pub mod ttc;

@@ -8,6 +8,8 @@ mod common;
 mod blurcar2;
 mod cli;
 mod identity;
+mod determinism;
+mod faults;
 mod layers;
 mod modes;
 mod pipeline;

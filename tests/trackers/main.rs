@@ -14,6 +14,7 @@ mod cli_track;
 mod deepsort_cli;
 mod deepsort_reference;
 mod det_index;
+mod determinism;
 mod munkres_sklearn;
 mod ocsort_reference;
 mod ocsort_use_byte;
