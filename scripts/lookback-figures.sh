@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the look-back tables and plots of docs/lookback.md from the shared data:
+# Reproduces the look-back tables and plots of docs/lookback-measurements.md from the shared data:
 #
 #   1. BlurCar2, virtual clock, every mode, skips 0-9 (IoU TP, NCD TP; the papers' Fig. 7 shape);
 #   2. vtest, virtual clock, every mode, skips 0-9 (HOTA / IDF1 against every-frame at skip 0);
