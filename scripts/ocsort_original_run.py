@@ -29,7 +29,7 @@ their `iou_left.max() > iou_threshold` held (by wrapping the `iou_batch` the tra
 not changed).
 
 Extracting the checkout (outside the repository), from a clone of noahcao/OC_SORT:
-    git archive 8462e7e729a93ccd3bd995c0a79a890336cb3a0b trackers/ocsort_tracker | tar -x -C /work/ext/OC_SORT
+    git archive 8462e7e729a93ccd3bd995c0a79a890336cb3a0b trackers/ocsort_tracker | tar -x -C ../ext/OC_SORT
 """
 
 import argparse

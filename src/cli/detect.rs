@@ -8,7 +8,9 @@ use indicatif::ProgressBar;
 use kestrel::detect::classes::ClassNames;
 use kestrel::detect::reid::{EmbedderOptions, EmbeddingRow, OnnxEmbedder};
 use kestrel::detect::source::FrameSource;
-use kestrel::detect::{Arch, Backend, Detector, DetectorOptions, OnnxDetector, StageTimes};
+use kestrel::detect::{
+    Arch, Backend, Detector, DetectorOptions, FirstFramesCheck, OnnxDetector, StageTimes,
+};
 use kestrel::io::atomic::write_atomic;
 
 /// Model flags shared by the commands that run a detector (`detect`, `bench detect`, `lookback`). `--model`
@@ -118,23 +120,103 @@ impl ModelArgs {
         Ok((model, arch))
     }
 
-    /// Loads the detector (and says on stderr what was loaded and how long it took).
+    /// Loads the detector. The first load of a run says on stderr what was loaded and how long it took;
+    /// later ones (a real-clock sweep loads one detector per run) say nothing, so the line is printed once.
     pub fn load(&self) -> anyhow::Result<OnnxDetector> {
+        static TOLD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
         let (model, arch) = self.model_and_arch()?;
+        refuse_reid_model(model)?;
         let opts = self.options()?;
         let t = Instant::now();
         let det = OnnxDetector::new(model, arch, &opts)
             .with_context(|| format!("loading {}", model.display()))?;
         let (w, h) = det.input_size();
-        eprintln!(
-            "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
-            model.display(),
-            arch.name(),
-            det.backend_name(),
-            t.elapsed().as_secs_f64()
-        );
+        if !TOLD.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            eprintln!(
+                "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
+                model.display(),
+                arch.name(),
+                det.backend_name(),
+                t.elapsed().as_secs_f64()
+            );
+        }
         Ok(det)
     }
+
+    /// The warning for a detector that found no box in its first `frames` frames.
+    pub fn no_box_warning(&self, frames: usize) -> String {
+        let model = self
+            .model
+            .as_deref()
+            .map_or_else(String::new, |m| format!("{}: ", m.display()));
+        let arch = self.arch.map_or("?", Arch::name);
+        let classes = self
+            .classes
+            .as_deref()
+            .map_or_else(String::new, |c| format!(" of the classes --classes {c} keeps"));
+        format!(
+            "warning: {model}no box above --conf {} in the first {frames} frames{classes}. If the frames show \
+             objects, check that --arch {arch} is the model's family (yolox, yolov5, yolov8, fastestdet: \
+             another family's output decodes to nothing), then try a lower --conf",
+            self.conf
+        )
+    }
+
+    /// `det` as the look-back pipeline's detector, telling on stderr (once) when its first frames give no
+    /// box at all.
+    pub fn source(&self, det: OnnxDetector) -> Box<dyn kestrel::lookback::DetectorSource> {
+        Box::new(CheckedSource {
+            det,
+            check: FirstFramesCheck::default(),
+            warning: self.no_box_warning(FirstFramesCheck::FRAMES),
+        })
+    }
+}
+
+/// An ONNX detector for the look-back pipeline (which may run it in its own thread), watched over its
+/// first frames.
+struct CheckedSource {
+    det: OnnxDetector,
+    check: FirstFramesCheck,
+    warning: String,
+}
+
+impl kestrel::lookback::DetectorSource for CheckedSource {
+    fn detect(
+        &mut self,
+        _frame_index: usize,
+        image: &image::RgbImage,
+    ) -> kestrel::Result<Vec<kestrel::Detection>> {
+        let mut out = Vec::new();
+        self.det.detect_into(image, &mut out)?;
+        // Once per process: a real-clock sweep runs one detector per mode and skip.
+        static TOLD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+        if self.check.observe(out.len()) && !TOLD.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            eprintln!("{}", self.warning);
+        }
+        Ok(out)
+    }
+}
+
+/// Refuses a re-identification model given as a detector. Such models take portrait crops of one person
+/// (OSNet, FastReID: 256x128 or 384x128, height at least twice the width) and output one embedding per
+/// crop; no detector family kestrel decodes has such an input.
+fn refuse_reid_model(model: &Path) -> anyhow::Result<()> {
+    let Ok(shape) = kestrel::detect::declared_input_shape(model) else {
+        return Ok(()); // the loader reports an unreadable model with its own error
+    };
+    if let [_, _, Some(h), Some(w)] = shape[..]
+        && h >= 2 * w
+    {
+        bail!(
+            "{}: the model takes {w}x{h} inputs (portrait crops of one person): it looks like a \
+             re-identification model, not a detector. Compute its embeddings with `kestrel embed --model {} \
+             --dets DETS.txt --frames DIR --out emb.npy`; detect with a detector such as yolox_nano.onnx",
+            model.display(),
+            model.display()
+        );
+    }
+    Ok(())
 }
 
 /// Where frames come from.
@@ -142,10 +224,10 @@ impl ModelArgs {
 #[group(required = true, multiple = false)]
 pub struct InputArgs {
     /// Folder of images (.jpg, .jpeg, .png, .bmp), processed in file-name order; frame 1 = the first file.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", value_parser = crate::cli::frames_dir)]
     frames: Option<PathBuf>,
     /// Video file, decoded by the `ffmpeg` command (apt install ffmpeg).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", value_parser = crate::cli::video_file)]
     video: Option<PathBuf>,
 }
 
@@ -259,12 +341,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut stages = Stages::default();
     let mut dets = Vec::new();
     let mut boxes = 0usize;
+    let mut check = FirstFramesCheck::default();
     let start = Instant::now();
     let mut wait = Instant::now();
     for item in source {
         let (index, image) = item?;
         let decode_ms = wait.elapsed().as_secs_f64() * 1e3;
         det.detect_into(&image, &mut dets)?;
+        if check.observe(dets.len()) {
+            pb.suspend(|| eprintln!("{}", args.model.no_box_warning(FirstFramesCheck::FRAMES)));
+        }
         let frame = index as u32 + 1;
         kestrel::detect::write_det_rows(&mut text, frame, &dets)?;
         boxes += dets.len();
@@ -276,6 +362,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let n = stages.infer.len();
     if n == 0 {
         bail!("{}: no frames were read", source_name);
+    }
+    if check.short_run_without_boxes() {
+        eprintln!("{}", args.model.no_box_warning(check.frames()));
     }
     write_atomic(&args.out, |w| {
         w.write_all(&text)
@@ -297,7 +386,7 @@ pub struct BenchArgs {
     #[command(flatten)]
     model: ModelArgs,
     /// Folder of images to run on (file-name order).
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", value_parser = crate::cli::frames_dir_only)]
     frames: PathBuf,
     /// Use at most this many frames.
     #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]

@@ -148,6 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 bar.inc(1);
             })?;
             bar.finish_and_clear();
+            eprint!("{}", kestrel::eval::CoverageGap::warning(&res.gaps));
             if let Some(path) = &a.json {
                 write_json(path, &res.to_json())?;
             }
@@ -168,6 +169,16 @@ impl MotArgs {
             .as_deref()
             .context("--benchmark is required (MOT15, MOT16, MOT17, MOT20, KITTI)")?;
         let gt = self.gt.clone().context("--gt DIR is required")?;
+        if !bench.eq_ignore_ascii_case("KITTI") {
+            let seq = gt.file_name().map(|n| n.to_string_lossy().into_owned());
+            let one = format!(
+                " with --seqs {} to score this sequence alone",
+                seq.unwrap_or_default()
+            );
+            if let Some(problem) = super::split_folder_problem(&gt, &one) {
+                bail!("--gt: {problem}");
+            }
+        }
         let results = self.results.clone().context("--results DIR is required")?;
         let kitti = bench.eq_ignore_ascii_case("KITTI");
         let rules = if kitti {

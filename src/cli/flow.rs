@@ -83,7 +83,7 @@ impl CornerFlags {
 #[command(group(clap::ArgGroup::new("start").required(true).args(["points", "corners"])))]
 pub struct Args {
     /// Folder of frames (jpg/png/bmp), taken in file-name order and numbered from 1.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::frames_dir_only)]
     pub frames: PathBuf,
     /// CSV of start points `x,y` in frame 1 (0-based pixels, pixel centres at integers; header optional).
     #[arg(long)]
@@ -184,7 +184,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     /// Folder of frames; every consecutive pair is one measurement.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::frames_dir_only)]
     pub frames: PathBuf,
     /// Corners detected in the first frame of each pair and tracked into the second.
     #[arg(long, default_value_t = 500)]

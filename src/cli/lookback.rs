@@ -7,7 +7,7 @@ use kestrel::geometry::BBox;
 use kestrel::io::frames::list_images;
 use kestrel::io::mot::{MotRow, read_rows};
 use kestrel::lookback::{
-    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, OnnxSource,
+    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold,
     SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips,
     summaries_to_json, sweep,
 };
@@ -61,7 +61,7 @@ impl SimArgs {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Folder of frames (.jpg/.png/.bmp), read in file-name order.
-    #[arg(long, required_unless_present = "list_params")]
+    #[arg(long, required_unless_present = "list_params", value_parser = crate::cli::frames_dir_only)]
     pub frames: Option<PathBuf>,
     /// MOTChallenge detection file with the detector's boxes for every frame (frame 1 = first image).
     #[arg(long, conflicts_with = "sim_from_gt")]
@@ -289,7 +289,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     .load()
                     .map_err(|e| kestrel::Error::Other(format!("{e:#}")))?,
             };
-            return Ok(Box::new(OnnxSource(det)));
+            return Ok(args.model.source(det));
         }
         let frames = sim_frames.clone().unwrap_or_default();
         Ok(Box::new(SimulatedDetector::new(frames, w, h, sim)?))
@@ -451,7 +451,7 @@ fn write_plot(path: &Path, result: &SweepResult) -> anyhow::Result<()> {
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     /// Folder of frames (.jpg/.png/.bmp), read in file-name order, paced like a camera.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::frames_dir_only)]
     pub frames: PathBuf,
     /// MOTChallenge detection file of every frame: the detector thread answers from it, padded to --det-ms.
     #[arg(long)]
@@ -537,7 +537,7 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     let detector = || -> anyhow::Result<Box<dyn DetectorSource>> {
         Ok(match &file_dets {
             Some(fd) => Box::new(fd.clone()),
-            None => Box::new(OnnxSource(args.model.load()?)),
+            None => args.model.source(args.model.load()?),
         })
     };
     let repeat = args.repeat;

@@ -112,6 +112,100 @@ pub fn frame_files(
     Ok(files)
 }
 
+/// `value_parser` for `--video`: a file that exists, so that a typo is reported before a model loads (which
+/// takes seconds) rather than after; a folder is pointed to `--frames`.
+pub fn video_file(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    if p.is_dir() {
+        return Err(format!(
+            "{s} is a folder; --video takes a video file (a folder of images goes to --frames)"
+        ));
+    }
+    if !p.is_file() {
+        return Err(format!("{s}: no such video file"));
+    }
+    Ok(p)
+}
+
+/// The problem with `p` as a folder of frames, if any; `video_flag` says whether the command also takes
+/// `--video` (otherwise a video must be decoded into a folder first).
+fn frames_problem(p: &std::path::Path, video_flag: bool) -> Option<String> {
+    let s = p.display();
+    if p.is_file() {
+        return Some(if video_flag {
+            format!("{s} is a file; --frames takes a folder of images: for a video use --video {s}")
+        } else {
+            format!(
+                "{s} is a file; --frames takes a folder of images: decode a video into one first \
+                 (ffmpeg -i {s} DIR/%06d.png)"
+            )
+        });
+    }
+    (!p.is_dir()).then(|| format!("{s}: no such folder"))
+}
+
+/// `value_parser` for `--frames` of a command that also takes `--video`: an existing folder.
+pub fn frames_dir(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    frames_problem(&p, true).map_or(Ok(p), Err)
+}
+
+/// `value_parser` for `--frames` of a command without `--video`: an existing folder.
+pub fn frames_dir_only(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    frames_problem(&p, false).map_or(Ok(p), Err)
+}
+
+/// The sub-folders of `dir` that hold a `seqinfo.ini` (MOTChallenge sequences), by name.
+fn sequence_folders(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().join("seqinfo.ini").is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Why `dir` is not a MOTChallenge split folder (`<dir>/<SEQ>/seqinfo.ini`) when it is one level off: a
+/// sequence folder (it holds `seqinfo.ini` itself; `one_sequence` ends the advice to use its parent) or a benchmark
+/// folder (its sub-folders are splits, such as `MOT17/train` and `MOT17/val_half`). `None` otherwise, and
+/// for a folder that is neither (the reader's own error then says what it lacks).
+pub fn split_folder_problem(dir: &std::path::Path, one_sequence: &str) -> Option<String> {
+    let d = dir.display();
+    if dir.join("seqinfo.ini").is_file() {
+        let parent = dir
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or_else(|| "..".to_string(), |p| p.display().to_string());
+        return Some(format!(
+            "{d} is a sequence folder (it holds seqinfo.ini), not a split: use its parent ({parent}){one_sequence}"
+        ));
+    }
+    if !sequence_folders(dir).is_empty() {
+        return None;
+    }
+    let mut splits: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| !sequence_folders(&e.path()).is_empty())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    splits.sort();
+    let example = splits
+        .iter()
+        .find(|s| s.as_str() == "val_half")
+        .or(splits.first())?;
+    Some(format!(
+        "{d} is a benchmark folder, not a split: point at a split such as {} (its splits: {})",
+        dir.join(example).display(),
+        splits.join(", ")
+    ))
+}
+
 /// `value_parser` for a float option: any finite number (NaN and infinities are refused by name).
 pub fn finite(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {

@@ -58,7 +58,7 @@ pub struct Args {
     seqinfo: Option<PathBuf>,
 
     /// A MOTChallenge split folder: tracks every <DIR>/<SEQ>/det/<det-name>, reading <SEQ>/seqinfo.ini.
-    #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"])]
+    #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"], value_parser = mot_split_dir)]
     mot_dir: Option<PathBuf>,
 
     /// Output folder for --mot-dir or --kitti-dets: one <SEQ>.txt per sequence (TrackEval's tracker layout).
@@ -101,7 +101,8 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     start_frame: Option<u32>,
 
-    /// Decimals of boxes and scores in the result files (2 = the reference trackers' `%.2f`).
+    /// Decimals of boxes and scores in the result files and the --jsonl lines (2 = the reference trackers'
+    /// `%.2f`).
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=17))]
     decimals: u8,
 
@@ -121,6 +122,13 @@ pub struct Args {
     // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
     #[command(flatten)]
     video: Box<video::VideoArgs>,
+}
+
+/// `value_parser` for `--mot-dir`: a split folder, not a sequence or a benchmark folder one level off.
+fn mot_split_dir(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    let one = format!(", or track this sequence alone with --dets {s}/det/det.txt --seqinfo {s}/seqinfo.ini --out FILE");
+    super::split_folder_problem(&p, &one).map_or(Ok(p), Err)
 }
 
 /// `--tracker`: a tracker by detection (every [`TrackerKind`]), or a look-back mode (the detector in its own

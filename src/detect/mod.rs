@@ -251,6 +251,42 @@ pub trait Detector: Send {
     }
 }
 
+/// Watches the first frames a detector runs on: a model that finds no box above its threshold in all of
+/// them is almost always decoded as the wrong family (`--arch yolov5` on a YOLOX model gives no box, not an
+/// error) or run with too high a threshold, and a run that goes on silently writes empty results.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FirstFramesCheck {
+    frames: usize,
+    boxes: usize,
+}
+
+impl FirstFramesCheck {
+    /// The frames watched.
+    pub const FRAMES: usize = 10;
+
+    /// Counts one frame's boxes; `true` exactly once: at the [`FRAMES`](Self::FRAMES)-th frame, when none
+    /// of the frames had a box.
+    pub fn observe(&mut self, boxes: usize) -> bool {
+        if self.frames >= Self::FRAMES {
+            return false;
+        }
+        self.frames += 1;
+        self.boxes += boxes;
+        self.frames == Self::FRAMES && self.boxes == 0
+    }
+
+    /// At the end of a run: `true` when it had frames, fewer than [`FRAMES`](Self::FRAMES), and no box
+    /// (a run of `FRAMES` or more was told by [`observe`](Self::observe) already).
+    pub fn short_run_without_boxes(&self) -> bool {
+        self.frames > 0 && self.frames < Self::FRAMES && self.boxes == 0
+    }
+
+    /// Frames counted so far (at most [`FRAMES`](Self::FRAMES)).
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+}
+
 /// Anything that turns boxes of an image into appearance embeddings.
 pub trait Embedder: Send {
     /// One L2-normalised embedding per box (boxes in 0-based continuous pixels of `image`).
@@ -515,6 +551,24 @@ pub fn write_det_rows(w: &mut dyn Write, frame: u32, dets: &[Detection]) -> std:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_frames_check_tells_once() {
+        let mut c = FirstFramesCheck::default();
+        let told: Vec<bool> = (0..15).map(|_| c.observe(0)).collect();
+        assert_eq!(told.iter().position(|&t| t), Some(FirstFramesCheck::FRAMES - 1));
+        assert_eq!(told.iter().filter(|&&t| t).count(), 1);
+        assert!(!c.short_run_without_boxes());
+        // One box anywhere in the first frames: nothing to tell, even if later frames are empty.
+        let mut c = FirstFramesCheck::default();
+        assert!(!(0..9).any(|_| c.observe(0)));
+        assert!(c.short_run_without_boxes());
+        assert!(!c.observe(1));
+        assert!(!(0..20).any(|_| c.observe(0)));
+        assert!(!c.short_run_without_boxes());
+        assert_eq!(c.frames(), FirstFramesCheck::FRAMES);
+        assert!(!FirstFramesCheck::default().short_run_without_boxes());
+    }
 
     #[test]
     fn input_shape_resolution() {

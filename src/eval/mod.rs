@@ -47,7 +47,7 @@ pub use mot::{
 };
 pub use report::{results_json, table};
 pub use split::{
-    ClassResults, SequenceList, SplitConfig, SplitResults, SplitRules, evaluate_split,
+    ClassResults, CoverageGap, SequenceList, SplitConfig, SplitResults, SplitRules, evaluate_split,
     evaluate_split_with_progress,
 };
 

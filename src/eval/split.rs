@@ -13,6 +13,11 @@
 //! Sequences are evaluated in parallel (rayon) and combined in the order they were selected, as TrackEval's
 //! `COMBINED_SEQ`.
 //!
+//! A MOTChallenge result that has no row at all through a long stretch of frames where the ground truth
+//! has boxes to score is scored as TrackEval scores it (every box there a miss), and reported in
+//! [`SplitResults::gaps`]: it is usually a result made for another split (`MOT17/val_half` results scored
+//! against `MOT17/train`, whose first half they never saw), not a tracker that lost everyone.
+//!
 //! ```no_run
 //! use kestrel::eval::{Benchmark, MetricSet, SequenceList, SplitConfig, SplitRules, evaluate_split};
 //! let cfg = SplitConfig::new(SplitRules::Mot(Benchmark::Mot17), "MOT17/train", "results/my_tracker");
@@ -24,7 +29,7 @@
 //! ```
 
 use super::kitti::{KittiClass, KittiSequenceInput, evaluate_kitti_sequence};
-use super::mot::{MotFiles, SequenceInput, evaluate_mot_files, evaluate_mot_sequence_with};
+use super::mot::{MotFiles, SequenceInput, evaluate_mot_sequence_with};
 use super::{Benchmark, MetricSet, MotMetrics, combine, results_json, table};
 use crate::error::{Error, Location, Result};
 use crate::io::mot::{MotRow, read_rows};
@@ -134,6 +139,120 @@ pub struct SplitResults {
     pub metrics: MetricSet,
     /// One entry per class: one for MOTChallenge, the configured classes for KITTI.
     pub classes: Vec<ClassResults>,
+    /// MOTChallenge sequences whose results leave a long stretch of scored ground truth without a row
+    /// (see [`CoverageGap`]), in the order the sequences were selected; empty for KITTI.
+    pub gaps: Vec<CoverageGap>,
+}
+
+/// The longest stretch of a sequence's frames in which the results have no row although the ground truth
+/// has boxes to score, when it is long enough to mislead: at least [`CoverageGap::MIN_FRAMES`] frames with
+/// such boxes, and at least a tenth of the sequence.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CoverageGap {
+    /// The sequence.
+    pub sequence: String,
+    /// First and last frame of the stretch (1-based, inclusive), bounded by frames with result rows or by
+    /// the ends of the sequence.
+    pub first: u32,
+    /// Last frame of the stretch.
+    pub last: u32,
+    /// Frames of the stretch where the ground truth has boxes to score.
+    pub gt_frames: u32,
+    /// Ground-truth boxes to score in the stretch (each counts as a miss).
+    pub gt_boxes: usize,
+    /// `seqLength` of the sequence.
+    pub seq_length: u32,
+}
+
+impl CoverageGap {
+    /// The fewest frames with ground-truth boxes a stretch must hold to be reported: shorter ones are what
+    /// a tracker's start-up (min hits) or a lost crowd leaves.
+    pub const MIN_FRAMES: u32 = 10;
+
+    /// The longest stretch of `1..=seq_length` without a `tracker` row whose frames hold `gt` boxes that
+    /// are scored (`scored(row)`), when it is long enough to report.
+    pub fn find(
+        sequence: &str,
+        gt: &[MotRow],
+        tracker: &[MotRow],
+        seq_length: u32,
+        scored: impl Fn(&MotRow) -> bool,
+    ) -> Option<CoverageGap> {
+        let n = seq_length as usize;
+        let mut boxes = vec![0usize; n + 1];
+        let mut has_result = vec![false; n + 1];
+        for r in gt.iter().filter(|r| scored(r)) {
+            if let Some(b) = boxes.get_mut(r.frame as usize) {
+                *b += 1;
+            }
+        }
+        for r in tracker {
+            if let Some(h) = has_result.get_mut(r.frame as usize) {
+                *h = true;
+            }
+        }
+        let mut best: Option<CoverageGap> = None;
+        let mut start = 1;
+        while start <= n {
+            if has_result[start] {
+                start += 1;
+                continue;
+            }
+            let mut end = start;
+            while end < n && !has_result[end + 1] {
+                end += 1;
+            }
+            let stretch = &boxes[start..=end];
+            let gap = CoverageGap {
+                sequence: sequence.to_string(),
+                first: start as u32,
+                last: end as u32,
+                gt_frames: stretch.iter().filter(|&&b| b > 0).count() as u32,
+                gt_boxes: stretch.iter().sum(),
+                seq_length,
+            };
+            if best.as_ref().is_none_or(|b| gap.gt_frames > b.gt_frames) {
+                best = Some(gap);
+            }
+            start = end + 1;
+        }
+        best.filter(|g| g.gt_frames >= Self::MIN_FRAMES.max(seq_length.div_ceil(10)))
+    }
+
+    /// One line saying where and how much: `SEQ: frames A-B (N of its L frames), G ground-truth boxes in F
+    /// frames`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{}: frames {}-{} ({} of its {} frames), {} ground-truth boxes in {} frames",
+            self.sequence,
+            self.first,
+            self.last,
+            self.last - self.first + 1,
+            self.seq_length,
+            self.gt_boxes,
+            self.gt_frames
+        )
+    }
+
+    /// The warning for a list of gaps (empty when there are none): a heading, one line per sequence, and
+    /// the likely cause.
+    pub fn warning(gaps: &[CoverageGap]) -> String {
+        if gaps.is_empty() {
+            return String::new();
+        }
+        let mut text = String::from(
+            "warning: the results have no row through long stretches where the ground truth has boxes to \
+             score (each box there counts as a miss):\n",
+        );
+        for g in gaps {
+            text.push_str(&format!("  {}\n", g.describe()));
+        }
+        text.push_str(
+            "  Results made for part of a sequence (such as MOT17/val_half, the second half of each \
+             MOT17/train sequence) must be scored against that part's ground truth (--gt MOT17/val_half).\n",
+        );
+        text
+    }
 }
 
 impl SplitResults {
@@ -204,17 +323,23 @@ fn evaluate_in_pool(
         .results
         .file_name()
         .map_or("tracker".into(), |n| n.to_string_lossy().into_owned());
-    let (benchmark, classes) = match &cfg.rules {
-        SplitRules::Mot(b) => (b.name(), vec![evaluate_mot(cfg, *b, on_sequence)?]),
-        SplitRules::Kitti { seqmap, classes } => {
-            ("KITTI", evaluate_kitti(cfg, seqmap, classes, on_sequence)?)
+    let (benchmark, classes, gaps) = match &cfg.rules {
+        SplitRules::Mot(b) => {
+            let (class, gaps) = evaluate_mot(cfg, *b, on_sequence)?;
+            (b.name(), vec![class], gaps)
         }
+        SplitRules::Kitti { seqmap, classes } => (
+            "KITTI",
+            evaluate_kitti(cfg, seqmap, classes, on_sequence)?,
+            Vec::new(),
+        ),
     };
     Ok(SplitResults {
         benchmark,
         tracker,
         metrics: cfg.metrics,
         classes,
+        gaps,
     })
 }
 
@@ -293,7 +418,7 @@ fn evaluate_mot(
     cfg: &SplitConfig,
     benchmark: Benchmark,
     on_sequence: &(dyn Fn(usize) + Sync),
-) -> Result<ClassResults> {
+) -> Result<(ClassResults, Vec<CoverageGap>)> {
     let (gt, results) = (cfg.gt.as_path(), cfg.results.as_path());
     let (seqs, source) = match &cfg.sequences {
         SequenceList::Names(n) => (n.clone(), None),
@@ -356,29 +481,42 @@ fn evaluate_mot(
         }
     }
     let n = jobs.len();
-    let res: Vec<Result<MotMetrics>> = jobs
+    // The rows TrackEval scores (rule 5 of `mot`): flagged, and pedestrians except for MOT15.
+    let scored = |r: &MotRow| r.conf as i64 != 0 && (benchmark == Benchmark::Mot15 || r.class == 1);
+    let res: Vec<Result<(MotMetrics, Option<CoverageGap>)>> = jobs
         .par_iter()
         .map(|j| {
-            let r = match shared_gt.get(&j.files.gt) {
-                Some(gt) => read_rows(&j.files.tracker).and_then(|tr| {
-                    let input = SequenceInput {
-                        gt,
-                        tracker: &tr,
-                        seq_length: j.seq_length,
-                    };
-                    evaluate_mot_sequence_with(&input, benchmark, cfg.metrics, Some(&j.files))
-                }),
-                None => evaluate_mot_files(&j.files, j.seq_length, benchmark, cfg.metrics),
-            };
+            let r = (|| {
+                let own;
+                let gt = match shared_gt.get(&j.files.gt) {
+                    Some(gt) => gt,
+                    None => {
+                        own = read_rows(&j.files.gt)?;
+                        &own
+                    }
+                };
+                let tr = read_rows(&j.files.tracker)?;
+                let input = SequenceInput {
+                    gt,
+                    tracker: &tr,
+                    seq_length: j.seq_length,
+                };
+                let m = evaluate_mot_sequence_with(&input, benchmark, cfg.metrics, Some(&j.files))?;
+                let gap = CoverageGap::find(&j.files.name, gt, &tr, j.seq_length, scored);
+                Ok((m, gap))
+            })();
             on_sequence(n);
             r
         })
         .collect();
     let mut per_seq = Vec::with_capacity(n);
+    let mut gaps = Vec::new();
     for (j, r) in jobs.iter().zip(res) {
-        per_seq.push((j.files.name.clone(), r?));
+        let (m, gap) = r?;
+        per_seq.push((j.files.name.clone(), m));
+        gaps.extend(gap);
     }
-    Ok(ClassResults::from_sequences(None, per_seq))
+    Ok((ClassResults::from_sequences(None, per_seq), gaps))
 }
 
 fn evaluate_kitti(
@@ -519,6 +657,60 @@ mod tests {
         assert!((c.combined.mota() - 1.0 / 3.0).abs() < 1e-15);
         assert_eq!(r.to_json()["benchmark"], "MOT17");
         assert!(r.table(false).contains("res-pedestrian"));
+        assert!(r.gaps.is_empty());
+    }
+
+    /// Ground truth in frames 1-30 (two pedestrians, plus an unflagged row and a non-pedestrian that are not
+    /// scored); results only in frames 1-3 and 25-30: the stretch 4-24 holds 21 frames with 42 boxes. A tenth
+    /// of 30 frames is 3, so the 10-frame minimum decides: a 9-frame stretch is not reported.
+    #[test]
+    fn coverage_gap_by_hand() {
+        let row = |frame: u32, id: i64, conf: f64, class: i32| {
+            let mut r = MotRow::result(frame, id, crate::geometry::BBox::from_tlwh(0.0, 0.0, 5.0, 5.0), conf);
+            r.class = class;
+            r
+        };
+        let mut gt = Vec::new();
+        for f in 1..=30 {
+            gt.push(row(f, 1, 1.0, 1));
+            gt.push(row(f, 2, 1.0, 1));
+            gt.push(row(f, 3, 0.0, 1));
+            gt.push(row(f, 4, 1.0, 7));
+        }
+        let scored = |r: &MotRow| r.conf as i64 != 0 && r.class == 1;
+        let tracker: Vec<MotRow> = (1..=3).chain(25..=30).map(|f| row(f, 9, 1.0, -1)).collect();
+        let g = CoverageGap::find("S", &gt, &tracker, 30, scored).unwrap();
+        assert_eq!(
+            (g.first, g.last, g.gt_frames, g.gt_boxes, g.seq_length),
+            (4, 24, 21, 42, 30)
+        );
+        assert_eq!(
+            g.describe(),
+            "S: frames 4-24 (21 of its 30 frames), 42 ground-truth boxes in 21 frames"
+        );
+        let w = CoverageGap::warning(std::slice::from_ref(&g));
+        assert!(w.starts_with("warning: the results have no row through long stretches"), "{w}");
+        assert!(w.contains("\n  S: frames 4-24"), "{w}");
+        assert!(w.contains("--gt MOT17/val_half"), "{w}");
+        assert_eq!(CoverageGap::warning(&[]), "");
+        // Results in 1-3 and 13-30: the longest stretch is 4-12, 9 frames: not reported.
+        let tracker: Vec<MotRow> = (1..=3).chain(13..=30).map(|f| row(f, 9, 1.0, -1)).collect();
+        assert_eq!(CoverageGap::find("S", &gt, &tracker, 30, scored), None);
+        // With 10 empty frames it is; frames without scored ground truth do not count toward the 10.
+        let tracker: Vec<MotRow> = (1..=3).chain(14..=30).map(|f| row(f, 9, 1.0, -1)).collect();
+        assert_eq!(CoverageGap::find("S", &gt, &tracker, 30, scored).unwrap().gt_frames, 10);
+        let sparse: Vec<MotRow> = gt.iter().filter(|r| r.frame != 8).cloned().collect();
+        assert_eq!(CoverageGap::find("S", &sparse, &tracker, 30, scored), None);
+        // A long sequence needs a tenth of its frames: 10 of 200 is too few, 20 enough.
+        let tracker: Vec<MotRow> = (1..=3).chain(14..=200).map(|f| row(f, 9, 1.0, -1)).collect();
+        let mut long_gt = gt.clone();
+        long_gt.extend((31..=200).map(|f| row(f, 1, 1.0, 1)));
+        assert_eq!(CoverageGap::find("S", &long_gt, &tracker, 200, scored), None);
+        let tracker: Vec<MotRow> = (1..=3).chain(24..=200).map(|f| row(f, 9, 1.0, -1)).collect();
+        assert_eq!(CoverageGap::find("S", &long_gt, &tracker, 200, scored).unwrap().gt_frames, 20);
+        // No result at all: the whole sequence.
+        let g = CoverageGap::find("S", &gt, &[], 30, scored).unwrap();
+        assert_eq!((g.first, g.last, g.gt_frames), (1, 30, 30));
     }
 
     #[test]

@@ -9,6 +9,12 @@
 //! fields are milliseconds since the start of the stream: when the frame was captured, when its tracks
 //! were emitted, and the difference. Absent timing fields are omitted from the line.
 //!
+//! Numbers are written as the shortest text that reads back to the same `f64`; a box computed as
+//! `126.938301 + 0.0` can still be `126.93830100000001` that way, so a writer given
+//! [`JsonlWriter::decimals`] rounds box corners and scores to that many decimals (as `kestrel track
+//! --decimals` does for its result rows) and the timing fields to 3 (microseconds), and the line reads
+//! `126.94`.
+//!
 //! [`JsonlWriter::stdout`] writes and flushes line by line, so a consumer reading the pipe sees each
 //! frame as soon as it is done; [`JsonlWriter::create`] writes a file atomically (visible once
 //! [`finish`](JsonlWriter::finish)ed).
@@ -52,6 +58,19 @@ pub struct FrameRecord {
     pub latency_ms: Option<f64>,
 }
 
+/// A [`FrameRecord`] whose tracks are borrowed, written in the same layout (the rounding writer's copy).
+#[derive(Serialize)]
+struct RecordRef<'a> {
+    frame: u32,
+    tracks: &'a [Track],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    capture_ms: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    emit_ms: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    latency_ms: Option<f64>,
+}
+
 impl FrameRecord {
     /// A record without timing.
     pub fn new(frame: u32, tracks: Vec<Track>) -> Self {
@@ -72,6 +91,29 @@ pub struct JsonlWriter<W: Write> {
     name: PathBuf,
     flush_lines: bool,
     line: Vec<u8>,
+    decimals: Option<u32>,
+    rounded: Vec<Track>,
+}
+
+/// The decimals of the timing fields of a rounding writer: microseconds.
+const TIME_DECIMALS: u32 = 3;
+
+/// `v` rounded to `d` decimals, as the nearest `f64` to the decimal number (so that its shortest text has
+/// at most `d` decimals); `v` itself when `d` is 16 or more (an `f64` holds about 16 significant digits)
+/// or the product would overflow. `-0.0` becomes `0.0`.
+fn round_decimals(v: f64, d: u32) -> f64 {
+    if d >= 16 {
+        return v;
+    }
+    let scale = 10f64.powi(d as i32);
+    let r = (v * scale).round() / scale;
+    if !r.is_finite() {
+        v
+    } else if r == 0.0 {
+        0.0
+    } else {
+        r
+    }
 }
 
 impl<W: Write> JsonlWriter<W> {
@@ -82,7 +124,29 @@ impl<W: Write> JsonlWriter<W> {
             name: name.into(),
             flush_lines: true,
             line: Vec::with_capacity(4096),
+            decimals: None,
+            rounded: Vec::new(),
         }
+    }
+
+    /// Rounds box corners and scores to `decimals` decimals and the timing fields to 3 (`None`, the
+    /// default: every number as computed, in its shortest round-trip text).
+    ///
+    /// ```
+    /// use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
+    /// use kestrel::types::{Track, TrackState};
+    /// let t = Track { id: 1, bbox: kestrel::BBox::new(126.93830100000001, 20.0, 140.125, 80.5), score: 0.912345,
+    ///     class: 0, state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0 };
+    /// let rec = FrameRecord { frame: 1, tracks: vec![t], capture_ms: Some(0.1 + 0.2), emit_ms: None, latency_ms: None };
+    /// let mut w = JsonlWriter::new(Vec::new(), "<memory>").decimals(Some(2));
+    /// w.write(&rec).unwrap();
+    /// let line = String::from_utf8(w.into_inner()).unwrap();
+    /// assert!(line.contains(r#""bbox":{"x1":126.94,"y1":20.0,"x2":140.13,"y2":80.5},"score":0.91"#), "{line}");
+    /// assert!(line.contains(r#""capture_ms":0.3}"#), "{line}");
+    /// ```
+    pub fn decimals(mut self, decimals: Option<u32>) -> Self {
+        self.decimals = decimals;
+        self
     }
 
     /// Whether every line is flushed at once (the default; turn off for files nobody reads live).
@@ -95,8 +159,32 @@ impl<W: Write> JsonlWriter<W> {
     pub fn write(&mut self, rec: &FrameRecord) -> Result<()> {
         check_finite(rec).map_err(|m| Error::invalid(Location::file(&self.name), m))?;
         self.line.clear();
-        serde_json::to_writer(&mut self.line, rec)
-            .map_err(|e| Error::Other(format!("{}: {e}", self.name.display())))?;
+        let written = match self.decimals {
+            None => serde_json::to_writer(&mut self.line, rec),
+            Some(d) => {
+                // A rounded copy of the tracks in a buffer kept between lines (a `Track` owns no heap
+                // memory, so a warm writer does not allocate here).
+                self.rounded.clear();
+                self.rounded.extend(rec.tracks.iter().map(|t| {
+                    let mut r = t.clone();
+                    let b = &mut r.bbox;
+                    for v in [&mut b.x1, &mut b.y1, &mut b.x2, &mut b.y2, &mut r.score] {
+                        *v = round_decimals(*v, d);
+                    }
+                    r
+                }));
+                let time = |v: Option<f64>| v.map(|v| round_decimals(v, TIME_DECIMALS));
+                let rounded = RecordRef {
+                    frame: rec.frame,
+                    tracks: &self.rounded,
+                    capture_ms: time(rec.capture_ms),
+                    emit_ms: time(rec.emit_ms),
+                    latency_ms: time(rec.latency_ms),
+                };
+                serde_json::to_writer(&mut self.line, &rounded)
+            }
+        };
+        written.map_err(|e| Error::Other(format!("{}: {e}", self.name.display())))?;
         self.line.push(b'\n');
         // One write per line, so concurrent readers of a pipe never see half a record.
         self.out
@@ -230,5 +318,50 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("frame 5: track 3 has a NaN"), "{e}");
+    }
+
+    /// The issue's noisy coordinate, and values whose rounding needs care: halves, negatives that round to
+    /// zero, and a rounded writer's lines reading back as the rounded record of an unrounded writer.
+    #[test]
+    fn rounding_writer_prints_no_float_noise() {
+        assert_eq!(round_decimals(126.93830100000001, 6), 126.938301);
+        assert_eq!(round_decimals(126.93830100000001, 2), 126.94);
+        assert_eq!(round_decimals(2.675, 2), 2.68); // 2.675 x 100 is 267.5 after rounding, and halves round away from zero
+        assert_eq!(round_decimals(-0.001, 2).to_bits(), 0.0f64.to_bits());
+        assert_eq!(round_decimals(1e300, 4), 1e300);
+        assert_eq!(round_decimals(0.1 + 0.2, 17), 0.1 + 0.2);
+        let t = Track {
+            id: 7,
+            bbox: BBox::new(126.93830100000001, 0.1 + 0.2, 99.999999, -0.0004),
+            score: 0.8765432,
+            class: 2,
+            state: TrackState::Lost,
+            age: 9,
+            hits: 5,
+            time_since_update: 1,
+        };
+        let rec = FrameRecord {
+            frame: 12,
+            tracks: vec![t.clone(), t],
+            capture_ms: Some(10.0 / 3.0),
+            emit_ms: Some(0.1 + 0.2),
+            latency_ms: None,
+        };
+        let mut w = JsonlWriter::new(Vec::new(), "mem").decimals(Some(3));
+        w.write(&rec).unwrap();
+        w.write(&rec).unwrap();
+        let text = String::from_utf8(w.into_inner()).unwrap();
+        let track = r#"{"id":7,"bbox":{"x1":126.938,"y1":0.3,"x2":100.0,"y2":0.0},"score":0.877,"class":2,"state":"Lost","age":9,"hits":5,"time_since_update":1}"#;
+        let line = format!(
+            r#"{{"frame":12,"tracks":[{track},{track}],"capture_ms":3.333,"emit_ms":0.3}}"#
+        );
+        assert_eq!(text, format!("{line}\n{line}\n"));
+        let back = parse_jsonl(&text, Path::new("mem")).unwrap();
+        assert_eq!(back[0].tracks[0].bbox, BBox::new(126.938, 0.3, 100.0, 0.0));
+        // Without decimals every number is written as computed.
+        let mut w = JsonlWriter::new(Vec::new(), "mem");
+        w.write(&rec).unwrap();
+        let text = String::from_utf8(w.into_inner()).unwrap();
+        assert!(text.contains("126.93830100000001") && text.contains("0.30000000000000004"), "{text}");
     }
 }

@@ -6,6 +6,7 @@
 mod common;
 
 mod data;
+mod machine_paths;
 mod malformed;
 mod roundtrip;
 mod trackeval_crosscheck;

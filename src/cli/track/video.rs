@@ -23,7 +23,7 @@ use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, OnnxSource,
+    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
     RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
 use kestrel::trackers::{OutputFilter, ResultRows};
@@ -41,10 +41,10 @@ const TRAIL: usize = 12;
 #[derive(Debug, clap::Args)]
 pub struct VideoArgs {
     /// Video file to track (decoded by the `ffmpeg` command; apt install ffmpeg). Needs --model, --arch.
-    #[arg(long, value_name = "FILE", conflicts_with = "frames")]
+    #[arg(long, value_name = "FILE", conflicts_with = "frames", value_parser = crate::cli::video_file)]
     video: Option<PathBuf>,
     /// Folder of frames (.jpg/.jpeg/.png/.bmp, in file-name order) to track. Needs --model, --arch.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", value_parser = crate::cli::frames_dir)]
     frames: Option<PathBuf>,
     /// Process at most this many frames (the first ones).
     #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]
@@ -86,11 +86,13 @@ enum Jsonl {
 }
 
 impl Jsonl {
-    fn open(spec: &str) -> anyhow::Result<Jsonl> {
+    /// The writer of `spec`, rounding boxes and scores to `decimals` (`--decimals`, as the tracks file).
+    fn open(spec: &str, decimals: u8) -> anyhow::Result<Jsonl> {
+        let d = Some(u32::from(decimals));
         Ok(if spec == "-" {
-            Jsonl::Stdout(JsonlWriter::stdout(), false)
+            Jsonl::Stdout(JsonlWriter::stdout().decimals(d), false)
         } else {
-            Jsonl::File(JsonlWriter::create(Path::new(spec))?)
+            Jsonl::File(JsonlWriter::create(Path::new(spec))?.decimals(d))
         })
     }
     fn write(&mut self, rec: &FrameRecord) -> kestrel::Result<()> {
@@ -187,7 +189,11 @@ pub fn run(
     }
     crate::cli::check_outputs(&[v.render.as_deref()])?;
     let quiet = v.jsonl.as_deref() == Some("-");
-    let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
+    let mut jsonl = v
+        .jsonl
+        .as_deref()
+        .map(|spec| Jsonl::open(spec, args.decimals))
+        .transpose()?;
     let mut render = v.render.clone().map(|p| {
         let opts = VideoOptions {
             fps,
@@ -310,7 +316,7 @@ pub fn run(
                 let res = run_real_from(
                     src.take(limit),
                     len,
-                    Box::new(OnnxSource(detector)),
+                    v.model.source(detector),
                     &cfg,
                     |ev| {
                         outputs += 1;
@@ -347,6 +353,7 @@ pub fn run(
                 quiet,
             );
             let mut dets = Vec::new();
+            let mut check = kestrel::detect::FirstFramesCheck::default();
             let t_loop = Instant::now();
             for item in src.take(v.max_frames.unwrap_or(usize::MAX)) {
                 let (index, img) = item?;
@@ -355,6 +362,10 @@ pub fn run(
                 detector
                     .detect_into(&img, &mut dets)
                     .with_context(|| format!("detecting in frame {}", index + 1))?;
+                if check.observe(dets.len()) {
+                    let w = v.model.no_box_warning(kestrel::detect::FirstFramesCheck::FRAMES);
+                    bar.suspend(|| eprintln!("{w}"));
+                }
                 let tracks = tracker.update(&dets).to_vec();
                 let emit = start.elapsed();
                 let latency_ms = (emit - capture).as_secs_f64() * 1000.0;
