@@ -42,7 +42,7 @@ if grep -E "Uncaught|CONSOLE.*(Error|error)" "$logs" >&2; then
   exit 1
 fi
 
-"$browser" "${flags[@]}" --hide-scrollbars --window-size=1280,2200 --virtual-time-budget=2000 \
+"$browser" "${flags[@]}" --hide-scrollbars --window-size=1400,2600 --virtual-time-budget=2000 \
   --screenshot="$out" "$url" 2>>"$logs" >/dev/null
 [ -s "$out" ] || { echo "error: no screenshot written" >&2; exit 1; }
 echo "report loaded without errors; screenshot: $out"

@@ -2,7 +2,7 @@
 
 use super::lookback::SimArgs;
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use kestrel::lookback::demo::{DemoConfig, DemoProgress, run_demo, table_text};
 use kestrel::lookback::{Mode, parse_skips};
 use kestrel::viz::demo::write_outputs;
@@ -79,12 +79,7 @@ impl DemoProgress for Bars {
         if let Some(b) = bar.take() {
             b.finish_and_clear();
         }
-        let style = ProgressStyle::with_template("{msg:<24} {bar:36} {pos}/{len} ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar());
-        let b = ProgressBar::new(total)
-            .with_style(style)
-            .with_message(name.to_string());
-        *bar = Some(b);
+        *bar = Some(super::progress::bar(name, Some(total), "steps", true));
     }
     fn tick(&self) {
         if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {

@@ -18,7 +18,7 @@ use kestrel::io::atomic::write_atomic;
 /// detection file) can take the same flags.
 #[derive(Debug, clap::Args)]
 pub struct ModelArgs {
-    /// ONNX detector file (e.g. yolox_nano.onnx); `detect` and `bench detect` need it.
+    /// ONNX detector file (e.g. yolox_nano.onnx), decoded as --arch says.
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
     /// Detector family, which fixes preprocessing and output decoding: yolox, yolov5 (also v7), yolov8 (also
@@ -150,10 +150,9 @@ impl ModelArgs {
             .as_deref()
             .map_or_else(String::new, |m| format!("{}: ", m.display()));
         let arch = self.arch.map_or("?", Arch::name);
-        let classes = self
-            .classes
-            .as_deref()
-            .map_or_else(String::new, |c| format!(" of the classes --classes {c} keeps"));
+        let classes = self.classes.as_deref().map_or_else(String::new, |c| {
+            format!(" of the classes --classes {c} keeps")
+        });
         format!(
             "warning: {model}no box above --conf {} in the first {frames} frames{classes}. If the frames show \
              objects, check that --arch {arch} is the model's family (yolox, yolov5, yolov8, fastestdet: \

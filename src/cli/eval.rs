@@ -78,6 +78,10 @@ pub struct MotArgs {
     /// Draw HOTA, MOTA and IDF1 per sequence and COMBINED as a bar chart (PNG, or SVG by extension).
     #[arg(long, value_name = "FILE", value_parser = crate::cli::plot_path)]
     plot: Option<PathBuf>,
+    /// Print TrackEval's own tables (every field of each metric family, as its console output; wider
+    /// than a terminal) instead of the summary table.
+    #[arg(long)]
+    trackeval_table: bool,
     /// Read a ground-truth file once per sequence even when several sequences share it (as TrackEval
     /// does; for like-for-like timings).
     #[arg(long)]
@@ -155,7 +159,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if let Some(path) = &a.plot {
                 plot_results(path, &res)?;
             }
-            print!("{}", res.table(!a.quiet));
+            if a.trackeval_table {
+                print!("{}", res.table(!a.quiet));
+            } else {
+                print!("{}", summary_table(&res, !a.quiet));
+            }
             Ok(())
         }
     }
@@ -576,4 +584,139 @@ fn max_diff(a: &Value, b: &Value) -> (usize, f64) {
         ),
         _ => (0, 0.0),
     }
+}
+
+/// The columns of the summary table, with what each means (printed under it).
+const SUMMARY_COLUMNS: [(&str, &str); 10] = [
+    (
+        "HOTA",
+        "higher is better: detection and association balanced (geometric mean of DetA and AssA)",
+    ),
+    (
+        "DetA",
+        "higher is better: detection accuracy (boxes found, at 19 IoU thresholds)",
+    ),
+    (
+        "AssA",
+        "higher is better: association accuracy (the same object keeping its id)",
+    ),
+    (
+        "MOTA",
+        "higher is better: 1 - (misses + false positives + id switches) / ground-truth boxes",
+    ),
+    (
+        "IDF1",
+        "higher is better: boxes matched with the right identity over the whole sequence",
+    ),
+    ("IDSW", "lower is better: identity switches"),
+    (
+        "FP",
+        "lower is better: output boxes matching no ground truth (CLEAR, IoU 0.5)",
+    ),
+    (
+        "FN",
+        "lower is better: ground-truth boxes missed (CLEAR, IoU 0.5)",
+    ),
+    (
+        "IDs",
+        "tracker identities (compare with GT IDs: more means fragmented tracks)",
+    ),
+    ("GT IDs", "ground-truth identities"),
+];
+
+/// The summary table of a split's results: one row per sequence (with `per_sequence`) and COMBINED,
+/// the ten columns of [`SUMMARY_COLUMNS`] (percentages with 2 decimals), a one-line summary and what each
+/// column means; every line fits 120 columns for sequence names up to 30 characters (longer ones widen
+/// the name column). `--trackeval-table` prints TrackEval's full tables instead.
+fn summary_table(res: &kestrel::eval::SplitResults, per_sequence: bool) -> String {
+    use std::fmt::Write as _;
+    let pct = |v: f64| {
+        if v.is_finite() {
+            format!("{:.2}", 100.0 * v)
+        } else {
+            "-".to_string()
+        }
+    };
+    let mean = |a: &[f64]| a.iter().sum::<f64>() / a.len() as f64;
+    let cells = |m: &kestrel::eval::MotMetrics| -> Vec<String> {
+        let (det_a, ass_a) = m
+            .hota
+            .as_ref()
+            .map_or((f64::NAN, f64::NAN), |h| (mean(&h.det_a), mean(&h.ass_a)));
+        let clear = |f: fn(&kestrel::eval::Clear) -> i64| {
+            m.clear
+                .as_ref()
+                .map_or("-".to_string(), |c| f(c).to_string())
+        };
+        vec![
+            pct(m.hota()),
+            pct(det_a),
+            pct(ass_a),
+            pct(m.mota()),
+            pct(m.idf1()),
+            clear(|c| c.idsw),
+            clear(|c| c.clr_fp),
+            clear(|c| c.clr_fn),
+            m.count.ids.to_string(),
+            m.count.gt_ids.to_string(),
+        ]
+    };
+    let mut out = String::new();
+    for c in &res.classes {
+        let mut rows: Vec<(String, Vec<String>)> = Vec::new();
+        if per_sequence {
+            let mut seqs: Vec<&(String, kestrel::eval::MotMetrics)> = c.sequences.iter().collect();
+            seqs.sort_by(|a, b| a.0.cmp(&b.0));
+            rows.extend(seqs.into_iter().map(|(n, m)| (n.clone(), cells(m))));
+        }
+        rows.push(("COMBINED".to_string(), cells(&c.combined)));
+        let title = format!("{}-{}", res.tracker, c.name());
+        let name_w = rows
+            .iter()
+            .map(|r| r.0.len())
+            .max()
+            .unwrap_or(0)
+            .max(title.len());
+        let widths: Vec<usize> = SUMMARY_COLUMNS
+            .iter()
+            .enumerate()
+            .map(|(k, (h, _))| {
+                rows.iter()
+                    .map(|r| r.1[k].len())
+                    .max()
+                    .unwrap_or(0)
+                    .max(h.len())
+            })
+            .collect();
+        let _ = write!(out, "{title:<name_w$}");
+        for ((h, _), w) in SUMMARY_COLUMNS.iter().zip(&widths) {
+            let _ = write!(out, "  {h:>w$}");
+        }
+        out.push('\n');
+        for (name, v) in &rows {
+            let _ = write!(out, "{name:<name_w$}");
+            for (x, w) in v.iter().zip(&widths) {
+                let _ = write!(out, "  {x:>w$}");
+            }
+            out.push('\n');
+        }
+        let m = &c.combined;
+        let _ = writeln!(
+            out,
+            "\n{} {}, {} sequence(s): HOTA {}, MOTA {}, IDF1 {}; {} ids ({} in the ground truth)",
+            res.tracker,
+            c.name(),
+            c.sequences.len(),
+            pct(m.hota()),
+            pct(m.mota()),
+            pct(m.idf1()),
+            m.count.ids,
+            m.count.gt_ids,
+        );
+    }
+    out.push_str("\nColumns (%, TrackEval's definitions; --trackeval-table prints every field):\n");
+    for (h, what) in SUMMARY_COLUMNS {
+        let _ = writeln!(out, "  {h:<6}  {what}");
+    }
+    out
 }

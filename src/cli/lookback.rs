@@ -7,9 +7,9 @@ use kestrel::geometry::BBox;
 use kestrel::io::frames::list_images;
 use kestrel::io::mot::{MotRow, read_rows};
 use kestrel::lookback::{
-    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold,
-    SimulatedDetector, SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips,
-    summaries_to_json, sweep,
+    Clock, DetectorSource, FileDetector, LookbackParams, Mode, NcdThreshold, SimulatedDetector,
+    SimulatedParams, SweepConfig, SweepGroundTruth, SweepResult, parse_skips, summaries_to_json,
+    sweep,
 };
 use std::path::{Path, PathBuf};
 
@@ -333,16 +333,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_or(NcdThreshold::Calibrated, NcdThreshold::Fixed),
     };
     let total = (cfg.modes.len() * cfg.skips.len()) as u64;
-    let bar = if args.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(total);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed_precise}")
-                .expect("valid template"),
-        );
-        b
-    };
+    let bar = super::progress::bar("sweep", Some(total), "runs", !args.quiet);
     let result =
         sweep(&frames, &make_recorded, &cfg, &|| bar.inc(1)).with_context(|| match &args.gt {
             // The multi-object scores read the ground truth in memory, so its errors name row numbers of
@@ -425,43 +416,91 @@ fn pct(v: Option<f64>) -> String {
     v.map_or("-".into(), |x| format!("{:.2}", x * 100.0))
 }
 
-/// Prints the table: one row per mode and skip.
-pub fn print_table(result: &SweepResult) {
+/// The table's columns, named as in `kestrel demo`'s printed table (units in brackets or `%`).
+const TABLE_HEADERS: [&str; 12] = [
+    "mode",
+    "skip",
+    "answers",
+    "latency(ms)",
+    "p99(ms)",
+    "max(ms)",
+    "IoU TP%",
+    "NCD TP%",
+    "FPS(Hz)",
+    "HOTA%",
+    "IDF1%",
+    "MOTA%",
+];
+
+/// The table's text: one row per mode and skip, columns as wide as their header or values, then what the
+/// latency columns mean under the clock that ran.
+pub fn table_text(result: &SweepResult) -> String {
+    use std::fmt::Write as _;
+    let rows: Vec<[String; 12]> = result
+        .runs
+        .iter()
+        .map(|r| {
+            [
+                r.mode.clone(),
+                r.skip.to_string(),
+                r.inferences.to_string(),
+                format!("{:.1}", r.latency_ms_mean),
+                format!("{:.1}", r.latency_ms_p99),
+                format!("{:.1}", r.latency_ms_max),
+                pct(r.iou_tp),
+                pct(r.ncd_tp),
+                format!("{:.1}", r.fps),
+                pct(r.hota),
+                pct(r.idf1),
+                pct(r.mota),
+            ]
+        })
+        .collect();
+    let widths: Vec<usize> = (0..TABLE_HEADERS.len())
+        .map(|k| {
+            rows.iter()
+                .map(|r| r[k].len())
+                .max()
+                .unwrap_or(0)
+                .max(TABLE_HEADERS[k].len())
+        })
+        .collect();
+    let mut out = String::new();
     if let Some(t) = result.ncd_threshold {
-        println!("NCD TP threshold: {:.2}%", t * 100.0);
+        let _ = writeln!(out, "NCD TP threshold: {:.2}%", t * 100.0);
     }
-    println!(
-        "{:<16} {:>4} {:>6} {:>10} {:>10} {:>10} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}",
-        "mode",
-        "skip",
-        "infer",
-        "lat_mean",
-        "lat_p99",
-        "lat_max",
-        "IoU_TP",
-        "NCD_TP",
-        "FPS",
-        "HOTA",
-        "MOTA",
-        "IDF1"
-    );
-    for r in &result.runs {
-        println!(
-            "{:<16} {:>4} {:>6} {:>10.3} {:>10.3} {:>10.3} {:>8} {:>8} {:>8.2} {:>7} {:>7} {:>7}",
-            r.mode,
-            r.skip,
-            r.inferences,
-            r.latency_ms_mean,
-            r.latency_ms_p99,
-            r.latency_ms_max,
-            pct(r.iou_tp),
-            pct(r.ncd_tp),
-            r.fps,
-            pct(r.hota),
-            pct(r.mota),
-            pct(r.idf1)
+    let line = |out: &mut String, cells: &[&str]| {
+        for (k, c) in cells.iter().enumerate() {
+            let w = widths[k];
+            let _ = if k == 0 {
+                write!(out, "{c:<w$}")
+            } else {
+                write!(out, "  {c:>w$}")
+            };
+        }
+        out.push('\n');
+    };
+    line(&mut out, &TABLE_HEADERS);
+    for r in &rows {
+        let cells: Vec<&str> = r.iter().map(String::as_str).collect();
+        line(&mut out, &cells);
+    }
+    let is_virtual = result.runs.iter().any(|r| r.clock == "virtual");
+    if is_virtual {
+        out.push_str(
+            "latency(ms): the modelled wait for detector answers under the virtual clock (every-frame: the \
+             detector time at its skip; interp-delayed: until its key frame's answer; the flow modes answer \
+             at once, 0.0); compute time is not counted (--clock real measures it). answers: detector answers used.\n",
         );
+    } else {
+        out.push_str("latency(ms): measured from frame read to output (real clock).\n");
     }
+    out
+}
+
+/// Prints [`table_text`].
+pub fn print_table(result: &SweepResult) {
+    print!("{}", table_text(result));
 }
 
 /// YOLBO Fig. 7: mean latency and accuracy (IoU TP, or HOTA without OTB ground truth) against skip, one
@@ -695,4 +734,61 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         eprintln!("wrote {}", p.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kestrel::lookback::RunSummary;
+
+    fn run(mode: &str, latency: f64, iou: f64, inferences: usize) -> RunSummary {
+        RunSummary {
+            mode: mode.into(),
+            skip: 4,
+            clock: "virtual".into(),
+            latency_ms_mean: latency,
+            latency_ms_p99: latency,
+            latency_ms_max: latency,
+            iou_tp: Some(iou),
+            ncd_tp: None,
+            fps: 30.0,
+            hota: None,
+            idf1: None,
+            mota: None,
+            detector_errors: 0,
+            inferences,
+        }
+    }
+
+    /// Every-frame at skip 4 and 30 fps waits (4 + 1) / 30 s for each answer under the virtual clock:
+    /// 166.7 ms, shown as such (not rounded to three decimals of nothing), with the demo's column names.
+    #[test]
+    fn virtual_clock_table_shows_the_modelled_latency() {
+        let result = SweepResult {
+            runs: vec![
+                run("every-frame", 5000.0 / 30.0, 0.995, 40),
+                run("lookback-plus", 0.0, 0.97, 40),
+            ],
+            ncd_threshold: None,
+        };
+        let text = table_text(&result);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines[0],
+            "mode           skip  answers  latency(ms)  p99(ms)  max(ms)  IoU TP%  NCD TP%  FPS(Hz)  HOTA%  \
+             IDF1%  MOTA%"
+        );
+        assert_eq!(
+            lines[1],
+            "every-frame       4       40        166.7    166.7    166.7    99.50        -     30.0      -      \
+             -      -"
+        );
+        assert!(
+            lines[2].starts_with("lookback-plus     4       40          0.0"),
+            "{text}"
+        );
+        assert!(lines[3].starts_with(
+            "latency(ms): the modelled wait for detector answers under the virtual clock"
+        ));
+    }
 }

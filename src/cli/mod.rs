@@ -26,16 +26,19 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run a tracker over detections (a file, a MOTChallenge split) or a video with a detector.
+    #[command(mut_arg("model", |a| a.help("ONNX detector file (e.g. yolox_nano.onnx), decoded as --arch says; needed with --video or --frames unless --dets gives the boxes")))]
     Track(track::Args),
     /// Evaluate tracker results against ground truth (TrackEval-exact), OTB or detection metrics.
     Eval(eval::Args),
     /// Sparse optical flow: track points or corners through a folder of frames.
     Flow(flow::Args),
     /// Run an ONNX object detector over frames or a video, writing MOTChallenge detection rows.
+    #[command(mut_arg("model", |a| a.help("ONNX detector file (e.g. yolox_nano.onnx), decoded as --arch says (required)")))]
     Detect(detect::Args),
     /// Compute re-identification embeddings for detections with an ONNX model.
     Embed(detect::EmbedArgs),
     /// Look-back experiments: modes x skips sweep with latency and accuracy.
+    #[command(mut_arg("model", |a| a.help("ONNX detector file (e.g. yolox_nano.onnx), decoded as --arch says; one of --dets, --model and --sim-from-gt gives the detector")))]
     Lookback(lookback::Args),
     /// Render a synthetic scene with ground truth in MOTChallenge layout.
     Scene(scene::Args),
@@ -52,18 +55,41 @@ enum Command {
 /// Dispatches a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Track(a) => track::run(a),
+        Command::Track(a) => match a.out_dir() {
+            Some(dir) => without_empty_dir(&dir, || track::run(a)),
+            None => track::run(a),
+        },
         Command::Eval(a) => eval::run(a),
         Command::Flow(a) => flow::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Embed(a) => detect::run_embed(a),
         Command::Lookback(a) => lookback::run(a),
-        Command::Scene(a) => scene::run(a),
-        Command::Demo(a) => demo::run(a),
+        Command::Scene(a) => without_empty_dir(&a.out.clone(), || scene::run(a)),
+        Command::Demo(a) => without_empty_dir(&a.out.clone(), || demo::run(a)),
         Command::Bench(a) => bench::run(a),
-        Command::Refine(a) => refine::run(a),
+        Command::Refine(a) => without_empty_dir(&a.out.clone(), || refine::run(a)),
         Command::Ttc(a) => ttc::run(a),
     }
+}
+
+/// Runs `f`, a command writing into the output folder `dir`; when it fails, removes `dir` again if the
+/// run created it and left it empty, so that a failed run leaves no empty output folder behind (a
+/// folder holding files, or one that was there before, stays).
+fn without_empty_dir(
+    dir: &std::path::Path,
+    f: impl FnOnce() -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let existed = dir.exists();
+    if !existed {
+        // A missing parent is refused as for an output file (`--out` and `--out-dir` alike).
+        kestrel::io::atomic::check_destination(dir)?;
+    }
+    let r = f();
+    if r.is_err() && !existed && dir.is_dir() {
+        // Fails, and so keeps the folder, when it is not empty.
+        let _ = std::fs::remove_dir(dir);
+    }
+    r
 }
 
 /// Writes `v` as pretty JSON and a newline to `path`, atomically (no half-written file on error).

@@ -25,7 +25,7 @@ pub struct Args {
 
     /// Output folder (created); one refined <SEQ>.txt per input file, written atomically.
     #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
 
     /// Linear interpolation as ByteTrack's tools/interpolation.py: fill gaps whose ends are less than N
     /// frames apart (its n_dti; it runs 20), in tracks with more than --interp-min-rows rows.

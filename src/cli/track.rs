@@ -50,7 +50,7 @@ pub struct Args {
     dets: Option<PathBuf>,
 
     /// Result file to write for --dets, --video or --frames (MOTChallenge rows, 1-based pixels, written
-    /// atomically).
+    /// atomically); with --video / --frames it may be left out when --jsonl or --render is given.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 
@@ -129,7 +129,9 @@ pub struct Args {
 /// `value_parser` for `--mot-dir`: a split folder, not a sequence or a benchmark folder one level off.
 fn mot_split_dir(s: &str) -> Result<PathBuf, String> {
     let p = PathBuf::from(s);
-    let one = format!(", or track this sequence alone with --dets {s}/det/det.txt --seqinfo {s}/seqinfo.ini --out FILE");
+    let one = format!(
+        ", or track this sequence alone with --dets {s}/det/det.txt --seqinfo {s}/seqinfo.ini --out FILE"
+    );
     super::split_folder_problem(&p, &one).map_or(Ok(p), Err)
 }
 
@@ -240,6 +242,13 @@ impl Args {
     }
 }
 
+impl Args {
+    /// The output folder (--out-dir) of a split or KITTI run.
+    pub(crate) fn out_dir(&self) -> Option<PathBuf> {
+        self.out_dir.clone()
+    }
+}
+
 /// Runs `kestrel track`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let filter = args.filter();
@@ -249,6 +258,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(setup) => print!("{}", setup.config(None)?.describe()),
         }
         return Ok(());
+    }
+    if !args.video.is_set()
+        && let Some(flag) = args.video.frame_flags_given()
+    {
+        bail!(
+            "{flag} applies to --video and --frames only; with --dets, --mot-dir or --kitti-dets the frames \
+             run are the sequence's (seqinfo.ini's seqLength, the seqmap, --start-frame)"
+        );
     }
     if args.kitti.is_set() {
         let setup = args
@@ -272,11 +289,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
         }
-        let out = args
-            .out
-            .clone()
-            .context("--video/--frames need --out FILE (the tracks)")?;
-        return video::run(&args, &out, filter, &params);
+        if args.out.is_none() && !args.video.has_other_output() {
+            bail!(
+                "--video/--frames need an output: --out FILE (the tracks), --jsonl FILE|- or --render FILE"
+            );
+        }
+        return video::run(&args, args.out.as_deref(), filter, &params);
     }
     let Some(setup) = args.setup() else {
         bail!(

@@ -555,7 +555,10 @@ mod tests {
     fn first_frames_check_tells_once() {
         let mut c = FirstFramesCheck::default();
         let told: Vec<bool> = (0..15).map(|_| c.observe(0)).collect();
-        assert_eq!(told.iter().position(|&t| t), Some(FirstFramesCheck::FRAMES - 1));
+        assert_eq!(
+            told.iter().position(|&t| t),
+            Some(FirstFramesCheck::FRAMES - 1)
+        );
         assert_eq!(told.iter().filter(|&&t| t).count(), 1);
         assert!(!c.short_run_without_boxes());
         // One box anywhere in the first frames: nothing to tell, even if later frames are empty.

@@ -666,7 +666,12 @@ mod tests {
     #[test]
     fn coverage_gap_by_hand() {
         let row = |frame: u32, id: i64, conf: f64, class: i32| {
-            let mut r = MotRow::result(frame, id, crate::geometry::BBox::from_tlwh(0.0, 0.0, 5.0, 5.0), conf);
+            let mut r = MotRow::result(
+                frame,
+                id,
+                crate::geometry::BBox::from_tlwh(0.0, 0.0, 5.0, 5.0),
+                conf,
+            );
             r.class = class;
             r
         };
@@ -689,7 +694,10 @@ mod tests {
             "S: frames 4-24 (21 of its 30 frames), 42 ground-truth boxes in 21 frames"
         );
         let w = CoverageGap::warning(std::slice::from_ref(&g));
-        assert!(w.starts_with("warning: the results have no row through long stretches"), "{w}");
+        assert!(
+            w.starts_with("warning: the results have no row through long stretches"),
+            "{w}"
+        );
         assert!(w.contains("\n  S: frames 4-24"), "{w}");
         assert!(w.contains("--gt MOT17/val_half"), "{w}");
         assert_eq!(CoverageGap::warning(&[]), "");
@@ -698,16 +706,35 @@ mod tests {
         assert_eq!(CoverageGap::find("S", &gt, &tracker, 30, scored), None);
         // With 10 empty frames it is; frames without scored ground truth do not count toward the 10.
         let tracker: Vec<MotRow> = (1..=3).chain(14..=30).map(|f| row(f, 9, 1.0, -1)).collect();
-        assert_eq!(CoverageGap::find("S", &gt, &tracker, 30, scored).unwrap().gt_frames, 10);
+        assert_eq!(
+            CoverageGap::find("S", &gt, &tracker, 30, scored)
+                .unwrap()
+                .gt_frames,
+            10
+        );
         let sparse: Vec<MotRow> = gt.iter().filter(|r| r.frame != 8).cloned().collect();
         assert_eq!(CoverageGap::find("S", &sparse, &tracker, 30, scored), None);
         // A long sequence needs a tenth of its frames: 10 of 200 is too few, 20 enough.
-        let tracker: Vec<MotRow> = (1..=3).chain(14..=200).map(|f| row(f, 9, 1.0, -1)).collect();
+        let tracker: Vec<MotRow> = (1..=3)
+            .chain(14..=200)
+            .map(|f| row(f, 9, 1.0, -1))
+            .collect();
         let mut long_gt = gt.clone();
         long_gt.extend((31..=200).map(|f| row(f, 1, 1.0, 1)));
-        assert_eq!(CoverageGap::find("S", &long_gt, &tracker, 200, scored), None);
-        let tracker: Vec<MotRow> = (1..=3).chain(24..=200).map(|f| row(f, 9, 1.0, -1)).collect();
-        assert_eq!(CoverageGap::find("S", &long_gt, &tracker, 200, scored).unwrap().gt_frames, 20);
+        assert_eq!(
+            CoverageGap::find("S", &long_gt, &tracker, 200, scored),
+            None
+        );
+        let tracker: Vec<MotRow> = (1..=3)
+            .chain(24..=200)
+            .map(|f| row(f, 9, 1.0, -1))
+            .collect();
+        assert_eq!(
+            CoverageGap::find("S", &long_gt, &tracker, 200, scored)
+                .unwrap()
+                .gt_frames,
+            20
+        );
         // No result at all: the whole sequence.
         let g = CoverageGap::find("S", &gt, &[], 30, scored).unwrap();
         assert_eq!((g.first, g.last, g.gt_frames), (1, 30, 30));

@@ -45,7 +45,8 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Creates the output folder `dir` (and its parents) when it does not exist. A file in the way is an
-/// error that says so, rather than the system's "File exists".
+/// error that says so, rather than the system's "File exists". (The commands check first that the
+/// parent of a folder the user names exists, as for an output file: `check_destination`.)
 ///
 /// ```
 /// let base = std::env::temp_dir().join(format!("kestrel-outdir-doc-{}", std::process::id()));

@@ -362,6 +362,9 @@ mod tests {
         let mut w = JsonlWriter::new(Vec::new(), "mem");
         w.write(&rec).unwrap();
         let text = String::from_utf8(w.into_inner()).unwrap();
-        assert!(text.contains("126.93830100000001") && text.contains("0.30000000000000004"), "{text}");
+        assert!(
+            text.contains("126.93830100000001") && text.contains("0.30000000000000004"),
+            "{text}"
+        );
     }
 }

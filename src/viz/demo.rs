@@ -34,8 +34,8 @@ pub fn write_outputs(
     for (name, plot) in &plots {
         let png = plots_dir.join(format!("{name}.png"));
         let svg = plots_dir.join(format!("{name}.svg"));
-        plot.write_png(&png, 800, 480)?;
-        let text = plot.to_svg(800, 480)?;
+        plot.write_png(&png, PLOT_SIZE.0, PLOT_SIZE.1)?;
+        let text = plot.to_svg(PLOT_SIZE.0, PLOT_SIZE.1)?;
         write_atomic_bytes(&svg, text.as_bytes())?;
         plot_files.push(png);
         plot_files.push(svg);
@@ -193,7 +193,7 @@ pub fn result_plots(cfg: &DemoConfig, runs: &[DemoRun]) -> Vec<(&'static str, Pl
                     mine.iter().map(|r| (r.skip as f64, f(r))).collect()
                 };
                 series.push(Series {
-                    name: m.name().to_string(),
+                    name: series_name(*m),
                     points,
                 });
             }
@@ -241,6 +241,90 @@ pub fn result_plots(cfg: &DemoConfig, runs: &[DemoRun]) -> Vec<(&'static str, Pl
     ]
 }
 
+/// The plots' size in pixels: the report shows each at the page's full width (up to 1,280 px).
+const PLOT_SIZE: (u32, u32) = (1200, 520);
+
+/// A mode's name in the plots' legends: `every-frame` runs at skip 0 only (it detects every frame) and is
+/// drawn flat across the skips, so its label says so.
+fn series_name(m: Mode) -> String {
+    match m {
+        Mode::EveryFrame => "every-frame (skip 0, drawn flat)".to_string(),
+        m => m.name().to_string(),
+    }
+}
+
+/// What each mode is, in one line (the report's legend to the names in its plots and table).
+pub fn mode_line(m: Mode) -> &'static str {
+    match m {
+        Mode::Lookback => {
+            "the published look-back tracker (YOLBO): each box follows one flow point; a late answer is marched to the present by the motion summed while the detector worked"
+        }
+        Mode::LookbackPlus => {
+            "kestrel's look-back: ~30 flow points per box, median motion, a new object caught up through the cached frames, sizes smoothed"
+        }
+        Mode::MotionOff => {
+            "late boxes shown as they arrive, unmoved: what look-back is measured against"
+        }
+        Mode::RoiEveryFrame => {
+            "corners picked in every box on every frame (Glimpse-like); a late answer re-tracked frame by frame"
+        }
+        Mode::FullFrameFlow => {
+            "400 corners over the whole frame; each box moves with the points that started inside it"
+        }
+        Mode::EveryFrame => {
+            "detect every frame and wait for each answer: the accuracy ceiling, at a latency of one inference"
+        }
+        Mode::InterpDelayed => {
+            "boxes interpolated between answers, each frame's output held back until its key frame's answer is in"
+        }
+    }
+}
+
+/// The report's opening line, computed from the runs: at the preview skip (else the largest swept skip
+/// below it), lookback-plus's (else lookback's) IoU TP against motion-off's and every-frame's, and its
+/// latency against every-frame's. `None` when the runs lack those modes.
+pub fn takeaway(cfg: &DemoConfig, runs: &[DemoRun]) -> Option<String> {
+    let find = |m: Mode, skip: Option<u32>| {
+        runs.iter()
+            .find(|r| r.mode == m.name() && skip.is_none_or(|s| r.skip == s))
+    };
+    let every = find(Mode::EveryFrame, None)?;
+    let mode = [Mode::LookbackPlus, Mode::Lookback]
+        .into_iter()
+        .find(|&m| runs.iter().any(|r| r.mode == m.name()))?;
+    let skip = runs
+        .iter()
+        .filter(|r| r.mode == mode.name() && r.skip <= cfg.preview_skip.max(1))
+        .map(|r| r.skip)
+        .max()?;
+    let flow = find(mode, Some(skip))?;
+    let off = find(Mode::MotionOff, Some(skip))
+        .map(|o| {
+            format!(
+                " against {:.1} % without motion (motion-off)",
+                100.0 * o.iou_tp
+            )
+        })
+        .unwrap_or_default();
+    // Under the virtual clock a motion mode waits for nothing; what it costs is its own compute.
+    let cost = flow.latency_ms_mean.max(flow.compute_ms_per_frame);
+    let ratio = if cost > 0.0 && every.latency_ms_mean > 0.0 {
+        format!(
+            ", answering every frame in {cost:.1} ms (1/{:.0} of every-frame's {:.0} ms wait)",
+            every.latency_ms_mean / cost,
+            every.latency_ms_mean
+        )
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "At skip {skip}, {} keeps {:.1} % IoU TP{off} and {:.1} % for every-frame{ratio}.",
+        mode.name(),
+        100.0 * flow.iou_tp,
+        100.0 * every.iou_tp,
+    ))
+}
+
 fn pct(v: f64) -> String {
     format!("{:.2}", 100.0 * v)
 }
@@ -255,6 +339,9 @@ pub fn build_report(
     anim: Option<Animation>,
 ) -> Report {
     let mut rep = Report::new("kestrel demo: look-back tracking on a synthetic drone scene");
+    if let Some(t) = takeaway(cfg, &r.runs) {
+        rep.push(Block::Paragraph(t));
+    }
     rep.push(Block::Paragraph(format!(
         "A {}x{} scene of {} frames with {} moving objects ({} ground-truth boxes, {} partly hidden), seen by a \
          camera that pans and zooms. A simulated detector (ground truth with {:.0}% box noise, {:.0}% misses, \
@@ -272,6 +359,16 @@ pub fn build_report(
         cfg.detector.false_positives,
         cfg.detector_ms
     )));
+    rep.push(Block::Table(Table {
+        caption: "The modes".into(),
+        headers: vec!["mode".into(), "what it is".into()],
+        rows: cfg
+            .modes
+            .iter()
+            .map(|&m| vec![m.name().to_string(), mode_line(m).to_string()])
+            .collect(),
+        group_column: None,
+    }));
     if let Some(a) = anim {
         rep.push(Block::Heading(format!(
             "Preview at skip {}",

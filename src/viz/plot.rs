@@ -20,6 +20,7 @@
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic_bytes;
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::{Deserialize, Serialize};
@@ -74,18 +75,50 @@ pub enum Plot {
     Bar(BarChart),
 }
 
-/// Ten distinguishable colours (Tableau 10), used in series order.
-pub const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
+/// Okabe and Ito's colour-blind-safe colours (*Color Universal Design*, 2008), in series order: vermillion,
+/// blue, bluish green, orange, reddish purple, sky blue, black and a dark yellow (their yellow, darkened to
+/// show on white). Series past the eighth repeat a colour; their marker and dash still differ
+/// ([`MARKERS`] and the dash cycle of three).
+pub const PALETTE: [RGBColor; 8] = [
+    RGBColor(213, 94, 0),
+    RGBColor(0, 114, 178),
+    RGBColor(0, 158, 115),
+    RGBColor(230, 159, 0),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+    RGBColor(170, 150, 0),
+];
+
+/// The marker drawn at each point of a series, in series order, so that lines on top of each other are
+/// still told apart (a marker peeks out of another of a different shape).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Marker {
+    /// A filled circle.
+    Circle,
+    /// A hollow square.
+    Square,
+    /// A filled triangle.
+    Triangle,
+    /// A cross.
+    Cross,
+    /// A hollow circle.
+    Ring,
+    /// A filled diamond.
+    Diamond,
+    /// A plus sign.
+    Plus,
+}
+
+/// Markers in series order (a seven-mode sweep gets seven different shapes).
+pub const MARKERS: [Marker; 7] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::Triangle,
+    Marker::Cross,
+    Marker::Ring,
+    Marker::Diamond,
+    Marker::Plus,
 ];
 
 /// A line plot of a look-back sweep: x = skip, one line per mode (in the order the modes first appear),
@@ -137,6 +170,44 @@ fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
+/// The dash of series `i` (dash length and gap in pixels; `None`: solid), cycling solid, long dashes, short
+/// dashes, so that a line drawn over another leaves the one beneath visible in its gaps.
+fn dash(i: usize) -> Option<(i32, i32)> {
+    match i % 3 {
+        0 => None,
+        1 => Some((10, 5)),
+        _ => Some((4, 4)),
+    }
+}
+
+/// Where each character of `text` starts, in pixels from the text's left edge, when it is drawn one
+/// character at a time by plotters' bitmap text (which puts a glyph's outline, not its origin, at the
+/// position), and the text's advance width: the embedded font's advances, kerning and bearings at
+/// `size` pixels.
+fn glyph_positions(text: &str, size: f32) -> (Vec<i32>, f64) {
+    use ab_glyph::{Font, FontRef, ScaleFont};
+    let Ok(font) = FontRef::try_from_slice(super::FONT_TTF) else {
+        return (vec![0; text.chars().count()], 0.0);
+    };
+    let font = font.as_scaled(size);
+    let mut pen = 0f32;
+    let mut prev = None;
+    let mut xs = Vec::with_capacity(text.len());
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            pen += font.kern(p, id);
+        }
+        let bearing = font
+            .outline_glyph(font.scaled_glyph(c))
+            .map_or(0.0, |g| g.px_bounds().min.x);
+        xs.push((pen + bearing).round() as i32);
+        pen += font.h_advance(id);
+        prev = Some(id);
+    }
+    (xs, pen as f64)
+}
+
 fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> Error {
     Error::Other(format!("drawing a plot: {e}"))
 }
@@ -169,7 +240,7 @@ impl Plot {
         let mut out = String::new();
         {
             let root = SVGBackend::with_string(&mut out, (width, height)).into_drawing_area();
-            self.draw(&root)?;
+            self.draw(&root, false)?;
             root.present().map_err(draw_err)?;
         }
         Ok(out)
@@ -195,7 +266,7 @@ impl Plot {
         let mut buf = vec![255u8; width as usize * height as usize * 3];
         {
             let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
-            self.draw(&root)?;
+            self.draw(&root, true)?;
             root.present().map_err(draw_err)?;
         }
         image::RgbImage::from_raw(width, height, buf)
@@ -224,7 +295,8 @@ impl Plot {
         }
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    /// Draws the plot; `bitmap` says the backend rasterises text with plotters' own glyph layout.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, bitmap: bool) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
@@ -232,7 +304,7 @@ impl Plot {
         root.fill(&WHITE).map_err(draw_err)?;
         match self {
             Plot::Line(p) => draw_line_plot(root, p),
-            Plot::Bar(b) => draw_bar_chart(root, b),
+            Plot::Bar(b) => draw_bar_chart(root, b, bitmap),
         }
     }
 }
@@ -319,14 +391,57 @@ where
             .copied()
             .filter(|q| q.0.is_finite() && q.1.is_finite())
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-            .map_err(draw_err)?
-            .label(s.name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-        chart
-            .draw_series(pts.into_iter().map(|q| Circle::new(q, 3, c.filled())))
-            .map_err(draw_err)?;
+        let style = c.stroke_width(2);
+        let anno = match dash(i) {
+            None => chart
+                .draw_series(LineSeries::new(pts.clone(), style))
+                .map_err(draw_err)?,
+            Some((on, off)) => chart
+                .draw_series(DashedLineSeries::new(pts.clone(), on, off, style))
+                .map_err(draw_err)?,
+        };
+        // The legend's sample in the series' dash (a dash longer than the sample is a solid line).
+        let (on, off) = dash(i).map_or((100, 1), |(on, off)| (on / 2 + 1, off / 2 + 1));
+        anno.label(s.name.clone()).legend(move |(x, y)| {
+            DashedPathElement::new(vec![(x, y), (x + 24, y)], on, off, style)
+        });
+        // The series' marker at each point, in pixels around it.
+        let r = 4;
+        let line = |a: (i32, i32), b: (i32, i32)| PathElement::new(vec![a, b], c.stroke_width(2));
+        let at = |q: &(f64, f64)| EmptyElement::at(*q);
+        match MARKERS[i % MARKERS.len()] {
+            Marker::Circle => chart.draw_series(
+                pts.iter()
+                    .map(|q| at(q) + Circle::new((0, 0), r, c.filled())),
+            ),
+            Marker::Ring => chart.draw_series(
+                pts.iter()
+                    .map(|q| at(q) + Circle::new((0, 0), r, c.stroke_width(2))),
+            ),
+            Marker::Square => chart.draw_series(
+                pts.iter()
+                    .map(|q| at(q) + Rectangle::new([(-r, -r), (r, r)], c.stroke_width(2))),
+            ),
+            Marker::Triangle => chart.draw_series(pts.iter().map(|q| {
+                at(q) + Polygon::new(vec![(0, -r - 1), (-r - 1, r), (r + 1, r)], c.filled())
+            })),
+            Marker::Diamond => chart.draw_series(pts.iter().map(|q| {
+                at(q)
+                    + Polygon::new(
+                        vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)],
+                        c.filled(),
+                    )
+            })),
+            Marker::Cross => chart.draw_series(
+                pts.iter()
+                    .map(|q| at(q) + line((-r, -r), (r, r)) + line((-r, r), (r, -r))),
+            ),
+            Marker::Plus => chart
+                .draw_series(pts.iter().map(|q| {
+                    at(q) + line((-r - 1, 0), (r + 1, 0)) + line((0, -r - 1), (0, r + 1))
+                })),
+        }
+        .map_err(draw_err)?;
     }
     if p.series.iter().any(|s| !s.name.is_empty()) {
         chart
@@ -341,7 +456,11 @@ where
     Ok(())
 }
 
-fn draw_bar_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, b: &BarChart) -> Result<()>
+fn draw_bar_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    b: &BarChart,
+    bitmap: bool,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -385,10 +504,23 @@ where
     // Category names under the axis, centred on their groups (plotters' own x labels would sit at "nice"
     // numbers, not at the categories).
     let style = TextStyle::from((font, 12).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+    let left = TextStyle::from((font, 12).into_font()).pos(Pos::new(HPos::Left, VPos::Top));
     for (i, name) in b.categories.iter().enumerate() {
         let (px, py) = chart.backend_coord(&(i as f64, y0));
-        root.draw_text(name, &style, (px, py + 6))
-            .map_err(draw_err)?;
+        if bitmap {
+            // plotters' bitmap text drops each glyph's left side bearing, which spaces capitals unevenly
+            // ("MO T17-02-FR CNN"); placed one by one at their own bearings the name reads as it should.
+            let (xs, width) = glyph_positions(name, 12.0);
+            let x0 = px - (width / 2.0).round() as i32;
+            for (c, x) in name.chars().zip(xs) {
+                let mut buf = [0u8; 4];
+                root.draw_text(c.encode_utf8(&mut buf), &left, (x0 + x, py + 6))
+                    .map_err(draw_err)?;
+            }
+        } else {
+            root.draw_text(name, &style, (px, py + 6))
+                .map_err(draw_err)?;
+        }
     }
     let groups = b.series.len().max(1) as f64;
     let width = 0.8 / groups;

@@ -169,7 +169,7 @@ fn is_number(s: &str) -> bool {
 }
 
 const STYLE: &str = r#"
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 0 auto; max-width: 1100px;
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 0 auto; max-width: 1320px;
        padding: 24px; color: #1d2330; background: #fafbfc; line-height: 1.45; }
 h1 { font-size: 1.7em; margin-bottom: 0.2em; } h2 { margin-top: 1.6em; border-bottom: 1px solid #dde; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 0.9em; background: #fff; }
@@ -180,7 +180,7 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-
 tr.group td { border-top: 2px solid #9aa3b5; }
 figure { margin: 1em 0; background: #fff; padding: 8px; border: 1px solid #e6e8ee; display: inline-block;
          vertical-align: top; }
-figure.plot { box-sizing: border-box; width: calc(50% - 16px); margin: 6px; }
+figure.plot { box-sizing: border-box; width: 100%; margin: 6px 0; }
 figure svg, figure img { max-width: 100%; height: auto; display: block; }
 figcaption { font-size: 0.9em; color: #556; margin-top: 4px; }
 pre { background: #1d2330; color: #e8ecf4; padding: 10px 14px; overflow-x: auto; border-radius: 4px; }

@@ -115,7 +115,13 @@ fn cli_table_and_json() {
     let out = eval(
         &gt,
         &res,
-        &["--json", json.to_str().unwrap(), "--threads", "1"],
+        &[
+            "--json",
+            json.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--trackeval-table",
+        ],
     );
     assert!(
         out.status.success(),
@@ -123,6 +129,41 @@ fn cli_table_and_json() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
+    // The default summary: within 120 columns, the same COMBINED figures, a one-line summary and the legend.
+    let summary = eval(&gt, &res, &["--threads", "1"]);
+    let stext = String::from_utf8_lossy(&summary.stdout);
+    assert!(stext.lines().all(|l| l.len() <= 120), "{stext}");
+    let head: Vec<&str> = stext.lines().next().unwrap().split_whitespace().collect();
+    assert_eq!(
+        &head[1..],
+        &[
+            "HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "FP", "FN", "IDs", "GT", "IDs"
+        ],
+        "{stext}"
+    );
+    let combined: Vec<&str> = stext
+        .lines()
+        .find(|l| l.starts_with("COMBINED"))
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    assert_eq!(
+        combined[4], "75.00",
+        "MOTA, as the TrackEval table's 75.000: {stext}"
+    );
+    assert_eq!(combined[6], "1", "IDSW: {stext}");
+    assert!(
+        stext.contains("results pedestrian, 1 sequence(s): HOTA "),
+        "{stext}"
+    );
+    assert!(
+        stext.contains("  MOTA    higher is better: 1 - (misses + false positives + id switches)"),
+        "{stext}"
+    );
+    assert!(
+        stext.contains("  IDSW    lower is better: identity switches"),
+        "{stext}"
+    );
     // TrackEval-like rows: percentages with 3 decimals, counts as integers.
     let clear_row = text
         .lines()

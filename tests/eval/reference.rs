@@ -122,6 +122,7 @@ fn cli_lif_t_json() {
             "--from-results",
             "--threads",
             "2",
+            "--trackeval-table",
             "--json",
         ])
         .arg(&json)

@@ -32,8 +32,18 @@ fn is_text(p: &Path) -> bool {
     match p.extension().and_then(|e| e.to_str()) {
         Some(e) => matches!(
             e,
-            "md" | "rs" | "sh" | "py" | "toml" | "txt" | "yml" | "yaml" | "json" | "ini" | "csv"
-                | "seqmap" | "html"
+            "md" | "rs"
+                | "sh"
+                | "py"
+                | "toml"
+                | "txt"
+                | "yml"
+                | "yaml"
+                | "json"
+                | "ini"
+                | "csv"
+                | "seqmap"
+                | "html"
         ),
         None => true,
     }
@@ -87,7 +97,7 @@ fn the_prefix_rule_by_hand() {
     let w = format!("/{}/", "work");
     assert_eq!(hits(&format!("cd {w}main"), &p), [3]);
     assert_eq!(hits(&format!("{w}x"), &p), [0]);
-    assert_eq!(hits(&format!("--video={w}x `{w}y`"), &p), [8, 13]);
+    assert_eq!(hits(&format!("--video={w}x `{w}y`"), &p), [8, 17]);
     assert!(hits(&format!("../shared{w}x"), &p).is_empty());
     assert!(hits("https://github.com/a/home/b /usr/bin/ffmpeg /dev/null", &p).is_empty());
 }
@@ -109,7 +119,11 @@ fn no_file_holds_a_machine_path() {
     let mut found = Vec::new();
     let mut allowed_seen = vec![false; ALLOWED.len()];
     for f in &files {
-        let rel = f.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/");
+        let rel = f
+            .strip_prefix(&root)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
         let Ok(text) = std::fs::read_to_string(f) else {
             continue; // not UTF-8: not a text file after all
         };

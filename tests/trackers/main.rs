@@ -10,6 +10,7 @@ mod bytetrack_reference;
 mod centertrack_flow;
 mod centertrack_kitti;
 mod centertrack_reference;
+mod cli_messages;
 mod cli_track;
 mod deepsort_cli;
 mod deepsort_reference;

@@ -95,7 +95,7 @@ fn small_demo_writes_a_table_and_outputs_that_parse() {
     // Plots decode; the report is one self-contained page with the table, plots and preview.
     for name in ["latency", "iou_tp", "ncd_tp", "hota", "fps"] {
         let img = image::open(out.join(format!("plots/{name}.png"))).unwrap();
-        assert_eq!((img.width(), img.height()), (800, 480));
+        assert_eq!((img.width(), img.height()), (1200, 520));
         assert!(
             std::fs::read_to_string(out.join(format!("plots/{name}.svg")))
                 .unwrap()
@@ -109,6 +109,24 @@ fn small_demo_writes_a_table_and_outputs_that_parse() {
             && html.matches("<svg").count() >= 5
             && html.contains("class=\"anim\"")
     );
+    // It opens with the takeaway of this run, computed from results.json's figures, and names the modes.
+    let ms = |m: &str, s: u64| 100.0 * get(m, s)["iou_tp"].as_f64().unwrap();
+    let lb_cost = lb2["latency_ms_mean"]
+        .as_f64()
+        .unwrap()
+        .max(lb2["compute_ms_per_frame"].as_f64().unwrap());
+    let every_ms = every["latency_ms_mean"].as_f64().unwrap();
+    let takeaway = format!(
+        "At skip 2, lookback keeps {:.1} % IoU TP against {:.1} % without motion (motion-off) and {:.1} % \
+         for every-frame, answering every frame in {lb_cost:.1} ms (1/{:.0} of every-frame&#39;s {every_ms:.0} ms wait).",
+        ms("lookback", 2),
+        ms("motion-off", 2),
+        ms("every-frame", 0),
+        every_ms / lb_cost,
+    );
+    assert!(html.contains(&takeaway), "{takeaway}\n{html}");
+    assert!(html.contains("late boxes shown as they arrive, unmoved"));
+    assert!(html.contains("every-frame (skip 0, drawn flat)"));
     // The preview's panels are the modes that were run, stale answers first.
     assert!(html.contains("Left to right: motion-off, lookback."));
     assert!(

@@ -23,8 +23,8 @@ use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
-    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
-    RunConfig, latency_stats, run_real_from, run_virtual_with,
+    Clock, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams, RunConfig,
+    latency_stats, run_real_from, run_virtual_with,
 };
 use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
@@ -84,6 +84,25 @@ impl VideoArgs {
     /// Whether the frames input was asked for.
     pub fn is_set(&self) -> bool {
         self.video.is_some() || self.frames.is_some()
+    }
+
+    /// Whether the run writes something besides `--out` (so that `--out` may be left out).
+    pub fn has_other_output(&self) -> bool {
+        self.jsonl.is_some() || self.render.is_some()
+    }
+
+    /// The flags of this group given without --video or --frames, which only a frame source uses (a
+    /// detection file or a split has its own frame range: --start-frame, seqinfo.ini).
+    pub fn frame_flags_given(&self) -> Option<&'static str> {
+        if self.max_frames.is_some() {
+            Some("--max-frames")
+        } else if self.render.is_some() {
+            Some("--render")
+        } else if self.jsonl.is_some() {
+            Some("--jsonl")
+        } else {
+            None
+        }
     }
 }
 
@@ -184,7 +203,7 @@ fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
 /// only) the detection file stands in for the detector and the run replays it under the virtual clock.
 pub fn run(
     args: &Args,
-    out: &Path,
+    out: Option<&Path>,
     filter: OutputFilter,
     params: &LookbackParams,
 ) -> anyhow::Result<()> {
@@ -323,20 +342,15 @@ pub fn run(
                 // an output error stops the run.
                 let mut output_error = None;
                 let mut outputs = 0usize;
-                let res = run_real_from(
-                    src.take(limit),
-                    len,
-                    v.model.source(detector),
-                    &cfg,
-                    |ev| {
+                let res =
+                    run_real_from(src.take(limit), len, v.model.source(detector), &cfg, |ev| {
                         outputs += 1;
                         let fps_now = outputs as f64 / (ev.emit_ms / 1000.0).max(1e-9);
                         on_frame(Emitted::from_event(ev), ev.image, fps_now)
                             .map_err(|err| keep_output_error(&mut output_error, err))?;
                         bar.inc(1);
                         Ok(())
-                    },
-                );
+                    });
                 bar.finish_and_clear();
                 let res = match res {
                     Ok(r) => r,
@@ -390,7 +404,9 @@ pub fn run(
                         d.detect_into(&img, &mut dets)
                             .with_context(|| format!("detecting in frame {}", index + 1))?;
                         if check.observe(dets.len()) {
-                            let w = v.model.no_box_warning(kestrel::detect::FirstFramesCheck::FRAMES);
+                            let w = v
+                                .model
+                                .no_box_warning(kestrel::detect::FirstFramesCheck::FRAMES);
                             bar.suspend(|| eprintln!("{w}"));
                         }
                     }
@@ -449,8 +465,10 @@ pub fn run(
         decimals: Some(args.decimals as usize),
         conf_decimals: Some(args.decimals as usize),
     };
-    write_results_with(out, rows.rows(), &wopts)
-        .with_context(|| format!("writing {}", out.display()))?;
+    if let Some(out) = out {
+        write_results_with(out, rows.rows(), &wopts)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
     if let Some(j) = jsonl {
         j.finish()?;
     }
@@ -495,7 +513,7 @@ pub fn run(
         detector_frames,
         rows.tracks(),
         rows.rows().len(),
-        out.display(),
+        out.map_or_else(|| "no --out file".to_string(), |p| p.display().to_string()),
         wall,
         fps_out,
         mean,
