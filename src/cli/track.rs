@@ -51,7 +51,7 @@ pub struct Args {
     dets: Option<PathBuf>,
 
     /// Result file to write for --dets, --video or --frames (MOTChallenge rows, 1-based pixels, written
-    /// atomically).
+    /// atomically); with --video / --frames it may be left out when --jsonl or --render is given.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 
@@ -61,7 +61,7 @@ pub struct Args {
     seqinfo: Option<PathBuf>,
 
     /// A MOTChallenge split folder: tracks every <DIR>/<SEQ>/det/<det-name>, reading <SEQ>/seqinfo.ini.
-    #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"])]
+    #[arg(long, value_name = "DIR", requires = "out_dir", conflicts_with_all = ["video", "frames"], value_parser = mot_split_dir)]
     mot_dir: Option<PathBuf>,
 
     /// Output folder for --mot-dir or --kitti-dets: one <SEQ>.txt per sequence (TrackEval's tracker layout).
@@ -104,7 +104,8 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     start_frame: Option<u32>,
 
-    /// Decimals of boxes and scores in the result files (2 = the reference trackers' `%.2f`).
+    /// Decimals of boxes and scores in the result files and the --jsonl lines (2 = the reference trackers'
+    /// `%.2f`).
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=17))]
     decimals: u8,
 
@@ -124,6 +125,15 @@ pub struct Args {
     // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
     #[command(flatten)]
     video: Box<video::VideoArgs>,
+}
+
+/// `value_parser` for `--mot-dir`: a split folder, not a sequence or a benchmark folder one level off.
+fn mot_split_dir(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    let one = format!(
+        ", or track this sequence alone with --dets {s}/det/det.txt --seqinfo {s}/seqinfo.ini --out FILE"
+    );
+    super::split_folder_problem(&p, &one).map_or(Ok(p), Err)
 }
 
 /// `--tracker`: a tracker by detection (every [`TrackerKind`]), or a look-back mode (the detector in its own
@@ -233,6 +243,13 @@ impl Args {
     }
 }
 
+impl Args {
+    /// The output folder (--out-dir) of a split or KITTI run.
+    pub(crate) fn out_dir(&self) -> Option<PathBuf> {
+        self.out_dir.clone()
+    }
+}
+
 /// Runs `kestrel track`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let filter = args.filter();
@@ -242,6 +259,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(setup) => print!("{}", setup.config(None)?.describe()),
         }
         return Ok(());
+    }
+    if !args.video.is_set()
+        && let Some(flag) = args.video.frame_flags_given()
+    {
+        bail!(
+            "{flag} applies to --video and --frames only; with --dets, --mot-dir or --kitti-dets the frames \
+             run are the sequence's (seqinfo.ini's seqLength, the seqmap, --start-frame)"
+        );
     }
     if args.kitti.is_set() {
         let setup = args
@@ -265,11 +290,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
         }
-        let out = args
-            .out
-            .clone()
-            .context("--video/--frames need --out FILE (the tracks)")?;
-        return video::run(&args, &out, filter, &params);
+        if args.out.is_none() && !args.video.has_other_output() {
+            bail!(
+                "--video/--frames need an output: --out FILE (the tracks), --jsonl FILE|- or --render FILE"
+            );
+        }
+        return video::run(&args, args.out.as_deref(), filter, &params);
     }
     let Some(setup) = args.setup() else {
         bail!(

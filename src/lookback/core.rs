@@ -304,9 +304,8 @@ impl Core {
         s.rows
             .extend((0..s.trk_boxes.len()).filter(|&t| !s.trk_used[t]));
         s.cols.clear();
-        s.cols.extend(
-            (0..dets.len()).filter(|&c| dets[c].score < high && dets[c].score > LOW_SCORE),
-        );
+        s.cols
+            .extend((0..dets.len()).filter(|&c| dets[c].score < high && dets[c].score > LOW_SCORE));
         if !s.rows.is_empty() && !s.cols.is_empty() {
             s.row_boxes.clear();
             s.row_boxes.extend(s.rows.iter().map(|&t| s.trk_boxes[t]));

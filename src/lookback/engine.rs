@@ -363,4 +363,3 @@ impl Engine {
         matches!(&self.state, ModeState::InterpDelayed(f) if !f.sent.is_empty())
     }
 }
-

@@ -9,6 +9,7 @@ mod common;
 mod data;
 mod jpeg;
 mod jpeg_pillow;
+mod machine_paths;
 mod malformed;
 mod roundtrip;
 mod trackeval_crosscheck;

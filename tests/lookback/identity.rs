@@ -78,7 +78,10 @@ fn lookback_plus_keeps_identities_as_bytetrack_does_on_vtest() {
         for skip in [0, 4] {
             let rows = lookback_rows(&video, &dets, mode, skip);
             let (ids, short) = ids_and_short(rows.iter().map(|r| (r.frame, r.id)));
-            eprintln!("{} skip {skip}: {ids} ids, {short} shorter than 20 frames", mode.name());
+            eprintln!(
+                "{} skip {skip}: {ids} ids, {short} shorter than 20 frames",
+                mode.name()
+            );
             if mode == Mode::LookbackPlus {
                 plus.push((skip, ids, short));
             }

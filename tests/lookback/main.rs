@@ -7,9 +7,9 @@ mod common;
 
 mod blurcar2;
 mod cli;
-mod identity;
 mod determinism;
 mod faults;
+mod identity;
 mod layers;
 mod modes;
 mod pipeline;

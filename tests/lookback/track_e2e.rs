@@ -243,7 +243,12 @@ fn lookback_streams_jsonl_to_stdout() {
     let out = dir.join("tracks.txt");
     // A frame folder runs under the virtual clock: the detector's answers come at the frames its measured
     // time says, whatever else the machine is doing, so what follows holds on every run.
-    let o = track_frames(&d, "lookback", &out, &["--jsonl", "-", "--frame-rate", "10"]);
+    let o = track_frames(
+        &d,
+        "lookback",
+        &out,
+        &["--jsonl", "-", "--frame-rate", "10"],
+    );
     check_results(&out);
     let stdout = String::from_utf8(o.stdout).unwrap();
     let recs = parse_jsonl(&stdout, Path::new("<stdout>")).unwrap();
@@ -265,10 +270,15 @@ fn lookback_streams_jsonl_to_stdout() {
     assert_eq!(with, recs.len() - first, "{first} {with}");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("lookback:") && stderr.contains("FPS") && stderr.contains("; virtual clock"),
+        stderr.contains("lookback:")
+            && stderr.contains("FPS")
+            && stderr.contains("; virtual clock"),
         "{stderr}"
     );
-    assert!(stderr.contains("clock: virtual (the default on a file or a frame folder"), "{stderr}");
+    assert!(
+        stderr.contains("clock: virtual (the default on a file or a frame folder"),
+        "{stderr}"
+    );
 }
 
 /// The detector time the virtual clock used, from the line `kestrel track` prints ("... as with --det-ms
@@ -278,11 +288,7 @@ fn printed_det_ms(stderr: &str) -> String {
         .lines()
         .find(|l| l.starts_with("clock: virtual"))
         .unwrap_or_else(|| panic!("no clock line: {stderr}"));
-    line.rsplit("--det-ms ")
-        .next()
-        .unwrap()
-        .trim()
-        .to_string()
+    line.rsplit("--det-ms ").next().unwrap().trim().to_string()
 }
 
 /// Issue 21 item 1: look-back on a video file gives the same tracks on every run whatever the machine's

@@ -25,7 +25,7 @@ use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
 use kestrel::io::mot::{WriteOptions, write_results_with};
 use kestrel::lookback::{
     Clock, DetectorSource, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
-    OnnxSource, RunConfig, latency_stats, run_real_from, run_virtual_with,
+    RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
 use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
@@ -42,10 +42,10 @@ const TRAIL: usize = 12;
 #[derive(Debug, clap::Args)]
 pub struct VideoArgs {
     /// Video file to track (decoded by the `ffmpeg` command; apt install ffmpeg). Needs --model, --arch.
-    #[arg(long, value_name = "FILE", conflicts_with = "frames")]
+    #[arg(long, value_name = "FILE", conflicts_with = "frames", value_parser = crate::cli::video_file)]
     video: Option<PathBuf>,
     /// Folder of frames (.jpg/.jpeg/.png/.bmp, in file-name order) to track. Needs --model, --arch.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", value_parser = crate::cli::frames_dir)]
     frames: Option<PathBuf>,
     /// Process at most this many frames (the first ones).
     #[arg(long, value_name = "N", value_parser = crate::cli::at_least_one)]
@@ -112,9 +112,9 @@ fn choose_clock(v: &VideoArgs) -> anyhow::Result<(ClockArg, &'static str)> {
     };
     let live = v.video.as_deref().is_some_and(is_live);
     Ok(match (live, asked) {
-        (true, Some(ClockArg::Virtual)) => bail!(
-            "--clock virtual needs a file or a frame folder: a live source runs in real time"
-        ),
+        (true, Some(ClockArg::Virtual)) => {
+            bail!("--clock virtual needs a file or a frame folder: a live source runs in real time")
+        }
         (true, _) => (ClockArg::Real, "a live source runs in real time"),
         (false, Some(ClockArg::Real)) => (
             ClockArg::Real,
@@ -154,6 +154,25 @@ impl VideoArgs {
     pub fn is_set(&self) -> bool {
         self.video.is_some() || self.frames.is_some()
     }
+
+    /// Whether the run writes something besides `--out` (so that `--out` may be left out).
+    pub fn has_other_output(&self) -> bool {
+        self.jsonl.is_some() || self.render.is_some()
+    }
+
+    /// The flags of this group given without --video or --frames, which only a frame source uses (a
+    /// detection file or a split has its own frame range: --start-frame, seqinfo.ini).
+    pub fn frame_flags_given(&self) -> Option<&'static str> {
+        if self.max_frames.is_some() {
+            Some("--max-frames")
+        } else if self.render.is_some() {
+            Some("--render")
+        } else if self.jsonl.is_some() {
+            Some("--jsonl")
+        } else {
+            None
+        }
+    }
 }
 
 /// Where `--jsonl` goes.
@@ -164,11 +183,13 @@ enum Jsonl {
 }
 
 impl Jsonl {
-    fn open(spec: &str) -> anyhow::Result<Jsonl> {
+    /// The writer of `spec`, rounding boxes and scores to `decimals` (`--decimals`, as the tracks file).
+    fn open(spec: &str, decimals: u8) -> anyhow::Result<Jsonl> {
+        let d = Some(u32::from(decimals));
         Ok(if spec == "-" {
-            Jsonl::Stdout(JsonlWriter::stdout(), false)
+            Jsonl::Stdout(JsonlWriter::stdout().decimals(d), false)
         } else {
-            Jsonl::File(JsonlWriter::create(Path::new(spec))?)
+            Jsonl::File(JsonlWriter::create(Path::new(spec))?.decimals(d))
         })
     }
     fn write(&mut self, rec: &FrameRecord) -> kestrel::Result<()> {
@@ -251,7 +272,7 @@ fn progress(len: Option<usize>, quiet: bool) -> ProgressBar {
 /// only) the detection file stands in for the detector and the run replays it under the virtual clock.
 pub fn run(
     args: &Args,
-    out: &Path,
+    out: Option<&Path>,
     filter: OutputFilter,
     params: &LookbackParams,
 ) -> anyhow::Result<()> {
@@ -265,7 +286,11 @@ pub fn run(
     }
     crate::cli::check_outputs(&[v.render.as_deref()])?;
     let quiet = v.jsonl.as_deref() == Some("-");
-    let mut jsonl = v.jsonl.as_deref().map(Jsonl::open).transpose()?;
+    let mut jsonl = v
+        .jsonl
+        .as_deref()
+        .map(|spec| Jsonl::open(spec, args.decimals))
+        .transpose()?;
     let mut render = v.render.clone().map(|p| {
         let opts = VideoOptions {
             fps,
@@ -331,7 +356,7 @@ pub fn run(
                 }
                 None => {
                     let d = detector.context("a detector is needed: give --model FILE.onnx")?;
-                    (Box::new(OnnxSource(d)), v.det_ms)
+                    (v.model.source(d), v.det_ms)
                 }
             };
             let limit = v.max_frames.unwrap_or(usize::MAX);
@@ -389,7 +414,11 @@ pub fn run(
                 let mut frames = match &v.frames {
                     Some(dir) => {
                         drop(src);
-                        FrameFolder::for_config(frame_files(dir, v.max_frames, 1)?, &cfg, keep_image)
+                        FrameFolder::for_config(
+                            frame_files(dir, v.max_frames, 1)?,
+                            &cfg,
+                            keep_image,
+                        )
                     }
                     None => {
                         let rest = src.map(|item| item.map(|(_, img)| img));
@@ -495,15 +524,23 @@ pub fn run(
                 quiet,
             );
             let mut dets = Vec::new();
+            let mut check = kestrel::detect::FirstFramesCheck::default();
             let t_loop = Instant::now();
             for item in src.take(v.max_frames.unwrap_or(usize::MAX)) {
                 let (index, img) = item?;
                 let capture = start.elapsed();
                 dets.clear();
                 match &mut boxes {
-                    Boxes::Detector(d) => d
-                        .detect_into(&img, &mut dets)
-                        .with_context(|| format!("detecting in frame {}", index + 1))?,
+                    Boxes::Detector(d) => {
+                        d.detect_into(&img, &mut dets)
+                            .with_context(|| format!("detecting in frame {}", index + 1))?;
+                        if check.observe(dets.len()) {
+                            let w = v
+                                .model
+                                .no_box_warning(kestrel::detect::FirstFramesCheck::FRAMES);
+                            bar.suspend(|| eprintln!("{w}"));
+                        }
+                    }
                     Boxes::File(_, file) => dets.extend_from_slice(file.dets.get(index as u32 + 1)),
                 }
                 if let Some(r) = reid.as_mut() {
@@ -559,8 +596,10 @@ pub fn run(
         decimals: Some(args.decimals as usize),
         conf_decimals: Some(args.decimals as usize),
     };
-    write_results_with(out, rows.rows(), &wopts)
-        .with_context(|| format!("writing {}", out.display()))?;
+    if let Some(out) = out {
+        write_results_with(out, rows.rows(), &wopts)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
     if let Some(j) = jsonl {
         j.finish()?;
     }
@@ -607,7 +646,7 @@ pub fn run(
         detector_frames,
         rows.tracks(),
         rows.rows().len(),
-        out.display(),
+        out.map_or_else(|| "no --out file".to_string(), |p| p.display().to_string()),
         wall,
         fps_out,
         mean,
