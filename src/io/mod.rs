@@ -3,6 +3,7 @@
 //! | module | files |
 //! |---|---|
 //! | [`mot`] | MOTChallenge `det.txt`, `gt.txt` and tracker results (6 to 10 columns, 1-based frames) |
+//! | [`npy`] | DeepSORT's detection files: `.npy`, the 10 detection columns then the appearance feature |
 //! | [`seqinfo`] | MOTChallenge `seqinfo.ini` |
 //! | [`layout`] | a MOTChallenge split folder `<root>/<SEQ>/{det,gt,img1,seqinfo.ini}` and TrackEval seqmaps |
 //! | [`frames`] | folders of images |
@@ -23,6 +24,7 @@ pub mod kitti;
 pub mod kitti_dets;
 pub mod layout;
 pub mod mot;
+pub mod npy;
 pub mod otb;
 pub mod seqinfo;
 mod text;

@@ -341,7 +341,7 @@ const MAX_FRAME_SPAN: u32 = super::MAX_FRAMES;
 const MAX_DET_COORD: f64 = 1e7;
 
 /// Why a parsed detection is unusable, as (column, expectation), or `None` if it is fine.
-fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
+pub(crate) fn det_problem(row: &MotRow) -> Option<(&'static str, &'static str, f64)> {
     let [l, t, w, h] = row.bbox.tlwh();
     for (name, v) in [
         ("bb_left", l),

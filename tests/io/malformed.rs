@@ -233,3 +233,72 @@ fn missing_file_names_the_path() {
     let e = read_rows(&p).unwrap_err().to_string();
     assert!(e.starts_with(&format!("{}: ", p.display())), "{e}");
 }
+
+/// DeepSORT's `.npy` detection files (`io::npy`): the file is named, the row given 0-based as `arr[row]`
+/// indexes it.
+#[test]
+fn npy_detections() {
+    use kestrel::io::npy::{NpyOptions, read_npy_detections};
+    let any =
+        |p: &std::path::Path| read_npy_detections(p, &NpyOptions::default()).map(|d| d.dets.len());
+    check(
+        "npy_text.npy",
+        any,
+        ": not a NumPy .npy file (it does not start with the \\x93NUMPY magic); expected DeepSORT's \
+         detections saved by np.save",
+    );
+    check(
+        "npy_wrong_dtype.npy",
+        any,
+        ": dtype '<i8': expected float32 ('<f4') or float64 ('<f8') values",
+    );
+    check(
+        "npy_one_dimensional.npy",
+        any,
+        ": shape (12,): expected a 2-D array, one row per detection (10 MOTChallenge detection columns, \
+         then the feature)",
+    );
+    check(
+        "npy_no_features.npy",
+        any,
+        ": shape (2, 10): expected more than 10 columns (10 MOTChallenge detection columns, then a \
+         feature of at least one value)",
+    );
+    check(
+        "npy_nan_feature.npy",
+        any,
+        ": row 1 (0-based, frame 1): feature value 2 (column 12) is NaN; expected finite numbers",
+    );
+    check(
+        "npy_frame_zero.npy",
+        any,
+        ": row 1 (0-based): column `frame`: expected a 1-based frame number (an integer from 1 to \
+         50000000), found 0",
+    );
+    check(
+        "npy_negative_width.npy",
+        any,
+        ": row 2 (0-based, frame 2): column `bb_width`: expected a width > 0, found -5",
+    );
+    check(
+        "npy_truncated.npy",
+        any,
+        ": holds 108 bytes of data, expected 2 x 14 values of 4 bytes for shape (2, 14) (a truncated \
+         or damaged file)",
+    );
+    // A file whose features come from another model than the one given.
+    check(
+        "npy_width_4.npy",
+        |p| {
+            read_npy_detections(
+                p,
+                &NpyOptions {
+                    feature_dim: Some(512),
+                },
+            )
+            .map(|d| d.dets.len())
+        },
+        ": feature width 4 (shape (2, 14)) does not match the re-identification model's 512",
+    );
+    assert_eq!(any(&fixture("npy_width_4.npy")).unwrap(), 2);
+}
