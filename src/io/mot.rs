@@ -569,8 +569,9 @@ pub fn write_results(path: &Path, rows: &[MotRow]) -> Result<()> {
 }
 
 /// Writes a tracker result file TrackEval accepts: validated (frames >= 1, ids >= 0 and unique within a
-/// frame, finite values), sorted by frame then id, 10 columns `frame,id,left,top,width,height,conf,-1,-1,-1`
-/// (the class column is always -1), atomically. Nothing is written if a row is invalid.
+/// frame, finite values), sorted by frame then id, 10 columns `frame,id,left,top,width,height,conf,class,-1,-1`
+/// (column 8 the row's class: -1 except for per-class tracking), atomically. Nothing is written if a row is
+/// invalid.
 pub fn write_results_with(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> Result<()> {
     let sorted = checked_sorted(path, rows, "result")?;
     write_atomic(path, |w| {
@@ -587,7 +588,8 @@ fn write_rows10(w: &mut dyn Write, rows: &[MotRow], opts: &WriteOptions) -> std:
             w.write_all(b",")?;
         }
         put(w, r.conf, opts.conf_decimals)?;
-        w.write_all(b",-1,-1,-1\n")?;
+        // Column 8 is the class: -1 unless the tracker kept classes apart (`--per-class`).
+        writeln!(w, ",{},-1,-1", r.class)?;
     }
     Ok(())
 }

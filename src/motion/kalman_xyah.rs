@@ -208,7 +208,7 @@ impl XyahKalman {
 }
 
 /// Lower Cholesky factor of a symmetric positive definite 4x4 matrix.
-fn cholesky4(a: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
+pub(super) fn cholesky4(a: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
     let mut l = [[0.0; 4]; 4];
     for j in 0..4 {
         let mut s = a[j][j];
@@ -241,7 +241,7 @@ fn forward4(l: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
 }
 
 /// Solves `L Lᵀ x = b`.
-fn cho_solve4(l: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
+pub(super) fn cho_solve4(l: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
     let y = forward4(l, b);
     let mut x = [0.0; 4];
     for i in (0..4).rev() {

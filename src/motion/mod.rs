@@ -7,9 +7,13 @@
 //!   `abewley/sort` configures `filterpy.kalman.KalmanFilter` (Joseph-form update).
 //! - [`XyahKalman`]: the DeepSORT / ByteTrack filter on centre, aspect ratio and height with noise scaled by
 //!   the height, plus the Mahalanobis [`XyahKalman::gating_distance`] and the [`CHI2INV95`] gate table.
+//! - [`XywhKalman`]: BoT-SORT's variant of it on centre, width and height (noise scaled by the width for
+//!   horizontal terms, by the height for vertical ones).
 
 pub mod kalman_sort;
 pub mod kalman_xyah;
+pub mod kalman_xywh;
 
 pub use kalman_sort::SortKalman;
 pub use kalman_xyah::{CHI2INV95, XyahKalman, XyahState};
+pub use kalman_xywh::{XywhKalman, XywhState};

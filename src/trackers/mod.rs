@@ -4,6 +4,8 @@
 //! - [`ByteTrack`]: ByteTrack (Zhang et al. 2022), the original `ifzhang/ByteTrack` tracker.
 //! - [`OcSort`]: OC-SORT (Cao et al. 2023), the original `noahcao/OC_SORT` tracker.
 //! - [`CenterTrack`]: CenterTrack's association (Zhou et al. 2020), `xingyizhou/CenterTrack`'s tracker module.
+//! - [`BotSort`]: BoT-SORT (Aharon et al. 2022), the original `NirAharon/BoT-SORT` tracker, with camera-motion
+//!   compensation from [`cmc`].
 //!
 //! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
 //!
@@ -24,27 +26,34 @@
 //! Shared steps live once: the association steps in [`association`] (the SORT family's [`SortAssociation`],
 //! ByteTrack's [`Matcher`]), identity allocation ([`IdCounter`]) here, every parameter in [`params`].
 
+pub(crate) mod arena;
 pub mod association;
+pub mod botsort;
 pub mod bytetrack;
+pub mod cmc;
 pub mod centertrack;
 pub mod kitti;
 pub mod ocsort;
 pub mod params;
+pub mod per_class;
 pub mod run;
 pub mod sort;
 
 pub use association::{Matcher, SortAssociation};
+pub use botsort::{BotSort, BotSortParams};
 pub use bytetrack::ByteTrack;
 pub use centertrack::{CenterTrack, CenterTrackParams};
 pub use ocsort::OcSort;
 pub use params::{ByteTrackParams, OcSortParams, Params, SortParams};
+pub use per_class::PerClass;
 pub use run::{
     OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
-    run_sequence,
+    run_sequence, run_sequence_with_motion,
 };
 pub use sort::Sort;
 
 use crate::error::Result;
+use crate::flow::Transform;
 use crate::types::{Detection, Track};
 use std::path::Path;
 
@@ -53,6 +62,17 @@ pub trait Tracker {
     /// Advances one frame with that frame's detections and returns the tracks to report for it. The
     /// slice is valid until the next call.
     fn update(&mut self, detections: &[Detection]) -> &[Track];
+    /// [`Tracker::update`] with the camera motion `warp` from the previous frame to this one (it maps the
+    /// previous frame's pixels to this frame's), for the trackers that compensate it
+    /// ([`Tracker::compensates_camera_motion`]); the others ignore it.
+    fn update_with_motion(&mut self, detections: &[Detection], warp: &Transform) -> &[Track] {
+        let _ = warp;
+        self.update(detections)
+    }
+    /// Whether [`Tracker::update_with_motion`] uses its warp (BoT-SORT does).
+    fn compensates_camera_motion(&self) -> bool {
+        false
+    }
     /// Forgets every track and restarts identities and frame counting, as a fresh tracker.
     fn reset(&mut self);
 }
@@ -92,6 +112,10 @@ pub enum TrackerKind {
     /// CenterTrack's greedy centre association (track_thresh, new_thresh, max_age, kalman, recover_low, ...).
     #[value(name = "centertrack")]
     CenterTrack,
+    /// BoT-SORT (track_high_thresh, new_track_thresh, proximity_thresh, appearance_thresh, cmc, ...);
+    /// appearance where the detections carry embeddings.
+    #[value(name = "botsort")]
+    BotSort,
 }
 
 impl TrackerKind {
@@ -102,6 +126,7 @@ impl TrackerKind {
             TrackerKind::ByteTrack => ByteTrackParams::TRACKER,
             TrackerKind::OcSort => OcSortParams::TRACKER,
             TrackerKind::CenterTrack => CenterTrackParams::TRACKER,
+            TrackerKind::BotSort => BotSortParams::TRACKER,
         }
     }
 }
@@ -117,6 +142,10 @@ pub enum TrackerConfig {
     OcSort(OcSortParams),
     /// CenterTrack.
     CenterTrack(CenterTrackParams),
+    /// BoT-SORT.
+    BotSort(BotSortParams),
+    /// Another configuration run class by class ([`PerClass`], `--per-class`).
+    PerClass(Box<TrackerConfig>),
 }
 
 impl TrackerConfig {
@@ -127,6 +156,7 @@ impl TrackerConfig {
             TrackerKind::ByteTrack => TrackerConfig::ByteTrack(ByteTrackParams::default()),
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
             TrackerKind::CenterTrack => TrackerConfig::CenterTrack(CenterTrackParams::default()),
+            TrackerKind::BotSort => TrackerConfig::BotSort(BotSortParams::default()),
         }
     }
 
@@ -137,6 +167,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(_) => TrackerKind::ByteTrack,
             TrackerConfig::OcSort(_) => TrackerKind::OcSort,
             TrackerConfig::CenterTrack(_) => TrackerKind::CenterTrack,
+            TrackerConfig::BotSort(_) => TrackerKind::BotSort,
+            TrackerConfig::PerClass(c) => c.kind(),
         }
     }
 
@@ -147,6 +179,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => p.set(key, value),
             TrackerConfig::OcSort(p) => p.set(key, value),
             TrackerConfig::CenterTrack(p) => p.set(key, value),
+            TrackerConfig::BotSort(p) => p.set(key, value),
+            TrackerConfig::PerClass(c) => c.set(key, value),
         }
     }
 
@@ -157,6 +191,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => p.apply_toml_file(path),
             TrackerConfig::OcSort(p) => p.apply_toml_file(path),
             TrackerConfig::CenterTrack(p) => p.apply_toml_file(path),
+            TrackerConfig::BotSort(p) => p.apply_toml_file(path),
+            TrackerConfig::PerClass(c) => c.apply_toml_file(path),
         }
     }
 
@@ -167,6 +203,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => params::describe(p),
             TrackerConfig::OcSort(p) => params::describe(p),
             TrackerConfig::CenterTrack(p) => params::describe(p),
+            TrackerConfig::BotSort(p) => params::describe(p),
+            TrackerConfig::PerClass(c) => c.describe(),
         }
     }
 
@@ -175,6 +213,37 @@ impl TrackerConfig {
         if let TrackerConfig::ByteTrack(p) = self {
             p.frame_rate = fps;
         }
+        if let TrackerConfig::BotSort(p) = self {
+            p.frame_rate = fps;
+        }
+        if let TrackerConfig::PerClass(c) = self {
+            c.set_frame_rate(fps);
+        }
+    }
+
+    /// Where the tracker's camera motion comes from (its `cmc` parameter; none for trackers without one).
+    pub fn cmc(&self) -> cmc::CmcMethod {
+        match self {
+            TrackerConfig::BotSort(p) => p.cmc,
+            TrackerConfig::PerClass(c) => c.cmc(),
+            _ => cmc::CmcMethod::None,
+        }
+    }
+
+    /// Sets the camera-motion source of trackers that have one (`--gmc-dir` selects the files); an error
+    /// for the others.
+    pub fn set_cmc(&mut self, method: cmc::CmcMethod) -> Result<()> {
+        match self {
+            TrackerConfig::BotSort(p) => p.cmc = method,
+            TrackerConfig::PerClass(c) => c.set_cmc(method)?,
+            other => {
+                return Err(crate::Error::config(format!(
+                    "tracker {} does not compensate camera motion (cmc {method})",
+                    other.kind().name()
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// A fresh tracker.
@@ -184,6 +253,8 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(p) => Box::new(ByteTrack::new(p.clone())),
             TrackerConfig::OcSort(p) => Box::new(OcSort::new(p.clone())),
             TrackerConfig::CenterTrack(p) => Box::new(CenterTrack::new(p.clone())),
+            TrackerConfig::BotSort(p) => Box::new(BotSort::new(p.clone())),
+            TrackerConfig::PerClass(c) => Box::new(PerClass::new((**c).clone())),
         }
     }
 
@@ -193,7 +264,22 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
             TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
+            TrackerConfig::BotSort(_) => true,
+            TrackerConfig::PerClass(c) => c.reports_scores(),
         }
+    }
+
+    /// This configuration run class by class ([`PerClass`]); already per-class stays as it is.
+    pub fn per_class(self) -> TrackerConfig {
+        match self {
+            TrackerConfig::PerClass(_) => self,
+            other => TrackerConfig::PerClass(Box::new(other)),
+        }
+    }
+
+    /// Whether tracks are kept per class, so result rows carry the class.
+    pub fn is_per_class(&self) -> bool {
+        matches!(self, TrackerConfig::PerClass(_))
     }
 
     /// The confidence column a result row gets for a track (see [`TrackerConfig::reports_scores`]).

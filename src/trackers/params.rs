@@ -277,6 +277,34 @@ pub fn in_range<T: PartialOrd + std::fmt::Display>(
     }
 }
 
+/// A parameter's value from the default written in its declaration: the literal itself, or, for a
+/// parameter whose values are names (BoT-SORT's `cmc`), the name as a string literal.
+pub trait FromDefault<L>: Sized {
+    /// The value of the declared default.
+    fn from_default(literal: L) -> Self;
+}
+
+impl<T: ParamValue> FromDefault<T> for T {
+    fn from_default(literal: T) -> T {
+        literal
+    }
+}
+
+/// A declared default as `--list-params` shows it: a string literal without its quotes.
+pub const fn default_text(literal: &'static str) -> &'static str {
+    let b = literal.as_bytes();
+    if b.len() >= 2 && b[0] == b'"' && b[b.len() - 1] == b'"' {
+        let (_, rest) = b.split_at(1);
+        let (inner, _) = rest.split_at(rest.len() - 1);
+        match std::str::from_utf8(inner) {
+            Ok(s) => s,
+            Err(_) => literal,
+        }
+    } else {
+        literal
+    }
+}
+
 /// Declares a params struct whose every field is defined once: doc, type, default and, where values
 /// outside it make no sense, the accepted range (`in LO..=HI`). Generates the struct, `Default`, and
 /// [`Params`].
@@ -296,7 +324,7 @@ macro_rules! tracker_params {
 
         impl Default for $name {
             fn default() -> Self {
-                $name { $( $field: $default, )* }
+                $name { $( $field: $crate::trackers::params::FromDefault::from_default($default), )* }
             }
         }
 
@@ -306,7 +334,7 @@ macro_rules! tracker_params {
                 $( ParamDef {
                     name: stringify!($field),
                     kind: <$ty as ParamValue>::KIND,
-                    default: stringify!($default),
+                    default: $crate::trackers::params::default_text(stringify!($default)),
                     doc: concat!($($doc),+),
                 }, )*
             ];

@@ -17,9 +17,11 @@
 //! assert_eq!(run.rows[2].frame, 3);
 //! ```
 
+use super::cmc::CameraMotion;
 use super::params::split_assignment;
 use super::{TrackerConfig, TrackerKind};
 use crate::error::{Error, Location, Result};
+use crate::flow::Transform;
 use crate::geometry::BBox;
 use crate::io::mot::{DetOptions, FrameDets, MotRow, read_detections};
 use crate::io::seqinfo::SeqInfo;
@@ -249,7 +251,11 @@ impl ResultRows {
             }
             self.ids.insert(t.id);
             let conf = cfg.map_or(t.score, |c| c.result_conf(t));
-            self.rows.push(MotRow::result(frame, t.id as i64, b, conf));
+            let mut row = MotRow::result(frame, t.id as i64, b, conf);
+            if cfg.is_some_and(TrackerConfig::is_per_class) {
+                row.class = t.class;
+            }
+            self.rows.push(row);
         }
     }
 
@@ -294,24 +300,63 @@ pub fn run_sequence(
     filter: &OutputFilter,
     on_frame: &mut dyn FnMut(),
 ) -> SequenceRun {
+    let Ok(run) = run_frames(cfg, seq, start, filter, on_frame, |_| {
+        Ok::<_, std::convert::Infallible>(None)
+    });
+    run
+}
+
+/// [`run_sequence`] with the camera motion of every update from `motion` (BoT-SORT's GMC files, or flow on
+/// the frames; see [`super::cmc`]), given to trackers that compensate it. The time to estimate the motion
+/// is not association time. Fails when the motion source does (a frame that cannot be read).
+pub fn run_sequence_with_motion(
+    cfg: &TrackerConfig,
+    seq: &Sequence,
+    start: Option<u32>,
+    filter: &OutputFilter,
+    motion: &mut CameraMotion,
+    on_frame: &mut dyn FnMut(),
+) -> Result<SequenceRun> {
+    if motion.is_none() {
+        return Ok(run_sequence(cfg, seq, start, filter, on_frame));
+    }
+    run_frames(cfg, seq, start, filter, on_frame, |frame| {
+        motion.next_warp(frame).map(Some)
+    })
+}
+
+/// The frame loop of [`run_sequence`], with `warp(frame)` the camera motion of each update (`None`: a plain
+/// update).
+fn run_frames<E>(
+    cfg: &TrackerConfig,
+    seq: &Sequence,
+    start: Option<u32>,
+    filter: &OutputFilter,
+    on_frame: &mut dyn FnMut(),
+    mut warp: impl FnMut(u32) -> std::result::Result<Option<Transform>, E>,
+) -> std::result::Result<SequenceRun, E> {
     let mut tracker = cfg.build();
     let mut rows = ResultRows::new(*filter, 0.0);
     let (mut frames, mut assoc) = (0, Duration::ZERO);
     for frame in seq.frames(start) {
         let dets = seq.dets.get(frame);
+        let w = warp(frame)?;
         let t0 = Instant::now();
-        let tracks = tracker.update(dets);
+        let tracks = match &w {
+            Some(w) => tracker.update_with_motion(dets, w),
+            None => tracker.update(dets),
+        };
         assoc += t0.elapsed();
         frames += 1;
         rows.push(frame, tracks, Some(cfg));
         on_frame();
     }
-    SequenceRun {
+    Ok(SequenceRun {
         frames,
         tracks: rows.tracks(),
         rows: rows.into_rows(),
         assoc,
-    }
+    })
 }
 
 #[cfg(test)]

@@ -4,8 +4,11 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../eval_support/mod.rs"]
+mod eval_support;
 
 mod assignment_bruteforce;
+mod botsort_reference;
 mod bytetrack_reference;
 mod centertrack_flow;
 mod centertrack_kitti;
