@@ -2,7 +2,7 @@
 //! over a video / image folder with an ONNX detector (decode -> detect -> track, see [`video`]).
 //!
 //! The flags become a [`TrackerSetup`] (tracker kind + parameters), the library reads the
-//! [`Sequence`]s and [`run_sequence`] tracks each; this file writes the rows and prints the figures.
+//! [`Sequence`]s and [`run_sequence_with_motion`] tracks each; this file writes the rows and prints the figures.
 //! Another tracker is another [`TrackerKind`] variant: `--tracker` lists every kind, plus the look-back
 //! modes.
 
@@ -11,10 +11,13 @@ use anyhow::{Context, bail};
 use kestrel::io::atomic::write_atomic;
 use kestrel::io::mot::{DetOptions, WriteOptions, write_results_with};
 use kestrel::lookback::{LookbackParams, Mode};
+use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
 use kestrel::trackers::params::split_assignment;
 use kestrel::trackers::{
-    OutputFilter, Sequence, TrackerKind, TrackerSetup, read_split_sequences, run_sequence,
+    OutputFilter, Sequence, TrackerConfig, TrackerKind, TrackerSetup, read_split_sequences,
+    run_sequence_with_motion,
 };
+use std::path::Path;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -36,13 +39,15 @@ pub struct Args {
     #[arg(long)]
     tracker: TrackerChoice,
 
-    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track. With --frames and
-    /// a look-back tracker, it stands in for the detector: the run replays it under the virtual clock
-    /// (frame j's detections are seen at frame j + skip + 1), which is deterministic.
+    /// A MOTChallenge detection file (frame,-1,left,top,width,height,score,...) to track, or DeepSORT's
+    /// `.npy` (the 10 detection columns, then each detection's appearance feature) for deepsort /
+    /// strongsort. With --frames and a look-back tracker, it stands in for the detector: the run replays
+    /// it under the virtual clock (frame j's detections are seen at frame j + skip + 1), which is
+    /// deterministic. With --frames / --video and --reid-model, its boxes are embedded from the frames.
     #[arg(
         long,
         value_name = "FILE",
-        conflicts_with_all = ["mot_dir", "video"],
+        conflicts_with_all = ["mot_dir"],
         requires = "out"
     )]
     dets: Option<PathBuf>,
@@ -104,6 +109,16 @@ pub struct Args {
     /// Decimals of boxes and scores in the result files (2 = the reference trackers' `%.2f`).
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=17))]
     decimals: u8,
+
+    /// Track each class apart (association only within a class, one identity space, the class written to
+    /// column 8 of the result rows); for every tracker.
+    #[arg(long)]
+    per_class: bool,
+
+    /// BoT-SORT's precomputed camera motion: a folder of its GMC files (`GMC-MOT17-02.txt`, ... one line
+    /// per update call), found by the sequence name without the detector suffix; sets `cmc=file`.
+    #[arg(long, value_name = "DIR")]
+    gmc_dir: Option<PathBuf>,
 
     /// Write {"frames": N, "assoc_seconds": S, "fps": F} (association-only timing) to this file.
     #[arg(long, value_name = "FILE")]
@@ -210,6 +225,45 @@ impl Args {
         })
     }
 
+    /// The configuration for a sequence of frame rate `fps`: [`Args::setup`]'s, per class with
+    /// `--per-class`, camera motion from files with `--gmc-dir`.
+    fn config(&self, setup: &TrackerSetup, fps: Option<f64>) -> anyhow::Result<TrackerConfig> {
+        let mut cfg = setup.config(fps)?;
+        if self.gmc_dir.is_some() {
+            cfg.set_cmc(CmcMethod::File)?;
+        }
+        Ok(if self.per_class { cfg.per_class() } else { cfg })
+    }
+
+    /// The camera motion of one sequence's run as `cfg` asks for it: BoT-SORT's GMC file from `--gmc-dir`,
+    /// or flow on the images of `images` (the sequence's `img1` folder).
+    fn motion(
+        &self,
+        cfg: &TrackerConfig,
+        seq: &Sequence,
+        images: Option<&Path>,
+    ) -> anyhow::Result<CameraMotion> {
+        Ok(match cfg.cmc() {
+            CmcMethod::None => CameraMotion::None,
+            CmcMethod::File => {
+                let dir = self
+                    .gmc_dir
+                    .as_deref()
+                    .context("cmc=file reads BoT-SORT's GMC files: give --gmc-dir DIR")?;
+                let file = GmcFile::read(&GmcFile::path_for(dir, &seq.name))?;
+                CameraMotion::from_file(file, seq.frames(self.start_frame).count())?
+            }
+            CmcMethod::Flow => {
+                let dir = images.context(
+                    "cmc=flow estimates camera motion on the sequence's images: give --mot-dir, or \
+                     --seqinfo SEQ/seqinfo.ini with the images in SEQ/img1",
+                )?;
+                let list = kestrel::io::frames::list_images(dir)?;
+                CameraMotion::from_frames(list, seq.last_frame, dir)?
+            }
+        })
+    }
+
     /// The look-back parameters from `--set` (the look-back trackers' names, `kestrel lookback
     /// --list-params`); the defaults for the other trackers, whose `--set` goes to [`Args::setup`].
     fn lookback_params(&self) -> anyhow::Result<LookbackParams> {
@@ -244,19 +298,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let setup = args
             .setup()
             .context("--kitti-dets runs a tracker by detection, not a look-back mode")?;
-        let cfg = setup.config_from(kestrel::trackers::kitti::kitti_defaults(setup.kind), None)?;
+        let mut cfg =
+            setup.config_from(kestrel::trackers::kitti::kitti_defaults(setup.kind), None)?;
+        if args.per_class {
+            cfg = cfg.per_class();
+        }
         return super::track_kitti::run(&args.kitti, &cfg, args.out_dir.as_deref(), args.decimals);
     }
     super::check_outputs(&[args.out.as_deref(), args.timing_json.as_deref()])?;
     if args.video.is_set() {
+        if args.per_class || args.gmc_dir.is_some() {
+            bail!("--per-class and --gmc-dir apply to --dets, --mot-dir and --kitti-dets runs");
+        }
         // Check the parameters once up front, so a typo fails before the model loads.
         let params = args.lookback_params()?;
         if let Some(setup) = args.setup() {
             setup.config(None)?;
-            if args.dets.is_some() {
+            if args.dets.is_some() && args.video.reid_model.is_none() {
                 bail!(
                     "--dets with --frames replays a detection file through the look-back trackers; \
-                     for {} give --dets FILE alone",
+                     for {} give --dets FILE alone, or add --reid-model FILE.onnx to embed its boxes \
+                     from the frames",
                     args.tracker.name()
                 );
             }
@@ -274,16 +336,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     };
     // Check the parameters once up front, so a typo fails before any work.
-    setup.config(None)?;
+    args.config(&setup, None)?;
+    if setup.kind.needs_embeddings()
+        && let Some(dets) = &args.dets
+        && !kestrel::io::npy::is_npy_path(dets)
+    {
+        bail!(
+            "{} compares appearance and {} has no features: give DeepSORT's detections with features \
+             (--dets FILE.npy), or embed the boxes with --reid-model FILE.onnx and --frames / --video",
+            setup.kind.name(),
+            dets.display()
+        );
+    }
+    if setup.kind.needs_embeddings() && args.mot_dir.is_some() {
+        bail!(
+            "{} compares appearance: --mot-dir reads text detections without features; track each \
+             sequence with --dets SEQ.npy",
+            setup.kind.name()
+        );
+    }
     let opts = DetOptions {
         skip_invalid: args.skip_invalid,
         ..Default::default()
     };
-    // Each sequence with its result file.
-    let jobs: Vec<(Sequence, PathBuf)> = match (&args.dets, &args.mot_dir, &args.out_dir) {
+    // Each sequence with its result file and its images folder (for cmc=flow).
+    let jobs: Vec<(Sequence, PathBuf, Option<PathBuf>)> = match (
+        &args.dets,
+        &args.mot_dir,
+        &args.out_dir,
+    ) {
         (Some(dets), None, _) => {
             let out = args.out.clone().context("--dets needs --out FILE")?;
-            vec![(Sequence::read(dets, args.seqinfo.as_deref(), &opts)?, out)]
+            let images = args
+                .seqinfo
+                .as_deref()
+                .and_then(Path::parent)
+                .map(|d| d.join("img1"));
+            vec![(
+                Sequence::read(dets, args.seqinfo.as_deref(), &opts)?,
+                out,
+                images,
+            )]
         }
         (None, Some(root), Some(out_dir)) => {
             let seqs = read_split_sequences(root, &args.det_name, &opts)?;
@@ -291,7 +384,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             seqs.into_iter()
                 .map(|s| {
                     let out = out_dir.join(format!("{}.txt", s.name));
-                    (s, out)
+                    let images = root.join(&s.name).join("img1");
+                    (s, out, Some(images))
                 })
                 .collect()
         }
@@ -300,7 +394,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              --model FILE --arch ARCH --out FILE (or --list-params)"
         ),
     };
-    for (seq, _) in &jobs {
+    for (seq, _, _) in &jobs {
         if seq.dets.skipped() > 0 {
             eprintln!(
                 "warning: {}: skipped {} invalid detection(s) (--skip-invalid)",
@@ -310,7 +404,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(start) = args.start_frame {
-        if let Some((s, _)) = jobs.iter().find(|(s, _)| start > s.last_frame) {
+        if let Some((s, _, _)) = jobs.iter().find(|(s, _, _)| start > s.last_frame) {
             bail!(
                 "--start-frame {start} is past the last frame of {} ({}): nothing would be tracked",
                 s.name,
@@ -320,14 +414,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let total_frames: u64 = jobs
         .iter()
-        .map(|(s, _)| s.frames(args.start_frame).count() as u64)
+        .map(|(s, _, _)| s.frames(args.start_frame).count() as u64)
         .sum();
     let bar = progress::bar("tracking", Some(total_frames), "frames", jobs.len() > 1);
     let (mut frames, mut rows, mut tracks, mut assoc) = (0u64, 0u64, 0u64, Duration::ZERO);
-    for (seq, out) in &jobs {
+    for (seq, out, images) in &jobs {
         bar.set_message(seq.name.clone());
-        let cfg = setup.config(seq.frame_rate)?;
-        let run = run_sequence(&cfg, seq, args.start_frame, &filter, &mut || bar.inc(1));
+        let cfg = args.config(&setup, seq.frame_rate)?;
+        let mut motion = args.motion(&cfg, seq, images.as_deref())?;
+        let run = run_sequence_with_motion(
+            &cfg,
+            seq,
+            args.start_frame,
+            &filter,
+            &mut motion,
+            &mut || bar.inc(1),
+        )?;
         let opts = WriteOptions {
             decimals: Some(args.decimals as usize),
             conf_decimals: cfg.reports_scores().then_some(args.decimals as usize),

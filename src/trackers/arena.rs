@@ -303,7 +303,10 @@ mod tests {
         let young = t.start(0.9, 0, |k| k.0 = b.translated(1.0, 0.0));
         ch.activated.push(young);
         t.update_lists(&ch);
-        assert_eq!((t.tracked.as_slice(), t.lost.as_slice()), ([].as_slice(), [old].as_slice()));
+        assert_eq!(
+            (t.tracked.as_slice(), t.lost.as_slice()),
+            ([].as_slice(), [old].as_slice())
+        );
         assert_eq!(t.live(), 1);
         // The young track's slot was freed and is reused, with its previous payload handed to `init`.
         let mut seen = None;

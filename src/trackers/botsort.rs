@@ -308,11 +308,16 @@ impl Costs {
         );
         if rule.reid {
             self.track_nn.clear();
-            self.track_nn
-                .extend(tracks.iter().map(|&i| dot(&arena[i].kf.feat, &arena[i].kf.feat)));
+            self.track_nn.extend(
+                tracks
+                    .iter()
+                    .map(|&i| dot(&arena[i].kf.feat, &arena[i].kf.feat)),
+            );
             self.det_nn.clear();
-            self.det_nn
-                .extend(dets.iter().map(|d| frame.feat(d).map_or(0.0, |f| dot(f, f))));
+            self.det_nn.extend(
+                dets.iter()
+                    .map(|d| frame.feat(d).map_or(0.0, |f| dot(f, f))),
+            );
         }
         for (r, &ti) in tracks.iter().enumerate() {
             let tfeat = &arena[ti].kf.feat;
@@ -643,8 +648,14 @@ mod tests {
         );
         assert_eq!((p.track_buffer, p.match_thresh, p.mot20), (30, 0.8, false));
         assert_eq!((p.proximity_thresh, p.appearance_thresh), (0.5, 0.25));
-        assert_eq!((p.cmc, p.min_box_area, p.aspect_ratio_thresh), (CmcMethod::None, 10.0, 1.6));
-        let cmc = BotSortParams::DEFS.iter().find(|d| d.name == "cmc").unwrap();
+        assert_eq!(
+            (p.cmc, p.min_box_area, p.aspect_ratio_thresh),
+            (CmcMethod::None, 10.0, 1.6)
+        );
+        let cmc = BotSortParams::DEFS
+            .iter()
+            .find(|d| d.name == "cmc")
+            .unwrap();
         assert_eq!((cmc.default, cmc.kind), ("none", "none|file|flow"));
         let mut q = p.clone();
         q.set("cmc", "flow").unwrap();
@@ -654,7 +665,10 @@ mod tests {
         q.track_low_thresh = 0.7;
         assert!(check_params(&q).is_err());
         for (fps, want) in [(30.0, 30), (14.0, 14), (25.0, 25), (10.0, 10)] {
-            let b = BotSort::new(BotSortParams { frame_rate: fps, ..p.clone() });
+            let b = BotSort::new(BotSortParams {
+                frame_rate: fps,
+                ..p.clone()
+            });
             assert_eq!(b.max_time_lost(), want);
         }
     }
@@ -667,7 +681,10 @@ mod tests {
         assert!(b.update(&[det(0.0, 0.6), det(200.0, 0.65)]).is_empty());
         assert_eq!(b.live_tracks(), 0);
         let t = b.update(&[det(0.0, 0.7)]);
-        assert_eq!((t.len(), t[0].id, t[0].state), (1, 1, TrackState::Tentative));
+        assert_eq!(
+            (t.len(), t[0].id, t[0].state),
+            (1, 1, TrackState::Tentative)
+        );
         // The unconfirmed track is removed when unmatched.
         assert!(b.update(&[]).is_empty());
         assert_eq!(b.live_tracks(), 0);
@@ -683,14 +700,31 @@ mod tests {
         let ea = [1.0f32, 0.0, 0.0];
         let eb = [0.0f32, 1.0, 0.0];
         let run = |reid: bool| {
-            let mut b = BotSort::new(BotSortParams { with_reid: reid, ..Default::default() });
-            b.update(&[with_emb(det(100.0, 0.9), &ea), with_emb(det(110.0, 0.9), &eb)]);
-            let t = b.update(&[with_emb(det(103.0, 0.9), &eb), with_emb(det(107.0, 0.9), &ea)]);
+            let mut b = BotSort::new(BotSortParams {
+                with_reid: reid,
+                ..Default::default()
+            });
+            b.update(&[
+                with_emb(det(100.0, 0.9), &ea),
+                with_emb(det(110.0, 0.9), &eb),
+            ]);
+            let t = b.update(&[
+                with_emb(det(103.0, 0.9), &eb),
+                with_emb(det(107.0, 0.9), &ea),
+            ]);
             t.iter().find(|t| t.id == 1).unwrap().bbox.x1
         };
         let gain = 26.25 / 30.25;
-        assert!((run(true) - (100.0 + gain * 7.0)).abs() < 1e-9, "{}", run(true));
-        assert!((run(false) - (100.0 + gain * 3.0)).abs() < 1e-9, "{}", run(false));
+        assert!(
+            (run(true) - (100.0 + gain * 7.0)).abs() < 1e-9,
+            "{}",
+            run(true)
+        );
+        assert!(
+            (run(false) - (100.0 + gain * 3.0)).abs() < 1e-9,
+            "{}",
+            run(false)
+        );
     }
 
     #[test]
@@ -718,7 +752,10 @@ mod tests {
         assert!(t.is_empty(), "unmatched: lost, not reported");
         // Matched the next frame at the shifted place: x1 = 107 + the update's pull, exactly 107 when the
         // detection sits there.
-        let t = b.update(&[Detection::new(BBox::from_tlwh(107.0, 97.0, 40.0, 100.0), 0.9)]);
+        let t = b.update(&[Detection::new(
+            BBox::from_tlwh(107.0, 97.0, 40.0, 100.0),
+            0.9,
+        )]);
         assert_eq!(t.len(), 1);
         assert_eq!(t[0].id, 1);
         assert!((t[0].bbox.x1 - 107.0).abs() < 1e-9 && (t[0].bbox.y1 - 97.0).abs() < 1e-9);

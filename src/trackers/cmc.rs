@@ -144,7 +144,11 @@ impl GmcFile {
                      per update",
                 ));
             }
-            let fields: Vec<&str> = line.strip_suffix('\t').unwrap_or(line).split('\t').collect();
+            let fields: Vec<&str> = line
+                .strip_suffix('\t')
+                .unwrap_or(line)
+                .split('\t')
+                .collect();
             if fields.len() != 7 {
                 return Err(Error::invalid(
                     Location::line(path, line_no),
@@ -217,7 +221,8 @@ pub fn half_size(src: &GrayImage, out: &mut GrayImage) {
         let r0 = &src.data[2 * y * src.width..];
         let r1 = &src.data[(2 * y + 1) * src.width..];
         for x in 0..w {
-            let s = r0[2 * x] as u32 + r0[2 * x + 1] as u32 + r1[2 * x] as u32 + r1[2 * x + 1] as u32;
+            let s =
+                r0[2 * x] as u32 + r0[2 * x + 1] as u32 + r1[2 * x] as u32 + r1[2 * x + 1] as u32;
             out.data[y * w + x] = ((s + 2) >> 2) as u8;
         }
     }
@@ -387,7 +392,11 @@ impl CameraMotion {
                 let warp = file.warps.get(*next).copied().ok_or_else(|| {
                     Error::invalid(
                         Location::file(file.path()),
-                        format!("no line for update call {} (the file has {})", *next + 1, file.len()),
+                        format!(
+                            "no line for update call {} (the file has {})",
+                            *next + 1,
+                            file.len()
+                        ),
                     )
                 })?;
                 *next += 1;
@@ -423,12 +432,27 @@ mod tests {
     fn gmc_errors_name_the_line() {
         let p = Path::new("GMC-X.txt");
         let ok = "0\t1\t0\t0\t0\t1\t0\t\n";
-        assert_eq!(GmcFile::parse(ok, p).unwrap().warps()[0], Transform::identity());
+        assert_eq!(
+            GmcFile::parse(ok, p).unwrap().warps()[0],
+            Transform::identity()
+        );
         let cases = [
-            (format!("{ok}2\t1\t0\t0\t0\t1\t0\n"), "GMC-X.txt:2: field `index`"),
-            (format!("{ok}1\t1\t0\t0\t0\t1\n"), "GMC-X.txt:2: 6 tab-separated fields"),
-            (format!("{ok}1\t1\t0\tnan\t0\t1\t0\n"), "GMC-X.txt:2: field `tx`"),
-            (format!("{ok}\n1\t1\t0\t0\t0\t1\t0\n"), "GMC-X.txt:2: empty line"),
+            (
+                format!("{ok}2\t1\t0\t0\t0\t1\t0\n"),
+                "GMC-X.txt:2: field `index`",
+            ),
+            (
+                format!("{ok}1\t1\t0\t0\t0\t1\n"),
+                "GMC-X.txt:2: 6 tab-separated fields",
+            ),
+            (
+                format!("{ok}1\t1\t0\tnan\t0\t1\t0\n"),
+                "GMC-X.txt:2: field `tx`",
+            ),
+            (
+                format!("{ok}\n1\t1\t0\t0\t0\t1\t0\n"),
+                "GMC-X.txt:2: empty line",
+            ),
             (String::new(), "GMC-X.txt: no lines"),
         ];
         for (text, want) in cases {
@@ -436,8 +460,13 @@ mod tests {
             assert!(e.starts_with(want), "{e:?} should start with {want:?}");
         }
         let file = GmcFile::parse(ok, p).unwrap();
-        let e = CameraMotion::from_file(file.clone(), 2).unwrap_err().to_string();
-        assert!(e.contains("1 lines, but the sequence runs 2 update calls"), "{e}");
+        let e = CameraMotion::from_file(file.clone(), 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("1 lines, but the sequence runs 2 update calls"),
+            "{e}"
+        );
         let mut m = CameraMotion::from_file(file, 1).unwrap();
         assert_eq!(m.next_warp(7).unwrap(), Transform::identity());
         assert!(m.next_warp(8).is_err());
@@ -449,7 +478,10 @@ mod tests {
         let mut out = GrayImage::new();
         half_size(&src, &mut out);
         // (1 + 2 + 3 + 4 + 2) >> 2 = 3 (10 / 4 = 2.5 rounds up).
-        assert_eq!((out.width, out.height, out.data.as_slice()), (1, 1, [3u8].as_slice()));
+        assert_eq!(
+            (out.width, out.height, out.data.as_slice()),
+            (1, 1, [3u8].as_slice())
+        );
     }
 
     /// A textured frame shifted by (4, -2) pixels: the flow estimate recovers the shift at full resolution.

@@ -26,12 +26,15 @@
 //! Shared steps live once: the association steps in [`association`] (the SORT family's [`SortAssociation`],
 //! ByteTrack's [`Matcher`]), identity allocation ([`IdCounter`]) here, every parameter in [`params`].
 
+pub mod appearance;
 pub(crate) mod arena;
 pub mod association;
+pub mod bench;
 pub mod botsort;
 pub mod bytetrack;
-pub mod cmc;
 pub mod centertrack;
+pub mod cmc;
+pub mod deepsort;
 pub mod kitti;
 pub mod ocsort;
 pub mod params;
@@ -43,8 +46,10 @@ pub use association::{Matcher, SortAssociation};
 pub use botsort::{BotSort, BotSortParams};
 pub use bytetrack::ByteTrack;
 pub use centertrack::{CenterTrack, CenterTrackParams};
+pub use deepsort::DeepSort;
 pub use ocsort::OcSort;
 pub use params::{ByteTrackParams, OcSortParams, Params, SortParams};
+pub use params::{DeepSortParams, StrongSortParams};
 pub use per_class::PerClass;
 pub use run::{
     OutputFilter, ResultRows, Sequence, SequenceRun, TrackerSetup, read_split_sequences,
@@ -116,9 +121,21 @@ pub enum TrackerKind {
     /// appearance where the detections carry embeddings.
     #[value(name = "botsort")]
     BotSort,
+    /// DeepSORT (min_confidence, max_cosine_distance, nn_budget, max_age, n_init, ...); needs embeddings.
+    #[value(name = "deepsort")]
+    DeepSort,
+    /// StrongSORT: DeepSORT with EMA, NSA, MC and woC; needs embeddings.
+    #[value(name = "strongsort")]
+    StrongSort,
 }
 
 impl TrackerKind {
+    /// Whether the tracker compares appearance, so its detections need embeddings (a `.npy` detection
+    /// file, or a re-identification model on the frames).
+    pub fn needs_embeddings(self) -> bool {
+        matches!(self, TrackerKind::DeepSort | TrackerKind::StrongSort)
+    }
+
     /// The name used on the command line and in config files.
     pub fn name(self) -> &'static str {
         match self {
@@ -127,6 +144,8 @@ impl TrackerKind {
             TrackerKind::OcSort => OcSortParams::TRACKER,
             TrackerKind::CenterTrack => CenterTrackParams::TRACKER,
             TrackerKind::BotSort => BotSortParams::TRACKER,
+            TrackerKind::DeepSort => DeepSortParams::TRACKER,
+            TrackerKind::StrongSort => StrongSortParams::TRACKER,
         }
     }
 }
@@ -146,6 +165,10 @@ pub enum TrackerConfig {
     BotSort(BotSortParams),
     /// Another configuration run class by class ([`PerClass`], `--per-class`).
     PerClass(Box<TrackerConfig>),
+    /// DeepSORT.
+    DeepSort(DeepSortParams),
+    /// StrongSORT.
+    StrongSort(StrongSortParams),
 }
 
 impl TrackerConfig {
@@ -157,6 +180,8 @@ impl TrackerConfig {
             TrackerKind::OcSort => TrackerConfig::OcSort(OcSortParams::default()),
             TrackerKind::CenterTrack => TrackerConfig::CenterTrack(CenterTrackParams::default()),
             TrackerKind::BotSort => TrackerConfig::BotSort(BotSortParams::default()),
+            TrackerKind::DeepSort => TrackerConfig::DeepSort(DeepSortParams::default()),
+            TrackerKind::StrongSort => TrackerConfig::StrongSort(StrongSortParams::default()),
         }
     }
 
@@ -169,6 +194,8 @@ impl TrackerConfig {
             TrackerConfig::CenterTrack(_) => TrackerKind::CenterTrack,
             TrackerConfig::BotSort(_) => TrackerKind::BotSort,
             TrackerConfig::PerClass(c) => c.kind(),
+            TrackerConfig::DeepSort(_) => TrackerKind::DeepSort,
+            TrackerConfig::StrongSort(_) => TrackerKind::StrongSort,
         }
     }
 
@@ -181,6 +208,8 @@ impl TrackerConfig {
             TrackerConfig::CenterTrack(p) => p.set(key, value),
             TrackerConfig::BotSort(p) => p.set(key, value),
             TrackerConfig::PerClass(c) => c.set(key, value),
+            TrackerConfig::DeepSort(p) => p.set(key, value),
+            TrackerConfig::StrongSort(p) => p.set(key, value),
         }
     }
 
@@ -193,6 +222,8 @@ impl TrackerConfig {
             TrackerConfig::CenterTrack(p) => p.apply_toml_file(path),
             TrackerConfig::BotSort(p) => p.apply_toml_file(path),
             TrackerConfig::PerClass(c) => c.apply_toml_file(path),
+            TrackerConfig::DeepSort(p) => p.apply_toml_file(path),
+            TrackerConfig::StrongSort(p) => p.apply_toml_file(path),
         }
     }
 
@@ -205,6 +236,8 @@ impl TrackerConfig {
             TrackerConfig::CenterTrack(p) => params::describe(p),
             TrackerConfig::BotSort(p) => params::describe(p),
             TrackerConfig::PerClass(c) => c.describe(),
+            TrackerConfig::DeepSort(p) => params::describe(p),
+            TrackerConfig::StrongSort(p) => params::describe(p),
         }
     }
 
@@ -255,6 +288,8 @@ impl TrackerConfig {
             TrackerConfig::CenterTrack(p) => Box::new(CenterTrack::new(p.clone())),
             TrackerConfig::BotSort(p) => Box::new(BotSort::new(p.clone())),
             TrackerConfig::PerClass(c) => Box::new(PerClass::new((**c).clone())),
+            TrackerConfig::DeepSort(p) => Box::new(DeepSort::new(p.clone())),
+            TrackerConfig::StrongSort(p) => Box::new(DeepSort::strongsort(p.clone())),
         }
     }
 
@@ -266,6 +301,18 @@ impl TrackerConfig {
             TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
             TrackerConfig::BotSort(_) => true,
             TrackerConfig::PerClass(c) => c.reports_scores(),
+            TrackerConfig::DeepSort(_) | TrackerConfig::StrongSort(_) => false,
+        }
+    }
+
+    /// The detection step of the appearance trackers (which detections they look at, so which crops
+    /// need an embedding); `None` for trackers without appearance.
+    pub fn appearance_filter(&self) -> Option<deepsort::DetectionFilter> {
+        match self {
+            TrackerConfig::DeepSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            TrackerConfig::StrongSort(p) => Some(deepsort::DeepSortSettings::from(p).filter),
+            TrackerConfig::PerClass(c) => c.appearance_filter(),
+            _ => None,
         }
     }
 

@@ -59,7 +59,10 @@ impl std::fmt::Debug for PerClass {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("PerClass")
             .field("cfg", &self.cfg)
-            .field("classes", &self.classes.iter().map(|c| c.class).collect::<Vec<_>>())
+            .field(
+                "classes",
+                &self.classes.iter().map(|c| c.class).collect::<Vec<_>>(),
+            )
             .field("frames", &self.frames)
             .finish()
     }
@@ -190,7 +193,12 @@ mod tests {
         let mut t = PerClass::new(TrackerConfig::defaults(TrackerKind::Sort));
         for f in 0..4 {
             let out = t.update(&[d(10.0 + f as f64, 0)]);
-            assert_eq!(out.len(), 1, "frame {}: min_hits frames report at once", f + 1);
+            assert_eq!(
+                out.len(),
+                1,
+                "frame {}: min_hits frames report at once",
+                f + 1
+            );
         }
         // Frame 5: class 3 appears; a fresh SORT would report it (frame_count <= min_hits).
         let out = t.update(&[d(14.0, 0), d(300.0, 3)]).to_vec();
@@ -199,11 +207,20 @@ mod tests {
         // SORT's hit streak counts the matches after the birth: 1 on frame 6, 2 on frame 7, 3 on frame 8,
         // when the class-3 track is reported and gets the next run id, 2.
         for f in 6..=7 {
-            let out = t.update(&[d(10.0 + f as f64, 0), d(295.0 + f as f64, 3)]).to_vec();
-            assert_eq!(out.iter().map(|t| t.class).collect::<Vec<_>>(), [0], "frame {f}");
+            let out = t
+                .update(&[d(10.0 + f as f64, 0), d(295.0 + f as f64, 3)])
+                .to_vec();
+            assert_eq!(
+                out.iter().map(|t| t.class).collect::<Vec<_>>(),
+                [0],
+                "frame {f}"
+            );
         }
         let out = t.update(&[d(18.0, 0), d(303.0, 3)]).to_vec();
-        assert_eq!(out.iter().map(|t| (t.id, t.class)).collect::<Vec<_>>(), [(1, 0), (2, 3)]);
+        assert_eq!(
+            out.iter().map(|t| (t.id, t.class)).collect::<Vec<_>>(),
+            [(1, 0), (2, 3)]
+        );
     }
 
     /// Association only within a class: a car detection on a person's track does not continue it.
@@ -216,7 +233,10 @@ mod tests {
         // The person's track is lost (not reported); the car is a new, unconfirmed track (not reported).
         assert!(out.is_empty(), "{out:?}");
         let out = t.update(&[d(102.0, 2)]).to_vec();
-        assert_eq!(out.iter().map(|t| (t.id, t.class)).collect::<Vec<_>>(), [(2, 2)]);
+        assert_eq!(
+            out.iter().map(|t| (t.id, t.class)).collect::<Vec<_>>(),
+            [(2, 2)]
+        );
         t.reset();
         assert_eq!(t.update(&[d(0.0, 5)])[0].id, 1);
     }

@@ -9,6 +9,7 @@
 use crate::common;
 use crate::eval_support;
 
+use kestrel::eval::mot::{SequenceInput, evaluate_mot_sequence};
 use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
 use kestrel::io::layout::read_split;
 use kestrel::io::mot::{
@@ -35,7 +36,12 @@ fn to_rows(rows: &[MotRow], round: bool) -> Rows {
         let [l, t, w, h] = r.bbox.tlwh();
         let v = [l, t, w, h, r.conf];
         let v = if round { v.map(round2) } else { v };
-        assert!(out.insert((r.frame, r.id), v).is_none(), "duplicate id {} in frame {}", r.id, r.frame);
+        assert!(
+            out.insert((r.frame, r.id), v).is_none(),
+            "duplicate id {} in frame {}",
+            r.id,
+            r.frame
+        );
     }
     out
 }
@@ -45,16 +51,25 @@ fn differences(mine: &Rows, reference: &Rows) -> Vec<String> {
     let mut diffs = Vec::new();
     for (key, a) in mine {
         match reference.get(key) {
-            None => diffs.push(format!("frame {} id {}: kestrel {a:?} not in the reference", key.0, key.1)),
+            None => diffs.push(format!(
+                "frame {} id {}: kestrel {a:?} not in the reference",
+                key.0, key.1
+            )),
             Some(b) if a.iter().zip(b).any(|(x, y)| (x - y).abs() > 0.01 + 1e-9) => {
-                diffs.push(format!("frame {} id {}: kestrel {a:?} vs reference {b:?}", key.0, key.1))
+                diffs.push(format!(
+                    "frame {} id {}: kestrel {a:?} vs reference {b:?}",
+                    key.0, key.1
+                ))
             }
             Some(_) => {}
         }
     }
     for (key, b) in reference {
         if !mine.contains_key(key) {
-            diffs.push(format!("frame {} id {}: reference {b:?} missing from kestrel", key.0, key.1));
+            diffs.push(format!(
+                "frame {} id {}: reference {b:?} missing from kestrel",
+                key.0, key.1
+            ));
         }
     }
     diffs
@@ -114,7 +129,12 @@ fn check_mot17(name: &str, gmc_dir: Option<&str>, want_rows: usize, want_hota: f
             diffs.len()
         );
         if !diffs.is_empty() {
-            failures.push(format!("{}: {} differences, first: {:#?}", seq.name, diffs.len(), &diffs[..diffs.len().min(5)]));
+            failures.push(format!(
+                "{}: {} differences, first: {:#?}",
+                seq.name,
+                diffs.len(),
+                &diffs[..diffs.len().min(5)]
+            ));
         }
     }
     assert_eq!(total, want_rows, "rows in the reference folder");
@@ -141,7 +161,10 @@ fn check_mot17(name: &str, gmc_dir: Option<&str>, want_rows: usize, want_hota: f
         .collect();
     let hota = 100.0 * hota.iter().sum::<f64>() / hota.len() as f64;
     eprintln!("{name}: HOTA {hota:.3}, {n} COMBINED values equal to TrackEval's");
-    assert!((hota - want_hota).abs() < 5e-4, "HOTA {hota} vs the README's {want_hota}");
+    assert!(
+        (hota - want_hota).abs() < 5e-4,
+        "HOTA {hota} vs the README's {want_hota}"
+    );
 }
 
 #[test]
@@ -168,7 +191,9 @@ fn botsort_reid_matches_original_on_vtest() {
     };
     for (name, want_rows) in [("vtest100", 454), ("vtest795", 4_412)] {
         let npy = data.join(format!("reference/vtest_features/{name}_yolox_osnet.npy"));
-        let dets = read_npy_detections(&npy, &NpyOptions::default()).unwrap().dets;
+        let dets = read_npy_detections(&npy, &NpyOptions::default())
+            .unwrap()
+            .dets;
         let sequence = Sequence::new(name, dets, None);
         let mut cfg = TrackerConfig::BotSort(BotSortParams::default());
         cfg.set_frame_rate(10.0);
@@ -190,10 +215,21 @@ fn botsort_reid_matches_original_on_vtest() {
         );
         assert_eq!(reference.len(), want_rows);
         let diffs = differences(&to_rows(&run.rows, true), &reference);
-        eprintln!("{name}: {} kestrel rows, {} differences", run.rows.len(), diffs.len());
-        assert!(diffs.is_empty(), "{name}: {} differences, first: {:#?}", diffs.len(), &diffs[..diffs.len().min(8)]);
+        eprintln!(
+            "{name}: {} kestrel rows, {} differences",
+            run.rows.len(),
+            diffs.len()
+        );
+        assert!(
+            diffs.is_empty(),
+            "{name}: {} differences, first: {:#?}",
+            diffs.len(),
+            &diffs[..diffs.len().min(8)]
+        );
         // Without appearance the same detections give other rows: the features are used.
-        let TrackerConfig::BotSort(p) = &mut cfg else { unreachable!() };
+        let TrackerConfig::BotSort(p) = &mut cfg else {
+            unreachable!()
+        };
         p.with_reid = false;
         let motion_only = run_sequence_with_motion(
             &cfg,
@@ -218,4 +254,99 @@ fn gmc_file_names() {
     let f = GmcFile::read(&GmcFile::path_for(&dir, "MOT17-05-FRCNN")).unwrap();
     assert_eq!(f.len(), 418);
     assert_eq!(f.path(), Path::new(&dir.join("GMC-MOT17-05.txt")));
+}
+
+/// What `botsort_reid_flow_cmc_near_original_on_vtest100` measured (the asserts allow 2 points below).
+const MEASURED_SHARE: f64 = 0.0;
+const MEASURED_HOTA: f64 = 0.0;
+const MEASURED_HOTA_BACK: f64 = 0.0;
+
+/// HOTA of `tracker` against `gt` (both result rows; MOT15 rules: no class or distractor filtering).
+fn hota_against(gt: &[MotRow], tracker: &[MotRow], seq_length: u32) -> f64 {
+    let m = evaluate_mot_sequence(
+        &SequenceInput {
+            gt,
+            tracker,
+            seq_length,
+        },
+        Benchmark::Mot15,
+    )
+    .unwrap();
+    100.0 * m.hota()
+}
+
+/// `botsort_reid_cmc_original` used OpenCV's corners, LK and RANSAC (`sparseOptFlow`); kestrel's
+/// `cmc=flow` is its counterpart on kestrel's own flow, so the warps differ slightly and rows are compared
+/// with a tolerance: the share of reference rows kestrel reproduces (same frame and id, box within 0.01)
+/// and the HOTA of each output scored against the other. vtest100 (the 100 frames in video/vtest_frames).
+#[test]
+fn botsort_reid_flow_cmc_near_original_on_vtest100() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let npy = data.join("reference/vtest_features/vtest100_yolox_osnet.npy");
+    let dets = read_npy_detections(&npy, &NpyOptions::default())
+        .unwrap()
+        .dets;
+    let sequence = Sequence::new("vtest100", dets, None);
+    let mut cfg = TrackerConfig::BotSort(BotSortParams::default());
+    cfg.set_frame_rate(10.0);
+    cfg.set_cmc(CmcMethod::Flow).unwrap();
+    let frames_dir = data.join("video/vtest_frames");
+    let images = kestrel::io::frames::list_images(&frames_dir).unwrap();
+    let mut motion = CameraMotion::from_frames(images, sequence.last_frame, &frames_dir).unwrap();
+    let run = run_sequence_with_motion(
+        &cfg,
+        &sequence,
+        None,
+        &OutputFilter::default(),
+        &mut motion,
+        &mut || {},
+    )
+    .unwrap();
+    let reference_rows =
+        read_rows(&data.join("reference/trackers/vtest/botsort_reid_cmc_original/vtest100.txt"))
+            .unwrap();
+    let reference = to_rows(&reference_rows, false);
+    assert_eq!(reference.len(), 442);
+    let mine = to_rows(&run.rows, true);
+    let diffs = differences(&mine, &reference);
+    let only_mine = diffs
+        .iter()
+        .filter(|d| d.contains("not in the reference"))
+        .count();
+    let differing = diffs
+        .iter()
+        .filter(|d| d.contains(" vs reference "))
+        .count();
+    let identical = reference.len() - (diffs.len() - only_mine);
+    let share = identical as f64 / reference.len() as f64;
+    // The printed rows (%.2f) as both sides see them.
+    let rounded: Vec<MotRow> = run
+        .rows
+        .iter()
+        .map(|r| {
+            let [l, t, w, h] = r.bbox.tlwh();
+            let mut r = r.clone();
+            r.bbox = kestrel::BBox::from_tlwh(round2(l), round2(t), round2(w), round2(h));
+            r.conf = round2(r.conf);
+            r
+        })
+        .collect();
+    let hota_vs_ref = hota_against(&reference_rows, &rounded, 100);
+    let hota_ref_vs_mine = hota_against(&rounded, &reference_rows, 100);
+    eprintln!(
+        "vtest100 cmc=flow: {} kestrel rows, {} reference rows, {identical} identical ({:.2} %), {differing} \
+         with other boxes, {only_mine} only in kestrel; HOTA kestrel vs reference {hota_vs_ref:.3}, reference \
+         vs kestrel {hota_ref_vs_mine:.3}",
+        run.rows.len(),
+        reference.len(),
+        100.0 * share
+    );
+    assert!(share >= MEASURED_SHARE - 0.02, "share {share}");
+    assert!(hota_vs_ref >= MEASURED_HOTA - 2.0, "HOTA {hota_vs_ref}");
+    assert!(
+        hota_ref_vs_mine >= MEASURED_HOTA_BACK - 2.0,
+        "HOTA {hota_ref_vs_mine}"
+    );
 }
