@@ -284,8 +284,10 @@ mod tests {
     /// freed slot is reused by the next new track, payload included.
     #[test]
     fn duplicates_and_slot_reuse() {
-        let mut t: Tracks<Fixed> = Tracks::default();
-        t.frame_id = 1;
+        let mut t: Tracks<Fixed> = Tracks {
+            frame_id: 1,
+            ..Default::default()
+        };
         let b = BBox::from_tlwh(0.0, 0.0, 50.0, 100.0);
         let old = t.start(0.9, 0, |k| k.0 = b);
         let mut ch = Changes::default();

@@ -20,7 +20,7 @@ use super::TrackerConfig;
 use super::run::{OutputFilter, Sequence, run_sequence};
 use crate::error::{Error, Result};
 use crate::io::mot::FrameDets;
-use crate::scene::rng::SplitMix64;
+use crate::scene::SplitMix64;
 
 /// `dets` with a unit vector of width `dim` on every detection, drawn from one SplitMix64 generator
 /// seeded with `seed` in frame order then detection order (independent standard normals by Box-Muller,
@@ -38,7 +38,7 @@ pub fn with_synthetic_embeddings(dets: &FrameDets, dim: usize, seed: u64) -> Res
         for d in ds {
             for x in v.iter_mut() {
                 // 1 - u lies in (0, 1]: the logarithm stays finite.
-                let (u1, u2) = (1.0 - rng.next_f64(), rng.next_f64());
+                let (u1, u2): (f64, f64) = (1.0 - rng.next_f64(), rng.next_f64());
                 *x = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
             }
             let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -129,7 +129,7 @@ mod tests {
         let mut rng = SplitMix64::new(1);
         let mut v: Vec<f64> = (0..64)
             .map(|_| {
-                let (u1, u2) = (1.0 - rng.next_f64(), rng.next_f64());
+                let (u1, u2): (f64, f64) = (1.0 - rng.next_f64(), rng.next_f64());
                 (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
             })
             .collect();

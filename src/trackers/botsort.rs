@@ -540,7 +540,9 @@ impl BotSort {
             let t = &tracks.arena[i];
             let [x, y, w, h] = t.kf.kf.tlwh();
             // The MOT17 driver's filter.
-            if !(w * h > p.min_box_area) || w / h > p.aspect_ratio_thresh {
+            // `w * h > min_box_area and not vertical`: a NaN area is not kept either.
+            let big_enough = w * h > p.min_box_area;
+            if !big_enough || w / h > p.aspect_ratio_thresh {
                 continue;
             }
             self.output.push(Track {

@@ -327,7 +327,7 @@ fn botsort_reid_flow_cmc_near_original_on_vtest100() {
         .iter()
         .map(|r| {
             let [l, t, w, h] = r.bbox.tlwh();
-            let mut r = r.clone();
+            let mut r = *r;
             r.bbox = kestrel::BBox::from_tlwh(round2(l), round2(t), round2(w), round2(h));
             r.conf = round2(r.conf);
             r
