@@ -256,7 +256,8 @@ fn gmc_file_names() {
     assert_eq!(f.path(), Path::new(&dir.join("GMC-MOT17-05.txt")));
 }
 
-/// What `botsort_reid_flow_cmc_near_original_on_vtest100` measured (the asserts allow 2 points below).
+/// What `botsort_reid_flow_cmc_near_original_on_vtest100` measured (the asserts allow 2 points below);
+/// placeholders until it has run (the test is ignored until then).
 const MEASURED_SHARE: f64 = 0.0;
 const MEASURED_HOTA: f64 = 0.0;
 const MEASURED_HOTA_BACK: f64 = 0.0;
@@ -280,6 +281,7 @@ fn hota_against(gt: &[MotRow], tracker: &[MotRow], seq_length: u32) -> f64 {
 /// with a tolerance: the share of reference rows kestrel reproduces (same frame and id, box within 0.01)
 /// and the HOTA of each output scored against the other. vtest100 (the 100 frames in video/vtest_frames).
 #[test]
+#[ignore = "MEASURED_* not yet measured: run with --ignored --nocapture and fill them in"]
 fn botsort_reid_flow_cmc_near_original_on_vtest100() {
     let Some(data) = common::data_dir() else {
         return;
