@@ -33,6 +33,9 @@ enum What {
     /// Memory over a long synthetic run: a tracker on a seeded crowd, or a look-back mode on a rendered
     /// scene (virtual clock), resident memory sampled at the start, after the warm-up and at the end.
     Soak(SoakArgs),
+    /// Association frames/s of a tracker over a detection file or a split (DeepSORT's `.npy` features, or
+    /// synthetic ones for the appearance trackers).
+    Association(AssociationArgs),
 }
 
 /// Flags of `kestrel bench soak`.
@@ -98,6 +101,112 @@ fn run_soak(a: SoakArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Flags of `kestrel bench association`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("input").args(["dets", "mot_dir"]).required(true)))]
+pub struct AssociationArgs {
+    /// The tracker to time.
+    #[arg(long)]
+    tracker: kestrel::trackers::TrackerKind,
+    /// One detection file (MOTChallenge text, or DeepSORT's `.npy` with features).
+    #[arg(long, value_name = "FILE")]
+    dets: Option<PathBuf>,
+    /// Its seqinfo.ini (frame rate, last frame).
+    #[arg(long, value_name = "FILE", requires = "dets")]
+    seqinfo: Option<PathBuf>,
+    /// A MOTChallenge split folder: every <SEQ>/det/<det-name>.
+    #[arg(long, value_name = "DIR")]
+    mot_dir: Option<PathBuf>,
+    /// Detection file name inside each <SEQ>/det/ for --mot-dir.
+    #[arg(long, value_name = "NAME", default_value = "det.txt")]
+    det_name: String,
+    /// Attach a deterministic random unit vector to every detection, from one SplitMix64 generator
+    /// seeded with SEED (replacing any features of the input).
+    #[arg(long, value_name = "SEED")]
+    synthetic_embeddings: Option<u64>,
+    /// Width of the synthetic vectors; with features from the input, the width they must have.
+    #[arg(long, value_name = "D", value_parser = crate::cli::at_least_one)]
+    embeddings_dim: Option<usize>,
+    /// Set a tracker parameter (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Timed passes (fresh trackers each); the fastest and the median are reported.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = crate::cli::at_least_one)]
+    repeat: usize,
+}
+
+/// Runs `kestrel bench association`.
+fn run_association(a: AssociationArgs) -> anyhow::Result<()> {
+    use anyhow::bail;
+    use kestrel::io::mot::DetOptions;
+    use kestrel::trackers::bench::{bench_track, with_synthetic_embeddings};
+    use kestrel::trackers::{Sequence, TrackerSetup, read_split_sequences};
+    let setup = TrackerSetup {
+        set: a.set.clone(),
+        ..TrackerSetup::new(a.tracker)
+    };
+    setup.config(None)?;
+    let opts = DetOptions::default();
+    let mut seqs = match (&a.dets, &a.mot_dir) {
+        (Some(d), _) => vec![Sequence::read(d, a.seqinfo.as_deref(), &opts)?],
+        (None, Some(root)) => read_split_sequences(root, &a.det_name, &opts)?,
+        (None, None) => bail!("give --dets FILE or --mot-dir DIR"),
+    };
+    let dim = a.embeddings_dim;
+    for s in &mut seqs {
+        if let Some(seed) = a.synthetic_embeddings {
+            s.dets = with_synthetic_embeddings(&s.dets, dim.unwrap_or(512), seed)?;
+        } else if let Some(want) = dim {
+            let found = s
+                .dets
+                .iter()
+                .flat_map(|(_, d)| d)
+                .find_map(|d| d.embedding.as_ref());
+            match found {
+                Some(e) if e.len() == want => {}
+                Some(e) => bail!(
+                    "{}: features of width {}, --embeddings-dim {want}",
+                    s.name,
+                    e.len()
+                ),
+                None => bail!(
+                    "{}: no features to check --embeddings-dim against (add --synthetic-embeddings SEED)",
+                    s.name
+                ),
+            }
+        }
+        if a.tracker.needs_embeddings()
+            && s.dets
+                .iter()
+                .flat_map(|(_, d)| d)
+                .any(|d| d.embedding.is_none())
+        {
+            bail!(
+                "{} compares appearance and {} has detections without features: give a .npy with \
+                 features or --synthetic-embeddings SEED",
+                a.tracker.name(),
+                s.name
+            );
+        }
+    }
+    let b = bench_track(&seqs, a.repeat, &|s: &Sequence| setup.config(s.frame_rate))?;
+    let feats = match (a.synthetic_embeddings, dim) {
+        (Some(seed), d) => format!("synthetic {}-d features, seed {seed}", d.unwrap_or(512)),
+        (None, _) => "the input's features, if any".to_string(),
+    };
+    println!(
+        "{}: {} sequence(s), {} frames per pass, {feats}; association {:.0} frames/s (best of {}), {:.0} \
+         frames/s (median)",
+        a.tracker.name(),
+        seqs.len(),
+        b.frames,
+        b.best_fps(),
+        b.seconds.len(),
+        b.median_fps()
+    );
+    Ok(())
+}
+
 /// Runs the chosen benchmark.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
@@ -108,6 +217,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Track(a) => run_track(a),
         What::Streams(a) => run_streams(a),
         What::Soak(a) => run_soak(a),
+        What::Association(a) => run_association(a),
     }
 }
 

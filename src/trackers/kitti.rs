@@ -41,12 +41,15 @@ use std::time::{Duration, Instant};
 pub const KITTI_FPS: f64 = 10.0;
 
 /// A tracker's defaults for KITTI: the frame rate 10 Hz (ByteTrack's lost-track buffer: 10 frames), and
-/// ByteTrack's aspect-ratio output filter off (it drops boxes wider than 1.6 times their height: MOT17's
+/// ByteTrack's and BoT-SORT's aspect-ratio output filter off (it drops boxes wider than 1.6 times their height: MOT17's
 /// pedestrian rule, which would drop most cars).
 pub fn kitti_defaults(kind: TrackerKind) -> TrackerConfig {
     let mut cfg = TrackerConfig::defaults(kind);
     cfg.set_frame_rate(KITTI_FPS);
     if let TrackerConfig::ByteTrack(p) = &mut cfg {
+        p.aspect_ratio_thresh = f64::INFINITY;
+    }
+    if let TrackerConfig::BotSort(p) = &mut cfg {
         p.aspect_ratio_thresh = f64::INFINITY;
     }
     cfg

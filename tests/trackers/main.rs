@@ -4,8 +4,11 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../eval_support/mod.rs"]
+mod eval_support;
 
 mod assignment_bruteforce;
+mod botsort_reference;
 mod bytetrack_reference;
 mod centertrack_flow;
 mod centertrack_kitti;
@@ -19,5 +22,6 @@ mod determinism;
 mod munkres_sklearn;
 mod ocsort_reference;
 mod ocsort_use_byte;
+mod per_class;
 mod sort_reference;
 mod strongsort_reference;
