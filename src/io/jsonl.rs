@@ -136,7 +136,7 @@ impl<W: Write> JsonlWriter<W> {
     /// use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
     /// use kestrel::types::{Track, TrackState};
     /// let t = Track { id: 1, bbox: kestrel::BBox::new(126.93830100000001, 20.0, 140.125, 80.5), score: 0.912345,
-    ///     class: 0, state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0 };
+    ///     class: 0, state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0, det_index: None };
     /// let rec = FrameRecord { frame: 1, tracks: vec![t], capture_ms: Some(0.1 + 0.2), emit_ms: None, latency_ms: None };
     /// let mut w = JsonlWriter::new(Vec::new(), "<memory>").decimals(Some(2));
     /// w.write(&rec).unwrap();

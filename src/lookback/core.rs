@@ -17,7 +17,6 @@ use crate::flow::{
     CornerParams, CornerWorkspace, GrayImage, LkResult, LkWorkspace, Point2, good_features_to_track,
 };
 use crate::geometry::{BBox, Matrix, PixelConvention, iou_matrix_into};
-use crate::trackers::Matcher;
 use crate::types::{Detection, Track};
 use std::collections::VecDeque;
 
@@ -74,8 +73,6 @@ pub(crate) struct Scratch {
     pub pairs: Vec<(usize, usize)>,
     /// Whether each detection of the answer being applied was matched.
     pub det_used: Vec<bool>,
-    /// Whether each track was matched by the answer being applied (lookback-plus's `confirm`).
-    pub trk_matched: Vec<bool>,
     /// Centre association: whether each track was matched, and the candidate pairs by distance.
     trk_used: Vec<bool>,
     cands: Vec<(f64, usize, usize)>,
@@ -88,12 +85,6 @@ pub(crate) struct Scratch {
     pub kept: Vec<usize>,
     /// Points of a snapshot while it is re-indexed.
     pub old: Vec<Point2>,
-    /// lookback-plus's second association (the trackers' IoU matcher) and its row and column indices.
-    matcher: Matcher,
-    rows: Vec<usize>,
-    cols: Vec<usize>,
-    row_boxes: Vec<BBox>,
-    col_boxes: Vec<BBox>,
 }
 
 /// A detector answer for frame `j` being applied at frame `t`, with the pyramids of the frames between.
@@ -267,86 +258,6 @@ impl Core {
         }
     }
 
-    /// lookback-plus: ByteTrack's two stages on the tracks' boxes at frame `j`. The detections scoring at
-    /// least `high` are associated as [`Core::associate`] does; those scoring less (and more than
-    /// [`LOW_SCORE`]) then with the tracks still unmatched, at an IoU of at least [`SECOND_IOU`] (the
-    /// optimal assignment of ByteTrack's second association). Pairs in `s.pairs`, matched detections in
-    /// `s.det_used`.
-    pub fn associate_two_stage(&mut self, j: usize, dets: &[Detection], high: f64) {
-        let now = self.now;
-        let s = &mut self.s;
-        s.det_boxes.clear();
-        s.det_boxes.extend(dets.iter().map(|d| d.bbox));
-        s.trk_boxes.clear();
-        s.trk_boxes
-            .extend(self.tracks.iter().map(|t| t.box_at(j, now)));
-        iou_matrix_into(
-            &s.trk_boxes,
-            &s.det_boxes,
-            PixelConvention::Continuous,
-            &mut s.ious,
-        );
-        // The first stage sees no low-score detection.
-        for (c, d) in dets.iter().enumerate() {
-            if d.score < high {
-                for r in 0..s.ious.rows() {
-                    s.ious.set(r, c, 0.0);
-                }
-            }
-        }
-        iou_pairs(s, self.p.iou_threshold);
-        s.trk_used.clear();
-        s.trk_used.resize(s.trk_boxes.len(), false);
-        for &(t, _) in &s.pairs {
-            s.trk_used[t] = true;
-        }
-        s.rows.clear();
-        s.rows
-            .extend((0..s.trk_boxes.len()).filter(|&t| !s.trk_used[t]));
-        s.cols.clear();
-        s.cols
-            .extend((0..dets.len()).filter(|&c| dets[c].score < high && dets[c].score > LOW_SCORE));
-        if !s.rows.is_empty() && !s.cols.is_empty() {
-            s.row_boxes.clear();
-            s.row_boxes.extend(s.rows.iter().map(|&t| s.trk_boxes[t]));
-            s.col_boxes.clear();
-            s.col_boxes.extend(s.cols.iter().map(|&c| s.det_boxes[c]));
-            s.matcher.iou_cost(
-                &s.row_boxes,
-                &s.col_boxes,
-                PixelConvention::Continuous,
-                None,
-            );
-            let limit = 1.0 - SECOND_IOU;
-            s.matcher.assign(limit);
-            for &(r, c) in &s.matcher.result.matches {
-                if s.matcher.cost.get(r, c) <= limit {
-                    s.pairs.push((s.rows[r], s.cols[c]));
-                }
-            }
-        }
-        s.det_used.clear();
-        s.det_used.resize(dets.len(), false);
-        for &(_, d) in &s.pairs {
-            s.det_used[d] = true;
-        }
-    }
-
-    /// Drops the unconfirmed tracks the answer just applied did not match (lookback-plus's `confirm`):
-    /// `matched[i]` says whether track `i` was.
-    pub fn drop_unconfirmed(&mut self, matched: &[bool]) {
-        let mut live = 0;
-        for i in 0..self.tracks.len() {
-            if !self.tracks[i].confirmed && !matched.get(i).copied().unwrap_or(false) {
-                self.tracks[i].phase = Phase::Finished;
-                continue;
-            }
-            self.tracks.swap(live, i);
-            live += 1;
-        }
-        self.spare.extend(self.tracks.drain(live..));
-    }
-
     /// Adds to `s.pairs` the (track, detection) pairs the IoU association left, when the detection's
     /// centre lies in the track's search region (its box at the answer's frame, grown by `roi_growth` or by
     /// one frame of its speed), nearest centres first.
@@ -390,7 +301,6 @@ impl Core {
     /// Track `ti` was matched with `det` at frame `t` (after its mode updated the box).
     pub fn matched(&mut self, ti: usize, det: &Detection, t: usize) {
         let tr = &mut self.tracks[ti];
-        tr.confirmed = true;
         tr.score = det.score;
         tr.class = det.class;
         tr.hits += 1;
@@ -432,11 +342,7 @@ impl Core {
     /// The live tracks as output rows (boxes at the current frame).
     pub fn output(&self) -> Vec<Track> {
         let now = self.now.unwrap_or(0);
-        self.tracks
-            .iter()
-            .filter(|t| t.confirmed)
-            .map(|t| t.to_track(now))
-            .collect()
+        self.tracks.iter().map(|t| t.to_track(now)).collect()
     }
 
     /// The largest motion of any track since frame `j`, as a fraction of the shorter side of its box (0
@@ -452,11 +358,6 @@ impl Core {
             .fold(0.0, f64::max)
     }
 }
-
-/// Detections scoring at most this are ignored by lookback-plus's second association (ByteTrack's).
-const LOW_SCORE: f64 = 0.1;
-/// The least IoU of lookback-plus's second association (ByteTrack's `1 - 0.5` cost limit).
-const SECOND_IOU: f64 = 0.5;
 
 /// IoU association between tracklets: the optimal assignment (Jonker-Volgenant, [`crate::assignment`])
 /// on cost `1 - IoU`, pairs below `threshold` IoU never matched; into `s.pairs`.

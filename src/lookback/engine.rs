@@ -72,8 +72,6 @@ impl ModeState {
 pub struct Engine {
     core: Core,
     state: ModeState,
-    /// No answer applied yet.
-    first_answer: bool,
 }
 
 impl Engine {
@@ -82,7 +80,6 @@ impl Engine {
         Engine {
             core: Core::new(mode, params, frame_rate),
             state: ModeState::new(mode),
-            first_answer: true,
         }
     }
 
@@ -90,7 +87,6 @@ impl Engine {
     pub fn reset(&mut self) {
         self.core.reset();
         self.state = ModeState::new(self.mode());
-        self.first_answer = true;
     }
 
     /// The mode this engine runs.
@@ -180,51 +176,20 @@ impl Engine {
         if let ModeState::LookbackPlus(pace) = &mut self.state {
             pace.answer(j, t_now);
         }
-        // The baselines associate as published, by IoU alone; lookback-plus in ByteTrack's two stages.
+        // The baselines associate as published, by IoU alone.
         let look_back = matches!(self.state, ModeState::Lookback | ModeState::LookbackPlus(_));
-        let plus = matches!(self.state, ModeState::LookbackPlus(_));
-        let pp = &self.core.p.plus;
-        let (high, birth_score, confirm) = if plus {
-            (pp.high_score, pp.birth_score, pp.confirm)
-        } else {
-            (0.0, f64::NEG_INFINITY, false)
-        };
-        if high > 0.0 {
-            self.core.associate_two_stage(j, dets, high);
-        } else {
-            self.core
-                .associate(j, dets, look_back && self.core.p.centre_association);
-        }
+        self.core
+            .associate(j, dets, look_back && self.core.p.centre_association);
         let pairs = std::mem::take(&mut self.core.s.pairs);
         for &(ti, di) in &pairs {
             let det = &dets[di];
             self.update_matched(ti, det, at);
             self.core.matched(ti, det, t_now);
         }
-        if confirm {
-            let mut matched = std::mem::take(&mut self.core.s.trk_matched);
-            matched.clear();
-            matched.resize(self.core.tracks.len(), false);
-            for &(ti, _) in &pairs {
-                matched[ti] = true;
-            }
-            self.core.drop_unconfirmed(&matched);
-            self.core.s.trk_matched = matched;
-        }
         self.core.s.pairs = pairs;
-        // The tracks of the first answer are confirmed at once (ByteTrack's first frame).
-        let first_answer = self.first_answer;
-        self.first_answer = false;
         let used = std::mem::take(&mut self.core.s.det_used);
         for (det, _) in dets.iter().zip(&used).filter(|(_, used)| !**used) {
-            if det.score >= birth_score {
-                self.birth(det, at);
-                if confirm && !first_answer {
-                    if let Some(tr) = self.core.tracks.last_mut() {
-                        tr.confirmed = false;
-                    }
-                }
-            }
+            self.birth(det, at);
         }
         self.core.s.det_used = used;
         // The answer came in the frame just handed to the detector (real time: the offer goes out

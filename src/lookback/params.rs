@@ -132,17 +132,6 @@ pub struct PlusParams {
     pub error_filter: bool,
     /// Detector answers a track survives without a match (0: keep-alive frames only).
     pub keep_alive_answers: u32,
-    /// Two-stage association (ByteTrack's: 0.5): detections scoring at least this are associated first;
-    /// those below it (and above 0.1) only with the tracks left, at an IoU of at least 0.5, and they
-    /// start no track (0, the default until measured: one stage, every detection alike).
-    pub high_score: f64,
-    /// An unmatched detection starts a track only when it scores at least this (ByteTrack's
-    /// `track_thresh + 0.1` = 0.6; 0, the default until measured: every detection).
-    pub birth_score: f64,
-    /// A track started by an answer is output only once the next answer matches it, and is dropped
-    /// otherwise (ByteTrack's unconfirmed tracks); the first answer's tracks are confirmed at once (off by
-    /// default until measured).
-    pub confirm: bool,
 }
 
 impl Default for PlusParams {
@@ -162,9 +151,6 @@ impl Default for PlusParams {
             exclusive_points: true,
             error_filter: true,
             keep_alive_answers: 2,
-            high_score: 0.0,
-            birth_score: 0.0,
-            confirm: false,
         }
     }
 }
@@ -254,12 +240,6 @@ lookback_keys! {
         "lookback-plus: displacement from the better-matching half";
     "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
         "lookback-plus: answers a track survives unmatched";
-    "plus.high_score" => plus.high_score: f64,
-        "lookback-plus: 2-stage association, lower scores second (0: off)";
-    "plus.birth_score" => plus.birth_score: f64,
-        "lookback-plus: least score of a detection starting a track";
-    "plus.confirm" => plus.confirm: bool,
-        "lookback-plus: output a new track once a 2nd answer matches it";
     "key_frames.max_skip" => key_frames.max_skip: u32,
         "adaptive key frames: longest skip (<= --skip: fixed)";
     "key_frames.drift" => key_frames.drift: f64,

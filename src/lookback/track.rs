@@ -149,8 +149,6 @@ pub(crate) struct LbTrack {
     pub snaps: Snapshots,
     /// T mode: the centroid point was lost (re-lock through L at the next answer).
     pub centroid_lost: bool,
-    /// Output (lookback-plus keeps a new track unconfirmed until a second answer matches it).
-    pub confirmed: bool,
 }
 
 impl LbTrack {
@@ -172,7 +170,6 @@ impl LbTrack {
             ok: Vec::new(),
             snaps: Snapshots::default(),
             centroid_lost: false,
-            confirmed: true,
         }
     }
 
@@ -201,7 +198,6 @@ impl LbTrack {
         self.phase = Phase::Untracked;
         self.born = frame;
         self.hits = 1;
-        self.confirmed = true;
         self.last_match = frame;
         self.cum = (0.0, 0.0);
         self.log.clear();

@@ -9,7 +9,6 @@ mod blurcar2;
 mod cli;
 mod determinism;
 mod faults;
-mod identity;
 mod layers;
 mod modes;
 mod pipeline;

@@ -138,9 +138,10 @@ fn virtual_explicit_detector_time_takes_newest_frame() {
     };
     let out = run(&frames, det, &RunConfig::new(Mode::MotionOff, 0, clock)).unwrap();
     let taken = log.lock().unwrap().clone();
-    // Offers are answered when started; replaced offers were detected but never delivered.
+    // The detector looks at a frame when it takes it, as the real one does: offers replaced while they
+    // wait (1, 3) are never run.
     assert_eq!(&out.detector_frames[..3], &[0, 2, 4]);
-    assert!(taken.starts_with(&[0, 1, 2]));
+    assert!(taken.starts_with(&[0, 2, 4]), "{taken:?}");
     assert_eq!(out.frames[3].tracks[0].score, 0.0);
     assert_eq!(out.frames[5].tracks[0].score, 0.002);
 }

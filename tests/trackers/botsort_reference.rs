@@ -240,7 +240,13 @@ fn botsort_reid_matches_original_on_vtest() {
             &mut || {},
         )
         .unwrap();
-        assert!(!differences(&to_rows(&motion_only.rows, true), &reference).is_empty());
+        let without = differences(&to_rows(&motion_only.rows, true), &reference).len();
+        eprintln!("{name} without appearance: {without} differences");
+        // On the first 100 frames motion alone happens to give the same rows; over the whole video the
+        // features decide some matches.
+        if name == "vtest795" {
+            assert!(without > 0);
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use kestrel::io::mot::{MotRow, write_results};
+use kestrel::io::mot::{MotRow, WriteOptions, write_detections};
 use kestrel::soak::Crowd;
 use std::path::Path;
 use std::process::Command;
@@ -36,7 +36,7 @@ fn write_split(dir: &Path, frames: u32) {
                 world: [-1.0; 3],
             }));
         }
-        write_results(&seq.join("det/det.txt"), &rows).unwrap();
+        write_detections(&seq.join("det/det.txt"), &rows, &WriteOptions::default()).unwrap();
     }
 }
 
