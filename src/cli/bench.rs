@@ -379,7 +379,7 @@ const DISTINCT_CROWDS: usize = 16;
 
 fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
     super::check_outputs(&[args.json.as_deref(), args.plot.as_deref()])?;
-    if !(args.fps > 0.0) {
+    if args.fps.is_nan() || args.fps <= 0.0 {
         anyhow::bail!("--fps must be positive, found {}", args.fps);
     }
     if args.tracker.needs_embeddings() {

@@ -116,13 +116,22 @@ fn small_demo_writes_a_table_and_outputs_that_parse() {
         .unwrap()
         .max(lb2["compute_ms_per_frame"].as_f64().unwrap());
     let every_ms = every["latency_ms_mean"].as_f64().unwrap();
+    // The latency clause is left out when the look-back run cost nothing measurable (a zero in the
+    // figures), as the report does.
+    let ratio = if lb_cost > 0.0 && every_ms > 0.0 {
+        format!(
+            ", answering every frame in {lb_cost:.1} ms (1/{:.0} of every-frame&#39;s {every_ms:.0} ms wait)",
+            every_ms / lb_cost
+        )
+    } else {
+        String::new()
+    };
     let takeaway = format!(
         "At skip 2, lookback keeps {:.1} % IoU TP against {:.1} % without motion (motion-off) and {:.1} % \
-         for every-frame, answering every frame in {lb_cost:.1} ms (1/{:.0} of every-frame&#39;s {every_ms:.0} ms wait).",
+         for every-frame{ratio}.",
         ms("lookback", 2),
         ms("motion-off", 2),
         ms("every-frame", 0),
-        every_ms / lb_cost,
     );
     assert!(html.contains(&takeaway), "{takeaway}\n{html}");
     assert!(html.contains("late boxes shown as they arrive, unmoved"));
