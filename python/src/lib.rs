@@ -90,6 +90,23 @@ fn defs_of(cfg: &TrackerConfig) -> &'static [kestrel::trackers::params::ParamDef
         TrackerConfig::CenterTrack(_) => kestrel::trackers::CenterTrackParams::DEFS,
         TrackerConfig::DeepSort(_) => kestrel::trackers::DeepSortParams::DEFS,
         TrackerConfig::StrongSort(_) => kestrel::trackers::StrongSortParams::DEFS,
+        TrackerConfig::BotSort(_) => kestrel::trackers::BotSortParams::DEFS,
+        TrackerConfig::PerClass(inner) => defs_of(inner),
+    }
+}
+
+/// The current value of parameter `k` of `cfg`, as text.
+fn param_value(cfg: &TrackerConfig, k: &str) -> Option<String> {
+    use kestrel::trackers::params::Params;
+    match cfg {
+        TrackerConfig::Sort(p) => p.get(k),
+        TrackerConfig::ByteTrack(p) => p.get(k),
+        TrackerConfig::OcSort(p) => p.get(k),
+        TrackerConfig::CenterTrack(p) => p.get(k),
+        TrackerConfig::DeepSort(p) => p.get(k),
+        TrackerConfig::StrongSort(p) => p.get(k),
+        TrackerConfig::BotSort(p) => p.get(k),
+        TrackerConfig::PerClass(inner) => param_value(inner, k),
     }
 }
 
@@ -167,18 +184,14 @@ impl PyTracker {
     /// Every parameter's current value, as text (the `--set` syntax).
     #[getter]
     fn params(&self) -> Vec<(String, String)> {
-        use kestrel::trackers::params::Params;
-        let get = |k: &str| match &self.config {
-            TrackerConfig::Sort(p) => p.get(k),
-            TrackerConfig::ByteTrack(p) => p.get(k),
-            TrackerConfig::OcSort(p) => p.get(k),
-            TrackerConfig::CenterTrack(p) => p.get(k),
-            TrackerConfig::DeepSort(p) => p.get(k),
-            TrackerConfig::StrongSort(p) => p.get(k),
-        };
         defs_of(&self.config)
             .iter()
-            .map(|d| (d.name.to_string(), get(d.name).unwrap_or_default()))
+            .map(|d| {
+                (
+                    d.name.to_string(),
+                    param_value(&self.config, d.name).unwrap_or_default(),
+                )
+            })
             .collect()
     }
 
