@@ -5,31 +5,13 @@
 //! and leaving: births and ends of tracks all along) with YOLOX-Nano's detections, the clock replayed as
 //! the virtual clock does it.
 mod common;
+mod counting;
 
 use kestrel::lookback::{Engine, FileDetector, LookbackParams, Mode, PreparedFrames};
 use kestrel::types::Track;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use counting::ALLOCS;
 
 /// One pass over the sequence at `skip`, as the virtual clock orders the calls: the detector takes frames
 /// 0, s+1, 2(s+1), ...; the answer for frame `j` is applied at frame `j + s + 1`, before that frame is

@@ -4,33 +4,15 @@
 //! OC-SORT also over MOT17-13's (tracks found again after gaps: its re-update runs) and with `use_byte` on the
 //! MOT17/mini detections (low scores: its BYTE round runs).
 mod common;
+mod counting;
 
 use kestrel::io::mot::{DetOptions, read_detections};
 use kestrel::trackers::{
     ByteTrack, ByteTrackParams, OcSort, OcSortParams, Sort, SortParams, Tracker,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use counting::ALLOCS;
 
 fn frames_of(path: &std::path::Path) -> Vec<Vec<kestrel::Detection>> {
     let dets = read_detections(path, &DetOptions::default()).unwrap();
