@@ -94,6 +94,11 @@ pub struct SoakConfig {
     pub skip: u32,
     /// Look-back: scene width and height in pixels.
     pub scene_size: (u32, u32),
+    /// Look-back: the scene repeats every this many frames (the detector sees the same boxes each
+    /// time); `None` renders one scene as long as the run. With a repeating input every buffer reaches
+    /// the capacity it needs in the first repeats, so live memory that still grows after them is a
+    /// leak and not a denser stretch of the scene.
+    pub scene_period: Option<usize>,
 }
 
 impl SoakConfig {
@@ -106,6 +111,7 @@ impl SoakConfig {
             population: 40,
             skip: 4,
             scene_size: (192, 108),
+            scene_period: None,
         }
     }
 
@@ -133,6 +139,10 @@ pub struct SoakReport {
     pub rss_end_kb: u64,
     /// Peak resident memory of the process, KiB.
     pub rss_peak_kb: u64,
+    /// Resident memory at the end of the warm-up and then at ten evenly spaced frames up to the last, as
+    /// `(frames run, KiB)`: flat when nothing grows. Sampled inside the frame loop, so the input's own
+    /// set-up and tear-down (a look-back scene is rendered from precomputed paths) are not counted.
+    pub rss_samples_kb: Vec<(usize, u64)>,
     /// Frames of warm-up.
     pub warmup_frames: usize,
     /// Objects that appeared in the input.
@@ -164,6 +174,47 @@ pub fn rss_kb() -> Option<(u64, u64)> {
             .ok()
     };
     Some((field("VmRSS:")?, field("VmHWM:")?))
+}
+
+/// Samples resident memory at the end of the warm-up and at ten evenly spaced frames after it.
+struct RssLog {
+    warmup: usize,
+    frames: usize,
+    samples: Vec<(usize, u64)>,
+}
+
+impl RssLog {
+    fn new(warmup: usize, frames: usize) -> Self {
+        RssLog {
+            warmup,
+            frames,
+            samples: Vec::with_capacity(11),
+        }
+    }
+
+    /// The next frame count at which to sample: the warm-up's end, then tenths of the rest.
+    fn next_due(&self) -> usize {
+        match self.samples.len() {
+            0 => self.warmup,
+            n => self.warmup + (self.frames - self.warmup) * n.min(10) / 10,
+        }
+    }
+
+    /// Called after `done` frames.
+    fn after(&mut self, done: usize) {
+        let last = self.samples.last().map(|s| s.0);
+        if (done >= self.next_due() || done == self.frames) && last != Some(done) {
+            self.samples.push((done, rss_kb().map_or(0, |r| r.0)));
+        }
+    }
+
+    fn after_warmup_kb(&self) -> u64 {
+        self.samples.first().map_or(0, |s| s.1)
+    }
+
+    fn end_kb(&self) -> u64 {
+        self.samples.last().map_or(0, |s| s.1)
+    }
 }
 
 /// One place of the crowd: an object walking, or a gap before the next one appears there.
@@ -261,9 +312,11 @@ impl Crowd {
     }
 }
 
-/// A scene drawn frame by frame into a ring of pyramids (the frames a mode reads back).
+/// A scene drawn frame by frame into a ring of pyramids (the frames a mode reads back); frame `k` shows
+/// the scene's frame `k % scene.len()`.
 struct SceneFrames<'a> {
     scene: &'a Scene,
+    frames: usize,
     levels: usize,
     ring: Vec<(Option<usize>, Pyramid)>,
     rgb: image::RgbImage,
@@ -279,10 +332,11 @@ impl PyramidHistory for SceneFrames<'_> {
 
 impl FrameProvider for SceneFrames<'_> {
     fn len(&self) -> usize {
-        self.scene.len() as usize
+        self.frames
     }
     fn load(&mut self, k: usize) -> Result<()> {
-        self.scene.frame_into(k as u32, &mut self.rgb);
+        let period = self.scene.len() as usize;
+        self.scene.frame_into((k % period) as u32, &mut self.rgb);
         rgb_to_gray(&self.rgb, &mut self.gray);
         let n = self.ring.len();
         let slot = &mut self.ring[k % n];
@@ -318,43 +372,33 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
     }
     let warmup = cfg.warmup_frames();
     let mut tally = Tally::default();
-    let mut rss = (0, 0);
-    let sample = |rss: &mut (u64, u64)| {
-        if let Some((now, _)) = rss_kb() {
-            rss.0 = now;
-        }
-        rss.0
-    };
-    let (start_kb, after_warmup_kb, seconds, objects) = match cfg.subject {
+    let mut log = RssLog::new(warmup, cfg.frames);
+    let sample = || rss_kb().map_or(0, |r| r.0);
+    let (start_kb, seconds, objects) = match cfg.subject {
         Subject::Tracker(kind) => {
             let (w, h) = (1920.0, 1080.0);
             let mut crowd = Crowd::new(cfg.population, w, h, cfg.seed);
             let mut tracker = TrackerConfig::defaults(kind).build();
             let mut dets = Vec::with_capacity(cfg.population + 1);
-            let start_kb = sample(&mut rss);
-            let mut after = start_kb;
+            let start_kb = sample();
             let t0 = Instant::now();
             for k in 0..cfg.frames {
                 crowd.next_frame(&mut dets);
                 tally.count(tracker.update(&dets));
                 on_frame(k);
-                if k + 1 == warmup {
-                    after = sample(&mut rss);
-                }
+                log.after(k + 1);
             }
-            (
-                start_kb,
-                after,
-                t0.elapsed().as_secs_f64(),
-                crowd.appeared(),
-            )
+            (start_kb, t0.elapsed().as_secs_f64(), crowd.appeared())
         }
         Subject::Lookback(mode) => {
-            let frames = u32::try_from(cfg.frames)
+            let period = cfg.scene_period.unwrap_or(cfg.frames).clamp(1, cfg.frames);
+            let frames = u32::try_from(period)
                 .ok()
                 .filter(|&n| n <= 999_999)
                 .ok_or_else(|| {
-                    Error::config("soak: a look-back soak renders at most 999999 frames")
+                    Error::config(
+                        "soak: a look-back scene has at most 999999 frames (repeat a shorter one with --scene-period)",
+                    )
                 })?;
             let scene_cfg = SceneConfig {
                 name: "soak".into(),
@@ -384,6 +428,7 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
             let history = mode.history_frames(cfg.skip).max(2);
             let mut src = SceneFrames {
                 scene: &scene,
+                frames: cfg.frames,
                 levels: params.lk.max_level,
                 ring: (0..history).map(|_| (None, Pyramid::new())).collect(),
                 rgb: image::RgbImage::new(0, 0),
@@ -397,8 +442,7 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
             let mut jobs: Vec<(usize, Vec<Detection>)> = Vec::with_capacity(4);
             let (mut fin, mut started) = (Vec::with_capacity(4), Vec::with_capacity(4));
             let mut out: Vec<(usize, Vec<Track>)> = Vec::with_capacity(4);
-            let start_kb = sample(&mut rss);
-            let mut after = start_kb;
+            let start_kb = sample();
             let t0 = Instant::now();
             for k in 0..cfg.frames {
                 let t = sched.read_time(k);
@@ -406,7 +450,7 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
                 engine.begin_frame(k, &src);
                 if mode == Mode::EveryFrame {
                     engine.detector_frame(k);
-                    engine.apply_detections(k, &det.frame(k), &src);
+                    engine.apply_detections(k, &det.frame(k % period), &src);
                 } else {
                     let offer = keys.offer(k, |j| engine.drift_since(j));
                     fin.clear();
@@ -424,7 +468,7 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
                         if let Some(old) = sim.offer(k, t) {
                             engine.offer_withdrawn(old);
                         }
-                        jobs.push((k, det.frame(k)));
+                        jobs.push((k, det.frame(k % period)));
                         engine.detector_frame(k);
                     }
                 }
@@ -433,26 +477,24 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
                     tally.count(&tracks);
                 }
                 on_frame(k);
-                if k + 1 == warmup {
-                    after = sample(&mut rss);
-                }
+                log.after(k + 1);
             }
-            (start_kb, after, t0.elapsed().as_secs_f64(), objects)
+            (start_kb, t0.elapsed().as_secs_f64(), objects)
         }
     };
-    let end_kb = sample(&mut rss);
     Ok(SoakReport {
         subject: cfg.subject.name().to_string(),
         frames: cfg.frames,
         seconds,
         rss_start_kb: start_kb,
-        rss_after_warmup_kb: after_warmup_kb,
-        rss_end_kb: end_kb,
+        rss_after_warmup_kb: log.after_warmup_kb(),
+        rss_end_kb: log.end_kb(),
         rss_peak_kb: rss_kb().map_or(0, |r| r.1),
         warmup_frames: warmup,
         objects,
         largest_id: tally.largest_id,
         most_tracks: tally.most_tracks,
+        rss_samples_kb: log.samples,
     })
 }
 
@@ -460,6 +502,30 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
 mod tests {
     use super::*;
     use crate::io::MAX_FRAMES;
+
+    /// The samples fall at the warm-up's end and at each tenth of the rest, the last on the last frame,
+    /// and a short run samples no frame twice.
+    #[test]
+    fn rss_is_sampled_at_the_warmup_and_each_tenth() {
+        let mut log = RssLog::new(10, 1000);
+        for done in 1..=1000 {
+            log.after(done);
+        }
+        let at: Vec<usize> = log.samples.iter().map(|s| s.0).collect();
+        assert_eq!(at, [10, 109, 208, 307, 406, 505, 604, 703, 802, 901, 1000]);
+        let mut short = RssLog::new(1, 5);
+        for done in 1..=5 {
+            short.after(done);
+        }
+        let at: Vec<usize> = short.samples.iter().map(|s| s.0).collect();
+        assert_eq!(at, [1, 2, 3, 4, 5]);
+        let cfg = SoakConfig::new(Subject::Tracker(TrackerKind::Sort), 200);
+        let r = run_soak(&cfg, &mut |_| {}).unwrap();
+        assert_eq!(r.rss_samples_kb.len(), 11);
+        assert_eq!(r.rss_samples_kb[0].0, 2);
+        assert_eq!(r.rss_samples_kb[10].0, 200);
+        assert_eq!(r.rss_end_kb, r.rss_samples_kb[10].1);
+    }
 
     #[test]
     fn names_parse() {

@@ -1,7 +1,7 @@
 //! Flat memory over a long run (issue 18, item 4; the CI version of `kestrel bench soak`): every tracker
 //! over 20,000 frames of the seeded crowd (about 2,400 objects appear and leave, so identities keep
-//! growing), and the look-back engine over 3,000 frames of a rendered scene, with the heap's live bytes
-//! counted by a wrapping global allocator after every frame.
+//! growing), and the look-back engine over a rendered scene repeated four times, with the heap's live
+//! bytes counted by a wrapping global allocator after every frame.
 //!
 //! Live bytes, not RSS: RSS moves in pages, and the allocator keeps freed pages or returns them as it
 //! sees fit, so a leak of a few bytes a frame hides under its steps for thousands of frames, and a page
@@ -75,15 +75,43 @@ fn trackers_hold_flat_memory_over_20000_frames() {
     }
 }
 
+/// The look-back engine over a rendered scene that repeats every 600 frames, four times: the live bytes of
+/// the last repeat never exceed the most of the second (the first starts with no tracks from before, so
+/// it is not the comparison), and the last frame holds no more than the second repeat's last. A scene
+/// that does not repeat cannot tell a leak from buffers that grow to meet a denser stretch later on.
 #[test]
-#[ignore = "open: lookback's live bytes rise ~1 KB in the second half of 3,000 frames (flat at 9,000) and \
-            lookback-plus's ~10 KB at 9,000; not yet told apart from buffer capacities reaching a \
-            denser stretch of the scene"]
-fn lookback_engine_holds_flat_memory_over_a_rendered_scene() {
+fn lookback_engine_holds_flat_memory_over_a_repeating_scene() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    const P: usize = 600;
     for name in ["lookback", "lookback-plus"] {
-        let mut cfg = SoakConfig::new(name.parse::<Subject>().unwrap(), 3_000);
+        let mut cfg = SoakConfig::new(name.parse::<Subject>().unwrap(), 4 * P);
         cfg.scene_size = (128, 72);
-        assert_flat(name, &cfg);
+        cfg.scene_period = Some(P);
+        let (live, r) = live_bytes(&cfg);
+        let max_of = |rep: usize| *live[rep * P..(rep + 1) * P].iter().max().unwrap();
+        eprintln!(
+            "{name}: {} frames, {} objects a repeat, largest id {}, live-byte maxima by repeat {:?}, ends {:?}",
+            cfg.frames,
+            r.objects,
+            r.largest_id,
+            (0..4).map(max_of).collect::<Vec<_>>(),
+            (1..=4).map(|rep| live[rep * P - 1]).collect::<Vec<_>>()
+        );
+        assert!(
+            r.largest_id > 3 * r.objects,
+            "{name}: identities are new in every repeat"
+        );
+        assert!(
+            max_of(3) <= max_of(1),
+            "{name}: live bytes grew: up to {} in the fourth repeat, {} in the second",
+            max_of(3),
+            max_of(1)
+        );
+        assert!(
+            live[4 * P - 1] <= live[2 * P - 1],
+            "{name}: {} at the end against {} at the end of the second repeat",
+            live[4 * P - 1],
+            live[2 * P - 1]
+        );
     }
 }

@@ -44,7 +44,7 @@ pub struct SoakArgs {
     /// sort, bytetrack, ocsort, centertrack, or a look-back mode (lookback, lookback-plus, ...).
     #[arg(long, value_parser = soak_subject)]
     pub tracker: kestrel::soak::Subject,
-    /// Frames to run (a look-back mode renders at most 999999).
+    /// Frames to run (a look-back scene has at most 999999; longer runs repeat one with --scene-period).
     #[arg(long, default_value_t = 100_000, value_parser = crate::cli::at_least_one)]
     pub frames: usize,
     /// Seed of the crowd or the scene.
@@ -56,6 +56,10 @@ pub struct SoakArgs {
     /// Look-back modes: the skip.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=kestrel::lookback::MAX_SKIP as i64))]
     pub skip: u32,
+    /// Look-back modes: repeat the scene every N frames (the same frames and detector boxes each time),
+    /// so that buffers reach their sizes in the first repeats and later growth is a leak.
+    #[arg(long, value_name = "N")]
+    pub scene_period: Option<usize>,
     /// Write {"frames", "seconds", "rss_start_kb", "rss_after_warmup_kb", "rss_end_kb", "rss_peak_kb", ...}
     /// here.
     #[arg(long, value_name = "FILE")]
@@ -74,6 +78,7 @@ fn run_soak(a: SoakArgs) -> anyhow::Result<()> {
     cfg.seed = a.seed;
     cfg.population = a.population;
     cfg.skip = a.skip;
+    cfg.scene_period = a.scene_period;
     let r = run_soak(&cfg, &mut |_| {})?;
     let growth = r.growth_bytes_per_frame();
     println!(
@@ -92,6 +97,12 @@ fn run_soak(a: SoakArgs) -> anyhow::Result<()> {
          bytes/frame",
         r.rss_start_kb, r.warmup_frames, r.rss_after_warmup_kb, r.rss_end_kb, r.rss_peak_kb
     );
+    let samples: Vec<String> = r
+        .rss_samples_kb
+        .iter()
+        .map(|s| format!("{}@{}", s.1, s.0))
+        .collect();
+    println!("RSS KiB at frames (KiB@frames): {}", samples.join(" "));
     if let Some(p) = &a.json {
         let mut doc = serde_json::to_value(&r)?;
         doc["growth_bytes_per_frame"] = serde_json::json!(growth);
