@@ -142,6 +142,84 @@ pub fn ttc_series(history: &[(u32, BBox)], params: &TtcParams) -> Vec<TtcEstimat
         .collect()
 }
 
+/// [`ttc_at_end`] for a live tracker's output, frame by frame: a bounded ring of each track's last
+/// `window + 1` boxes, keyed by track id.
+///
+/// A history is dropped as soon as its track has not been seen for `window` frames: its boxes are then
+/// all older than the window and can no longer contribute to an estimate, so memory follows the tracks
+/// alive within the window, whatever the length of the run. The estimates are the same as
+/// [`ttc_series`] over each track's whole history.
+///
+/// ```
+/// use kestrel::ttc::{OnlineTtc, TtcParams};
+/// use kestrel::BBox;
+/// let mut ttc = OnlineTtc::new(TtcParams::default());
+/// assert!(ttc.observe(1, 7, &BBox::from_tlwh(0.0, 0.0, 10.0, 20.0)).is_none()); // one box: no estimate
+/// let e = ttc.observe(2, 7, &BBox::from_tlwh(0.0, 0.0, 10.0, 22.0)).unwrap();
+/// assert!((e.ratio - 1.1).abs() < 1e-12 && (e.ttc - 1.0).abs() < 1e-9); // 10 % per frame at 10 fps
+/// ttc.end_frame(2);
+/// assert_eq!(ttc.live(), 1);
+/// ```
+#[derive(Debug, Clone)]
+pub struct OnlineTtc {
+    params: TtcParams,
+    histories: std::collections::HashMap<u64, std::collections::VecDeque<(u32, BBox)>>,
+}
+
+impl OnlineTtc {
+    /// Estimates with `params` (its window and frame rate).
+    pub fn new(params: TtcParams) -> Self {
+        OnlineTtc {
+            params,
+            histories: std::collections::HashMap::new(),
+        }
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &TtcParams {
+        &self.params
+    }
+
+    /// Adds track `id`'s box at `frame` (frames increasing per track) and returns its estimate there
+    /// (`None` until the track has two valid boxes within the window).
+    pub fn observe(&mut self, frame: u32, id: u64, bbox: &BBox) -> Option<TtcEstimate> {
+        let keep = self.params.window.max(1) + 1;
+        let ring = self
+            .histories
+            .entry(id)
+            .or_insert_with(|| std::collections::VecDeque::with_capacity(keep));
+        if ring.back().is_some_and(|(f, _)| *f >= frame) {
+            // A track seen again at the same or an earlier frame starts over (a new run of frames).
+            ring.clear();
+        }
+        if ring.len() == keep {
+            ring.pop_front();
+        }
+        ring.push_back((frame, *bbox));
+        ttc_at_end(ring.make_contiguous(), &self.params)
+    }
+
+    /// Called after the last [`observe`](Self::observe) of `frame`: forgets the tracks whose last box
+    /// is `window` or more frames old (they have ended, or their boxes are too old to count).
+    pub fn end_frame(&mut self, frame: u32) {
+        let window = self.params.window.max(1) as u32;
+        self.histories.retain(|_, ring| {
+            ring.back()
+                .is_some_and(|(f, _)| frame.saturating_sub(*f) < window)
+        });
+    }
+
+    /// Tracks with a history kept.
+    pub fn live(&self) -> usize {
+        self.histories.len()
+    }
+
+    /// Forgets every history (a new sequence).
+    pub fn reset(&mut self) {
+        self.histories.clear();
+    }
+}
+
 /// One estimate compared with the ground truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TtcSample {
@@ -512,5 +590,58 @@ mod tests {
         let s2 = samples_from_results("0001", &rows, &res, &p);
         assert_eq!(s2.len(), 4);
         assert!(s2.iter().all(|x| x.track_id == 42 && x.ratio_gt.is_some()));
+    }
+
+    /// The online estimates equal [`ttc_series`] over each track's whole history (gaps included), and a
+    /// churning track set (a track born every frame, alive for 3) keeps exactly the histories that can
+    /// still count: those seen within the window.
+    #[test]
+    fn online_equals_offline_and_stays_bounded() {
+        let p = TtcParams {
+            window: 5,
+            ..Default::default()
+        };
+        let mut online = OnlineTtc::new(p);
+        let mut full: std::collections::BTreeMap<u64, Vec<(u32, BBox)>> = Default::default();
+        let mut got: std::collections::BTreeMap<u64, Vec<TtcEstimate>> = Default::default();
+        for frame in 0..2000u32 {
+            for id in 0..3u64 {
+                // Track `id` is seen on frames where (frame + id) % 7 != 0 (gaps of one frame), its
+                // height a wobbly exponential.
+                if (frame + id as u32) % 7 == 0 {
+                    continue;
+                }
+                let h =
+                    30.0 * (1.0 + 0.01 * id as f64).powi(frame as i32 % 300) + (frame % 3) as f64;
+                let b = BBox::from_tlwh(0.0, 0.0, 10.0, h);
+                // A new identity every 300 frames (ids 0..3, 3..6, ...).
+                let key = id + 3 * (frame / 300) as u64;
+                full.entry(key).or_default().push((frame, b));
+                if let Some(e) = online.observe(frame, key, &b) {
+                    got.entry(key).or_default().push(e);
+                }
+            }
+            online.end_frame(frame);
+            // Three live tracks, and for `window` frames after an identity change the three ended ones.
+            assert!(online.live() <= 6, "frame {frame}: {}", online.live());
+        }
+        for (key, history) in &full {
+            assert_eq!(got.get(key), Some(&ttc_series(history, &p)), "track {key}");
+        }
+        // Churn: 1,000 frames, track b alive on frames b..=b+2.
+        let mut churn = OnlineTtc::new(p);
+        for frame in 0..1000u32 {
+            for b in frame.saturating_sub(2)..=frame {
+                churn.observe(
+                    frame,
+                    b as u64,
+                    &BBox::from_tlwh(0.0, 0.0, 5.0, 10.0 + b as f64),
+                );
+            }
+            churn.end_frame(frame);
+            // Kept: last seen after frame - window, i.e. born after frame - window - 2.
+            let want = (frame + 1).min(p.window as u32 + 2) as usize;
+            assert_eq!(churn.live(), want, "frame {frame}");
+        }
     }
 }

@@ -9,7 +9,7 @@
 use super::progress;
 use anyhow::{Context, bail};
 use kestrel::io::atomic::write_atomic;
-use kestrel::io::mot::{DetOptions, WriteOptions, write_results_with};
+use kestrel::io::mot::{DetOptions, WriteOptions, write_results_with, write_results_with_column};
 use kestrel::lookback::{LookbackParams, Mode};
 use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
 use kestrel::trackers::params::split_assignment;
@@ -21,6 +21,7 @@ use std::path::Path;
 use std::path::PathBuf;
 use std::time::Duration;
 
+pub mod ttc;
 pub mod video;
 
 /// Flags of `kestrel track`.
@@ -134,6 +135,10 @@ pub struct Args {
     /// Output filter on result rows: drop boxes with w / h > RATIO (the MOT17 drivers use 1.6).
     #[arg(long, value_name = "RATIO", value_parser = crate::cli::non_negative, allow_negative_numbers = true)]
     max_aspect_ratio: Option<f64>,
+
+    /// Time to collision per track (--ttc, --ttc-window, --ttc-scale, --ttc-warn).
+    #[command(flatten)]
+    pub(crate) ttc: ttc::TtcArgs,
 
     // Boxed: these flags would make `Args` far larger than the other subcommands' arguments.
     #[command(flatten)]
@@ -329,7 +334,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if args.per_class {
             cfg = cfg.per_class();
         }
-        return super::track_kitti::run(&args.kitti, &cfg, args.out_dir.as_deref(), args.decimals);
+        if video::uses_frames(&cfg) {
+            bail!(
+                "offset=flow computes CenterTrack's offsets on the frames, and --kitti-dets has none: \
+                 use offset=none or offset=kalman, or track a sequence's frames with --frames DIR \
+                 --dets FILE"
+            );
+        }
+        let ttc = args.ttc.online(Some(
+            args.frame_rate
+                .unwrap_or(kestrel::trackers::kitti::KITTI_FPS),
+        ))?;
+        return super::track_kitti::run(
+            &args.kitti,
+            &cfg,
+            args.out_dir.as_deref(),
+            args.decimals,
+            ttc,
+        );
     }
     super::check_outputs(&[args.out.as_deref(), args.timing_json.as_deref()])?;
     if args.video.is_set() {
@@ -339,12 +361,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // Check the parameters once up front, so a typo fails before the model loads.
         let params = args.lookback_params()?;
         if let Some(setup) = args.setup() {
-            setup.config(None)?;
-            if args.dets.is_some() && args.video.reid_model.is_none() {
+            let cfg = setup.config(None)?;
+            // The frames are of use to a tracker by detection on a detection file only for what is
+            // drawn or streamed per frame, the embeddings, or the flow offsets.
+            if args.dets.is_some()
+                && args.video.reid_model.is_none()
+                && !args.video.has_other_output()
+                && !video::uses_frames(&cfg)
+            {
                 bail!(
                     "--dets with --frames replays a detection file through the look-back trackers; \
                      for {} give --dets FILE alone, or add --reid-model FILE.onnx to embed its boxes \
-                     from the frames",
+                     from the frames (or --render / --jsonl to draw or stream its tracks)",
                     args.tracker.name()
                 );
             }
@@ -363,7 +391,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     };
     // Check the parameters once up front, so a typo fails before any work.
-    args.config(&setup, None)?;
+    if video::uses_frames(&args.config(&setup, None)?) {
+        bail!(
+            "offset=flow computes CenterTrack's offsets on the frames: give them with --frames DIR (or \
+             --video FILE) and the detections with --dets FILE"
+        );
+    }
     if setup.kind.needs_embeddings()
         && let Some(dets) = &args.dets
         && !kestrel::io::npy::is_npy_path(dets)
@@ -461,8 +494,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             decimals: Some(args.decimals as usize),
             conf_decimals: cfg.reports_scores().then_some(args.decimals as usize),
         };
-        write_results_with(out, &run.rows, &opts)
-            .with_context(|| format!("writing the results of {}", seq.name))?;
+        match args.ttc.online(args.frame_rate.or(seq.frame_rate))? {
+            Some(mut ttc) => {
+                let rows = run.rows.iter().map(|r| (r.frame, r.id as u64, &r.bbox));
+                let column = ttc::column(&mut ttc, rows);
+                write_results_with_column(out, &run.rows, &column, &opts)
+            }
+            None => write_results_with(out, &run.rows, &opts),
+        }
+        .with_context(|| format!("writing the results of {}", seq.name))?;
         frames += run.frames;
         rows += run.rows.len() as u64;
         tracks += run.tracks;

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use kestrel::trackers::TrackerConfig;
-use kestrel::trackers::kitti::track_kitti;
+use kestrel::trackers::kitti::track_kitti_with;
 use std::path::{Path, PathBuf};
 
 /// The KITTI input flags of `kestrel track`.
@@ -40,6 +40,7 @@ pub fn run(
     cfg: &TrackerConfig,
     out_dir: Option<&Path>,
     decimals: u8,
+    ttc: Option<kestrel::ttc::OnlineTtc>,
 ) -> anyhow::Result<()> {
     let seqmap = args
         .seqmap
@@ -47,7 +48,23 @@ pub fn run(
         .context("--kitti-dets needs --seqmap FILE (e.g. evaluate_tracking.seqmap.val)")?;
     let out_dir =
         out_dir.context("--kitti-dets needs --out-dir DIR (one <SEQ>.txt per sequence)")?;
-    let stats = track_kitti(cfg, &args.kitti_dets, seqmap, out_dir, decimals as usize)?;
+    // With --ttc, each sequence's rows get their ttc_s column (estimator reset per sequence and class).
+    let mut ttc_column = ttc.map(|mut t| {
+        move |rows: &[kestrel::io::kitti::KittiRow]| {
+            t.reset();
+            super::track::ttc::column(&mut t, rows.iter().map(|r| (r.frame, r.id as u64, &r.bbox)))
+        }
+    });
+    let stats = track_kitti_with(
+        cfg,
+        &args.kitti_dets,
+        seqmap,
+        out_dir,
+        decimals as usize,
+        ttc_column
+            .as_mut()
+            .map(|c| c as &mut kestrel::trackers::kitti::ExtraColumn<'_>),
+    )?;
     let secs = stats.assoc.as_secs_f64();
     let rate = if secs > 0.0 {
         format!(" = {:.0} updates/s", stats.updates as f64 / secs)

@@ -56,11 +56,22 @@ pub struct Args {
     json: PathBuf,
 }
 
-/// `--scale`.
+/// `--scale` (and `kestrel track --ttc-scale`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ScaleArg {
+pub(crate) enum ScaleArg {
     Height,
+    #[value(alias = "area")]
     SqrtArea,
+}
+
+impl ScaleArg {
+    /// The library's scale measure.
+    pub(crate) fn scale(self) -> Scale {
+        match self {
+            ScaleArg::Height => Scale::Height,
+            ScaleArg::SqrtArea => Scale::SqrtArea,
+        }
+    }
 }
 
 fn positive(s: &str) -> Result<f64, String> {
@@ -85,10 +96,7 @@ fn scores_json(s: &TtcScores) -> serde_json::Value {
 pub fn run(a: Args) -> anyhow::Result<()> {
     super::check_outputs(&[Some(&a.csv), Some(&a.json)])?;
     let entries = read_kitti_seqmap(&a.seqmap)?;
-    let scale = match a.scale {
-        ScaleArg::Height => Scale::Height,
-        ScaleArg::SqrtArea => Scale::SqrtArea,
-    };
+    let scale = a.scale.scale();
     let params = |window: usize| TtcParams {
         scale,
         window,

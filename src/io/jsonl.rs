@@ -7,11 +7,14 @@
 //! `frame` is the frame number as the source numbers it (1-based for MOTChallenge), `tracks` the
 //! tracks output for that frame (fields of [`Track`]; the box as corners), and the optional timing
 //! fields are milliseconds since the start of the stream: when the frame was captured, when its tracks
-//! were emitted, and the difference. Absent timing fields are omitted from the line.
+//! were emitted, and the difference. Absent timing fields are omitted from the line. With
+//! [`FrameRecord::ttc`] (`kestrel track --ttc`) every track also has `"ttc_s"` (seconds to collision,
+//! `null` while there is no estimate yet or the scale holds) and `"ratio"` (the scale ratio
+//! `s_t / s_{t-1}`, `null` without an estimate), see [`TrackTtc`].
 //!
 //! Numbers are written as the shortest text that reads back to the same `f64`; a box computed as
 //! `126.938301 + 0.0` can still be `126.93830100000001` that way, so a writer given
-//! [`JsonlWriter::decimals`] rounds box corners and scores to that many decimals (as `kestrel track
+//! [`JsonlWriter::decimals`] rounds box corners, scores and the TTC fields to that many decimals (as `kestrel track
 //! --decimals` does for its result rows) and the timing fields to 3 (microseconds), and the line reads
 //! `126.94`.
 //!
@@ -23,7 +26,7 @@
 //! use kestrel::io::jsonl::{FrameRecord, JsonlWriter, parse_jsonl};
 //! use std::path::Path;
 //! let mut w = JsonlWriter::new(Vec::new(), "<memory>");
-//! w.write(&FrameRecord { frame: 1, tracks: vec![], capture_ms: Some(0.0), emit_ms: Some(2.5), latency_ms: Some(2.5) })
+//! w.write(&FrameRecord { frame: 1, tracks: vec![], capture_ms: Some(0.0), emit_ms: Some(2.5), latency_ms: Some(2.5), ttc: None })
 //!     .unwrap();
 //! w.write(&FrameRecord::new(2, vec![])).unwrap();
 //! let text = String::from_utf8(w.into_inner()).unwrap();
@@ -41,34 +44,170 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// One frame's output.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(from = "RawRecord")]
 pub struct FrameRecord {
     /// Frame number, as the source numbers frames.
     pub frame: u32,
     /// The tracks output for this frame.
     pub tracks: Vec<Track>,
     /// When the frame was captured, ms since the stream started.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_ms: Option<f64>,
     /// When this frame's tracks were emitted, ms since the stream started.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub emit_ms: Option<f64>,
     /// Emit minus capture time, ms.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub latency_ms: Option<f64>,
+    /// Time to collision of each track (`kestrel track --ttc`), `ttc[i]` for `tracks[i]`: written as the
+    /// track's `ttc_s` and `ratio` fields. `None`: no such fields (also what a line whose frame has no
+    /// tracks reads back as).
+    pub ttc: Option<Vec<TrackTtc>>,
 }
 
-/// A [`FrameRecord`] whose tracks are borrowed, written in the same layout (the rounding writer's copy).
+/// A track's time to collision in a JSON line ([`crate::ttc::OnlineTtc`]'s estimate for its frame).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackTtc {
+    /// Seconds to collision: positive approaching, negative receding; `null` (`None`) while the track
+    /// has no estimate yet, and when its scale holds exactly (an infinite TTC, which JSON cannot hold;
+    /// `ratio` is then 1).
+    pub ttc_s: Option<f64>,
+    /// The smoothed scale ratio `n = s_t / s_{t-1}` (> 1 approaching); `null` while there is no estimate.
+    pub ratio: Option<f64>,
+}
+
+impl TrackTtc {
+    /// The fields of an estimate (`None`: no estimate yet).
+    pub fn of(estimate: Option<&crate::ttc::TtcEstimate>) -> Self {
+        TrackTtc {
+            ttc_s: estimate.map(|e| e.ttc).filter(|t| t.is_finite()),
+            ratio: estimate.map(|e| e.ratio),
+        }
+    }
+}
+
+/// The layout of a line: the record's fields, each track with its TTC fields when there are any. Borrowed,
+/// so the rounding writer's copy and the plain writer share it.
 #[derive(Serialize)]
 struct RecordRef<'a> {
     frame: u32,
-    tracks: &'a [Track],
+    tracks: TracksRef<'a>,
     #[serde(skip_serializing_if = "Option::is_none")]
     capture_ms: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     emit_ms: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     latency_ms: Option<f64>,
+}
+
+/// The tracks of a line, with their TTC fields when `ttc` is given.
+struct TracksRef<'a> {
+    tracks: &'a [Track],
+    ttc: Option<&'a [TrackTtc]>,
+}
+
+/// A track followed by its TTC fields.
+#[derive(Serialize)]
+struct TrackWithTtc<'a> {
+    #[serde(flatten)]
+    track: &'a Track,
+    ttc_s: Option<f64>,
+    ratio: Option<f64>,
+}
+
+impl Serialize for TracksRef<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = s.serialize_seq(Some(self.tracks.len()))?;
+        match self.ttc {
+            None => {
+                for t in self.tracks {
+                    seq.serialize_element(t)?;
+                }
+            }
+            Some(ttc) => {
+                for (t, x) in self.tracks.iter().zip(ttc) {
+                    seq.serialize_element(&TrackWithTtc {
+                        track: t,
+                        ttc_s: x.ttc_s,
+                        ratio: x.ratio,
+                    })?;
+                }
+            }
+        }
+        seq.end()
+    }
+}
+
+impl Serialize for FrameRecord {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        RecordRef {
+            frame: self.frame,
+            tracks: TracksRef {
+                tracks: &self.tracks,
+                ttc: self.ttc.as_deref(),
+            },
+            capture_ms: self.capture_ms,
+            emit_ms: self.emit_ms,
+            latency_ms: self.latency_ms,
+        }
+        .serialize(s)
+    }
+}
+
+/// A line as read: tracks with their optional TTC fields.
+#[derive(Deserialize)]
+struct RawRecord {
+    frame: u32,
+    tracks: Vec<RawTrack>,
+    #[serde(default)]
+    capture_ms: Option<f64>,
+    #[serde(default)]
+    emit_ms: Option<f64>,
+    #[serde(default)]
+    latency_ms: Option<f64>,
+}
+
+#[derive(Deserialize)]
+struct RawTrack {
+    #[serde(flatten)]
+    track: Track,
+    /// `Some(None)`: the field is there, `null`.
+    #[serde(default, deserialize_with = "present")]
+    ttc_s: Option<Option<f64>>,
+    #[serde(default, deserialize_with = "present")]
+    ratio: Option<Option<f64>>,
+}
+
+/// A field that is present (`null` included), as `Some`.
+fn present<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<Option<f64>>, D::Error> {
+    Option::<f64>::deserialize(d).map(Some)
+}
+
+impl From<RawRecord> for FrameRecord {
+    fn from(r: RawRecord) -> Self {
+        let has_ttc = r
+            .tracks
+            .iter()
+            .any(|t| t.ttc_s.is_some() || t.ratio.is_some());
+        let ttc = has_ttc.then(|| {
+            r.tracks
+                .iter()
+                .map(|t| TrackTtc {
+                    ttc_s: t.ttc_s.flatten(),
+                    ratio: t.ratio.flatten(),
+                })
+                .collect()
+        });
+        FrameRecord {
+            frame: r.frame,
+            tracks: r.tracks.into_iter().map(|t| t.track).collect(),
+            capture_ms: r.capture_ms,
+            emit_ms: r.emit_ms,
+            latency_ms: r.latency_ms,
+            ttc,
+        }
+    }
 }
 
 impl FrameRecord {
@@ -80,6 +219,7 @@ impl FrameRecord {
             capture_ms: None,
             emit_ms: None,
             latency_ms: None,
+            ttc: None,
         }
     }
 }
@@ -93,6 +233,7 @@ pub struct JsonlWriter<W: Write> {
     line: Vec<u8>,
     decimals: Option<u32>,
     rounded: Vec<Track>,
+    rounded_ttc: Vec<TrackTtc>,
 }
 
 /// The decimals of the timing fields of a rounding writer: microseconds.
@@ -126,10 +267,11 @@ impl<W: Write> JsonlWriter<W> {
             line: Vec::with_capacity(4096),
             decimals: None,
             rounded: Vec::new(),
+            rounded_ttc: Vec::new(),
         }
     }
 
-    /// Rounds box corners and scores to `decimals` decimals and the timing fields to 3 (`None`, the
+    /// Rounds box corners, scores and TTC fields to `decimals` decimals and the timing fields to 3 (`None`, the
     /// default: every number as computed, in its shortest round-trip text).
     ///
     /// ```
@@ -137,7 +279,8 @@ impl<W: Write> JsonlWriter<W> {
     /// use kestrel::types::{Track, TrackState};
     /// let t = Track { id: 1, bbox: kestrel::BBox::new(126.93830100000001, 20.0, 140.125, 80.5), score: 0.912345,
     ///     class: 0, state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0, det_index: None };
-    /// let rec = FrameRecord { frame: 1, tracks: vec![t], capture_ms: Some(0.1 + 0.2), emit_ms: None, latency_ms: None };
+    /// let rec = FrameRecord { frame: 1, tracks: vec![t], capture_ms: Some(0.1 + 0.2), emit_ms: None, latency_ms: None,
+    ///     ttc: None };
     /// let mut w = JsonlWriter::new(Vec::new(), "<memory>").decimals(Some(2));
     /// w.write(&rec).unwrap();
     /// let line = String::from_utf8(w.into_inner()).unwrap();
@@ -174,9 +317,20 @@ impl<W: Write> JsonlWriter<W> {
                     r
                 }));
                 let time = |v: Option<f64>| v.map(|v| round_decimals(v, TIME_DECIMALS));
+                let ttc = rec.ttc.as_deref().map(|ttc| {
+                    self.rounded_ttc.clear();
+                    self.rounded_ttc.extend(ttc.iter().map(|x| TrackTtc {
+                        ttc_s: x.ttc_s.map(|v| round_decimals(v, d)),
+                        ratio: x.ratio.map(|v| round_decimals(v, d)),
+                    }));
+                    &self.rounded_ttc[..]
+                });
                 let rounded = RecordRef {
                     frame: rec.frame,
-                    tracks: &self.rounded,
+                    tracks: TracksRef {
+                        tracks: &self.rounded,
+                        ttc,
+                    },
                     capture_ms: time(rec.capture_ms),
                     emit_ms: time(rec.emit_ms),
                     latency_ms: time(rec.latency_ms),
@@ -227,6 +381,24 @@ fn check_finite(rec: &FrameRecord) -> std::result::Result<(), String> {
         if !(t.bbox.xyxy().iter().all(|v| v.is_finite()) && t.score.is_finite()) {
             return Err(format!(
                 "frame {}: track {} has a NaN or infinite box or score (JSON cannot hold it)",
+                rec.frame, t.id
+            ));
+        }
+    }
+    if let Some(ttc) = &rec.ttc {
+        if ttc.len() != rec.tracks.len() {
+            return Err(format!(
+                "frame {}: {} TTC entries for {} tracks (one per track)",
+                rec.frame,
+                ttc.len(),
+                rec.tracks.len()
+            ));
+        }
+        if let Some((t, _)) = rec.tracks.iter().zip(ttc).find(|(_, x)| {
+            !(x.ttc_s.is_none_or(f64::is_finite) && x.ratio.is_none_or(f64::is_finite))
+        }) {
+            return Err(format!(
+                "frame {}: track {} has a NaN or infinite ttc_s or ratio (JSON cannot hold it; write                  None)",
                 rec.frame, t.id
             ));
         }
@@ -295,6 +467,7 @@ mod tests {
                 capture_ms: Some(1.0 / 3.0),
                 emit_ms: None,
                 latency_ms: None,
+                ttc: None,
             },
             FrameRecord::new(2, vec![]),
         ];
@@ -348,6 +521,7 @@ mod tests {
             capture_ms: Some(10.0 / 3.0),
             emit_ms: Some(0.1 + 0.2),
             latency_ms: None,
+            ttc: None,
         };
         let mut w = JsonlWriter::new(Vec::new(), "mem").decimals(Some(3));
         w.write(&rec).unwrap();
@@ -368,5 +542,79 @@ mod tests {
             text.contains("126.93830100000001") && text.contains("0.30000000000000004"),
             "{text}"
         );
+    }
+
+    /// TTC fields: after each track's own fields, `null` without an estimate, rounded like the boxes, read
+    /// back into `ttc`; a line without them reads back as `ttc: None`.
+    #[test]
+    fn ttc_fields_per_track() {
+        let t = |id| Track {
+            id,
+            bbox: BBox::new(0.0, 0.0, 10.0, 20.0),
+            score: 0.5,
+            class: 0,
+            state: TrackState::Tracked,
+            age: 1,
+            hits: 1,
+            time_since_update: 0,
+            det_index: None,
+        };
+        let rec = FrameRecord {
+            ttc: Some(vec![
+                TrackTtc {
+                    ttc_s: Some(1.0000000002),
+                    ratio: Some(1.0999999),
+                },
+                TrackTtc::of(None),
+            ]),
+            ..FrameRecord::new(3, vec![t(1), t(2)])
+        };
+        let mut w = JsonlWriter::new(Vec::new(), "mem").decimals(Some(2));
+        w.write(&rec).unwrap();
+        let text = String::from_utf8(w.into_inner()).unwrap();
+        let track = |id: u64, ttc: &str, ratio: &str| {
+            format!(
+                r#"{{"id":{id},"bbox":{{"x1":0.0,"y1":0.0,"x2":10.0,"y2":20.0}},"score":0.5,"class":0,"state":"Tracked","age":1,"hits":1,"time_since_update":0,"ttc_s":{ttc},"ratio":{ratio}}}"#
+            )
+        };
+        let want = format!(
+            "{{\"frame\":3,\"tracks\":[{},{}]}}\n",
+            track(1, "1.0", "1.1"),
+            track(2, "null", "null")
+        );
+        assert_eq!(text, want);
+        let back = parse_jsonl(&text, Path::new("mem")).unwrap();
+        assert_eq!(
+            back[0].ttc,
+            Some(vec![
+                TrackTtc {
+                    ttc_s: Some(1.0),
+                    ratio: Some(1.1)
+                },
+                TrackTtc::default()
+            ])
+        );
+        assert_eq!(back[0].tracks, rec.tracks);
+        let plain = parse_jsonl("{\"frame\":1,\"tracks\":[]}", Path::new("mem")).unwrap();
+        assert_eq!(plain[0].ttc, None);
+        // An infinite TTC (constant scale) is written as null, with ratio 1.
+        let flat = crate::ttc::TtcEstimate {
+            frame: 3,
+            ratio: 1.0,
+            ttc: f64::INFINITY,
+        };
+        assert_eq!(
+            TrackTtc::of(Some(&flat)),
+            TrackTtc {
+                ttc_s: None,
+                ratio: Some(1.0)
+            }
+        );
+        // One entry per track.
+        let mut short = rec.clone();
+        short.ttc.as_mut().unwrap().pop();
+        let mut w = JsonlWriter::new(Vec::new(), "mem");
+        let e = w.write(&short).unwrap_err().to_string();
+        assert!(e.contains("frame 3: 1 TTC entries for 2 tracks"), "{e}");
     }
 }

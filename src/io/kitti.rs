@@ -137,8 +137,14 @@ fn parse_kitti_line(line: &str, ctx: LineCtx) -> Result<KittiRow> {
     if n != 17 && n != 18 {
         return Err(ctx.invalid(format!(
             "expected 17 fields (frame track_id type truncated occluded alpha bbox_left bbox_top \
-             bbox_right bbox_bottom height width length x y z rotation_y) or 18 with score, found {n}{}",
-            if n > MAX_FIELDS { " or more" } else { "" }
+             bbox_right bbox_bottom height width length x y z rotation_y) or 18 with score, found {n}{}{}",
+            if n > MAX_FIELDS { " or more" } else { "" },
+            if n == 19 {
+                " (a 19th column is the ttc_s of `kestrel track --ttc`: track without --ttc for files \
+                 that eval and refine read)"
+            } else {
+                ""
+            }
         )));
     }
     let num = |i: usize| ctx.finite(NAMES[i], f[i]);
@@ -208,6 +214,42 @@ pub fn write_kitti(path: &Path, rows: &[KittiRow]) -> Result<()> {
 /// (stable), atomically. Checked first: finite values, a type name without white space, ids unique
 /// within a frame (except -1).
 pub fn write_kitti_with(path: &Path, rows: &[KittiRow], opts: &WriteOptions) -> Result<()> {
+    write_kitti_rows(path, rows, None, opts)
+}
+
+/// [`write_kitti_with`] with one more column after the score, `column[i]` for `rows[i]` (`kestrel track
+/// --ttc`'s `ttc_s`), with `opts.decimals`; NaN as `nan`, infinities as `inf` / `-inf`. Every row needs
+/// a score (so the column is the 19th). kestrel's own readers take 17 or 18 columns and refuse such
+/// files, saying so.
+pub fn write_kitti_with_column(
+    path: &Path,
+    rows: &[KittiRow],
+    column: &[f64],
+    opts: &WriteOptions,
+) -> Result<()> {
+    let bad = |message: String| Error::invalid(Location::file(path), message);
+    if column.len() != rows.len() {
+        return Err(bad(format!(
+            "{} values for the extra column of {} rows",
+            column.len(),
+            rows.len()
+        )));
+    }
+    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.score.is_none()) {
+        return Err(bad(format!(
+            "row {i} (frame {}, id {}) has no score: the extra column follows the score",
+            r.frame, r.id
+        )));
+    }
+    write_kitti_rows(path, rows, Some(column), opts)
+}
+
+fn write_kitti_rows(
+    path: &Path,
+    rows: &[KittiRow],
+    column: Option<&[f64]>,
+    opts: &WriteOptions,
+) -> Result<()> {
     let bad = |message: String| Error::invalid(Location::file(path), message);
     for (i, r) in rows.iter().enumerate() {
         if r.class.is_empty() || r.class.contains(char::is_whitespace) {
@@ -279,6 +321,10 @@ pub fn write_kitti_with(path: &Path, rows: &[KittiRow], opts: &WriteOptions) -> 
                         Some(d) => write!(w, " {s:.d$}")?,
                         None => write!(w, " {s}")?,
                     }
+                }
+                if let Some(c) = column {
+                    w.write_all(b" ")?;
+                    crate::io::mot::put_special(w, c[i], d)?;
                 }
                 w.write_all(b"\n")?;
             }
@@ -478,7 +524,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("k.txt:2: expected 17 fields"), "{e}");
-        assert!(e.ends_with("found 19"), "{e}");
+        assert!(
+            e.contains("found 19 (a 19th column is the ttc_s of `kestrel track --ttc`"),
+            "{e}"
+        );
         let e = parse_kitti(&good.replace("219.31", "abc"), p)
             .unwrap_err()
             .to_string();

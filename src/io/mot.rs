@@ -102,8 +102,14 @@ fn parse_line(line: &str, ctx: LineCtx, finite: bool) -> Result<MotRow> {
     if !(6..=10).contains(&n) {
         return Err(ctx.invalid(format!(
             "expected 6 to 10 fields (frame, id, bb_left, bb_top, bb_width, bb_height[, conf, class, \
-             visibility] or [, conf, x, y, z]), found {n}{}",
-            if n > MAX_FIELDS { " or more" } else { "" }
+             visibility] or [, conf, x, y, z]), found {n}{}{}",
+            if n > MAX_FIELDS { " or more" } else { "" },
+            if n == 11 {
+                " (an 11th column is the ttc_s of `kestrel track --ttc`: track without --ttc for files \
+                 that eval and refine read)"
+            } else {
+                ""
+            }
         )));
     }
     let num = |i: usize, name: &str| {
@@ -583,6 +589,59 @@ pub fn write_results_with(path: &Path, rows: &[MotRow], opts: &WriteOptions) -> 
     write_atomic(path, |w| {
         write_rows10(w, &sorted, opts).map_err(|e| Error::io(path, e))
     })
+}
+
+/// [`write_results_with`] with an 11th column, `column[i]` for `rows[i]` (`kestrel track --ttc`'s `ttc_s`),
+/// written with `opts.decimals`; NaN as `nan`, infinities as `inf` / `-inf`. Such files are for other
+/// programs: kestrel's own readers take 6 to 10 columns and refuse them, saying so.
+pub fn write_results_with_column(
+    path: &Path,
+    rows: &[MotRow],
+    column: &[f64],
+    opts: &WriteOptions,
+) -> Result<()> {
+    if column.len() != rows.len() {
+        return Err(Error::invalid(
+            Location::file(path),
+            format!(
+                "{} values for the 11th column of {} rows",
+                column.len(),
+                rows.len()
+            ),
+        ));
+    }
+    let sorted = checked_sorted(path, rows, "result")?;
+    // The order `checked_sorted` gives (a stable sort by frame, then id), to take each row's value along.
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by_key(|&i| (rows[i].frame, rows[i].id));
+    write_atomic(path, |w| {
+        (|| -> std::io::Result<()> {
+            for (r, &i) in sorted.iter().zip(&order) {
+                put_leading(w, r, opts)?;
+                write!(w, ",{},-1,-1,", r.class)?;
+                put_special(w, column[i], opts.decimals)?;
+                w.write_all(b"\n")?;
+            }
+            Ok(())
+        })()
+        .map_err(|e| Error::io(path, e))
+    })
+}
+
+/// [`put`], with NaN and infinities spelled `nan`, `inf` and `-inf` (the text C's `strtod`, Python's
+/// `float` and NumPy read back).
+pub(crate) fn put_special(
+    w: &mut dyn Write,
+    v: f64,
+    decimals: Option<usize>,
+) -> std::io::Result<()> {
+    if v.is_nan() {
+        w.write_all(b"nan")
+    } else if v.is_infinite() {
+        w.write_all(if v > 0.0 { b"inf" } else { b"-inf" })
+    } else {
+        put(w, v, decimals)
+    }
 }
 
 /// `frame,id,left,top,width,height,conf` of a row: the columns every MOTChallenge file starts with.

@@ -13,10 +13,12 @@
 //!
 //! - (a) nothing: zero, which makes the network-free tracker a pure greedy centre matcher (the default, and
 //!   what [`Tracker::update`] does);
-//! - (b) `kalman = true`: each track's constant-velocity Kalman filter ([`XyahKalman`]) predicts where its
+//! - (b) `offset = kalman`: each track's constant-velocity Kalman filter ([`XyahKalman`]) predicts where its
 //!   centre is now, which is the same as moving every detection back by that track's predicted motion;
-//! - (c) optical flow: [`FlowOffsets`] gives each detection the median motion of the corner points inside
-//!   its box from this frame back to the previous one; pass them to [`CenterTrack::update_with_offsets`].
+//! - (c) `offset = flow`, optical flow: [`FlowOffsets`] gives each detection the median motion of the
+//!   corner points inside its box from this frame back to the previous one; pass them to
+//!   [`CenterTrack::update_with_offsets`] (the tracker has no frames: its plain [`Tracker::update`] is
+//!   offset (a) whatever `offset` says; `kestrel track --set offset=flow` computes them from the frames).
 //!
 //! `recover_low = true` adds the thesis's step between the matching and the births: detections scoring in
 //! `(low_thresh, track_thresh]` are matched to the tracks left unmatched, greedily in score order, within
@@ -25,7 +27,7 @@
 //! As in the original, boxes, centres, areas and distances are single precision (its `float32` arrays),
 //! a matched track takes its detection's box and score, and the frame's tracks come out in the original's
 //! order: matched detections in score order, recovered ones, new tracks, then kept unmatched tracks (at
-//! their last box, or the Kalman prediction with `kalman`). Identities start at 1 per instance.
+//! their last box, or the Kalman prediction with `offset = kalman`). Identities start at 1 per instance.
 //!
 //! ```
 //! use kestrel::trackers::{CenterTrack, CenterTrackParams, Tracker};
@@ -39,7 +41,7 @@
 //! assert_eq!(tracker.update(&[car(150.0, 5.0)])[0].id, 2);
 //! ```
 
-use super::params::{ParamDef, ParamValue, Params, known_names, tracker_params};
+use super::params::{FromDefault, ParamDef, ParamValue, Params, known_names, tracker_params};
 use super::{IdCounter, Tracker};
 use crate::assignment::{Assignment, LapSolver};
 use crate::error::{Error, Result};
@@ -68,15 +70,81 @@ tracker_params! {
         /// uses scikit-learn's Hungarian solver; this one is Jonker-Volgenant, which may break ties
         /// differently).
         hungarian: bool = false,
-        /// Offset (b): a constant-velocity Kalman filter per track (DeepSORT's x, y, a, h filter) predicts
-        /// each track's centre in the new frame, and detections are matched to the predictions.
-        kalman: bool = false,
+        /// Where each detection's offset comes from: none = offset (a), zero; kalman = offset (b), a
+        /// constant-velocity Kalman filter per track (DeepSORT's x, y, a, h filter) predicts each track's
+        /// centre in the new frame, and detections are matched to the predictions; flow = offset (c), the
+        /// median optical flow of the points in each box back to the previous frame (needs the frames:
+        /// kestrel track with --frames or --video; in the library, FlowOffsets and update_with_offsets).
+        offset: Offset = "none",
         /// The thesis's low-score recovery: detections scoring in (low_thresh, track_thresh] are matched
         /// to the tracks left unmatched (same radius and class gate) before new tracks start.
         recover_low: bool = false,
         /// Lower bound of the scores recover_low considers (exclusive; ByteTrack's bound for scores in
         /// [0, 1]).
         low_thresh: f64 = 0.1,
+    }
+}
+
+/// The `offset` parameter: where the motion that moves each detection's centre back to the previous frame
+/// comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Offset {
+    /// (a) Zero.
+    None,
+    /// (b) Each track's Kalman prediction.
+    Kalman,
+    /// (c) Optical flow on the frames ([`FlowOffsets`], given to [`CenterTrack::update_with_offsets`]).
+    Flow,
+}
+
+impl Offset {
+    /// The names `--set offset=...` takes, in declaration order.
+    pub const NAMES: [&'static str; 3] = ["none", "kalman", "flow"];
+
+    /// The parameter's text.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::fmt::Display for Offset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl ParamValue for Offset {
+    const KIND: &'static str = "none|kalman|flow";
+    fn parse_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim() {
+            "none" => Ok(Offset::None),
+            "kalman" => Ok(Offset::Kalman),
+            "flow" => Ok(Offset::Flow),
+            other => Err(format!(
+                "expected one of {}, found {other:?}",
+                Offset::NAMES.join(", ")
+            )),
+        }
+    }
+    fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
+        match v {
+            toml::Value::String(s) => Self::parse_str(s),
+            other => Err(format!(
+                "expected one of the strings {}, found {other}",
+                Offset::NAMES.join(", ")
+            )),
+        }
+    }
+    fn to_text(&self) -> String {
+        self.name().to_string()
+    }
+}
+
+impl FromDefault<&'static str> for Offset {
+    /// The declared default, a name of [`Offset::NAMES`] (checked by this module's tests).
+    fn from_default(literal: &'static str) -> Self {
+        Self::parse_str(literal).unwrap_or(Offset::None)
     }
 }
 
@@ -242,7 +310,7 @@ impl CenterTrack {
         self.low.sort_by(by_score);
 
         // Offset (b): every track predicted into this frame.
-        if p.kalman {
+        if p.offset == Offset::Kalman {
             for t in &mut self.tracks {
                 if let Some(st) = &mut t.kf {
                     self.kf.predict(st);
@@ -328,10 +396,8 @@ impl CenterTrack {
                 continue;
             }
             let item = self.items[i];
-            let kf = self
-                .params
-                .kalman
-                .then(|| self.kf.initiate(xyah(&item.bbox)));
+            let kf =
+                (self.params.offset == Offset::Kalman).then(|| self.kf.initiate(xyah(&item.bbox)));
             let t = CtTrack {
                 id: self.ids.next_id(),
                 bbox: item.bbox,
@@ -741,7 +807,7 @@ mod tests {
         // the change starts a new id; the Kalman prediction carries the 15 px and is 10 px off.
         let run = |kalman: bool| {
             let mut ct = CenterTrack::new(CenterTrackParams {
-                kalman,
+                offset: if kalman { Offset::Kalman } else { Offset::None },
                 ..Default::default()
             });
             let mut last = Vec::new();
@@ -793,5 +859,28 @@ mod tests {
     fn median_of_even_and_odd_counts() {
         assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+    }
+
+    #[test]
+    fn offset_parameter() {
+        let p = CenterTrackParams::default();
+        assert_eq!(p.offset, Offset::None);
+        let def = CenterTrackParams::DEFS
+            .iter()
+            .find(|d| d.name == "offset")
+            .unwrap();
+        assert_eq!((def.default, def.kind), ("none", "none|kalman|flow"));
+        let mut q = p.clone();
+        for (text, want) in [
+            ("kalman", Offset::Kalman),
+            ("flow", Offset::Flow),
+            ("none", Offset::None),
+        ] {
+            q.set("offset", text).unwrap();
+            assert_eq!(q.offset, want);
+            assert_eq!(q.get("offset").unwrap(), text);
+        }
+        let e = q.set("offset", "optical").unwrap_err().to_string();
+        assert!(e.contains("expected one of none, kalman, flow"), "{e}");
     }
 }

@@ -30,7 +30,7 @@
 use super::{TrackerConfig, TrackerKind};
 use crate::error::{Error, Location, Result};
 use crate::io::atomic::create_output_dir;
-use crate::io::kitti::{KittiRow, read_kitti_seqmap, write_kitti_with};
+use crate::io::kitti::{KittiRow, read_kitti_seqmap, write_kitti_with, write_kitti_with_column};
 use crate::io::kitti_dets::{SequenceDetections, read_seqmap_detections, type_name};
 use crate::io::mot::WriteOptions;
 use std::collections::HashSet;
@@ -123,6 +123,22 @@ pub fn track_kitti(
     out_dir: &Path,
     decimals: usize,
 ) -> Result<KittiRunStats> {
+    track_kitti_with(cfg, det_dirs, seqmap, out_dir, decimals, None)
+}
+
+/// A sequence's rows to the values of one more column, one per row.
+pub type ExtraColumn<'a> = dyn FnMut(&[KittiRow]) -> Vec<f64> + 'a;
+
+/// [`track_kitti`], with `column(rows)` giving each sequence's rows one more column (after the score;
+/// `kestrel track --ttc`'s `ttc_s`, [`write_kitti_with_column`]).
+pub fn track_kitti_with(
+    cfg: &TrackerConfig,
+    det_dirs: &[PathBuf],
+    seqmap: &Path,
+    out_dir: &Path,
+    decimals: usize,
+    mut column: Option<&mut ExtraColumn<'_>>,
+) -> Result<KittiRunStats> {
     if det_dirs.is_empty() {
         return Err(Error::config("no KITTI detection folder given"));
     }
@@ -143,7 +159,11 @@ pub fn track_kitti(
     let mut total = KittiRunStats::default();
     for seq in &seqs {
         let (rows, s) = track_sequence(cfg, seq);
-        write_kitti_with(&out_dir.join(format!("{}.txt", seq.name)), &rows, &opts)?;
+        let path = out_dir.join(format!("{}.txt", seq.name));
+        match column.as_mut() {
+            Some(c) => write_kitti_with_column(&path, &rows, &c(&rows), &opts)?,
+            None => write_kitti_with(&path, &rows, &opts)?,
+        }
         total.sequences += 1;
         total.updates += s.updates;
         total.rows += s.rows;

@@ -20,6 +20,11 @@ use image::{Rgb, RgbImage};
 use plotters::prelude::*;
 use std::collections::{HashMap, VecDeque};
 
+/// The colour of warning labels (a track's time to collision below `kestrel track --ttc-warn`): the
+/// palette's pure red, [`hsv_to_rgb`]`(0, 1, 1)`, which [`id_colour`] never gives (its saturation is at
+/// most 0.85).
+pub const WARNING: Rgb<u8> = Rgb([255, 0, 0]);
+
 /// A colour for an id that never changes between frames or runs: hues step by the golden angle so
 /// consecutive ids are far apart, and saturation/brightness alternate to separate ids of similar hue.
 pub fn id_colour(id: u64) -> Rgb<u8> {
@@ -307,6 +312,29 @@ impl Annotator {
 
     /// Draws `tracks` (and their trails) and the `overlay` lines on `img`.
     pub fn annotate(&mut self, img: &mut RgbImage, tracks: &[Track], overlay: &[String]) {
+        self.annotate_with_notes(img, tracks, &[], overlay);
+    }
+
+    /// [`annotate`](Self::annotate), and `notes[i]` (when given; `notes` may be shorter than `tracks`) as a
+    /// label in [`WARNING`] just under `tracks[i]`'s box, left-aligned with it (`kestrel track --ttc`'s
+    /// `TTC 1.4 s` on tracks closing in fast).
+    ///
+    /// ```
+    /// use kestrel::viz::draw::{Annotator, WARNING};
+    /// use kestrel::{BBox, Track, TrackState};
+    /// let mut img = image::RgbImage::new(160, 120);
+    /// let track = Track { id: 3, bbox: BBox::new(10.0, 10.0, 50.0, 60.0), score: 0.9, class: 0,
+    ///                     state: TrackState::Tracked, age: 1, hits: 1, time_since_update: 0, det_index: None };
+    /// Annotator::new(12).annotate_with_notes(&mut img, &[track], &[Some("TTC 1.4 s".into())], &[]);
+    /// assert_eq!(*img.get_pixel(11, 63), WARNING); // the label's background under the box
+    /// ```
+    pub fn annotate_with_notes(
+        &mut self,
+        img: &mut RgbImage,
+        tracks: &[Track],
+        notes: &[Option<String>],
+        overlay: &[String],
+    ) {
         self.trails.update(tracks);
         self.trails.draw(img);
         for t in tracks {
@@ -322,6 +350,18 @@ impl Annotator {
                 bg_alpha: 1.0,
             };
             draw_label(img, t.bbox.x1.round() as i32, y, &label, &style);
+        }
+        // After every box, so that no box is drawn over a warning.
+        for (t, note) in tracks.iter().zip(notes) {
+            let Some(note) = note else { continue };
+            let style = LabelStyle {
+                size_px: self.font_px,
+                fg: contrast_text(WARNING),
+                bg: WARNING,
+                bg_alpha: 1.0,
+            };
+            let y = t.bbox.y2.round() as i32 + self.thickness as i32;
+            draw_label(img, t.bbox.x1.round() as i32, y, note, &style);
         }
         self.overlay(img, overlay);
     }

@@ -484,6 +484,18 @@ impl TrackVideo {
         tracks: &[crate::types::Track],
         overlay: &[String],
     ) -> Result<()> {
+        self.frame_with_notes(img, tracks, &[], overlay)
+    }
+
+    /// [`frame`](Self::frame), with `notes[i]` (when given) as a warning label under `tracks[i]`'s box
+    /// ([`Annotator::annotate_with_notes`](crate::viz::draw::Annotator::annotate_with_notes)).
+    pub fn frame_with_notes(
+        &mut self,
+        img: &RgbImage,
+        tracks: &[crate::types::Track],
+        notes: &[Option<String>],
+        overlay: &[String],
+    ) -> Result<()> {
         if self.writer.is_none() {
             let w = VideoWriter::create(&self.path, img.width(), img.height(), &self.opts)?;
             let a = crate::viz::draw::Annotator::for_width(self.trail, img.width());
@@ -497,7 +509,7 @@ impl TrackVideo {
         } else {
             self.canvas = img.clone();
         }
-        a.annotate(&mut self.canvas, tracks, overlay);
+        a.annotate_with_notes(&mut self.canvas, tracks, notes, overlay);
         w.write_frame(&self.canvas)
     }
 

@@ -403,6 +403,7 @@ fn jsonl_file_round_trip() {
             capture_ms: Some(f as f64 * 33.3),
             emit_ms: Some(f as f64 * 33.3 + 1.5),
             latency_ms: Some(1.5),
+            ttc: None,
         })
         .collect();
     let mut w = JsonlWriter::create(&p).unwrap();

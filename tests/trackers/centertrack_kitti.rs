@@ -204,17 +204,17 @@ fn kitti_val_table_and_low_score_recovery() {
         ("centertrack (a), reference settings", centertrack(&[])),
         (
             "centertrack (b), reference settings",
-            centertrack(&[("kalman", "true")]),
+            centertrack(&[("offset", "kalman")]),
         ),
         (
             "centertrack (b) + recovery, reference settings",
-            centertrack(&[("kalman", "true"), ("recover_low", "true")]),
+            centertrack(&[("offset", "kalman"), ("recover_low", "true")]),
         ),
         ("centertrack (a)", with(&[])),
-        ("centertrack (b)", with(&[("kalman", "true")])),
+        ("centertrack (b)", with(&[("offset", "kalman")])),
         (
             "centertrack (b) + recovery",
-            with(&[("kalman", "true"), ("recover_low", "true")]),
+            with(&[("offset", "kalman"), ("recover_low", "true")]),
         ),
     ];
     let tmp = common::temp_dir("trackers_centertrack_kitti_table");
