@@ -9,7 +9,7 @@
 use super::progress;
 use anyhow::{Context, bail};
 use kestrel::io::atomic::write_atomic;
-use kestrel::io::mot::{DetOptions, WriteOptions, write_results_with, write_results_with_column};
+use kestrel::io::mot::{DetOptions, WriteOptions};
 use kestrel::lookback::{LookbackParams, Mode};
 use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
 use kestrel::trackers::params::split_assignment;
@@ -21,6 +21,7 @@ use std::path::Path;
 use std::path::PathBuf;
 use std::time::Duration;
 
+pub mod stepper;
 pub mod ttc;
 pub mod video;
 
@@ -334,7 +335,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if args.per_class {
             cfg = cfg.per_class();
         }
-        if video::uses_frames(&cfg) {
+        if stepper::uses_frames(&cfg) {
             bail!(
                 "offset=flow computes CenterTrack's offsets on the frames, and --kitti-dets has none: \
                  use offset=none or offset=kalman, or track a sequence's frames with --frames DIR \
@@ -367,7 +368,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if args.dets.is_some()
                 && args.video.reid_model.is_none()
                 && !args.video.has_other_output()
-                && !video::uses_frames(&cfg)
+                && !stepper::uses_frames(&cfg)
             {
                 bail!(
                     "--dets with --frames replays a detection file through the look-back trackers; \
@@ -391,7 +392,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     };
     // Check the parameters once up front, so a typo fails before any work.
-    if video::uses_frames(&args.config(&setup, None)?) {
+    if stepper::uses_frames(&args.config(&setup, None)?) {
         bail!(
             "offset=flow computes CenterTrack's offsets on the frames: give them with --frames DIR (or \
              --video FILE) and the detections with --dets FILE"
@@ -494,15 +495,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             decimals: Some(args.decimals as usize),
             conf_decimals: cfg.reports_scores().then_some(args.decimals as usize),
         };
-        match args.ttc.online(args.frame_rate.or(seq.frame_rate))? {
-            Some(mut ttc) => {
-                let rows = run.rows.iter().map(|r| (r.frame, r.id as u64, &r.bbox));
-                let column = ttc::column(&mut ttc, rows);
-                write_results_with_column(out, &run.rows, &column, &opts)
-            }
-            None => write_results_with(out, &run.rows, &opts),
-        }
-        .with_context(|| format!("writing the results of {}", seq.name))?;
+        let ttc = args.ttc.online(args.frame_rate.or(seq.frame_rate))?;
+        ttc::write_mot(out, &run.rows, &opts, ttc)
+            .with_context(|| format!("writing the results of {}", seq.name))?;
         frames += run.frames;
         rows += run.rows.len() as u64;
         tracks += run.tracks;

@@ -5,7 +5,11 @@
 use crate::cli::ttc::ScaleArg;
 use anyhow::bail;
 use kestrel::BBox;
+use kestrel::io::jsonl::TrackTtc;
+use kestrel::io::mot::{MotRow, WriteOptions, write_results_with, write_results_with_column};
 use kestrel::ttc::{OnlineTtc, TtcEstimate, TtcParams};
+use kestrel::types::Track;
+use std::path::Path;
 
 /// The TTC flags of `kestrel track`.
 #[derive(Debug, Clone, clap::Args)]
@@ -55,12 +59,12 @@ impl TtcArgs {
             fps,
         })))
     }
+}
 
-    /// The label of a track with estimate `e`, when it warns (`0 < TTC < --ttc-warn`).
-    pub fn warning(&self, e: Option<&TtcEstimate>) -> Option<String> {
-        let t = e?.ttc;
-        (t > 0.0 && t < self.ttc_warn).then(|| format!("TTC {t:.1} s"))
-    }
+/// The label of a track with estimate `e`, when it warns (`0 < TTC < warn` seconds).
+fn warning(warn: f64, e: Option<&TtcEstimate>) -> Option<String> {
+    let t = e?.ttc;
+    (t > 0.0 && t < warn).then(|| format!("TTC {t:.1} s"))
 }
 
 /// The `ttc_s` column of result rows `(frame, id, box)` in the order written by the tracker (frame by
@@ -83,4 +87,54 @@ pub fn column<'a>(
         out.push(ttc.observe(frame, id, b).map_or(f64::NAN, |e| e.ttc));
     }
     out
+}
+
+/// Writes MOTChallenge result rows, with their `ttc_s` column ([`column`]) when `ttc` is given.
+pub fn write_mot(
+    path: &Path,
+    rows: &[MotRow],
+    opts: &WriteOptions,
+    ttc: Option<OnlineTtc>,
+) -> kestrel::Result<()> {
+    match ttc {
+        Some(mut t) => {
+            let c = column(&mut t, rows.iter().map(|r| (r.frame, r.id as u64, &r.bbox)));
+            write_results_with_column(path, rows, &c, opts)
+        }
+        None => write_results_with(path, rows, opts),
+    }
+}
+
+/// The estimates of each frame's tracks in a frame loop: the JSON Lines fields and the render labels.
+pub struct FrameTtc {
+    online: OnlineTtc,
+    warn: f64,
+    /// This frame's fields, one per track.
+    pub fields: Vec<TrackTtc>,
+    /// This frame's labels, one per track (`None`: no warning).
+    pub notes: Vec<Option<String>>,
+}
+
+impl FrameTtc {
+    /// The frame loop's estimator at `fps`; `None` without --ttc.
+    pub fn new(args: &TtcArgs, fps: f64) -> anyhow::Result<Option<FrameTtc>> {
+        Ok(args.online(Some(fps))?.map(|online| FrameTtc {
+            online,
+            warn: args.ttc_warn,
+            fields: Vec::new(),
+            notes: Vec::new(),
+        }))
+    }
+
+    /// Estimates frame `frame`'s `tracks` (frames increasing).
+    pub fn observe(&mut self, frame: u32, tracks: &[Track]) {
+        self.fields.clear();
+        self.notes.clear();
+        for t in tracks {
+            let e = self.online.observe(frame, t.id, &t.bbox);
+            self.fields.push(TrackTtc::of(e.as_ref()));
+            self.notes.push(warning(self.warn, e.as_ref()));
+        }
+        self.online.end_frame(frame);
+    }
 }

@@ -13,6 +13,7 @@
 //! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
 //! loop started; drawing, encoding and writing are outside it.
 
+use super::stepper::Stepper;
 use super::{Args, TrackerChoice};
 use crate::cli::detect::ModelArgs;
 use crate::cli::lookback::ClockArg;
@@ -20,16 +21,14 @@ use crate::cli::{frame_files, progress};
 use anyhow::{Context, bail};
 use indicatif::ProgressBar;
 use kestrel::detect::source::FrameSource;
-use kestrel::flow::{GrayImage, Pyramid, rgb_to_gray};
 use kestrel::io::atomic::AtomicFile;
-use kestrel::io::jsonl::{FrameRecord, JsonlWriter, TrackTtc};
-use kestrel::io::mot::{WriteOptions, write_results_with, write_results_with_column};
+use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
+use kestrel::io::mot::WriteOptions;
 use kestrel::lookback::{
     Clock, DetectorSource, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
     RunConfig, latency_stats, run_real_from, run_virtual_with,
 };
-use kestrel::trackers::centertrack::{FlowOffsets, Offset};
-use kestrel::trackers::{CenterTrack, OutputFilter, ResultRows, Tracker, TrackerConfig};
+use kestrel::trackers::{OutputFilter, ResultRows};
 use kestrel::types::Track;
 use kestrel::viz::video::{TrackVideo, VideoOptions, VideoOutput, probe_frame_rate};
 use std::path::{Path, PathBuf};
@@ -304,9 +303,7 @@ pub fn run(
     let mut noted = false;
     let rendering = render.is_some();
     // --ttc: the estimates of each frame's tracks, for the JSON lines and the labels.
-    let mut ttc = args.ttc.online(Some(fps))?;
-    let mut ttc_fields: Vec<TrackTtc> = Vec::new();
-    let mut notes: Vec<Option<String>> = Vec::new();
+    let mut ttc = super::ttc::FrameTtc::new(&args.ttc, fps)?;
     let replay = args.dets.clone();
     let detector = match &replay {
         Some(_) => None,
@@ -320,16 +317,8 @@ pub fn run(
     let mut clock_name: Option<&str> = None;
     let mut on_frame =
         |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
-            ttc_fields.clear();
-            notes.clear();
             if let Some(t) = ttc.as_mut() {
-                let frame = e.index as u32 + 1;
-                for tr in &e.tracks {
-                    let est = t.observe(frame, tr.id, &tr.bbox);
-                    ttc_fields.push(TrackTtc::of(est.as_ref()));
-                    notes.push(args.ttc.warning(est.as_ref()));
-                }
-                t.end_frame(frame);
+                t.observe(e.index as u32 + 1, &e.tracks);
             }
             if let Some(j) = jsonl.as_mut() {
                 j.write(&FrameRecord {
@@ -338,7 +327,7 @@ pub fn run(
                     capture_ms: e.capture_ms,
                     emit_ms: e.emit_ms,
                     latency_ms: Some(e.latency_ms),
-                    ttc: ttc.is_some().then(|| ttc_fields.clone()),
+                    ttc: ttc.as_ref().map(|t| t.fields.clone()),
                 })?;
             }
             if let (Some(r), Some(img)) = (render.as_mut(), img) {
@@ -346,7 +335,8 @@ pub fn run(
                 overlay.push(format!("{}  frame {}", args.tracker.name(), e.index + 1));
                 overlay.push(format!("latency {:.1} ms", e.latency_ms));
                 overlay.push(format!("{fps_now:.1} FPS"));
-                r.frame_with_notes(img, &e.tracks, &notes, &overlay)?;
+                let notes = ttc.as_ref().map_or(&[][..], |t| &t.notes[..]);
+                r.frame_with_notes(img, &e.tracks, notes, &overlay)?;
                 if let Some(n) = r.notice().filter(|_| !noted) {
                     eprintln!("note: {n}");
                     noted = true;
@@ -615,15 +605,8 @@ pub fn run(
         conf_decimals: Some(args.decimals as usize),
     };
     if let Some(out) = out {
-        match args.ttc.online(Some(fps))? {
-            Some(mut t) => {
-                let r = rows.rows().iter().map(|r| (r.frame, r.id as u64, &r.bbox));
-                let column = super::ttc::column(&mut t, r);
-                write_results_with_column(out, rows.rows(), &column, &wopts)
-            }
-            None => write_results_with(out, rows.rows(), &wopts),
-        }
-        .with_context(|| format!("writing {}", out.display()))?;
+        super::ttc::write_mot(out, rows.rows(), &wopts, args.ttc.online(Some(fps))?)
+            .with_context(|| format!("writing {}", out.display()))?;
     }
     if let Some(j) = jsonl {
         j.finish()?;
@@ -699,73 +682,6 @@ pub fn run(
         }
     }
     Ok(())
-}
-
-/// Whether a tracker by detection needs the frames themselves: CenterTrack with `offset=flow`.
-pub(crate) fn uses_frames(cfg: &TrackerConfig) -> bool {
-    match cfg {
-        TrackerConfig::CenterTrack(p) => p.offset == Offset::Flow,
-        TrackerConfig::PerClass(c) => uses_frames(c),
-        _ => false,
-    }
-}
-
-/// One update of the frame loop's tracker by detection: the tracker's own `update`, or CenterTrack with
-/// its offsets (c) from the flow between the previous frame and this one.
-enum Stepper {
-    Plain(Box<dyn Tracker + Send>),
-    Flow(Box<FlowStep>),
-}
-
-/// CenterTrack fed with [`FlowOffsets`] on consecutive frames.
-struct FlowStep {
-    tracker: CenterTrack,
-    flow: FlowOffsets,
-    gray: GrayImage,
-    prev: Pyramid,
-    cur: Pyramid,
-    /// Whether `prev` holds the previous frame.
-    has_prev: bool,
-    offsets: Vec<[f32; 2]>,
-}
-
-impl Stepper {
-    fn new(cfg: &TrackerConfig) -> Stepper {
-        match cfg {
-            TrackerConfig::CenterTrack(p) if p.offset == Offset::Flow => {
-                Stepper::Flow(Box::new(FlowStep {
-                    tracker: CenterTrack::new(p.clone()),
-                    flow: FlowOffsets::default(),
-                    gray: GrayImage::default(),
-                    prev: Pyramid::new(),
-                    cur: Pyramid::new(),
-                    has_prev: false,
-                    offsets: Vec::new(),
-                }))
-            }
-            _ => Stepper::Plain(cfg.build()),
-        }
-    }
-
-    fn update(&mut self, img: &image::RgbImage, dets: &[kestrel::Detection]) -> &[Track] {
-        match self {
-            Stepper::Plain(t) => t.update(dets),
-            Stepper::Flow(f) => {
-                rgb_to_gray(img, &mut f.gray);
-                f.cur.build(&f.gray, f.flow.lk.max_level);
-                if f.has_prev {
-                    f.flow.compute(&f.prev, &f.cur, dets, &mut f.offsets);
-                } else {
-                    // The first frame: no tracks to match, no motion to measure.
-                    f.offsets.clear();
-                    f.offsets.resize(dets.len(), [0.0, 0.0]);
-                }
-                std::mem::swap(&mut f.prev, &mut f.cur);
-                f.has_prev = true;
-                f.tracker.update_with_offsets(dets, &f.offsets)
-            }
-        }
-    }
 }
 
 /// Where the frame loop of a tracker by detection gets its boxes.
