@@ -1,7 +1,8 @@
 //! CenterTrack's offset (c) through the CLI: `kestrel track --tracker centertrack --set offset=flow` on the
 //! vtest frames and their YOLOX detections writes, row for row, what the library gives when
 //! [`FlowOffsets`] is run on consecutive frames and passed to `update_with_offsets`; without frames the
-//! run is refused.
+//! run is refused. On vtest the pedestrians move little against their radius, so the flow changes no
+//! identity there; a synthetic clip whose object jumps beyond its radius shows the CLI really uses it.
 use crate::common;
 
 use kestrel::flow::{GrayImage, Pyramid, load_frame};
@@ -143,4 +144,69 @@ fn offset_flow_cli_equals_library_on_vtest() {
         assert!(err.contains("and --kitti-dets has none"), "{err}");
         assert!(!dir.join("kitti").exists());
     }
+}
+
+/// A textured 40 x 40 patch (the same in every frame) on flat grey at `(x, y)`, 640 x 360.
+fn patch_frame(x: u32, y: u32) -> image::RgbImage {
+    let mut img = image::RgbImage::from_pixel(640, 360, image::Rgb([90, 90, 90]));
+    let mut state = 0x2545_f491_u32;
+    for dy in 0..40 {
+        for dx in 0..40 {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            let v = 30 + (state % 200) as u8;
+            img.put_pixel(x + dx, y + dy, image::Rgb([v, v, v]));
+        }
+    }
+    img
+}
+
+/// The object jumps 50 px right and 6 px down per frame: 50² + 6² = 2536 px² > 1600 px² (its box area), so
+/// offset (a) starts a new identity every frame; `--set offset=flow` keeps identity 1 throughout.
+#[test]
+fn offset_flow_cli_keeps_a_jump_beyond_the_radius() {
+    let dir = common::temp_dir("trackers_centertrack_flow_cli_jump");
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let mut det = String::new();
+    for k in 1..=4u32 {
+        let (x, y) = (20 + 50 * (k - 1), 30 + 6 * (k - 1));
+        patch_frame(x, y)
+            .save(frames.join(format!("{k:06}.png")))
+            .unwrap();
+        det.push_str(&format!("{k},-1,{x},{y},40,40,0.9,-1,-1,-1\n"));
+    }
+    let dets = dir.join("det.txt");
+    std::fs::write(&dets, det).unwrap();
+    let ids = |offset: &str| -> Vec<String> {
+        let out = dir.join(format!("{offset}.txt"));
+        let run = kestrel(&[
+            "track",
+            "--tracker",
+            "centertrack",
+            "--set",
+            &format!("offset={offset}"),
+            "--dets",
+            s(&dets),
+            "--frames",
+            s(&frames),
+            "--jsonl",
+            s(&dir.join(format!("{offset}.jsonl"))),
+            "--out",
+            s(&out),
+        ]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').nth(1).unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(ids("flow"), ["1", "1", "1", "1"]);
+    assert_eq!(ids("none"), ["1", "2", "3", "4"]);
 }
