@@ -13,6 +13,7 @@
 //! (its "capture") to the moment its tracks are ready (its "emit"), in wall-clock milliseconds since the
 //! loop started; drawing, encoding and writing are outside it.
 
+use super::stepper::Stepper;
 use super::{Args, TrackerChoice};
 use crate::cli::detect::ModelArgs;
 use crate::cli::lookback::ClockArg;
@@ -22,7 +23,7 @@ use indicatif::ProgressBar;
 use kestrel::detect::source::FrameSource;
 use kestrel::io::atomic::AtomicFile;
 use kestrel::io::jsonl::{FrameRecord, JsonlWriter};
-use kestrel::io::mot::{WriteOptions, write_results_with};
+use kestrel::io::mot::WriteOptions;
 use kestrel::lookback::{
     Clock, DetectorSource, FileDetector, FrameEvent, FrameFolder, FrameProvider, LookbackParams,
     RunConfig, latency_stats, run_real_from, run_virtual_with,
@@ -301,6 +302,8 @@ pub fn run(
     });
     let mut noted = false;
     let rendering = render.is_some();
+    // --ttc: the estimates of each frame's tracks, for the JSON lines and the labels.
+    let mut ttc = super::ttc::FrameTtc::new(&args.ttc, fps)?;
     let replay = args.dets.clone();
     let detector = match &replay {
         Some(_) => None,
@@ -314,6 +317,9 @@ pub fn run(
     let mut clock_name: Option<&str> = None;
     let mut on_frame =
         |e: Emitted, img: Option<&image::RgbImage>, fps_now: f64| -> anyhow::Result<()> {
+            if let Some(t) = ttc.as_mut() {
+                t.observe(e.index as u32 + 1, &e.tracks);
+            }
             if let Some(j) = jsonl.as_mut() {
                 j.write(&FrameRecord {
                     frame: e.index as u32 + 1,
@@ -321,6 +327,7 @@ pub fn run(
                     capture_ms: e.capture_ms,
                     emit_ms: e.emit_ms,
                     latency_ms: Some(e.latency_ms),
+                    ttc: ttc.as_ref().map(|t| t.fields.clone()),
                 })?;
             }
             if let (Some(r), Some(img)) = (render.as_mut(), img) {
@@ -328,7 +335,8 @@ pub fn run(
                 overlay.push(format!("{}  frame {}", args.tracker.name(), e.index + 1));
                 overlay.push(format!("latency {:.1} ms", e.latency_ms));
                 overlay.push(format!("{fps_now:.1} FPS"));
-                r.frame(img, &e.tracks, &overlay)?;
+                let notes = ttc.as_ref().map_or(&[][..], |t| &t.notes[..]);
+                r.frame_with_notes(img, &e.tracks, notes, &overlay)?;
                 if let Some(n) = r.notice().filter(|_| !noted) {
                     eprintln!("note: {n}");
                     noted = true;
@@ -499,7 +507,7 @@ pub fn run(
                 .setup()
                 .context("a tracker by detection")?
                 .config(Some(fps))?;
-            let mut tracker = cfg.build();
+            let mut tracker = Stepper::new(&cfg);
             if kind.needs_embeddings() && v.reid_model.is_none() {
                 bail!(
                     "{} compares appearance: give --reid-model FILE.onnx to embed the boxes",
@@ -553,7 +561,7 @@ pub fn run(
                         kestrel::io::npy::check_feature_dim(path, file_dim, &shape, dim)?;
                     }
                 }
-                let tracks = tracker.update(&dets).to_vec();
+                let tracks = tracker.update(&img, &dets).to_vec();
                 let emit = start.elapsed();
                 let latency_ms = (emit - capture).as_secs_f64() * 1000.0;
                 frames_seen += 1;
@@ -597,7 +605,7 @@ pub fn run(
         conf_decimals: Some(args.decimals as usize),
     };
     if let Some(out) = out {
-        write_results_with(out, rows.rows(), &wopts)
+        super::ttc::write_mot(out, rows.rows(), &wopts, args.ttc.online(Some(fps))?)
             .with_context(|| format!("writing {}", out.display()))?;
     }
     if let Some(j) = jsonl {
