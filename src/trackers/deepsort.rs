@@ -351,11 +351,13 @@ impl DeepSort {
             let track = &self.tracks[t];
             for (col, &d) in det_idx.iter().enumerate() {
                 let det = &self.dets[d];
-                let cos = match &det.feature {
-                    Some(f) => track.gallery.nearest(f, self.s.precision),
-                    None => INFTY_COST,
-                };
                 let maha = self.kf.gating_distance(&track.kf, &det.xyah, false);
+                // The original computes every distance and then gates; a gated entry's distance is never
+                // read below, so only pairs inside the gate search the gallery (most of the time).
+                let cos = match &det.feature {
+                    Some(f) if maha <= chi2 => track.gallery.nearest(f, self.s.precision),
+                    _ => INFTY_COST,
+                };
                 let gated = if maha > chi2 { INFTY_COST } else { cos };
                 let c = if let Some(l) = self.s.mc_lambda {
                     // StrongSORT's MC, after the gate (gated entries stay far above the limit).
