@@ -8,18 +8,23 @@ Trackers take one frame's detections as numpy arrays and return that frame's tra
 
 Parameters are the reference implementations' names; ``kestrel.param_defs("bytetrack")`` lists them with
 their types, defaults and documentation. Bad values raise ``ValueError`` naming the parameter.
+
+Trackers pickle with their whole state (tracks, Kalman filters, identity counters), so a stream can move
+to another process or machine mid-sequence and continue with exactly the output it would have had; the
+state restores only into the same kestrel version.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import warnings
 from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from . import _kestrel
-from ._kestrel import param_defs, tracker_names
+from ._kestrel import lookback_param_defs, param_defs, read_frame, tracker_names
 
 __all__ = [
     "Tracker",
@@ -27,11 +32,16 @@ __all__ = [
     "ByteTrack",
     "OCSORT",
     "CenterTrack",
+    "BoTSORT",
     "DeepSORT",
     "StrongSORT",
     "param_defs",
     "tracker_names",
     "eval_mot",
+    "eval_otb",
+    "LookBack",
+    "lookback_param_defs",
+    "read_frame",
 ]
 
 #: Column order of the arrays ``update`` returns.
@@ -70,11 +80,15 @@ class Tracker(_kestrel.Tracker):
         scores: Any,
         classes: Optional[Any] = None,
         embeddings: Optional[Any] = None,
+        warp: Optional[Any] = None,
     ) -> np.ndarray:
         """One frame's detections in, that frame's tracks out.
 
         ``xyxy`` (N, 4) boxes x1, y1, x2, y2 in pixels; ``scores`` (N,); ``classes`` (N,) integer class
-        indices or None; ``embeddings`` (N, D) appearance features (DeepSORT / StrongSORT) or None.
+        indices or None; ``embeddings`` (N, D) appearance features (DeepSORT / StrongSORT, and BoT-SORT's
+        re-identification when given) or None; ``warp`` the camera motion from the previous frame to this
+        one, a (2, 3) affine or (3, 3) matrix mapping the previous frame's pixels to this frame's (a row of
+        BoT-SORT's GMC files), or None for none; only BoT-SORT uses it.
         Returns an (M, 8) float64 array: x1, y1, x2, y2, id, score, class (-1 without classes), and the
         index of the detection that updated the track in this frame (-1 when it coasted).
         """
@@ -84,12 +98,26 @@ class Tracker(_kestrel.Tracker):
             classes = _array(classes, "classes", np.int64, 1)
         if embeddings is not None:
             embeddings = _array(embeddings, "embeddings", np.float32, 2)
-        return super().update(xyxy, scores, classes, embeddings)
+        if warp is not None:
+            warp = _array(warp, "warp", np.float64, 2)
+        return super().update(xyxy, scores, classes, embeddings, warp)
+
+    def __reduce__(self):
+        # The whole state as bytes (the library's tracker structs through serde, in CBOR); ``_restore``
+        # rebuilds the same class around it without running ``__init__``.
+        return (_restore, (type(self), self.name, self._get_state()))
 
     def __repr__(self) -> str:
         changed = {d[0]: v for d, (_, v) in zip(param_defs(self.name), self.params) if v != d[2]}
         args = ", ".join(f"{k}={v}" for k, v in changed.items())
         return f"{type(self).__name__}({args})"
+
+
+def _restore(cls: type, name: str, state: bytes) -> "Tracker":
+    """Unpickling: a ``cls`` tracker with the state ``Tracker.__reduce__`` saved."""
+    obj = _kestrel.Tracker.__new__(cls, name, {})
+    obj._set_state(state)
+    return obj
 
 
 def _fixed(tracker: str, cls_name: str, doc: str) -> type:
@@ -108,6 +136,11 @@ SORT = _fixed("sort", "SORT", "SORT (Bewley et al. 2016).")
 ByteTrack = _fixed("bytetrack", "ByteTrack", "ByteTrack (Zhang et al. 2022).")
 OCSORT = _fixed("ocsort", "OCSORT", "OC-SORT (Cao et al. 2023).")
 CenterTrack = _fixed("centertrack", "CenterTrack", "CenterTrack's greedy centre association (Zhou et al. 2020).")
+BoTSORT = _fixed(
+    "botsort",
+    "BoTSORT",
+    "BoT-SORT (Aharon et al. 2022); appearance where update gets embeddings, camera motion where it gets warp.",
+)
 DeepSORT = _fixed("deepsort", "DeepSORT", "DeepSORT (Wojke et al. 2017); update needs embeddings.")
 StrongSORT = _fixed("strongsort", "StrongSORT", "StrongSORT (Du et al. 2023); update needs embeddings.")
 
@@ -129,3 +162,90 @@ def eval_mot(
     seqs = None if sequences is None else [str(s) for s in sequences]
     text = _kestrel.eval_mot_json(os.fspath(gt_dir), os.fspath(results_dir), benchmark, seqs, threads)
     return json.loads(text)
+
+
+def eval_otb(
+    gt: "os.PathLike[str] | str",
+    result: "os.PathLike[str] | str",
+    ncd_threshold: float = 0.5,
+) -> dict:
+    """Scores a single-target result OTB-style, as ``kestrel eval otb`` does.
+
+    ``gt`` is an OTB ``groundtruth_rect.txt`` (x, y, w, h per line); ``result`` either OTB lines (one box
+    per frame) or MOTChallenge rows (several boxes in a frame are reduced to the one with the highest IoU
+    with the ground truth; a frame without rows has no box). Returns the CLI's ``--json`` fields:
+    ``frames``, ``iou_tp`` (IoU > 0.5), ``ncd_tp`` (NCD < ``ncd_threshold``), ``mean_iou``, ``success_auc``
+    (IoU thresholds 0, 0.05, ..., 1), ``precision_20`` (centre error <= 20 px), all fractions, and
+    ``ncd_threshold``. A result that does not cover the ground truth's frames as it stands (too few rows,
+    rows past the end) gives a ``UserWarning`` saying so; bad files raise ValueError naming file and line.
+    """
+    text, note = _kestrel.eval_otb_json(os.fspath(gt), os.fspath(result), float(ncd_threshold))
+    if note is not None:
+        warnings.warn(f"{note} ({os.fspath(gt)})", stacklevel=2)
+    return json.loads(text)
+
+
+class LookBack(_kestrel.LookBack):
+    """The look-back pipeline for a camera loop: tracks at every frame, the detector's stale answers
+    marched to the present with optical flow (``kestrel lookback``; docs/lookback.md).
+
+    ``mode``: ``lookback-plus`` (default), ``lookback`` (YOLBO as published), or a baseline
+    (``motion-off``, ``roi-every-frame``, ``full-frame-flow``, ``every-frame``); ``frame_rate`` the
+    camera's; ``max_lag`` the oldest answer, in frames behind the newest frame, that is marched exactly
+    (the frames kept; an older one is still applied, with the motion that is left). Parameters by the
+    library's names (``kestrel.lookback_param_defs()``): as keyword arguments, or ``params`` for the
+    dotted ones (``params={"plus.points": 50}``). Bad names and values raise ValueError.
+
+    A camera loop::
+
+        lb = kestrel.LookBack(frame_rate=30)
+        for frame in camera:                       # (H, W, 3) uint8 RGB
+            k = lb.frames_read                     # this frame's index
+            offer = detector_is_free()
+            tracks = lb.update(frame, offered=offer)   # (M, 8), at once
+            if offer:
+                submit(k, frame)                   # the detector thread calls lb.detections(k, xyxy, scores)
+
+    ``update`` releases the GIL while it works and ``detections`` only queues the answer, so a detector in
+    another Python thread (onnxruntime, torch, ... release the GIL too) runs beside the loop.
+    """
+
+    def __new__(
+        cls,
+        mode: str = "lookback-plus",
+        frame_rate: float = 30.0,
+        max_lag: int = 10,
+        params: Optional[dict] = None,
+        **kwargs: Any,
+    ) -> "LookBack":
+        merged = dict(params or {})
+        merged.update(kwargs)
+        if isinstance(max_lag, bool) or not isinstance(max_lag, (int, np.integer)) or max_lag < 0:
+            raise ValueError(f"max_lag: expected a non-negative integer, found {max_lag!r}")
+        return super().__new__(cls, mode, float(frame_rate), int(max_lag), merged)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def update(self, frame: Any, offered: bool = False) -> np.ndarray:
+        """Frame ``frames_read`` (``(H, W, 3)`` uint8 RGB) in, its tracks out: ``(M, 8)`` float64 rows
+        x1, y1, x2, y2, id, score, class, -1. The answers handed in since the last call are applied first;
+        ``offered`` marks this frame as handed to the detector (its answer is expected later)."""
+        arr = np.asarray(frame)
+        if arr.dtype != np.uint8:
+            raise ValueError(f"frame: expected dtype uint8, found {arr.dtype}")
+        if arr.ndim != 3:
+            raise ValueError(f"frame: expected shape (H, W, 3), found {arr.shape}")
+        return super().update(arr, bool(offered))
+
+    def detections(self, frame_index: int, xyxy: Any, scores: Any, classes: Optional[Any] = None) -> None:
+        """The detector's answer for frame ``frame_index`` (already read): boxes ``(N, 4)`` x1, y1, x2, y2,
+        ``scores`` ``(N,)``, ``classes`` ``(N,)`` or None. Safe from any thread; applied at the next
+        ``update``."""
+        if isinstance(frame_index, bool) or not isinstance(frame_index, (int, np.integer)) or frame_index < 0:
+            raise ValueError(f"frame_index: expected a frame index >= 0, found {frame_index!r}")
+        xyxy = _array(xyxy, "xyxy", np.float64, 2)
+        scores = _array(scores, "scores", np.float64, 1)
+        if classes is not None:
+            classes = _array(classes, "classes", np.int64, 1)
+        super().detections(int(frame_index), xyxy, scores, classes)

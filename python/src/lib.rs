@@ -8,21 +8,28 @@
 //! change here, and a new tracker is one line in [`kind_by_name`].
 
 use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
-use kestrel::trackers::{Tracker, TrackerConfig, TrackerKind};
+use kestrel::flow::Transform;
+use kestrel::trackers::{
+    BotSort, ByteTrack, CenterTrack, DeepSort, OcSort, Sort, Tracker, TrackerConfig, TrackerKind,
+};
 use kestrel::{BBox, Detection};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyString};
+use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 
+mod lookback;
+
 /// Every tracker the binding knows, by the name `kestrel track --tracker` takes.
-const KINDS: [TrackerKind; 6] = [
+const KINDS: [TrackerKind; 7] = [
     TrackerKind::Sort,
     TrackerKind::ByteTrack,
     TrackerKind::OcSort,
     TrackerKind::CenterTrack,
+    TrackerKind::BotSort,
     TrackerKind::DeepSort,
     TrackerKind::StrongSort,
 ];
@@ -39,7 +46,7 @@ fn kind_by_name(name: &str) -> PyResult<TrackerKind> {
 
 /// A Python value as the text `TrackerConfig::set` parses (the `--set key=value` syntax), so that the
 /// library's own parser and range checks decide; `None` is `none` (an optional limit switched off).
-fn param_text(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+pub(crate) fn param_text(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
     if v.is_none() {
         Ok("none".into())
     } else if v.is_instance_of::<PyBool>() {
@@ -116,8 +123,90 @@ fn tracker_names() -> Vec<&'static str> {
     KINDS.iter().map(|k| k.name()).collect()
 }
 
+/// The tracker itself, by its concrete type so that its whole state serialises (pickling); a
+/// `Box<dyn Tracker>` could not.
+///
+/// One per Python tracker, inside its object: the variants' sizes differ, but boxing them would only add
+/// an indirection.
+#[allow(clippy::large_enum_variant)]
+#[derive(Serialize, Deserialize)]
+enum Engine {
+    Sort(Sort),
+    ByteTrack(ByteTrack),
+    OcSort(OcSort),
+    CenterTrack(CenterTrack),
+    BotSort(BotSort),
+    /// DeepSORT and StrongSORT (one type, two settings).
+    DeepSort(DeepSort),
+}
+
+impl Engine {
+    /// A fresh tracker of `cfg`, as `TrackerConfig::build` makes it.
+    fn new(cfg: &TrackerConfig) -> PyResult<Engine> {
+        Ok(match cfg {
+            TrackerConfig::Sort(p) => Engine::Sort(Sort::new(p.clone())),
+            TrackerConfig::ByteTrack(p) => Engine::ByteTrack(ByteTrack::new(p.clone())),
+            TrackerConfig::OcSort(p) => Engine::OcSort(OcSort::new(p.clone())),
+            TrackerConfig::CenterTrack(p) => Engine::CenterTrack(CenterTrack::new(p.clone())),
+            TrackerConfig::BotSort(p) => Engine::BotSort(BotSort::new(p.clone())),
+            TrackerConfig::DeepSort(p) => Engine::DeepSort(DeepSort::new(p.clone())),
+            TrackerConfig::StrongSort(p) => Engine::DeepSort(DeepSort::strongsort(p.clone())),
+            // Per-class runs hold one boxed tracker per class, which does not serialise; the binding
+            // offers no per-class option.
+            TrackerConfig::PerClass(_) => {
+                return Err(PyValueError::new_err(
+                    "per-class tracking is not available from Python",
+                ));
+            }
+        })
+    }
+
+    fn tracker(&mut self) -> &mut (dyn Tracker + Send) {
+        match self {
+            Engine::Sort(t) => t,
+            Engine::ByteTrack(t) => t,
+            Engine::OcSort(t) => t,
+            Engine::CenterTrack(t) => t,
+            Engine::BotSort(t) => t,
+            Engine::DeepSort(t) => t,
+        }
+    }
+}
+
+/// What a pickled tracker holds: a format tag and the library version (a state only restores into the
+/// kestrel that wrote it: the tracker structs are not a stable format), the configuration and the
+/// tracker's whole state, in CBOR.
+const STATE_FORMAT: &str = "kestrel-tracker-state/1";
+
+/// The package version (the binding and the library are built together).
+const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+#[derive(Serialize)]
+struct StateOut<'a> {
+    format: &'a str,
+    version: &'a str,
+    config: &'a TrackerConfig,
+    engine: &'a Engine,
+}
+
+#[derive(Deserialize)]
+struct StateIn {
+    format: String,
+    version: String,
+    config: TrackerConfig,
+    engine: Engine,
+}
+
+/// The format and version of a state, read before the rest so that a state from another kestrel is
+/// named as such rather than failing somewhere inside the tracker.
+#[derive(Deserialize)]
+struct StateHeader {
+    format: String,
+    version: String,
+}
+
 struct Inner {
-    tracker: Box<dyn Tracker + Send>,
+    tracker: Engine,
     /// The frame's detections, reused from call to call.
     dets: Vec<Detection>,
 }
@@ -159,7 +248,7 @@ impl PyTracker {
                     .map_err(|e| PyValueError::new_err(e.to_string()))?;
             }
         }
-        let tracker = config.build();
+        let tracker = Engine::new(&config)?;
         Ok(PyTracker {
             config,
             inner: Mutex::new(Inner {
@@ -196,9 +285,11 @@ impl PyTracker {
     }
 
     /// One frame: boxes `(N, 4)` x1, y1, x2, y2 (float64), `scores` `(N,)` (float64), `classes` `(N,)`
-    /// (int64) or None, `embeddings` `(N, D)` (float32) or None. Returns `(M, 8)` float64 rows x1, y1, x2,
-    /// y2, id, score, class, detection index (-1 for a track reported while coasting).
-    #[pyo3(signature = (xyxy, scores, classes = None, embeddings = None))]
+    /// (int64) or None, `embeddings` `(N, D)` (float32) or None, `warp` the camera motion from the
+    /// previous frame to this one as a `(2, 3)` or `(3, 3)` float64 matrix or None (BoT-SORT uses it, the
+    /// others ignore it). Returns `(M, 8)` float64 rows x1, y1, x2, y2, id, score, class, detection index
+    /// (-1 for a track reported while coasting).
+    #[pyo3(signature = (xyxy, scores, classes = None, embeddings = None, warp = None))]
     fn update<'py>(
         &self,
         py: Python<'py>,
@@ -206,116 +297,88 @@ impl PyTracker {
         scores: PyReadonlyArray1<'py, f64>,
         classes: Option<PyReadonlyArray1<'py, i64>>,
         embeddings: Option<PyReadonlyArray2<'py, f32>>,
+        warp: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let boxes = xyxy.as_array();
-        let scores = scores.as_array();
-        let n = boxes.nrows();
-        if boxes.ncols() != 4 {
-            return Err(PyValueError::new_err(format!(
-                "xyxy: expected shape (N, 4), found ({n}, {})",
-                boxes.ncols()
-            )));
-        }
-        if scores.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "scores: expected shape ({n},) to match xyxy, found ({},)",
-                scores.len()
-            )));
-        }
-        let classes = classes.as_ref().map(|c| c.as_array());
-        if let Some(c) = &classes {
-            if c.len() != n {
-                return Err(PyValueError::new_err(format!(
-                    "classes: expected shape ({n},) to match xyxy, found ({},)",
-                    c.len()
-                )));
-            }
-        }
-        let embeddings = embeddings.as_ref().map(|e| e.as_array());
-        if let Some(e) = &embeddings {
-            if e.nrows() != n {
-                return Err(PyValueError::new_err(format!(
-                    "embeddings: expected shape ({n}, D) to match xyxy, found ({}, {})",
-                    e.nrows(),
-                    e.ncols()
-                )));
-            }
-        } else if self.config.kind().needs_embeddings() && n > 0 {
-            return Err(PyValueError::new_err(format!(
-                "{} compares appearance: update needs embeddings of shape (N, D)",
-                self.config.kind().name()
-            )));
-        }
+        let warp = warp.map(|w| transform_of(&w)).transpose()?;
+        let needs = self
+            .config
+            .kind()
+            .needs_embeddings()
+            .then(|| self.config.kind().name());
         let mut guard = self
             .inner
             .lock()
             .map_err(|_| PyValueError::new_err("the tracker was poisoned by an earlier panic"))?;
         let inner = &mut *guard;
-        inner.dets.clear();
-        for i in 0..n {
-            let b = [0, 1, 2, 3].map(|j| boxes[[i, j]]);
-            for v in b {
-                check_finite("xyxy", i, v)?;
-            }
-            if b[2] < b[0] || b[3] < b[1] {
-                return Err(PyValueError::new_err(format!(
-                    "xyxy[{i}]: expected x1 <= x2 and y1 <= y2, found {b:?} (negative width or height)"
-                )));
-            }
-            let score = check_finite("scores", i, scores[i])?;
-            let class = match &classes {
-                Some(c) => i32::try_from(c[i]).map_err(|_| {
-                    PyValueError::new_err(format!("classes[{i}]: {} is out of range", c[i]))
-                })?,
-                None => -1,
-            };
-            let embedding = match &embeddings {
-                Some(e) => {
-                    let row: Vec<f32> = e.row(i).to_vec();
-                    if row.iter().any(|x| !x.is_finite()) {
-                        return Err(PyValueError::new_err(format!(
-                            "embeddings[{i}]: expected finite values"
-                        )));
-                    }
-                    Some(row)
-                }
-                None => None,
-            };
-            inner.dets.push(Detection {
-                bbox: BBox::new(b[0], b[1], b[2], b[3]),
-                score,
-                class,
-                embedding,
-            });
-        }
-        let tracks = inner.tracker.update(&inner.dets);
-        let mut out = Vec::with_capacity(tracks.len() * 8);
-        for t in tracks {
-            let b = &t.bbox;
-            out.extend_from_slice(&[
-                b.x1,
-                b.y1,
-                b.x2,
-                b.y2,
-                t.id as f64,
-                t.score,
-                t.class as f64,
-                t.det_index.map_or(-1.0, f64::from),
-            ]);
-        }
-        let m = tracks.len();
-        let arr = Array2::from_shape_vec((m, 8), out).expect("8 values per track");
-        Ok(arr.into_pyarray(py))
+        read_detections(
+            &xyxy,
+            &scores,
+            classes.as_ref(),
+            embeddings.as_ref(),
+            needs,
+            &mut inner.dets,
+        )?;
+        let tracker = inner.tracker.tracker();
+        let tracks = match &warp {
+            Some(w) => tracker.update_with_motion(&inner.dets, w),
+            None => tracker.update(&inner.dets),
+        };
+        Ok(track_rows(tracks).into_pyarray(py))
     }
 
-    /// Pickling is refused with a clear message rather than Python's generic one: the tracker state is
-    /// not serialisable yet, so a worker process builds its own tracker from the parameters.
-    fn __reduce__(&self) -> PyResult<()> {
-        Err(pyo3::exceptions::PyTypeError::new_err(format!(
-            "kestrel {} trackers cannot be pickled yet (their state is not serialisable): build one in \
-             each worker process from its parameters",
-            self.config.kind().name()
-        )))
+    /// The tracker's whole state (parameters, tracks, counters) as bytes, for pickling: a tracker
+    /// restored from them with `_set_state` continues exactly as this one would.
+    fn _get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let guard = self
+            .inner
+            .lock()
+            .map_err(|_| PyValueError::new_err("the tracker was poisoned by an earlier panic"))?;
+        let state = StateOut {
+            format: STATE_FORMAT,
+            version: VERSION,
+            config: &self.config,
+            engine: &guard.tracker,
+        };
+        let mut bytes = Vec::new();
+        ciborium::into_writer(&state, &mut bytes).map_err(|e| {
+            PyTypeError::new_err(format!(
+                "kestrel {} tracker: cannot serialise its state: {e}",
+                self.config.kind().name()
+            ))
+        })?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Replaces this tracker with the one `_get_state` saved. A state written by another kestrel
+    /// version, or not a tracker state at all, raises ValueError.
+    fn _set_state(&mut self, state: &[u8]) -> PyResult<()> {
+        let bad =
+            |what: String| PyValueError::new_err(format!("not a kestrel tracker state: {what}"));
+        let header: StateHeader = ciborium::from_reader(state).map_err(|e| bad(e.to_string()))?;
+        if header.format != STATE_FORMAT {
+            return Err(bad(format!(
+                "format {:?}, expected {STATE_FORMAT:?}",
+                header.format
+            )));
+        }
+        if header.version != VERSION {
+            return Err(PyValueError::new_err(format!(
+                "this tracker state was written by kestrel {}, this is kestrel {}: restore it with \
+                 the same version",
+                header.version, VERSION
+            )));
+        }
+        let s: StateIn = ciborium::from_reader(state).map_err(|e| bad(e.to_string()))?;
+        debug_assert_eq!(
+            (s.format.as_str(), s.version.as_str()),
+            (STATE_FORMAT, VERSION)
+        );
+        self.config = s.config;
+        self.inner = Mutex::new(Inner {
+            tracker: s.engine,
+            dets: Vec::new(),
+        });
+        Ok(())
     }
 
     /// Forgets every track and restarts identities, as a fresh tracker.
@@ -324,9 +387,139 @@ impl PyTracker {
             .inner
             .lock()
             .map_err(|_| PyValueError::new_err("the tracker was poisoned by an earlier panic"))?;
-        guard.tracker.reset();
+        guard.tracker.tracker().reset();
         Ok(())
     }
+}
+
+/// Tracks as the `(M, 8)` rows `update` returns: x1, y1, x2, y2, id, score, class, detection index (-1
+/// for none).
+pub(crate) fn track_rows(tracks: &[kestrel::Track]) -> Array2<f64> {
+    let mut out = Vec::with_capacity(tracks.len() * 8);
+    for t in tracks {
+        let b = &t.bbox;
+        out.extend_from_slice(&[
+            b.x1,
+            b.y1,
+            b.x2,
+            b.y2,
+            t.id as f64,
+            t.score,
+            t.class as f64,
+            t.det_index.map_or(-1.0, f64::from),
+        ]);
+    }
+    Array2::from_shape_vec((tracks.len(), 8), out).expect("8 values per track")
+}
+
+/// One frame's detections from the arrays `update` takes, checked (shapes, finite values, boxes with
+/// x1 <= x2 and y1 <= y2) into `out`; `needs_embeddings` names a tracker that requires them.
+pub(crate) fn read_detections(
+    xyxy: &PyReadonlyArray2<'_, f64>,
+    scores: &PyReadonlyArray1<'_, f64>,
+    classes: Option<&PyReadonlyArray1<'_, i64>>,
+    embeddings: Option<&PyReadonlyArray2<'_, f32>>,
+    needs_embeddings: Option<&str>,
+    out: &mut Vec<Detection>,
+) -> PyResult<()> {
+    let boxes = xyxy.as_array();
+    let scores = scores.as_array();
+    let n = boxes.nrows();
+    if boxes.ncols() != 4 {
+        return Err(PyValueError::new_err(format!(
+            "xyxy: expected shape (N, 4), found ({n}, {})",
+            boxes.ncols()
+        )));
+    }
+    if scores.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "scores: expected shape ({n},) to match xyxy, found ({},)",
+            scores.len()
+        )));
+    }
+    let classes = classes.map(|c| c.as_array());
+    if let Some(c) = &classes {
+        if c.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "classes: expected shape ({n},) to match xyxy, found ({},)",
+                c.len()
+            )));
+        }
+    }
+    let embeddings = embeddings.map(|e| e.as_array());
+    if let Some(e) = &embeddings {
+        if e.nrows() != n {
+            return Err(PyValueError::new_err(format!(
+                "embeddings: expected shape ({n}, D) to match xyxy, found ({}, {})",
+                e.nrows(),
+                e.ncols()
+            )));
+        }
+    } else if let (Some(name), true) = (needs_embeddings, n > 0) {
+        return Err(PyValueError::new_err(format!(
+            "{name} compares appearance: update needs embeddings of shape (N, D)"
+        )));
+    }
+    out.clear();
+    for i in 0..n {
+        let b = [0, 1, 2, 3].map(|j| boxes[[i, j]]);
+        for v in b {
+            check_finite("xyxy", i, v)?;
+        }
+        if b[2] < b[0] || b[3] < b[1] {
+            return Err(PyValueError::new_err(format!(
+                "xyxy[{i}]: expected x1 <= x2 and y1 <= y2, found {b:?} (negative width or height)"
+            )));
+        }
+        let score = check_finite("scores", i, scores[i])?;
+        let class = match &classes {
+            Some(c) => i32::try_from(c[i]).map_err(|_| {
+                PyValueError::new_err(format!("classes[{i}]: {} is out of range", c[i]))
+            })?,
+            None => -1,
+        };
+        let embedding = match &embeddings {
+            Some(e) => {
+                let row: Vec<f32> = e.row(i).to_vec();
+                if row.iter().any(|x| !x.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "embeddings[{i}]: expected finite values"
+                    )));
+                }
+                Some(row)
+            }
+            None => None,
+        };
+        out.push(Detection {
+            bbox: BBox::new(b[0], b[1], b[2], b[3]),
+            score,
+            class,
+            embedding,
+        });
+    }
+    Ok(())
+}
+
+/// A camera motion given as a `(2, 3)` affine or `(3, 3)` homogeneous matrix.
+fn transform_of(w: &PyReadonlyArray2<'_, f64>) -> PyResult<Transform> {
+    let a = w.as_array();
+    let shape = (a.nrows(), a.ncols());
+    if !(shape == (2, 3) || shape == (3, 3)) {
+        return Err(PyValueError::new_err(format!(
+            "warp: expected shape (2, 3) or (3, 3), found {shape:?}"
+        )));
+    }
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err("warp: expected finite values"));
+    }
+    let row = |i: usize| [a[[i, 0]], a[[i, 1]], a[[i, 2]]];
+    Ok(if shape == (2, 3) {
+        Transform::affine([row(0), row(1)])
+    } else {
+        Transform {
+            m: [row(0), row(1), row(2)],
+        }
+    })
 }
 
 /// Scores a MOTChallenge split as TrackEval does: `gt_dir/<SEQ>/gt/gt.txt` (+ `seqinfo.ini`) against
@@ -360,12 +553,48 @@ fn eval_mot_json(
     Ok(res.to_json().to_string())
 }
 
+/// Scores a single-target result as `kestrel eval otb` does: `gt` an OTB `groundtruth_rect.txt`,
+/// `result` OTB lines or MOTChallenge rows (reduced per frame to the box with the highest IoU with the
+/// ground truth). Returns the JSON text of the CLI's `--json` (the metrics and `ncd_threshold`) and the
+/// reader's note (rows past the ground truth, too few rows) if any.
+#[pyfunction]
+#[pyo3(signature = (gt, result, ncd_threshold = 0.5))]
+fn eval_otb_json(
+    py: Python<'_>,
+    gt: std::path::PathBuf,
+    result: std::path::PathBuf,
+    ncd_threshold: f64,
+) -> PyResult<(String, Option<String>)> {
+    if !(ncd_threshold.is_finite() && ncd_threshold >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "ncd_threshold: expected a finite value >= 0, found {ncd_threshold}"
+        )));
+    }
+    let (metrics, note) = py
+        .detach(|| -> kestrel::error::Result<_> {
+            let gt = kestrel::io::otb::read_otb(&gt)?;
+            let result = kestrel::eval::otb::read_otb_result(&result, &gt)?;
+            Ok((
+                kestrel::eval::otb::evaluate_otb(&gt, &result.boxes, ncd_threshold),
+                result.note,
+            ))
+        })
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let mut v = serde_json::to_value(metrics).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    v["ncd_threshold"] = serde_json::json!(ncd_threshold);
+    Ok((v.to_string(), note))
+}
+
 /// The extension module.
 #[pymodule]
 fn _kestrel(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTracker>()?;
+    m.add_class::<lookback::PyLookBack>()?;
+    m.add_function(wrap_pyfunction!(lookback::read_frame, m)?)?;
+    m.add_function(wrap_pyfunction!(lookback::lookback_param_defs, m)?)?;
     m.add_function(wrap_pyfunction!(param_defs, m)?)?;
     m.add_function(wrap_pyfunction!(tracker_names, m)?)?;
     m.add_function(wrap_pyfunction!(eval_mot_json, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_otb_json, m)?)?;
     Ok(())
 }

@@ -45,6 +45,67 @@ def test_bytetrack_reproduces_the_original_on_mot17_val_half():
     assert total == 45_830
 
 
+def frame_rate(seq):
+    """The sequence's ``frameRate`` from its seqinfo.ini."""
+    for line in data(f"MOT17/val_half/{seq}/seqinfo.ini").read_text().splitlines():
+        key, _, value = line.partition("=")
+        if key.strip() == "frameRate":
+            return float(value)
+    raise AssertionError(f"{seq}: no frameRate in seqinfo.ini")
+
+
+def test_botsort_reproduces_the_original_on_mot17_val_half():
+    # BoT-SORT without appearance and without camera motion (the reference's MOT17 settings are the
+    # defaults), at each sequence's frame rate: botsort_original row for row, as the Rust test checks it.
+    total = 0
+    for seq, _ in BYTETRACK_SEQS:
+        det = read_mot(data(f"MOT17/val_half/{seq}/det/det.txt"))
+        ref = read_mot(data(f"reference/trackers/MOT17-val_half/botsort_original/{seq}.txt"))
+        tracker = kestrel.BoTSORT(frame_rate=frame_rate(seq))
+        mine = run(tracker, det, int(det[:, 0].min()))
+        want = {(int(r[0]), int(r[1])): r[2:7] for r in ref}
+        assert mine.keys() == want.keys(), seq
+        for key, b in want.items():
+            np.testing.assert_allclose(np.round(mine[key], 2), b, atol=0.01 + 1e-9, rtol=0, err_msg=f"{seq} {key}")
+        total += len(want)
+    assert total == 46_171
+
+
+def read_gmc(path):
+    """BoT-SORT's GMC file: per line, a frame index then the 2x3 warp row-major."""
+    rows = np.loadtxt(path, ndmin=2)
+    return [r[1:7].reshape(2, 3) for r in rows]
+
+
+def test_botsort_with_camera_motion_from_gmc_files_reproduces_the_original():
+    # The same with the staged GMC files' warps given to update, one line per update call
+    # (botsort_gmcfile_original; `kestrel track --gmc-dir` in the CLI).
+    total = 0
+    for seq, _ in BYTETRACK_SEQS:
+        det = read_mot(data(f"MOT17/val_half/{seq}/det/det.txt"))
+        ref = read_mot(data(f"reference/trackers/MOT17-val_half/botsort_gmcfile_original/{seq}.txt"))
+        warps = read_gmc(data(f"reference/botsort_gmc/MOT17_ablation/GMC-{seq[:8]}.txt"))
+        tracker = kestrel.BoTSORT(frame_rate=frame_rate(seq))
+        mine = {}
+        for k, (f, xyxy, scores) in enumerate(frames_of(det, int(det[:, 0].min()), int(det[:, 0].max()))):
+            for x1, y1, x2, y2, tid, score, _cls, _di in tracker.update(xyxy, scores, warp=warps[k]):
+                mine[(f, int(tid))] = np.array([x1, y1, x2 - x1, y2 - y1, score])
+        want = {(int(r[0]), int(r[1])): r[2:7] for r in ref}
+        assert mine.keys() == want.keys(), seq
+        for key, b in want.items():
+            np.testing.assert_allclose(np.round(mine[key], 2), b, atol=0.01 + 1e-9, rtol=0, err_msg=f"{seq} {key}")
+        total += len(want)
+    assert total == 46_276
+
+
+def test_bad_warp_raises_value_error():
+    t = kestrel.BoTSORT()
+    with pytest.raises(ValueError, match=r"warp: expected shape \(2, 3\) or \(3, 3\)"):
+        t.update(np.array([box(0, 0)]), np.ones(1), warp=np.eye(2))
+    with pytest.raises(ValueError, match="warp: expected finite"):
+        t.update(np.array([box(0, 0)]), np.ones(1), warp=np.full((2, 3), np.nan))
+
+
 SORT_SEQS = [
     "ADL-Rundle-6", "ADL-Rundle-8", "ETH-Bahnhof", "ETH-Pedcross2", "ETH-Sunnyday", "KITTI-13",
     "KITTI-17", "PETS09-S2L1", "TUD-Campus", "TUD-Stadtmitte", "Venice-2",
@@ -112,7 +173,9 @@ def test_parameters_by_their_original_names():
     assert p["track_thresh"] == "0.6" and p["track_buffer"] == "14" and p["mot20"] == "true"
     names = [d[0] for d in kestrel.param_defs("bytetrack")]
     assert names[:3] == ["track_thresh", "track_buffer", "match_thresh"] or "match_thresh" in names
-    assert set(kestrel.tracker_names()) == {"sort", "bytetrack", "ocsort", "centertrack", "deepsort", "strongsort"}
+    assert set(kestrel.tracker_names()) == {
+        "sort", "bytetrack", "ocsort", "centertrack", "botsort", "deepsort", "strongsort"
+    }
     assert "track_thresh" in kestrel.ByteTrack.__doc__
 
 
@@ -200,13 +263,6 @@ def test_appearance_trackers_reproduce_the_originals_on_vtest(tracker, reference
     assert indexed > 0.8 * got.shape[0]
     np.testing.assert_array_equal(got[:, :2], want[:, :2])
     np.testing.assert_allclose(np.round(got[:, 2:], 2), want[:, 2:6], atol=0.0100001, rtol=0)
-
-
-def test_pickling_is_refused_with_a_clear_message():
-    import pickle
-
-    with pytest.raises(TypeError, match="cannot be pickled yet"):
-        pickle.dumps(kestrel.ByteTrack())
 
 
 @pytest.mark.parametrize(

@@ -27,7 +27,7 @@ const R_DIAG: [f64; NZ] = [1.0, 1.0, 10.0, 10.0];
 const P0_DIAG: [f64; NX] = [10.0, 10.0, 10.0, 10.0, 1e4, 1e4, 1e4];
 
 /// SORT's 7-state constant-velocity Kalman filter over `[u, v, s, r]`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SortKalman {
     /// State `[u, v, s, r, u', v', s']`.
     pub x: [f64; NX],

@@ -36,7 +36,7 @@ pub const CHI2INV95: [f64; 10] = [
 ];
 
 /// Mean and covariance of one track's `[x, y, a, h, x', y', a', h']` state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct XyahState {
     /// State mean.
     pub mean: [f64; 8],
@@ -55,7 +55,7 @@ impl XyahState {
 }
 
 /// The height-scaled constant-velocity filter (stateless: the state lives in [`XyahState`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct XyahKalman {
     /// Position noise as a fraction of the height (1/20).
     pub std_weight_position: f64,

@@ -24,7 +24,7 @@
 use super::kalman_xyah::{cho_solve4, cholesky4};
 
 /// Mean and covariance of one track's `[x, y, w, h, x', y', w', h']` state.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct XywhState {
     /// State mean.
     pub mean: [f64; 8],
@@ -42,7 +42,7 @@ impl XywhState {
 }
 
 /// The size-scaled constant-velocity filter (stateless: the state lives in [`XywhState`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct XywhKalman {
     /// Position noise as a fraction of the width / height (1/20).
     pub std_weight_position: f64,

@@ -32,7 +32,7 @@ use crate::geometry::Matrix;
 use std::collections::VecDeque;
 
 /// The floating-point type the original does its appearance arithmetic in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Precision {
     /// NumPy float32 (DeepSORT).
     F32,
@@ -116,7 +116,7 @@ pub fn cosine_distance_matrix(
 /// A track's appearance gallery: the unit features of its latest matches, at most `budget` of them
 /// (DeepSORT's `NearestNeighborDistanceMetric` samples of one target, `nn_budget`; oldest dropped first).
 /// A track's distance to a detection is the smallest distance to any sample.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gallery {
     budget: Option<usize>,
     samples: VecDeque<Vec<f64>>,

@@ -27,7 +27,7 @@ pub(crate) trait TrackBox {
 }
 
 /// A track's life-cycle state (the original's `TrackState`, without `New`, which no stored track has).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub(crate) enum State {
     Tracked,
     Lost,
@@ -35,7 +35,7 @@ pub(crate) enum State {
 }
 
 /// One track: the original's `STrack` bookkeeping around the tracker's payload `K`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct STrack<K> {
     pub id: u64,
     pub kf: K,
@@ -71,7 +71,7 @@ impl Changes {
 }
 
 /// The tracks, the two lists that hold them, and the frame and identity counters.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Tracks<K> {
     pub frame_id: u32,
     ids: IdCounter,
@@ -83,10 +83,15 @@ pub(crate) struct Tracks<K> {
     /// `lost_stracks`.
     pub lost: Vec<usize>,
     // Buffers of the duplicate test.
+    #[serde(skip)]
     matcher: Matcher,
+    #[serde(skip)]
     boxes_a: Vec<BBox>,
+    #[serde(skip)]
     boxes_b: Vec<BBox>,
+    #[serde(skip)]
     dup_a: Vec<bool>,
+    #[serde(skip)]
     dup_b: Vec<bool>,
 }
 

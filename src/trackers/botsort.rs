@@ -110,7 +110,7 @@ const UNCONFIRMED_MATCH_THRESH: f64 = 0.7;
 const FEATURE_ALPHA: f64 = 0.9;
 
 /// What BoT-SORT keeps per track besides the bookkeeping: the Kalman state and the smoothed feature.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct BotState {
     pub kf: XywhState,
     /// `smooth_feat` (unit length); empty when the track has none.
@@ -353,14 +353,17 @@ impl Costs {
 }
 
 /// The BoT-SORT tracker.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct BotSort {
     params: BotSortParams,
     kf: XywhKalman,
     max_time_lost: u32,
     tracks: Tracks<BotState>,
+    #[serde(skip)]
     frame: Frame,
+    #[serde(skip)]
     costs: Costs,
+    #[serde(skip)]
     output: Vec<Track>,
 }
 

@@ -58,7 +58,7 @@ const NEW_TRACK_MARGIN: f64 = 0.1;
 /// Tracked/lost pairs closer than this IoU distance are duplicates; the younger one is dropped.
 const DUPLICATE_DIST: f64 = 0.15;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 enum State {
     Tracked,
     Lost,
@@ -66,7 +66,7 @@ enum State {
 }
 
 /// One track (the original's `STrack`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct STrack {
     id: u64,
     kf: XyahState,
@@ -133,7 +133,7 @@ impl Det {
 
 /// The tracks: the arena that holds them, the original's two track lists as indices into it, and the frame
 /// and identity counters (see the module documentation).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 struct Tracks {
     frame_id: u32,
     ids: IdCounter,
@@ -351,15 +351,18 @@ impl CostBuffers {
 }
 
 /// The ByteTrack tracker.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ByteTrack {
     params: ByteTrackParams,
     kf: XyahKalman,
     det_thresh: f64,
     max_time_lost: u32,
     tracks: Tracks,
+    #[serde(skip)]
     frame: FrameLists,
+    #[serde(skip)]
     cost: CostBuffers,
+    #[serde(skip)]
     output: Vec<Track>,
 }
 

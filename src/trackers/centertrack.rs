@@ -87,7 +87,7 @@ const ACCEPT: f64 = 1e16;
 
 /// One track: the original's result dict (box, centre, score, class, id, age, active), plus the Kalman
 /// state of offset (b).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct CtTrack {
     id: u64,
     bbox: [f32; 4],
@@ -157,27 +157,41 @@ fn xyah(b: &[f32; 4]) -> [f64; 4] {
 }
 
 /// The CenterTrack tracker.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CenterTrack {
     params: CenterTrackParams,
     kf: XyahKalman,
     tracks: Vec<CtTrack>,
     ids: IdCounter,
     // Per-frame buffers, reused.
+    #[serde(skip)]
     items: Vec<Item>,
+    #[serde(skip)]
     low: Vec<Item>,
     /// Where each track is compared: its centre, or its Kalman prediction.
+    #[serde(skip)]
     track_pos: Vec<[f32; 2]>,
+    #[serde(skip)]
     dist: Matrix,
+    #[serde(skip)]
     cost: Matrix,
+    #[serde(skip)]
     taken: Vec<bool>,
+    #[serde(skip)]
     matches: Vec<(usize, usize)>,
+    #[serde(skip)]
     recovered: Vec<(usize, usize)>,
+    #[serde(skip)]
     item_taken: Vec<bool>,
+    #[serde(skip)]
     unmatched_tracks: Vec<usize>,
+    #[serde(skip)]
     solver: LapSolver,
+    #[serde(skip)]
     assignment: Assignment,
+    #[serde(skip)]
     next: Vec<CtTrack>,
+    #[serde(skip)]
     output: Vec<Track>,
 }
 

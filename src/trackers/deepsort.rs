@@ -60,7 +60,7 @@ const INFTY_COST: f64 = 1e5;
 /// The detection step of `deep_sort_app.py`: height and confidence filters, then non-maximum suppression.
 /// The one place this is done, for the tracker and for deciding which crops need an embedding
 /// (`kestrel track` embeds only the survivors).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DetectionFilter {
     /// `min_confidence`.
     pub min_confidence: f64,
@@ -135,7 +135,7 @@ impl DetectionFilter {
 }
 
 /// The settings of one [`DeepSort`], from [`DeepSortParams`] or [`StrongSortParams`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DeepSortSettings {
     /// The detection step.
     pub filter: DetectionFilter,
@@ -166,7 +166,7 @@ pub struct DeepSortSettings {
 }
 
 /// Which assignment solver's choices to reproduce.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Solver {
     /// `scipy.optimize.linear_sum_assignment` (nwojke/deep_sort).
     Scipy,
@@ -226,7 +226,7 @@ impl From<&StrongSortParams> for DeepSortSettings {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 enum State {
     Tentative,
     Confirmed,
@@ -234,7 +234,7 @@ enum State {
 }
 
 /// One track (`deep_sort/track.py`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct DsTrack {
     id: u64,
     kf: XyahState,
@@ -282,18 +282,25 @@ enum Metric {
 }
 
 /// DeepSORT / StrongSORT (see the module documentation).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DeepSort {
     s: DeepSortSettings,
     kf: XyahKalman,
     tracks: Vec<DsTrack>,
     next_id: u64,
+    #[serde(skip)]
     dets: Vec<Det>,
+    #[serde(skip)]
     kept: Vec<usize>,
+    #[serde(skip)]
     cost: Matrix,
+    #[serde(skip)]
     lsap: Lsap,
+    #[serde(skip)]
     munkres: Munkres,
+    #[serde(skip)]
     pairs: Vec<(usize, usize)>,
+    #[serde(skip)]
     out: Vec<Track>,
 }
 

@@ -83,7 +83,7 @@ pub trait Tracker {
 }
 
 /// Hands out track identities 1, 2, 3, ... (per tracker instance).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct IdCounter {
     last: u64,
 }
@@ -151,7 +151,7 @@ impl TrackerKind {
 }
 
 /// A tracker kind with its parameters: what the CLI builds from `--tracker`, `--config` and `--set`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum TrackerConfig {
     /// SORT.
     Sort(SortParams),

@@ -118,7 +118,7 @@ fn obs_box(o: &Obs) -> BBox {
 /// and a deep copy of the filter when a gap starts (`freeze`). The re-update (`unfreeze`) reads only the
 /// last two non-`None` entries of that history and the distance between them, so this keeps exactly those:
 /// the last measurement and the frames missed since. Nothing grows with the track's age.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct OruKalman {
     kf: SortKalman,
     /// The last measurement in the original's history: the last observation, or after a re-update the last
@@ -196,7 +196,7 @@ impl OruKalman {
 }
 
 /// One track (the original's `KalmanBoxTracker`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct OcTrack {
     kf: OruKalman,
     life: TrackLife,
@@ -312,25 +312,37 @@ fn setdiff_sorted(a: &mut Vec<usize>, remove: &[usize]) {
 }
 
 /// The OC-SORT tracker.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct OcSort {
     params: OcSortParams,
     tracks: Vec<OcTrack>,
     /// Deleted tracks, kept so that new ones reuse their buffers.
+    #[serde(skip)]
     spare: Vec<OcTrack>,
     frame_count: u32,
     ids: IdCounter,
     // Per-frame buffers, reused.
+    #[serde(skip)]
     high: Dets,
+    #[serde(skip)]
     low: Dets,
+    #[serde(skip)]
     trk_boxes: Vec<BBox>,
+    #[serde(skip)]
     velocities: Vec<[f64; 2]>,
+    #[serde(skip)]
     last_boxes: Vec<BBox>,
+    #[serde(skip)]
     k_obs: Vec<Obs>,
+    #[serde(skip)]
     association: SortAssociation,
+    #[serde(skip)]
     left_dets: Vec<BBox>,
+    #[serde(skip)]
     left_trks: Vec<BBox>,
+    #[serde(skip)]
     done: Vec<usize>,
+    #[serde(skip)]
     output: Vec<Track>,
 }
 

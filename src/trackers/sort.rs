@@ -27,7 +27,7 @@ use crate::types::{Detection, Track, TrackState};
 
 /// A SORT-family track's counters (`KalmanBoxTracker`'s), shared by SORT and OC-SORT: when it is
 /// reported and when it is deleted follow from them.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct TrackLife {
     pub(crate) id: u64,
     pub(crate) time_since_update: u32,
@@ -98,23 +98,27 @@ impl TrackLife {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct SortTrack {
     kf: SortKalman,
     life: TrackLife,
 }
 
 /// The SORT tracker.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Sort {
     params: SortParams,
     tracks: Vec<SortTrack>,
     frame_count: u32,
     ids: IdCounter,
     // Per-frame buffers, reused.
+    #[serde(skip)]
     det_boxes: Vec<BBox>,
+    #[serde(skip)]
     trk_boxes: Vec<BBox>,
+    #[serde(skip)]
     association: SortAssociation,
+    #[serde(skip)]
     output: Vec<Track>,
 }
 
