@@ -227,6 +227,11 @@ class LookBack(_kestrel.LookBack):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         pass
 
+    def __reduce__(self):
+        # The pipeline holds the camera's recent frames (pyramids) and flow state tied to a live stream;
+        # unlike the trackers' state it is not serialised.
+        raise TypeError("kestrel.LookBack cannot be pickled: it holds a live stream's frames; build one per process")
+
     def update(self, frame: Any, offered: bool = False) -> np.ndarray:
         """Frame ``frames_read`` (``(H, W, 3)`` uint8 RGB) in, its tracks out: ``(M, 8)`` float64 rows
         x1, y1, x2, y2, id, score, class, -1. The answers handed in since the last call are applied first;

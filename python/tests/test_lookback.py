@@ -160,5 +160,9 @@ def test_lookback_bad_input():
     assert lb.update(np.zeros((48, 64, 3), np.uint8)).shape == (1, 8)
     lb.reset()
     assert lb.frames_read == 0
+    import pickle
+
+    with pytest.raises(TypeError, match="cannot be pickled"):
+        pickle.dumps(lb)
     with pytest.raises(ValueError, match="bad.jpg"):
         kestrel.read_frame("/nonexistent/bad.jpg")
