@@ -17,6 +17,7 @@ use crate::flow::{
     CornerParams, CornerWorkspace, GrayImage, LkResult, LkWorkspace, Point2, good_features_to_track,
 };
 use crate::geometry::{BBox, Matrix, PixelConvention, iou_matrix_into};
+use crate::trackers::Matcher;
 use crate::types::{Detection, Track};
 use std::collections::VecDeque;
 
@@ -85,6 +86,26 @@ pub(crate) struct Scratch {
     pub kept: Vec<usize>,
     /// Points of a snapshot while it is re-indexed.
     pub old: Vec<Point2>,
+    /// lookback-plus: whether each track was matched by the answer being applied (`plus.confirm`).
+    pub trk_matched: Vec<bool>,
+    /// lookback-plus's second association (the trackers' IoU matcher): its rows (tracks) and columns
+    /// (low-score detections), as indices and as boxes.
+    matcher: Matcher,
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    row_boxes: Vec<BBox>,
+    col_boxes: Vec<BBox>,
+}
+
+/// How an answer is associated with the tracks.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct AssocParams {
+    /// Centre association of what the IoU association left.
+    pub centre: bool,
+    /// ByteTrack's two stages (lookback-plus): detections scoring below `high` are associated second,
+    /// only with the tracks left, at an IoU of at least `second_iou` (`high` 0: one stage).
+    pub high: f64,
+    pub second_iou: f64,
 }
 
 /// A detector answer for frame `j` being applied at frame `t`, with the pyramids of the frames between.
@@ -230,9 +251,11 @@ impl Core {
     }
 
     /// Associates an answer for frame `j` with the tracks' boxes at `j`: the optimal IoU assignment, then,
-    /// with `centre`, the centre association of what it left. The pairs are left in `s.pairs`, and whether
-    /// each detection was matched in `s.det_used`.
-    pub fn associate(&mut self, j: usize, dets: &[Detection], centre: bool) {
+    /// with `a.centre`, the centre association of what it left; with `a.high` above 0 (lookback-plus,
+    /// ByteTrack's two stages) these see only the detections scoring at least `a.high`, and the others are
+    /// then associated with the tracks still unmatched ([`Core::second_stage`]). The pairs are left in
+    /// `s.pairs`, and whether each detection was matched in `s.det_used`.
+    pub fn associate(&mut self, j: usize, dets: &[Detection], a: AssocParams) {
         let now = self.now;
         self.s.det_boxes.clear();
         self.s.det_boxes.extend(dets.iter().map(|d| d.bbox));
@@ -246,9 +269,22 @@ impl Core {
             PixelConvention::Continuous,
             &mut self.s.ious,
         );
+        if a.high > 0.0 {
+            // The first stage sees no low-score detection: an IoU of -1 is below any threshold.
+            for (c, d) in dets.iter().enumerate() {
+                if d.score < a.high {
+                    for r in 0..self.s.ious.rows() {
+                        self.s.ious.set(r, c, -1.0);
+                    }
+                }
+            }
+        }
         iou_pairs(&mut self.s, self.p.iou_threshold);
-        if centre {
-            self.centre_pairs();
+        if a.centre {
+            self.centre_pairs(dets, a.high);
+        }
+        if a.high > 0.0 {
+            self.second_stage(dets, a.high, a.second_iou);
         }
         let s = &mut self.s;
         s.det_used.clear();
@@ -260,8 +296,8 @@ impl Core {
 
     /// Adds to `s.pairs` the (track, detection) pairs the IoU association left, when the detection's
     /// centre lies in the track's search region (its box at the answer's frame, grown by `roi_growth` or by
-    /// one frame of its speed), nearest centres first.
-    fn centre_pairs(&mut self) {
+    /// one frame of its speed), nearest centres first; detections scoring below `high` are left out.
+    fn centre_pairs(&mut self, dets: &[Detection], high: f64) {
         let s = &mut self.s;
         let (trk, det) = (&s.trk_boxes, &s.det_boxes);
         s.trk_used.clear();
@@ -282,7 +318,7 @@ impl Core {
             let (tx, ty) = tb.center();
             for (di, db) in det.iter().enumerate() {
                 let (cx, cy) = db.center();
-                if !s.det_used[di] && region.contains(cx, cy) {
+                if !s.det_used[di] && dets[di].score >= high && region.contains(cx, cy) {
                     s.cands.push(((cx - tx).hypot(cy - ty), ti, di));
                 }
             }
@@ -298,9 +334,64 @@ impl Core {
         }
     }
 
+    /// ByteTrack's second association: the detections scoring below `high` and above [`LOW_SCORE`] with
+    /// the tracks the first stage left, `1 - IoU` under the cost limit `1 - second_iou` through the
+    /// trackers' [`Matcher`]; the pairs are added to `s.pairs`.
+    fn second_stage(&mut self, dets: &[Detection], high: f64, second_iou: f64) {
+        let s = &mut self.s;
+        s.trk_used.clear();
+        s.trk_used.resize(s.trk_boxes.len(), false);
+        for &(t, _) in &s.pairs {
+            s.trk_used[t] = true;
+        }
+        s.rows.clear();
+        s.rows
+            .extend((0..s.trk_boxes.len()).filter(|&t| !s.trk_used[t]));
+        s.cols.clear();
+        s.cols
+            .extend((0..dets.len()).filter(|&c| dets[c].score < high && dets[c].score > LOW_SCORE));
+        if s.rows.is_empty() || s.cols.is_empty() {
+            return;
+        }
+        s.row_boxes.clear();
+        s.row_boxes.extend(s.rows.iter().map(|&t| s.trk_boxes[t]));
+        s.col_boxes.clear();
+        s.col_boxes.extend(s.cols.iter().map(|&c| s.det_boxes[c]));
+        s.matcher.iou_cost(
+            &s.row_boxes,
+            &s.col_boxes,
+            PixelConvention::Continuous,
+            None,
+        );
+        let limit = 1.0 - second_iou;
+        s.matcher.assign(limit);
+        for &(r, c) in &s.matcher.result.matches {
+            if s.matcher.cost.get(r, c) <= limit {
+                s.pairs.push((s.rows[r], s.cols[c]));
+            }
+        }
+    }
+
+    /// Ends the unconfirmed tracks that the answer just applied did not match (lookback-plus's
+    /// `plus.confirm`, ByteTrack's unconfirmed tracks): `s.trk_matched[i]` says whether track `i` was.
+    pub fn drop_unconfirmed(&mut self) {
+        let mut live = 0;
+        for i in 0..self.tracks.len() {
+            let matched = self.s.trk_matched.get(i).copied().unwrap_or(false);
+            if !self.tracks[i].confirmed && !matched {
+                self.tracks[i].phase = Phase::Finished;
+                continue;
+            }
+            self.tracks.swap(live, i);
+            live += 1;
+        }
+        self.spare.extend(self.tracks.drain(live..));
+    }
+
     /// Track `ti` was matched with `det` at frame `t` (after its mode updated the box).
     pub fn matched(&mut self, ti: usize, det: &Detection, t: usize) {
         let tr = &mut self.tracks[ti];
+        tr.confirmed = true;
         tr.score = det.score;
         tr.class = det.class;
         tr.hits += 1;
@@ -320,18 +411,21 @@ impl Core {
         tr
     }
 
-    /// Keep-alive and the motion log at frame `k`: a track unmatched for more than `keep` frames ends (its
-    /// buffers are kept for a birth); the others log their box and summed motion.
-    pub fn finish_frame(&mut self, k: usize, keep: usize) {
+    /// Keep-alive and the motion log at frame `k`: a track unmatched for more than `keep + lost` frames
+    /// ends (its buffers are kept for a birth), one unmatched for more than `keep` is no longer output
+    /// (lookback-plus's lost-track buffer); the others log their box and summed motion.
+    pub fn finish_frame(&mut self, k: usize, keep: usize, lost: usize) {
         let history = self.p.history.max(2);
         // A stable partition: the live tracks keep their order (association and output read it).
         let mut live = 0;
         for i in 0..self.tracks.len() {
             let t = &mut self.tracks[i];
-            if k.saturating_sub(t.last_match) > keep {
+            let unmatched = k.saturating_sub(t.last_match);
+            if unmatched > keep + lost {
                 t.phase = Phase::Finished;
                 continue;
             }
+            t.hidden = unmatched > keep;
             t.log_frame(k, history);
             self.tracks.swap(live, i);
             live += 1;
@@ -339,10 +433,14 @@ impl Core {
         self.spare.extend(self.tracks.drain(live..));
     }
 
-    /// The live tracks as output rows (boxes at the current frame).
+    /// The live tracks as output rows (boxes at the current frame), but those not yet confirmed or lost
+    /// (lookback-plus). One allocation, of the exact size (none without a track to output).
     pub fn output(&self) -> Vec<Track> {
         let now = self.now.unwrap_or(0);
-        self.tracks.iter().map(|t| t.to_track(now)).collect()
+        let shown = |t: &&LbTrack| t.confirmed && !t.hidden;
+        let mut out = Vec::with_capacity(self.tracks.iter().filter(shown).count());
+        out.extend(self.tracks.iter().filter(shown).map(|t| t.to_track(now)));
+        out
     }
 
     /// The largest motion of any track since frame `j`, as a fraction of the shorter side of its box (0
@@ -358,6 +456,9 @@ impl Core {
             .fold(0.0, f64::max)
     }
 }
+
+/// Detections scoring at most this are ignored by lookback-plus's second association (ByteTrack's).
+const LOW_SCORE: f64 = 0.1;
 
 /// IoU association between tracklets: the optimal assignment (Jonker-Volgenant, [`crate::assignment`])
 /// on cost `1 - IoU`, pairs below `threshold` IoU never matched; into `s.pairs`.

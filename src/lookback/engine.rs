@@ -18,7 +18,7 @@
 //! it outputs (`tests/lookback_alloc.rs` counts it).
 
 use super::baselines::{self, FlowFields, Frontier};
-use super::core::{Arrival, Core};
+use super::core::{Arrival, AssocParams, Core};
 use super::frames::PyramidHistory;
 use super::mode::Mode;
 use super::params::LookbackParams;
@@ -173,13 +173,34 @@ impl Engine {
     fn associate_and_update(&mut self, j: usize, dets: &[Detection], hist: &dyn PyramidHistory) {
         let t_now = self.core.now.unwrap_or(j);
         let at = Arrival { j, t: t_now, hist };
+        let mut first_answer = false;
         if let ModeState::LookbackPlus(pace) = &mut self.state {
+            first_answer = pace.first();
             pace.answer(j, t_now);
         }
-        // The baselines associate as published, by IoU alone.
+        // The baselines associate as published, by IoU alone; lookback-plus in ByteTrack's two stages,
+        // with its birth score and confirmation.
         let look_back = matches!(self.state, ModeState::Lookback | ModeState::LookbackPlus(_));
-        self.core
-            .associate(j, dets, look_back && self.core.p.centre_association);
+        let plus = matches!(self.state, ModeState::LookbackPlus(_));
+        let p = &self.core.p;
+        let (assoc, birth_score, confirm, confirm_score) = if plus {
+            let pp = &p.plus;
+            let assoc = AssocParams {
+                centre: p.centre_association || pp.centre_association,
+                high: pp.high_score,
+                second_iou: pp.second_iou,
+            };
+            let birth = pp.birth_score.max(pp.high_score);
+            (assoc, birth, pp.confirm, pp.confirm_score)
+        } else {
+            let assoc = AssocParams {
+                centre: look_back && p.centre_association,
+                high: 0.0,
+                second_iou: 0.0,
+            };
+            (assoc, f64::NEG_INFINITY, false, 0.0)
+        };
+        self.core.associate(j, dets, assoc);
         let pairs = std::mem::take(&mut self.core.s.pairs);
         for &(ti, di) in &pairs {
             let det = &dets[di];
@@ -187,9 +208,27 @@ impl Engine {
             self.core.matched(ti, det, t_now);
         }
         self.core.s.pairs = pairs;
+        if confirm {
+            let s = &mut self.core.s;
+            s.trk_matched.clear();
+            s.trk_matched.resize(self.core.tracks.len(), false);
+            for &(ti, _) in &s.pairs {
+                s.trk_matched[ti] = true;
+            }
+            self.core.drop_unconfirmed();
+        }
         let used = std::mem::take(&mut self.core.s.det_used);
         for (det, _) in dets.iter().zip(&used).filter(|(_, used)| !**used) {
+            if det.score < birth_score {
+                continue;
+            }
             self.birth(det, at);
+            // ByteTrack's first frame: the first answer's tracks are confirmed at once.
+            if confirm && !first_answer && det.score < confirm_score {
+                if let Some(tr) = self.core.tracks.last_mut() {
+                    tr.confirmed = false;
+                }
+            }
         }
         self.core.s.det_used = used;
         // The answer came in the frame just handed to the detector (real time: the offer goes out
@@ -261,11 +300,11 @@ impl Engine {
     }
 
     fn finish_frame(&mut self, k: usize) {
-        let keep = match &self.state {
-            ModeState::LookbackPlus(pace) => pace.keep(&self.core.p),
-            _ => self.core.p.keep_alive as usize,
+        let (keep, lost) = match &self.state {
+            ModeState::LookbackPlus(pace) => (pace.keep(&self.core.p), pace.lost(&self.core.p)),
+            _ => (self.core.p.keep_alive as usize, 0),
         };
-        self.core.finish_frame(k, keep);
+        self.core.finish_frame(k, keep, lost);
     }
 
     /// `interp-delayed`: emits every frame up to `k` whose detector answer (the last detector frame at or

@@ -41,8 +41,8 @@ pub struct LookbackParams {
     pub speed_adaptive: bool,
     /// lookback and lookback-plus: after the IoU association, match a remaining detection to a remaining
     /// track whose search region (the speed-adaptive ROI of its box at the answer's frame) holds the
-    /// detection's centre, nearest first. Off by default: the papers associate by IoU alone, and
-    /// lookback-plus gains nothing from it (docs/lookback.md has the figures).
+    /// detection's centre, nearest first. Off by default: the papers associate by IoU alone
+    /// (lookback-plus has its own switch, [`PlusParams::centre_association`], on).
     pub centre_association: bool,
     /// Frames of per-track motion log kept (bounds how stale an answer can be marched exactly).
     pub history: usize,
@@ -132,6 +132,29 @@ pub struct PlusParams {
     pub error_filter: bool,
     /// Detector answers a track survives without a match (0: keep-alive frames only).
     pub keep_alive_answers: u32,
+    /// ByteTrack's two-stage association on the tracks' boxes at the answer's frame: detections scoring
+    /// at least this are associated first; those below it (and above 0.1) then only with the tracks left,
+    /// at an IoU of at least [`PlusParams::second_iou`], and they start no track (0: one stage, every
+    /// detection alike).
+    pub high_score: f64,
+    /// The least IoU of the second association (ByteTrack's cost limit 0.5).
+    pub second_iou: f64,
+    /// An unmatched detection starts a track only when it scores at least this (ByteTrack's
+    /// `track_thresh + 0.1`; 0: every detection).
+    pub birth_score: f64,
+    /// A track started by an answer is output only once the next answer matches it, and dropped when that
+    /// answer does not (ByteTrack's unconfirmed tracks); the first answer's tracks are confirmed at once.
+    pub confirm: bool,
+    /// With `confirm`, a new track whose detection scores at least this is confirmed (output) at once (1:
+    /// every new track waits for the next answer, as in ByteTrack); at a high skip the wait is long.
+    pub confirm_score: f64,
+    /// ByteTrack's lost-track buffer: a track unmatched for longer than keep-alive is no longer output
+    /// but kept, its box still followed, for this many more detector answers (never fewer than
+    /// keep-alive frames), so that a later answer can find it again under its id (0: it ends).
+    pub lost_answers: u32,
+    /// After the IoU association, match a remaining detection to a remaining track whose search region
+    /// holds the detection's centre (the shared `centre_association`, for lookback-plus alone).
+    pub centre_association: bool,
 }
 
 impl Default for PlusParams {
@@ -151,6 +174,13 @@ impl Default for PlusParams {
             exclusive_points: true,
             error_filter: true,
             keep_alive_answers: 2,
+            high_score: 0.5,
+            second_iou: 0.5,
+            birth_score: 0.6,
+            confirm: true,
+            confirm_score: 1.0,
+            lost_answers: 2,
+            centre_association: true,
         }
     }
 }
@@ -240,6 +270,20 @@ lookback_keys! {
         "lookback-plus: displacement from the better-matching half";
     "plus.keep_alive_answers" => plus.keep_alive_answers: u32,
         "lookback-plus: answers a track survives unmatched";
+    "plus.high_score" => plus.high_score: f64,
+        "lookback-plus: 2-stage association, lower scores second (0: off)";
+    "plus.second_iou" => plus.second_iou: f64,
+        "lookback-plus: least IoU of the second association";
+    "plus.birth_score" => plus.birth_score: f64,
+        "lookback-plus: least score of a detection starting a track";
+    "plus.confirm" => plus.confirm: bool,
+        "lookback-plus: output a new track once the next answer matches it";
+"plus.confirm_score" => plus.confirm_score: f64,
+        "lookback-plus: new tracks scoring this are confirmed at once";
+    "plus.lost_answers" => plus.lost_answers: u32,
+        "lookback-plus: answers a lost track is kept, hidden, to be found";
+    "plus.centre_association" => plus.centre_association: bool,
+        "lookback-plus: match what IoU left by centre in the search region";
     "key_frames.max_skip" => key_frames.max_skip: u32,
         "adaptive key frames: longest skip (<= --skip: fixed)";
     "key_frames.drift" => key_frames.drift: f64,
@@ -305,6 +349,10 @@ impl LookbackParams {
             }
         };
         unit("iou_threshold", self.iou_threshold)?;
+        unit("plus.high_score", self.plus.high_score)?;
+        unit("plus.second_iou", self.plus.second_iou)?;
+        unit("plus.birth_score", self.plus.birth_score)?;
+        unit("plus.confirm_score", self.plus.confirm_score)?;
         unit("plus.size_smoothing", self.plus.size_smoothing)?;
         unit("plus.refill_fraction", self.plus.refill_fraction)?;
         for (name, v) in [

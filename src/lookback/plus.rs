@@ -32,6 +32,14 @@
 //! - **Keep-alive in answers** ([`PlusParams::keep_alive_answers`]): a track survives that many detector
 //!   answers without a match, and never fewer than the keep-alive frames; at high skips a single missed
 //!   answer no longer ends a track (keep-alive frames alone are one answer at skip 9).
+//! - **Identities as ByteTrack keeps them** (issue 21): the answer for frame `j` is associated with the
+//!   tracks' boxes at `j` in ByteTrack's two stages ([`PlusParams::high_score`]: low-score detections
+//!   only continue tracks, through the trackers' `Matcher`), then by centre in the search region
+//!   ([`PlusParams::centre_association`]); only a detection scoring at least [`PlusParams::birth_score`]
+//!   starts a track, which is output once the next answer matches it ([`PlusParams::confirm`]); a track
+//!   unmatched beyond keep-alive is kept, not output, for [`PlusParams::lost_answers`] more answers, to be
+//!   found again under its id (ByteTrack's lost-track buffer). On vtest's staged detections these took
+//!   lookback-plus from 37 ids to ByteTrack's level (`docs/lookback-identity.md`).
 //! - A forward-backward check ([`PlusParams::fb_threshold`]) is available but off: it dropped correct
 //!   points on blurred frames and lowered accuracy.
 //!
@@ -67,6 +75,20 @@ impl Pace {
     /// Frames a track survives unmatched: keep-alive frames, or as many answers at this pace.
     pub fn keep(&self, p: &LookbackParams) -> usize {
         (p.keep_alive as usize).max(p.plus.keep_alive_answers as usize * self.interval)
+    }
+
+    /// Frames a lost track is kept beyond [`Pace::keep`], not output, to be found again
+    /// ([`PlusParams::lost_answers`] answers at this pace, never fewer than keep-alive frames; 0 when off).
+    pub fn lost(&self, p: &LookbackParams) -> usize {
+        match p.plus.lost_answers {
+            0 => 0,
+            n => (p.keep_alive as usize).max(n as usize * self.interval),
+        }
+    }
+
+    /// No answer has been applied yet.
+    pub fn first(&self) -> bool {
+        self.last_answer.is_none()
     }
 }
 

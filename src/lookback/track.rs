@@ -149,6 +149,10 @@ pub(crate) struct LbTrack {
     pub snaps: Snapshots,
     /// T mode: the centroid point was lost (re-lock through L at the next answer).
     pub centroid_lost: bool,
+    /// Output at all (lookback-plus keeps a new track unconfirmed until the next answer matches it).
+    pub confirmed: bool,
+    /// Lost: unmatched beyond keep-alive, kept only to be found again, not output (lookback-plus).
+    pub hidden: bool,
 }
 
 impl LbTrack {
@@ -170,6 +174,8 @@ impl LbTrack {
             ok: Vec::new(),
             snaps: Snapshots::default(),
             centroid_lost: false,
+            confirmed: true,
+            hidden: false,
         }
     }
 
@@ -206,6 +212,8 @@ impl LbTrack {
         self.ok.clear();
         self.snaps.clear();
         self.centroid_lost = false;
+        self.confirmed = true;
+        self.hidden = false;
     }
 
     /// Box at frame `j` from the log (the current box when `j` is now or later, the oldest logged box

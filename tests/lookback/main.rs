@@ -9,6 +9,7 @@ mod blurcar2;
 mod cli;
 mod determinism;
 mod faults;
+mod identity;
 mod layers;
 mod modes;
 mod pipeline;

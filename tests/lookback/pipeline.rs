@@ -75,6 +75,14 @@ impl DetectorSource for Recording {
     }
 }
 
+/// The recording detector's scores are frame tags (`j / 1000`), not confidences: with lookback-plus's
+/// score thresholds (its two-stage association and birth score) switched off, its tracks are those of
+/// every other mode.
+fn scores_as_tags(cfg: &mut RunConfig) {
+    cfg.params.set("plus.high_score", "0").unwrap();
+    cfg.params.set("plus.birth_score", "0").unwrap();
+}
+
 fn recording(fail_from: Option<usize>) -> (Box<dyn DetectorSource>, Arc<Mutex<Vec<usize>>>) {
     let log = Arc::new(Mutex::new(Vec::new()));
     (
@@ -158,6 +166,7 @@ fn adaptive_key_frames_follow_the_motion() {
     };
     for mode in [Mode::Lookback, Mode::LookbackPlus] {
         let mut cfg = RunConfig::new(mode, 0, clock);
+        scores_as_tags(&mut cfg);
         cfg.params.set("key_frames.max_skip", "9").unwrap();
         cfg.params.set("key_frames.drift", "0.3").unwrap();
         let (det, _) = recording(None);
@@ -190,7 +199,8 @@ fn a_slow_virtual_detector_streams_like_the_sweep_and_keeps_its_tracks() {
         detector_ms: Some(500.0),
     };
     for mode in Mode::ALL {
-        let cfg = RunConfig::new(mode, 0, clock);
+        let mut cfg = RunConfig::new(mode, 0, clock);
+        scores_as_tags(&mut cfg);
         let (det, _) = recording(None);
         let streamed = run(&files, det, &cfg).unwrap();
         let (mut det, _) = recording(None);

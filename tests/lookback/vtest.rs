@@ -1,14 +1,20 @@
 //! vtest (people, 10 fps, 100 frames) with YOLOX-Nano's person detections of every frame
 //! (`reference/yolox_vtest/`), virtual clock, skips 0-9; no human ground truth: HOTA against the
 //! every-frame mode's tracks at skip 0, as the issue specifies. One sweep per test binary.
+//!
+//! That reference starts a track from every detection (scores from 0.3) and keeps every one-off false
+//! positive; lookback-plus's identity filters (ByteTrack's two stages, birth score, confirmation, lost-track
+//! buffer; `docs/lookback-identity.md`) leave those out on purpose, which this reference scores as misses
+//! (HOTA 50.5 at skip 4 with them, 64.7 without). The sweep runs lookback-plus without them, so that the
+//! boxes its motion gives are compared like for like; the other modes read none of these parameters.
 
 use crate::common;
 
 use kestrel::io::mot::{WriteOptions, write_gt, write_results};
 use kestrel::io::seqinfo::SeqInfo;
 use kestrel::lookback::{
-    Clock, FileDetector, Mode, NcdThreshold, PreparedFrames, RunConfig, SweepConfig,
-    SweepGroundTruth, SweepResult, run_prepared, sweep_prepared,
+    Clock, FileDetector, LookbackParams, Mode, NcdThreshold, PreparedFrames, RunConfig,
+    SweepConfig, SweepGroundTruth, SweepResult, run_prepared, sweep_prepared,
 };
 use std::process::Command;
 use std::sync::OnceLock;
@@ -33,12 +39,27 @@ fn setup() -> Option<(PreparedFrames, SweepConfig)> {
             fps: 10.0,
             detector_ms: None,
         },
-        params: Default::default(),
+        params: without_identity_filters(),
         frame_rate: 10.0,
         gt: SweepGroundTruth::None,
         ncd: NcdThreshold::Calibrated,
     };
     Some((prepared, cfg))
+}
+
+/// The default parameters with lookback-plus's identity filters off (see the module documentation).
+fn without_identity_filters() -> LookbackParams {
+    let mut p = LookbackParams::default();
+    for (k, v) in [
+        ("plus.high_score", "0"),
+        ("plus.birth_score", "0"),
+        ("plus.confirm", "false"),
+        ("plus.lost_answers", "0"),
+        ("plus.centre_association", "false"),
+    ] {
+        p.set(k, v).unwrap();
+    }
+    p
 }
 
 fn sweep() -> Option<&'static SweepResult> {
