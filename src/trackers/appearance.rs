@@ -1,7 +1,8 @@
 //! Appearance pieces shared by the trackers that compare re-identification features: L2 normalisation,
 //! cosine distances (one pair, or a matrix of track features against detection embeddings), the
 //! per-track nearest-neighbour [`Gallery`] with its budget, and the exponential moving average of a track's
-//! feature ([`ema_update`]).
+//! feature ([`ema_update`]). DeepSORT, StrongSORT and BoT-SORT all take them from here; BoT-SORT's SciPy
+//! cosine of vectors that are not quite unit is [`cosine_distance_with_norms`].
 //!
 //! The originals compute these with NumPy, DeepSORT on float32 arrays (its `Detection` casts features to
 //! float32) and StrongSORT / BoT-SORT on float64 ones. [`Precision`] names which: with
@@ -59,11 +60,19 @@ pub fn normalized(v: &[f32], precision: Precision) -> Vec<f64> {
 
 /// `v / ||v||` in f64; a zero vector stays zero.
 pub fn normalized_f64(v: &[f64]) -> Vec<f64> {
+    let mut u = v.to_vec();
+    normalize(&mut u);
+    u
+}
+
+/// `v /= ||v||` in place, in f64 (NumPy's `feat /= np.linalg.norm(feat)`); a zero vector stays zero.
+#[inline]
+pub fn normalize(v: &mut [f64]) {
     let norm = dot(v, v).sqrt();
     if norm > 0.0 {
-        v.iter().map(|&x| x / norm).collect()
-    } else {
-        vec![0.0; v.len()]
+        for x in v.iter_mut() {
+            *x /= norm;
+        }
     }
 }
 
@@ -93,6 +102,19 @@ pub fn cosine_distance(a: &[f64], b: &[f64], precision: Precision) -> f64 {
     match precision {
         Precision::F32 => (1.0f32 - d as f32) as f64,
         Precision::F64 => 1.0 - d,
+    }
+}
+
+/// SciPy's cosine distance of vectors that need not be unit, `1 - u·v / sqrt(|u|² |v|²)` given both squared
+/// norms `uu`, `vv`, clipped at 0 as BoT-SORT's `embedding_distance` clips it; 1 (no similarity) when
+/// either vector is zero.
+#[inline]
+pub fn cosine_distance_with_norms(u: &[f64], uu: f64, v: &[f64], vv: f64) -> f64 {
+    let nn = uu * vv;
+    if nn > 0.0 {
+        (1.0 - dot(u, v) / nn.sqrt()).max(0.0)
+    } else {
+        1.0
     }
 }
 
@@ -169,16 +191,19 @@ impl Gallery {
 /// `update_features`): `smooth = alpha * smooth + (1 - alpha) * feature`, then normalised, in f64 and in that
 /// operation order.
 pub fn ema_update(smooth: &mut [f64], feature: &[f64], alpha: f64) {
+    // x / 1.0 is x: the same values as without the scaling.
+    ema_update_scaled(smooth, feature, 1.0, alpha);
+}
+
+/// [`ema_update`] with the feature divided by `feature_norm` first (BoT-SORT normalises the detection's
+/// feature once more inside `update_features`): `smooth = alpha * smooth + (1 - alpha) * (feature /
+/// feature_norm)`, then normalised.
+pub fn ema_update_scaled(smooth: &mut [f64], feature: &[f64], feature_norm: f64, alpha: f64) {
     let beta = 1.0 - alpha;
     for (s, &f) in smooth.iter_mut().zip(feature) {
-        *s = alpha * *s + beta * f;
+        *s = alpha * *s + beta * (f / feature_norm);
     }
-    let norm = dot(smooth, smooth).sqrt();
-    if norm > 0.0 {
-        for s in smooth.iter_mut() {
-            *s /= norm;
-        }
-    }
+    normalize(smooth);
 }
 
 #[cfg(test)]
@@ -214,5 +239,32 @@ mod tests {
         ema_update(&mut s, &[0.0, 1.0], 0.9);
         let n = (0.81f64 + (1.0f64 - 0.9).powi(2)).sqrt();
         assert!((s[0] - 0.9 / n).abs() < 1e-15 && (s[1] - (1.0 - 0.9) / n).abs() < 1e-15);
+        // Scaled: (0, 2) / 2 is the same feature.
+        let mut t = vec![1.0, 0.0];
+        ema_update_scaled(&mut t, &[0.0, 2.0], 2.0, 0.9);
+        assert_eq!(s, t);
+    }
+
+    #[test]
+    fn scipy_cosine_by_hand() {
+        // (3, 4) and (4, 3): 1 - 24 / 25; a zero vector has no similarity; opposite vectors give 2 (only a
+        // rounding below 0 is clipped); parallel ones 0.
+        let d = cosine_distance_with_norms(&[3.0, 4.0], 25.0, &[4.0, 3.0], 25.0);
+        assert!((d - 0.04).abs() < 1e-15, "{d}");
+        assert_eq!(
+            cosine_distance_with_norms(&[0.0, 0.0], 0.0, &[0.0, 1.0], 1.0),
+            1.0
+        );
+        assert_eq!(
+            cosine_distance_with_norms(&[1.0, 0.0], 1.0, &[-2.0, 0.0], 4.0),
+            2.0
+        );
+        assert_eq!(
+            cosine_distance_with_norms(&[1.0, 0.0], 1.0, &[2.0, 0.0], 4.0),
+            0.0
+        );
+        let mut z = vec![0.0, 0.0];
+        normalize(&mut z);
+        assert_eq!(z, [0.0, 0.0]);
     }
 }

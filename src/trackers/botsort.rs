@@ -54,6 +54,7 @@
 //! ```
 
 use super::Tracker;
+use super::appearance::{cosine_distance_with_norms, dot, ema_update_scaled, normalize};
 use super::arena::{Changes, STrack, State, TrackBox, Tracks};
 use super::association::Matcher;
 use super::cmc::CmcMethod;
@@ -166,48 +167,6 @@ impl Det {
     }
 }
 
-/// `v / ||v||` in place (NumPy's `feat /= np.linalg.norm(feat)`); a zero vector stays zero.
-#[inline]
-pub(crate) fn normalize(v: &mut [f64]) {
-    let n = dot(v, v).sqrt();
-    if n > 0.0 {
-        for x in v.iter_mut() {
-            *x /= n;
-        }
-    }
-}
-
-/// The dot product, four partial sums (the order differs from a BLAS `ddot` only in the last bits).
-#[inline]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut s = [0.0f64; 4];
-    let n = a.len().min(b.len());
-    let (ca, ra) = a[..n].split_at(n - n % 4);
-    let (cb, rb) = b[..n].split_at(n - n % 4);
-    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
-}
-
-/// SciPy's cosine distance `1 - u·v / sqrt(|u|² |v|²)`, clipped at 0 as BoT-SORT's `embedding_distance`
-/// clips it, given both squared norms; 1 (no similarity) when either vector is zero.
-#[inline]
-fn cosine_distance(u: &[f64], uu: f64, v: &[f64], vv: f64) -> f64 {
-    let nn = uu * vv;
-    if nn > 0.0 {
-        (1.0 - dot(u, v) / nn.sqrt()).max(0.0)
-    } else {
-        1.0
-    }
-}
-
 /// One frame's detection bands, their features and the track lists of the association (the locals of the
 /// original's `update`), kept between frames only for their buffers.
 #[derive(Debug, Clone, Default)]
@@ -229,7 +188,13 @@ pub(crate) struct Frame {
 impl Frame {
     /// Splits `detections` into the high and low bands and normalises the high ones' features when
     /// `reid`.
-    fn split(&mut self, detections: &[Detection], high_thr: f64, low_thr: f64, reid: bool) {
+    pub(crate) fn split(
+        &mut self,
+        detections: &[Detection],
+        high_thr: f64,
+        low_thr: f64,
+        reid: bool,
+    ) {
         self.high.clear();
         self.low.clear();
         self.feats.clear();
@@ -286,6 +251,31 @@ pub(crate) struct CostRule {
     pub reid: bool,
     pub proximity_thresh: f64,
     pub appearance_thresh: f64,
+    /// Both boxes of a pair widened by this fraction of their width and height on each side before the
+    /// IoU (C-BIoU's buffered IoU); 0 for BoT-SORT.
+    pub buffer: f64,
+    /// Multiply the IoU by the overlap of the two boxes' vertical extents (Hybrid-SORT's height-modulated
+    /// IoU); off for BoT-SORT.
+    pub height_modulated: bool,
+}
+
+/// `b` widened by `r` of its width and height on each side.
+#[inline]
+fn buffered(b: BBox, r: f64) -> BBox {
+    let (w, h) = (b.x2 - b.x1, b.y2 - b.y1);
+    BBox::new(b.x1 - r * w, b.y1 - r * h, b.x2 + r * w, b.y2 + r * h)
+}
+
+/// The IoU of the vertical extents of `a` and `b` (inclusive pixels, as the box IoU).
+#[inline]
+fn height_iou(a: &BBox, b: &BBox) -> f64 {
+    let inter = a.y2.min(b.y2) - a.y1.max(b.y1) + 1.0;
+    let union = a.y2.max(b.y2) - a.y1.min(b.y1) + 1.0;
+    if inter > 0.0 && union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
 }
 
 impl Costs {
@@ -305,6 +295,11 @@ impl Costs {
             .extend(tracks.iter().map(|&i| arena[i].kf.tlbr()));
         self.boxes_b.clear();
         self.boxes_b.extend(dets.iter().map(Det::tlbr));
+        if rule.buffer != 0.0 {
+            for b in self.boxes_a.iter_mut().chain(self.boxes_b.iter_mut()) {
+                *b = buffered(*b, rule.buffer);
+            }
+        }
         self.matcher.iou_cost(
             &self.boxes_a,
             &self.boxes_b,
@@ -328,7 +323,11 @@ impl Costs {
             let tfeat = &arena[ti].kf.feat;
             let row = self.matcher.cost.row_mut(r);
             for (c, (cost, det)) in row.iter_mut().zip(dets).enumerate() {
-                let iou_dist = *cost;
+                let mut iou_dist = *cost;
+                if rule.height_modulated {
+                    iou_dist =
+                        1.0 - (1.0 - iou_dist) * height_iou(&self.boxes_a[r], &self.boxes_b[c]);
+                }
                 let fused = if rule.fuse_score {
                     1.0 - (1.0 - iou_dist) * det.score
                 } else {
@@ -342,7 +341,9 @@ impl Costs {
                 let Some(dfeat) = frame.feat(det).filter(|_| !tfeat.is_empty()) else {
                     continue;
                 };
-                let mut emb = cosine_distance(tfeat, self.track_nn[r], dfeat, self.det_nn[c]) / 2.0;
+                let mut emb =
+                    cosine_distance_with_norms(tfeat, self.track_nn[r], dfeat, self.det_nn[c])
+                        / 2.0;
                 if emb > rule.appearance_thresh || iou_dist > rule.proximity_thresh {
                     emb = 1.0;
                 }
@@ -422,31 +423,8 @@ impl BotSort {
             p.with_reid,
         );
 
-        // Confirmed tracks go to the pool with the lost ones; unconfirmed ones wait for step 5.
-        f.unconfirmed.clear();
-        f.pool.clear();
-        for &i in &tracks.tracked {
-            if tracks.arena[i].is_activated {
-                f.pool.push(i);
-            } else {
-                f.unconfirmed.push(i);
-            }
-        }
-        f.pool.extend_from_slice(&tracks.lost);
-        for &i in &f.pool {
-            let t = &mut tracks.arena[i];
-            if t.state != State::Tracked {
-                t.kf.kf.mean[6] = 0.0;
-                t.kf.kf.mean[7] = 0.0;
-            }
-            kf.predict(&mut t.kf.kf);
-        }
-        if *warp != Transform::identity() {
-            for &i in f.pool.iter().chain(&f.unconfirmed) {
-                let st = &mut tracks.arena[i].kf.kf;
-                warp_botsort_state(warp, &mut st.mean, &mut st.cov);
-            }
-        }
+        // Step 2: the pool, predicted and carried through the camera motion.
+        predict_pool(tracks, kf, f, warp);
 
         // Step 3: first association, the pool with the high-score detections.
         let rule = CostRule {
@@ -454,6 +432,8 @@ impl BotSort {
             reid: p.with_reid && !f.feats.is_empty(),
             proximity_thresh: p.proximity_thresh,
             appearance_thresh: p.appearance_thresh,
+            buffer: 0.0,
+            height_modulated: false,
         };
         costs.fill(&tracks.arena, &f.pool, &f.high, f, rule);
         let result = costs.matcher.assign(p.match_thresh);
@@ -516,19 +496,9 @@ impl BotSort {
         // Step 6: new tracks from the remaining detections scoring at least new_track_thresh.
         for &id in &result.unmatched_cols {
             let det = f.remaining[id];
-            if det.score < p.new_track_thresh {
-                continue;
+            if det.score >= p.new_track_thresh {
+                start_track(tracks, kf, &det, f);
             }
-            let feat = f.feat(&det);
-            let idx = tracks.start(det.score, det.class, |st| {
-                st.kf = kf.initiate(det.xywh());
-                st.det_index = det.index;
-                st.feat.clear();
-                if let Some(feat) = feat {
-                    st.feat.extend_from_slice(feat);
-                }
-            });
-            f.changes.activated.push(idx);
         }
 
         tracks.remove_expired(*max_time_lost, &mut f.changes);
@@ -539,40 +509,119 @@ impl BotSort {
     }
 
     fn write_output(&mut self) {
-        self.output.clear();
         let p = &self.params;
-        let tracks = &self.tracks;
-        for &i in &tracks.tracked {
-            let t = &tracks.arena[i];
-            let [x, y, w, h] = t.kf.kf.tlwh();
-            // The MOT17 driver's filter.
-            // `w * h > min_box_area and not vertical`: a NaN area is not kept either.
-            let big_enough = w * h > p.min_box_area;
-            if !big_enough || w / h > p.aspect_ratio_thresh {
-                continue;
-            }
-            self.output.push(Track {
-                id: t.id,
-                bbox: BBox::from_tlwh(x, y, w, h),
-                score: t.score,
-                class: t.class,
-                state: if t.is_activated {
-                    TrackState::Tracked
-                } else {
-                    TrackState::Tentative
-                },
-                age: tracks.frame_id - t.start_frame,
-                hits: t.hits,
-                time_since_update: 0,
-                det_index: (t.frame_id == tracks.frame_id).then_some(t.kf.det_index),
-            });
+        let filter = OutputRule {
+            min_box_area: p.min_box_area,
+            aspect_ratio_thresh: p.aspect_ratio_thresh,
+            unconfirmed: true,
+        };
+        write_tracks(&self.tracks, filter, &mut self.output);
+    }
+}
+
+/// Step 2: the confirmed tracked tracks and the lost ones form the pool, unconfirmed tracks wait apart;
+/// the pool is predicted (a lost track's width and height velocities zeroed first), then the pool and the
+/// unconfirmed tracks are carried through the camera motion `warp`.
+pub(crate) fn predict_pool(
+    tracks: &mut Tracks<BotState>,
+    kf: &XywhKalman,
+    f: &mut Frame,
+    warp: &Transform,
+) {
+    f.unconfirmed.clear();
+    f.pool.clear();
+    for &i in &tracks.tracked {
+        if tracks.arena[i].is_activated {
+            f.pool.push(i);
+        } else {
+            f.unconfirmed.push(i);
         }
+    }
+    f.pool.extend_from_slice(&tracks.lost);
+    for &i in &f.pool {
+        let t = &mut tracks.arena[i];
+        if t.state != State::Tracked {
+            t.kf.kf.mean[6] = 0.0;
+            t.kf.kf.mean[7] = 0.0;
+        }
+        kf.predict(&mut t.kf.kf);
+    }
+    if *warp != Transform::identity() {
+        for &i in f.pool.iter().chain(&f.unconfirmed) {
+            let st = &mut tracks.arena[i].kf.kf;
+            warp_botsort_state(warp, &mut st.mean, &mut st.cov);
+        }
+    }
+}
+
+/// `STrack.activate` for a left-over detection: a new track from its box and feature, in the activated
+/// list. Returns its arena index.
+pub(crate) fn start_track(
+    tracks: &mut Tracks<BotState>,
+    kf: &XywhKalman,
+    det: &Det,
+    f: &mut Frame,
+) -> usize {
+    let feat = f.feat(det);
+    let idx = tracks.start(det.score, det.class, |st| {
+        st.kf = kf.initiate(det.xywh());
+        st.det_index = det.index;
+        st.feat.clear();
+        if let Some(feat) = feat {
+            st.feat.extend_from_slice(feat);
+        }
+    });
+    f.changes.activated.push(idx);
+    idx
+}
+
+/// Which tracked tracks are reported.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct OutputRule {
+    /// Tracks with `w * h <= min_box_area` are not reported.
+    pub min_box_area: f64,
+    /// Tracks with `w / h > aspect_ratio_thresh` are not reported.
+    pub aspect_ratio_thresh: f64,
+    /// Report tracks not yet confirmed (BoT-SORT returns every tracked track).
+    pub unconfirmed: bool,
+}
+
+/// The tracked tracks as [`Track`]s (boxes from the Kalman state, score of the last matched detection),
+/// filtered by `rule` (the MOT17 driver's filter).
+pub(crate) fn write_tracks(tracks: &Tracks<BotState>, rule: OutputRule, out: &mut Vec<Track>) {
+    out.clear();
+    for &i in &tracks.tracked {
+        let t = &tracks.arena[i];
+        if !t.is_activated && !rule.unconfirmed {
+            continue;
+        }
+        let [x, y, w, h] = t.kf.kf.tlwh();
+        // `w * h > min_box_area and not vertical`: a NaN area is not kept either.
+        let big_enough = w * h > rule.min_box_area;
+        if !big_enough || w / h > rule.aspect_ratio_thresh {
+            continue;
+        }
+        out.push(Track {
+            id: t.id,
+            bbox: BBox::from_tlwh(x, y, w, h),
+            score: t.score,
+            class: t.class,
+            state: if t.is_activated {
+                TrackState::Tracked
+            } else {
+                TrackState::Tentative
+            },
+            age: tracks.frame_id - t.start_frame,
+            hits: t.hits,
+            time_since_update: 0,
+            det_index: (t.frame_id == tracks.frame_id).then_some(t.kf.det_index),
+        });
     }
 }
 
 /// `STrack.update` / `re_activate` with detection `det`: the Kalman update, the feature's moving average
 /// (when the detection has a feature), the bookkeeping.
-fn update_track(
+pub(crate) fn update_track(
     tracks: &mut Tracks<BotState>,
     kf: &XywhKalman,
     idx: usize,
@@ -598,11 +647,12 @@ pub(crate) fn update_feature(smooth: &mut Vec<f64>, det_feat: &[f64]) {
         return;
     }
     let n = dot(det_feat, det_feat).sqrt();
-    let n = if n > 0.0 { n } else { 1.0 };
-    for (s, &d) in smooth.iter_mut().zip(det_feat) {
-        *s = FEATURE_ALPHA * *s + (1.0 - FEATURE_ALPHA) * (d / n);
-    }
-    normalize(smooth);
+    ema_update_scaled(
+        smooth,
+        det_feat,
+        if n > 0.0 { n } else { 1.0 },
+        FEATURE_ALPHA,
+    );
 }
 
 impl Tracker for BotSort {
@@ -744,11 +794,6 @@ mod tests {
         // 0.9 (1, 0) + 0.1 (0, 1), normalised.
         let n = (0.81f64 + 0.01).sqrt();
         assert!((s[0] - 0.9 / n).abs() < 1e-15 && (s[1] - 0.1 / n).abs() < 1e-15);
-        assert!((cosine_distance(&[1.0, 0.0], 1.0, &[0.0, 1.0], 1.0) - 1.0).abs() < 1e-15);
-        assert_eq!(cosine_distance(&[0.0, 0.0], 0.0, &[0.0, 1.0], 1.0), 1.0);
-        let mut z = vec![0.0, 0.0];
-        normalize(&mut z);
-        assert_eq!(z, [0.0, 0.0]);
     }
 
     /// A known warp moves a track's predicted box: a pure translation shifts the centre and keeps the size.
