@@ -18,13 +18,14 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 use std::sync::Mutex;
 
 /// Every tracker the binding knows, by the name `kestrel track --tracker` takes.
-const KINDS: [TrackerKind; 6] = [
+const KINDS: [TrackerKind; 7] = [
     TrackerKind::Sort,
     TrackerKind::ByteTrack,
     TrackerKind::OcSort,
     TrackerKind::CenterTrack,
     TrackerKind::DeepSort,
     TrackerKind::StrongSort,
+    TrackerKind::Best,
 ];
 
 fn kind_by_name(name: &str) -> PyResult<TrackerKind> {
@@ -91,6 +92,7 @@ fn defs_of(cfg: &TrackerConfig) -> &'static [kestrel::trackers::params::ParamDef
         TrackerConfig::DeepSort(_) => kestrel::trackers::DeepSortParams::DEFS,
         TrackerConfig::StrongSort(_) => kestrel::trackers::StrongSortParams::DEFS,
         TrackerConfig::BotSort(_) => kestrel::trackers::BotSortParams::DEFS,
+        TrackerConfig::Best(_) => kestrel::trackers::BestParams::DEFS,
         TrackerConfig::PerClass(inner) => defs_of(inner),
     }
 }
@@ -106,6 +108,7 @@ fn param_value(cfg: &TrackerConfig, k: &str) -> Option<String> {
         TrackerConfig::DeepSort(p) => p.get(k),
         TrackerConfig::StrongSort(p) => p.get(k),
         TrackerConfig::BotSort(p) => p.get(k),
+        TrackerConfig::Best(p) => p.get(k),
         TrackerConfig::PerClass(inner) => param_value(inner, k),
     }
 }

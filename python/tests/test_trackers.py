@@ -112,7 +112,7 @@ def test_parameters_by_their_original_names():
     assert p["track_thresh"] == "0.6" and p["track_buffer"] == "14" and p["mot20"] == "true"
     names = [d[0] for d in kestrel.param_defs("bytetrack")]
     assert names[:3] == ["track_thresh", "track_buffer", "match_thresh"] or "match_thresh" in names
-    assert set(kestrel.tracker_names()) == {"sort", "bytetrack", "ocsort", "centertrack", "deepsort", "strongsort"}
+    assert set(kestrel.tracker_names()) == {"sort", "bytetrack", "ocsort", "centertrack", "deepsort", "strongsort", "best"}
     assert "track_thresh" in kestrel.ByteTrack.__doc__
 
 

@@ -116,20 +116,32 @@ impl XywhKalman {
     /// Projection to measurement space: `(H mean, H cov Hᵀ + R(w, h))`, `R` with standard deviations
     /// `wp (w, h, w, h)`.
     pub fn project(&self, st: &XywhState) -> ([f64; 4], [[f64; 4]; 4]) {
+        self.project_scaled(st, 1.0)
+    }
+
+    /// [`XywhKalman::project`] with the measurement noise `R` multiplied by `scale` (1 leaves every value
+    /// as it is).
+    pub fn project_scaled(&self, st: &XywhState, scale: f64) -> ([f64; 4], [[f64; 4]; 4]) {
         let std = Self::scaled(self.std_weight_position, st.mean[2], st.mean[3]);
         let mut mean = [0.0; 4];
         mean.copy_from_slice(&st.mean[..4]);
         let mut cov = [[0.0; 4]; 4];
         for i in 0..4 {
             cov[i].copy_from_slice(&st.cov[i][..4]);
-            cov[i][i] += std[i] * std[i];
+            cov[i][i] += scale * (std[i] * std[i]);
         }
         (mean, cov)
     }
 
     /// Measurement update with `z = [x, y, w, h]`.
     pub fn update(&self, st: &mut XywhState, z: &[f64; 4]) {
-        let (pmean, pcov) = self.project(st);
+        self.update_scaled(st, z, 1.0);
+    }
+
+    /// Measurement update with the measurement noise scaled by `scale` (StrongSORT's NSA update is
+    /// `scale = 1 - confidence`).
+    pub fn update_scaled(&self, st: &mut XywhState, z: &[f64; 4], scale: f64) {
+        let (pmean, pcov) = self.project_scaled(st, scale);
         correct(&mut st.mean, &mut st.cov, &pmean, &pcov, z);
     }
 }

@@ -628,8 +628,20 @@ pub(crate) fn update_track(
     det: &Det,
     frame: &Frame,
 ) {
+    update_track_scaled(tracks, kf, idx, det, frame, 1.0);
+}
+
+/// [`update_track`] with the Kalman update's measurement noise scaled by `noise_scale`.
+pub(crate) fn update_track_scaled(
+    tracks: &mut Tracks<BotState>,
+    kf: &XywhKalman,
+    idx: usize,
+    det: &Det,
+    frame: &Frame,
+    noise_scale: f64,
+) {
     let st = &mut tracks.arena[idx].kf;
-    kf.update(&mut st.kf, &det.xywh());
+    kf.update_scaled(&mut st.kf, &det.xywh(), noise_scale);
     st.det_index = det.index;
     if let Some(feat) = frame.feat(det) {
         update_feature(&mut st.feat, feat);

@@ -6,6 +6,7 @@
 //! - [`CenterTrack`]: CenterTrack's association (Zhou et al. 2020), `xingyizhou/CenterTrack`'s tracker module.
 //! - [`BotSort`]: BoT-SORT (Aharon et al. 2022), the original `NirAharon/BoT-SORT` tracker, with camera-motion
 //!   compensation from [`cmc`].
+//! - [`Best`]: kestrel's own online tracker, built from the pieces of the others (`docs/best.md`).
 //!
 //! Every tracker implements [`Tracker`]: feed it one frame's detections, get the frame's tracks back.
 //!
@@ -30,6 +31,7 @@ pub mod appearance;
 pub(crate) mod arena;
 pub mod association;
 pub mod bench;
+pub mod best;
 pub mod botsort;
 pub mod bytetrack;
 pub mod centertrack;
@@ -43,6 +45,7 @@ pub mod run;
 pub mod sort;
 
 pub use association::{Matcher, SortAssociation};
+pub use best::{Best, BestParams};
 pub use botsort::{BotSort, BotSortParams};
 pub use bytetrack::ByteTrack;
 pub use centertrack::{CenterTrack, CenterTrackParams};
@@ -127,6 +130,10 @@ pub enum TrackerKind {
     /// StrongSORT: DeepSORT with EMA, NSA, MC and woC; needs embeddings.
     #[value(name = "strongsort")]
     StrongSort,
+    /// kestrel's own online tracker: BoT-SORT's filter and camera motion, BYTE, OC-SORT's OCR and ORU,
+    /// appearance where the detections carry embeddings (docs/best.md).
+    #[value(name = "best")]
+    Best,
 }
 
 impl TrackerKind {
@@ -146,6 +153,7 @@ impl TrackerKind {
             TrackerKind::BotSort => BotSortParams::TRACKER,
             TrackerKind::DeepSort => DeepSortParams::TRACKER,
             TrackerKind::StrongSort => StrongSortParams::TRACKER,
+            TrackerKind::Best => BestParams::TRACKER,
         }
     }
 }
@@ -169,6 +177,8 @@ pub enum TrackerConfig {
     DeepSort(DeepSortParams),
     /// StrongSORT.
     StrongSort(StrongSortParams),
+    /// kestrel's best.
+    Best(BestParams),
 }
 
 impl TrackerConfig {
@@ -182,6 +192,7 @@ impl TrackerConfig {
             TrackerKind::BotSort => TrackerConfig::BotSort(BotSortParams::default()),
             TrackerKind::DeepSort => TrackerConfig::DeepSort(DeepSortParams::default()),
             TrackerKind::StrongSort => TrackerConfig::StrongSort(StrongSortParams::default()),
+            TrackerKind::Best => TrackerConfig::Best(BestParams::default()),
         }
     }
 
@@ -196,6 +207,7 @@ impl TrackerConfig {
             TrackerConfig::PerClass(c) => c.kind(),
             TrackerConfig::DeepSort(_) => TrackerKind::DeepSort,
             TrackerConfig::StrongSort(_) => TrackerKind::StrongSort,
+            TrackerConfig::Best(_) => TrackerKind::Best,
         }
     }
 
@@ -210,6 +222,7 @@ impl TrackerConfig {
             TrackerConfig::PerClass(c) => c.set(key, value),
             TrackerConfig::DeepSort(p) => p.set(key, value),
             TrackerConfig::StrongSort(p) => p.set(key, value),
+            TrackerConfig::Best(p) => p.set(key, value),
         }
     }
 
@@ -224,6 +237,7 @@ impl TrackerConfig {
             TrackerConfig::PerClass(c) => c.apply_toml_file(path),
             TrackerConfig::DeepSort(p) => p.apply_toml_file(path),
             TrackerConfig::StrongSort(p) => p.apply_toml_file(path),
+            TrackerConfig::Best(p) => p.apply_toml_file(path),
         }
     }
 
@@ -238,6 +252,7 @@ impl TrackerConfig {
             TrackerConfig::PerClass(c) => c.describe(),
             TrackerConfig::DeepSort(p) => params::describe(p),
             TrackerConfig::StrongSort(p) => params::describe(p),
+            TrackerConfig::Best(p) => params::describe(p),
         }
     }
 
@@ -249,6 +264,9 @@ impl TrackerConfig {
         if let TrackerConfig::BotSort(p) = self {
             p.frame_rate = fps;
         }
+        if let TrackerConfig::Best(p) = self {
+            p.frame_rate = fps;
+        }
         if let TrackerConfig::PerClass(c) = self {
             c.set_frame_rate(fps);
         }
@@ -258,6 +276,7 @@ impl TrackerConfig {
     pub fn cmc(&self) -> cmc::CmcMethod {
         match self {
             TrackerConfig::BotSort(p) => p.cmc,
+            TrackerConfig::Best(p) => p.cmc,
             TrackerConfig::PerClass(c) => c.cmc(),
             _ => cmc::CmcMethod::None,
         }
@@ -268,6 +287,7 @@ impl TrackerConfig {
     pub fn set_cmc(&mut self, method: cmc::CmcMethod) -> Result<()> {
         match self {
             TrackerConfig::BotSort(p) => p.cmc = method,
+            TrackerConfig::Best(p) => p.cmc = method,
             TrackerConfig::PerClass(c) => c.set_cmc(method)?,
             other => {
                 return Err(crate::Error::config(format!(
@@ -290,6 +310,7 @@ impl TrackerConfig {
             TrackerConfig::PerClass(c) => Box::new(PerClass::new((**c).clone())),
             TrackerConfig::DeepSort(p) => Box::new(DeepSort::new(p.clone())),
             TrackerConfig::StrongSort(p) => Box::new(DeepSort::strongsort(p.clone())),
+            TrackerConfig::Best(p) => Box::new(Best::new(p.clone())),
         }
     }
 
@@ -299,7 +320,7 @@ impl TrackerConfig {
         match self {
             TrackerConfig::Sort(_) | TrackerConfig::OcSort(_) => false,
             TrackerConfig::ByteTrack(_) | TrackerConfig::CenterTrack(_) => true,
-            TrackerConfig::BotSort(_) => true,
+            TrackerConfig::BotSort(_) | TrackerConfig::Best(_) => true,
             TrackerConfig::PerClass(c) => c.reports_scores(),
             TrackerConfig::DeepSort(_) | TrackerConfig::StrongSort(_) => false,
         }

@@ -8,6 +8,7 @@ mod common;
 mod eval_support;
 
 mod assignment_bruteforce;
+mod best_benchmarks;
 mod botsort_reference;
 mod bytetrack_reference;
 mod centertrack_flow;

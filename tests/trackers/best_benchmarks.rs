@@ -1,0 +1,126 @@
+//! `--tracker best` on the two benchmarks its settings were chosen on (docs/best.md): the MOT17 val-half
+//! detections with BoT-SORT's GMC files, where it must beat BoT-SORT's 68.077 HOTA (the best original
+//! there), and MOT15 train with SORT's detections, where the same settings must not score below ByteTrack.
+//! Runs through the library's sequence runner as `kestrel track --mot-dir` does, scored by kestrel's
+//! TrackEval-exact evaluator; the figures asserted are those `scripts/sweep_best.sh` prints for the same
+//! runs through the CLI.
+
+use crate::common;
+
+use kestrel::eval::{Benchmark, SplitConfig, SplitRules, evaluate_split};
+use kestrel::io::layout::read_split;
+use kestrel::io::mot::{DetOptions, WriteOptions, read_detections, write_results_with};
+use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
+use kestrel::trackers::{
+    OutputFilter, Sequence, TrackerConfig, TrackerKind, run_sequence_with_motion,
+};
+use std::path::Path;
+
+/// BoT-SORT with its GMC files on the val half (reference/README.md, botsort_gmcfile_original).
+const BOTSORT_GMC_HOTA: f64 = 68.077;
+/// What `best` reaches there with its defaults (scripts/sweep_best.sh, "best (defaults)"): short of the
+/// 69.0 the issue asks for; docs/best.md says what each part gave.
+const BEST_VAL_HALF_HOTA: f64 = 68.861;
+/// MOT15 train with SORT's detections: best's defaults and ByteTrack's defaults.
+const BEST_MOT15_HOTA: f64 = 37.990;
+const BYTETRACK_MOT15_HOTA: f64 = 37.386;
+
+/// Tracks every sequence of `split` with `kind`'s defaults at the sequence's frame rate (camera motion
+/// from the GMC files in `gmc` when given) and returns the COMBINED HOTA (percent).
+fn hota_of(
+    data: &Path,
+    split: &str,
+    det_name: &str,
+    kind: TrackerKind,
+    gmc: Option<&str>,
+    benchmark: Benchmark,
+) -> f64 {
+    let out = common::temp_dir(&format!(
+        "best_benchmarks_{}_{}",
+        kind.name(),
+        split.replace('/', "_")
+    ));
+    for seq in read_split(&data.join(split)).unwrap() {
+        let dets = read_detections(&seq.det_path(det_name), &DetOptions::default()).unwrap();
+        let sequence = Sequence::new(seq.name.as_str(), dets, Some(&seq.info));
+        let mut cfg = TrackerConfig::defaults(kind);
+        cfg.set_frame_rate(seq.info.frame_rate);
+        let mut motion = match gmc {
+            None => CameraMotion::None,
+            Some(dir) => {
+                cfg.set_cmc(CmcMethod::File).unwrap();
+                let file = GmcFile::read(&GmcFile::path_for(&data.join(dir), &seq.name)).unwrap();
+                CameraMotion::from_file(file, sequence.frames(None).count()).unwrap()
+            }
+        };
+        let run = run_sequence_with_motion(
+            &cfg,
+            &sequence,
+            None,
+            &OutputFilter::default(),
+            &mut motion,
+            &mut || {},
+        )
+        .unwrap();
+        let opts = WriteOptions {
+            decimals: Some(2),
+            conf_decimals: Some(2),
+        };
+        write_results_with(&out.join(format!("{}.txt", seq.name)), &run.rows, &opts).unwrap();
+    }
+    let cfg = SplitConfig::new(SplitRules::Mot(benchmark), data.join(split), &out);
+    let json = evaluate_split(&cfg).unwrap().to_json();
+    let hota: Vec<f64> = json["COMBINED"]["HOTA"]["HOTA"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    100.0 * hota.iter().sum::<f64>() / hota.len() as f64
+}
+
+#[test]
+fn best_beats_botsort_with_gmc_on_mot17_val_half() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let hota = hota_of(
+        &data,
+        "MOT17/val_half",
+        "det.txt",
+        TrackerKind::Best,
+        Some("reference/botsort_gmc/MOT17_ablation"),
+        Benchmark::Mot17,
+    );
+    eprintln!("best on MOT17 val-half with the GMC files: HOTA {hota:.3}");
+    assert!(hota > BOTSORT_GMC_HOTA, "HOTA {hota} <= {BOTSORT_GMC_HOTA}");
+    assert!(
+        (hota - BEST_VAL_HALF_HOTA).abs() < 5e-4,
+        "HOTA {hota} vs the sweep's {BEST_VAL_HALF_HOTA}"
+    );
+}
+
+#[test]
+fn best_not_below_bytetrack_on_mot15_train() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let split = "MOT15/train";
+    let det = "sort_frcnn_det.txt";
+    let best = hota_of(&data, split, det, TrackerKind::Best, None, Benchmark::Mot15);
+    let byte = hota_of(
+        &data,
+        split,
+        det,
+        TrackerKind::ByteTrack,
+        None,
+        Benchmark::Mot15,
+    );
+    eprintln!("MOT15 train, SORT's detections: best HOTA {best:.3}, bytetrack {byte:.3}");
+    assert!(best >= byte, "best {best} below bytetrack {byte}");
+    assert!((best - BEST_MOT15_HOTA).abs() < 5e-4, "best {best}");
+    assert!(
+        (byte - BYTETRACK_MOT15_HOTA).abs() < 5e-4,
+        "bytetrack {byte}"
+    );
+}
