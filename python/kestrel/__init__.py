@@ -35,6 +35,7 @@ __all__ = [
     "BoTSORT",
     "DeepSORT",
     "StrongSORT",
+    "Best",
     "param_defs",
     "tracker_names",
     "eval_mot",
@@ -143,6 +144,12 @@ BoTSORT = _fixed(
 )
 DeepSORT = _fixed("deepsort", "DeepSORT", "DeepSORT (Wojke et al. 2017); update needs embeddings.")
 StrongSORT = _fixed("strongsort", "StrongSORT", "StrongSORT (Du et al. 2023); update needs embeddings.")
+Best = _fixed(
+    "best",
+    "Best",
+    "kestrel's best online tracker (docs/best.md): BoT-SORT's motion, camera motion and appearance, a "
+    "height-modulated IoU, ByteTrack's low-score stage and OC-SORT's re-update.",
+)
 
 
 def eval_mot(

@@ -51,6 +51,9 @@ class DeepSORT(Tracker):
 class StrongSORT(Tracker):
     def __init__(self, **params: Any) -> None: ...
 
+class Best(Tracker):
+    def __init__(self, **params: Any) -> None: ...
+
 def eval_mot(
     gt_dir: PathLike[str] | str,
     results_dir: PathLike[str] | str,

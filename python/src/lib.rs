@@ -10,7 +10,8 @@
 use kestrel::eval::{Benchmark, SequenceList, SplitConfig, SplitRules, evaluate_split};
 use kestrel::flow::Transform;
 use kestrel::trackers::{
-    BotSort, ByteTrack, CenterTrack, DeepSort, OcSort, Sort, Tracker, TrackerConfig, TrackerKind,
+    Best, BotSort, ByteTrack, CenterTrack, DeepSort, OcSort, Sort, Tracker, TrackerConfig,
+    TrackerKind,
 };
 use kestrel::{BBox, Detection};
 use numpy::ndarray::Array2;
@@ -24,7 +25,7 @@ use std::sync::Mutex;
 mod lookback;
 
 /// Every tracker the binding knows, by the name `kestrel track --tracker` takes.
-const KINDS: [TrackerKind; 7] = [
+const KINDS: [TrackerKind; 8] = [
     TrackerKind::Sort,
     TrackerKind::ByteTrack,
     TrackerKind::OcSort,
@@ -32,6 +33,7 @@ const KINDS: [TrackerKind; 7] = [
     TrackerKind::BotSort,
     TrackerKind::DeepSort,
     TrackerKind::StrongSort,
+    TrackerKind::Best,
 ];
 
 fn kind_by_name(name: &str) -> PyResult<TrackerKind> {
@@ -98,6 +100,7 @@ fn defs_of(cfg: &TrackerConfig) -> &'static [kestrel::trackers::params::ParamDef
         TrackerConfig::DeepSort(_) => kestrel::trackers::DeepSortParams::DEFS,
         TrackerConfig::StrongSort(_) => kestrel::trackers::StrongSortParams::DEFS,
         TrackerConfig::BotSort(_) => kestrel::trackers::BotSortParams::DEFS,
+        TrackerConfig::Best(_) => kestrel::trackers::BestParams::DEFS,
         TrackerConfig::PerClass(inner) => defs_of(inner),
     }
 }
@@ -113,6 +116,7 @@ fn param_value(cfg: &TrackerConfig, k: &str) -> Option<String> {
         TrackerConfig::DeepSort(p) => p.get(k),
         TrackerConfig::StrongSort(p) => p.get(k),
         TrackerConfig::BotSort(p) => p.get(k),
+        TrackerConfig::Best(p) => p.get(k),
         TrackerConfig::PerClass(inner) => param_value(inner, k),
     }
 }
@@ -136,6 +140,7 @@ enum Engine {
     OcSort(OcSort),
     CenterTrack(CenterTrack),
     BotSort(BotSort),
+    Best(Best),
     /// DeepSORT and StrongSORT (one type, two settings).
     DeepSort(DeepSort),
 }
@@ -149,6 +154,7 @@ impl Engine {
             TrackerConfig::OcSort(p) => Engine::OcSort(OcSort::new(p.clone())),
             TrackerConfig::CenterTrack(p) => Engine::CenterTrack(CenterTrack::new(p.clone())),
             TrackerConfig::BotSort(p) => Engine::BotSort(BotSort::new(p.clone())),
+            TrackerConfig::Best(p) => Engine::Best(Best::new(p.clone())),
             TrackerConfig::DeepSort(p) => Engine::DeepSort(DeepSort::new(p.clone())),
             TrackerConfig::StrongSort(p) => Engine::DeepSort(DeepSort::strongsort(p.clone())),
             // Per-class runs hold one boxed tracker per class, which does not serialise; the binding
@@ -168,6 +174,7 @@ impl Engine {
             Engine::OcSort(t) => t,
             Engine::CenterTrack(t) => t,
             Engine::BotSort(t) => t,
+            Engine::Best(t) => t,
             Engine::DeepSort(t) => t,
         }
     }

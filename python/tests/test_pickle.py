@@ -17,8 +17,9 @@ MOTION_TRACKERS = [
     ("OCSORT", {"use_byte": True}),
     ("CenterTrack", {"track_thresh": 0.5, "new_thresh": 0.6}),
     ("BoTSORT", {}),
+    ("Best", {}),
 ]
-APPEARANCE_TRACKERS = [("DeepSORT", {}), ("StrongSORT", {}), ("BoTSORT", {})]
+APPEARANCE_TRACKERS = [("DeepSORT", {}), ("StrongSORT", {}), ("BoTSORT", {}), ("Best", {})]
 
 
 def mot17_frames():

@@ -174,7 +174,7 @@ def test_parameters_by_their_original_names():
     names = [d[0] for d in kestrel.param_defs("bytetrack")]
     assert names[:3] == ["track_thresh", "track_buffer", "match_thresh"] or "match_thresh" in names
     assert set(kestrel.tracker_names()) == {
-        "sort", "bytetrack", "ocsort", "centertrack", "botsort", "deepsort", "strongsort"
+        "sort", "bytetrack", "ocsort", "centertrack", "botsort", "deepsort", "strongsort", "best"
     }
     assert "track_thresh" in kestrel.ByteTrack.__doc__
 
