@@ -185,6 +185,24 @@ impl Gallery {
             .map(|s| cosine_distance(s, query, precision))
             .fold(f64::INFINITY, f64::min)
     }
+
+    /// [`Gallery::nearest`] for several queries at once: `out[i]` = the nearest distance of the `i`-th
+    /// query (`out` is as long as `queries`). The same distances and minima as one call per query, with
+    /// each sample read once for all the queries instead of once per query: a full gallery (100 samples
+    /// of 512 values) is larger than the cache, the queries of a frame are not.
+    pub fn nearest_each<'q>(
+        &self,
+        queries: impl Iterator<Item = &'q [f64]> + Clone,
+        precision: Precision,
+        out: &mut [f64],
+    ) {
+        out.fill(f64::INFINITY);
+        for s in &self.samples {
+            for (o, q) in out.iter_mut().zip(queries.clone()) {
+                *o = o.min(cosine_distance(s, q, precision));
+            }
+        }
+    }
 }
 
 /// The exponential moving average of a track's unit feature (StrongSORT's EMA, BoT-SORT's
@@ -209,6 +227,35 @@ pub fn ema_update_scaled(smooth: &mut [f64], feature: &[f64], feature_norm: f64,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One pass over the samples gives each query exactly what its own `nearest` gives.
+    #[test]
+    fn nearest_each_equals_nearest_per_query() {
+        let mut rng = crate::scene::SplitMix64::new(7);
+        let mut unit = |n: usize| {
+            let v: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+            normalized(&v, Precision::F32)
+        };
+        let mut g = Gallery::new(Some(5));
+        for _ in 0..8 {
+            g.push(unit(37));
+        }
+        let queries: Vec<Vec<f64>> = (0..6).map(|_| unit(37)).collect();
+        for precision in [Precision::F32, Precision::F64] {
+            let mut out = vec![0.0; queries.len()];
+            g.nearest_each(queries.iter().map(|q| q.as_slice()), precision, &mut out);
+            for (q, o) in queries.iter().zip(&out) {
+                assert_eq!(o.to_bits(), g.nearest(q, precision).to_bits());
+            }
+        }
+        let mut out = [0.0; 2];
+        Gallery::new(None).nearest_each(
+            queries.iter().take(2).map(|q| q.as_slice()),
+            Precision::F32,
+            &mut out,
+        );
+        assert_eq!(out, [f64::INFINITY; 2]);
+    }
 
     #[test]
     fn normalisation_and_distances() {

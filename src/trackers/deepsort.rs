@@ -298,6 +298,14 @@ pub struct DeepSort {
     lsap: Lsap,
     #[serde(skip)]
     munkres: Munkres,
+    /// Per row of the appearance cost: the Mahalanobis distance to each detection, the columns inside the
+    /// gate, and their nearest gallery distances.
+    #[serde(skip)]
+    row_maha: Vec<f64>,
+    #[serde(skip)]
+    row_inside: Vec<usize>,
+    #[serde(skip)]
+    row_cos: Vec<f64>,
     #[serde(skip)]
     pairs: Vec<(usize, usize)>,
     #[serde(skip)]
@@ -327,6 +335,9 @@ impl DeepSort {
             cost: Matrix::default(),
             lsap: Lsap::new(),
             munkres: Munkres::new(),
+            row_maha: Vec::new(),
+            row_inside: Vec::new(),
+            row_cos: Vec::new(),
             pairs: Vec::new(),
             out: Vec::new(),
         }
@@ -354,15 +365,35 @@ impl DeepSort {
     fn appearance_cost(&mut self, track_idx: &[usize], det_idx: &[usize]) {
         let chi2 = CHI2INV95[4];
         self.cost.reset(track_idx.len(), det_idx.len(), 0.0);
+        let (maha, inside, cos) = (&mut self.row_maha, &mut self.row_inside, &mut self.row_cos);
         for (row, &t) in track_idx.iter().enumerate() {
             let track = &self.tracks[t];
+            maha.clear();
+            inside.clear();
             for (col, &d) in det_idx.iter().enumerate() {
                 let det = &self.dets[d];
-                let maha = self.kf.gating_distance(&track.kf, &det.xyah, false);
+                let m = self.kf.gating_distance(&track.kf, &det.xyah, false);
+                maha.push(m);
                 // The original computes every distance and then gates; a gated entry's distance is never
-                // read below, so only pairs inside the gate search the gallery (most of the time).
-                let cos = match &det.feature {
-                    Some(f) if maha <= chi2 => track.gallery.nearest(f, self.s.precision),
+                // read below, so only the detections inside the gate are compared with the gallery.
+                if m <= chi2 && det.feature.is_some() {
+                    inside.push(col);
+                }
+            }
+            cos.clear();
+            cos.resize(inside.len(), 0.0);
+            let dets = &self.dets;
+            let feature = |col: &usize| dets[det_idx[*col]].feature.as_deref().unwrap_or(&[]);
+            track
+                .gallery
+                .nearest_each(inside.iter().map(feature), self.s.precision, cos);
+            let mut next = inside.iter().zip(cos.iter()).peekable();
+            for (col, &maha) in maha.iter().enumerate() {
+                let cos = match next.peek() {
+                    Some(&(&c, &d)) if c == col => {
+                        next.next();
+                        d
+                    }
                     _ => INFTY_COST,
                 };
                 let gated = if maha > chi2 { INFTY_COST } else { cos };
