@@ -25,9 +25,10 @@ pub struct ModelArgs {
     /// v11), fastestdet. Needed with --model.
     #[arg(long, value_parser = parse_arch)]
     arch: Option<Arch>,
-    /// ONNX runtime: tract (pure Rust, built in) or ort (onnxruntime; needs the `ort` cargo feature and
-    /// ORT_DYLIB_PATH).
-    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    /// ONNX runtime: auto (onnxruntime when this build has the `ort` feature and its library is found at
+    /// ORT_DYLIB_PATH or in the Python environment of KESTREL_PYTHON, VIRTUAL_ENV or python3; tract
+    /// otherwise; stderr says which ran), tract (pure Rust, built in) or ort.
+    #[arg(long, default_value = "auto", value_parser = parse_backend)]
     pub(crate) backend: Backend,
     /// Network input size, `N` (square) or `WxH`; default: the size fixed in the model.
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
@@ -136,7 +137,7 @@ impl ModelArgs {
                 "{}: {} on {}, input {w}x{h}, prepared in {:.2} s",
                 model.display(),
                 arch.name(),
-                det.backend_name(),
+                det.backend_choice().describe(),
                 t.elapsed().as_secs_f64()
             );
         }
@@ -456,6 +457,8 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
                 "postprocess_ms": quantile(&s.post, 0.95),
             },
             "backend": det.backend_name(),
+            "backend_requested": det.backend_choice().requested.name(),
+            "backend_reason": det.backend_choice().reason,
             "arch": arch.name(),
             "model": model.display().to_string(),
             "threads": args.model.threads,
@@ -493,8 +496,9 @@ pub struct EmbedArgs {
     /// Most crops per model run.
     #[arg(long, default_value_t = 32, value_name = "N", value_parser = crate::cli::at_least_one)]
     batch: usize,
-    /// ONNX runtime: tract or ort.
-    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    /// ONNX runtime: auto (onnxruntime when its library is found, tract otherwise; stderr says which ran),
+    /// tract or ort.
+    #[arg(long, default_value = "auto", value_parser = parse_backend)]
     pub(crate) backend: Backend,
     /// Inference threads (ort only).
     #[arg(long, default_value_t = 1, value_parser = crate::cli::threads)]
@@ -522,6 +526,11 @@ pub fn run_embed(args: EmbedArgs) -> anyhow::Result<()> {
         },
     )
     .with_context(|| format!("loading {}", args.model.display()))?;
+    eprintln!(
+        "{}: re-id on {}",
+        args.model.display(),
+        emb.backend_choice().describe()
+    );
     let source = args.input.open(args.queue)?;
     let last = *dets.frames().end();
     let pb = progress(source.len_hint(), args.quiet);

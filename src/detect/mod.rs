@@ -12,8 +12,10 @@
 //! - [`Embedder`] / [`reid::OnnxEmbedder`]: L2-normalised appearance embeddings of boxes.
 //! - [`source`]: frames from an image folder or, through the `ffmpeg` command, from a video file.
 //!
-//! Backends: `tract` (default, pure Rust) and, with the cargo feature `ort`, onnxruntime loaded at run time
-//! from `ORT_DYLIB_PATH`.
+//! Backends: `tract` (pure Rust, always built in) and, with the cargo feature `ort`, onnxruntime loaded at run
+//! time from `ORT_DYLIB_PATH` or the `onnxruntime` wheel of a Python environment. [`Backend::Auto`] (the
+//! commands' default) runs onnxruntime when that library is found and tract otherwise ([`select`]); the
+//! library's [`DetectorOptions::default`] stays tract, so library results do not depend on the environment.
 //!
 //! ```no_run
 //! use kestrel::detect::{Arch, Detector, DetectorOptions, OnnxDetector};
@@ -35,6 +37,7 @@ pub mod nms;
 pub mod ort_backend;
 pub mod preprocess;
 pub mod reid;
+pub mod select;
 pub mod source;
 #[cfg(feature = "tract")]
 pub mod tract_backend;
@@ -47,6 +50,7 @@ use image::RgbImage;
 
 pub use decode::{Arch, DecodeParams};
 pub use preprocess::{Geometry, PreprocessConfig, Preprocessor};
+pub use select::{BackendChoice, OrtSearch, resolve_backend};
 
 use crate::error::Location;
 use crate::{Detection, Error, Result};
@@ -65,28 +69,42 @@ pub struct Candidate {
 /// Which ONNX runtime executes the model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Backend {
-    /// `tract-onnx` (pure Rust, the default).
+    /// onnxruntime when this build has it and its library is found, tract otherwise (see [`select`]).
+    Auto,
+    /// `tract-onnx` (pure Rust; the library default).
     #[default]
     Tract,
-    /// onnxruntime through the `ort` crate (cargo feature `ort`, library from `ORT_DYLIB_PATH`).
+    /// onnxruntime through the `ort` crate (cargo feature `ort`; library from `ORT_DYLIB_PATH` or a Python
+    /// environment, see [`select`]).
     Ort,
 }
 
 impl Backend {
-    /// Parses `tract` or `ort`.
+    /// Parses `auto`, `tract` or `ort` (also `onnxruntime`).
     pub fn parse(s: &str) -> Result<Backend> {
         match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(Backend::Auto),
             "tract" => Ok(Backend::Tract),
             "ort" | "onnxruntime" => Ok(Backend::Ort),
             other => Err(Error::config(format!(
-                "unknown backend `{other}`: expected tract or ort"
+                "unknown backend `{other}`: expected auto, tract or ort"
             ))),
         }
     }
 
-    /// Whether this build includes the backend.
+    /// `auto`, `tract` or `ort`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Tract => "tract",
+            Backend::Ort => "ort",
+        }
+    }
+
+    /// Whether this build includes the backend (`Auto`: always, it falls back to tract).
     pub fn is_compiled(self) -> bool {
         match self {
+            Backend::Auto => true,
             Backend::Tract => cfg!(feature = "tract"),
             Backend::Ort => cfg!(feature = "ort"),
         }
@@ -183,21 +201,62 @@ pub fn declared_input_shape(path: &Path) -> Result<Vec<Option<usize>>> {
     }
 }
 
-/// Loads `path` with `backend` for `shape` (see [`InputShape`]); `threads` intra-op threads.
+/// Loads `path` with `backend` for `shape` (see [`InputShape`]); `threads` intra-op threads. `Auto` and `Ort`
+/// are resolved in the process environment ([`OrtSearch::from_env`]); the choice comes back with the model.
 pub fn open_backend(
     backend: Backend,
     path: &Path,
     shape: &InputShape,
     threads: usize,
-) -> Result<Box<dyn InferenceBackend>> {
+) -> Result<(Box<dyn InferenceBackend>, BackendChoice)> {
     if !path.is_file() {
         return Err(Error::io(
             path,
             std::io::Error::new(std::io::ErrorKind::NotFound, "model file not found"),
         ));
     }
-    match backend {
-        Backend::Tract => {
+    let mut choice = resolve_backend(backend, &OrtSearch::from_env(), cfg!(feature = "ort"))?;
+    match open_chosen(&choice, path, shape, threads) {
+        Ok(model) => Ok((model, choice)),
+        // A library that is found but does not load (too old, wrong platform) must not stop a command that
+        // did not ask for onnxruntime: auto goes on with tract, saying why. A model that neither runtime
+        // opens reports onnxruntime's error.
+        Err(e) if choice.requested == Backend::Auto && choice.backend == Backend::Ort => {
+            let fallback = resolve_backend(Backend::Tract, &OrtSearch::default(), false)?;
+            match open_chosen(&fallback, path, shape, threads) {
+                Ok(model) => {
+                    choice.reason = format!("{}, which failed: {e}", choice.reason);
+                    choice.backend = Backend::Tract;
+                    choice.library = None;
+                    Ok((model, choice))
+                }
+                Err(_) => Err(e),
+            }
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn open_chosen(
+    choice: &BackendChoice,
+    path: &Path,
+    shape: &InputShape,
+    threads: usize,
+) -> Result<Box<dyn InferenceBackend>> {
+    match choice.backend {
+        Backend::Ort => {
+            #[cfg(feature = "ort")]
+            if let Some(lib) = choice.library.as_deref() {
+                return Ok(Box::new(ort_backend::OrtBackend::load(
+                    path, shape, threads, lib,
+                )?));
+            }
+            // resolve_backend gives Ort only with a library and in a build with the feature.
+            Err(Error::config(
+                "--backend ort: onnxruntime's library was not found or this build lacks the `ort` feature",
+            ))
+        }
+        _ => {
             #[cfg(feature = "tract")]
             {
                 Ok(Box::new(tract_backend::TractBackend::load(
@@ -206,25 +265,9 @@ pub fn open_backend(
             }
             #[cfg(not(feature = "tract"))]
             {
-                let _ = (shape, threads);
+                let _ = (path, shape, threads);
                 Err(Error::config(
                     "this kestrel was built without the `tract` feature; use --backend ort",
-                ))
-            }
-        }
-        Backend::Ort => {
-            #[cfg(feature = "ort")]
-            {
-                Ok(Box::new(ort_backend::OrtBackend::load(
-                    path, shape, threads,
-                )?))
-            }
-            #[cfg(not(feature = "ort"))]
-            {
-                let _ = (shape, threads);
-                Err(Error::config(
-                    "--backend ort: this kestrel was built without the `ort` feature; rebuild with \
-                     `cargo build --release --features ort` and set ORT_DYLIB_PATH to libonnxruntime.so",
                 ))
             }
         }
@@ -350,6 +393,7 @@ pub fn default_preprocess(arch: Arch, w: u32, h: u32) -> PreprocessConfig {
 pub struct OnnxDetector {
     arch: Arch,
     backend: Box<dyn InferenceBackend>,
+    choice: BackendChoice,
     pre: Preprocessor,
     opts: DetectorOptions,
     allowed: Option<Vec<bool>>,
@@ -387,7 +431,7 @@ impl OnnxDetector {
             width: opts.input_size.map(|s| s.0 as usize),
             height: opts.input_size.map(|s| s.1 as usize),
         };
-        let backend = open_backend(opts.backend, model, &shape, opts.threads)?;
+        let (backend, choice) = open_backend(opts.backend, model, &shape, opts.threads)?;
         let s = backend.input_shape();
         let (h, w) = (s[2].unwrap_or(0) as u32, s[3].unwrap_or(0) as u32);
         let mut cfg = opts
@@ -400,6 +444,7 @@ impl OnnxDetector {
         Ok(OnnxDetector {
             arch,
             backend,
+            choice,
             input: vec![0.0; pre.config().tensor_len()],
             pre,
             allowed: None,
@@ -416,9 +461,14 @@ impl OnnxDetector {
         self.arch
     }
 
-    /// The backend's name (`tract` or `ort`).
+    /// The backend's name (`tract` or `ort`): the one that runs, also under [`Backend::Auto`].
     pub fn backend_name(&self) -> &'static str {
         self.backend.name()
+    }
+
+    /// How the backend was chosen (what was asked for, and for `auto` why it became what runs).
+    pub fn backend_choice(&self) -> &BackendChoice {
+        &self.choice
     }
 
     /// Network input `(width, height)`.
@@ -610,7 +660,11 @@ mod tests {
     #[test]
     fn backend_names() {
         assert_eq!(Backend::parse("ORT").unwrap(), Backend::Ort);
-        assert!(Backend::parse("cuda").is_err());
+        for b in [Backend::Auto, Backend::Tract, Backend::Ort] {
+            assert_eq!(Backend::parse(b.name()).unwrap(), b);
+        }
+        let e = Backend::parse("cuda").unwrap_err().to_string();
+        assert!(e.contains("expected auto, tract or ort"), "{e}");
         assert!(Backend::Tract.is_compiled() || !cfg!(feature = "tract"));
     }
 }

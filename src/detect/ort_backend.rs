@@ -2,13 +2,14 @@
 //!
 //! The library is the `libonnxruntime.so` a user already has: the one in the PyPI `onnxruntime` wheel
 //! (`site-packages/onnxruntime/capi/libonnxruntime.so.1.*`), a system package, or a GPU build. Its path comes
-//! from `ORT_DYLIB_PATH`; nothing is ever downloaded. `ort` 2.0.0-rc.15 built without its `api-*` features
-//! needs ONNX Runtime 1.17 or newer (C API version 17); newer libraries are accepted.
+//! from `ORT_DYLIB_PATH` or a Python environment ([`super::select`]); nothing is ever downloaded. `ort`
+//! 2.0.0-rc.15 built without its `api-*` features needs ONNX Runtime 1.17 or newer (C API version 17); newer
+//! libraries are accepted.
 //!
 //! Sessions mirror the reference scripts: full graph optimisation, sequential execution, `threads` intra-op
 //! threads and one inter-op thread.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
 use ort::session::Session;
@@ -26,32 +27,11 @@ type DynError = dyn std::error::Error + Send + Sync + 'static;
 
 static ENV: OnceLock<EnvResult> = OnceLock::new();
 
-/// The `ORT_DYLIB_PATH` library, or an error saying how to get one.
-pub fn dylib_path() -> Result<PathBuf> {
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if !p.is_empty() => {
-            let p = PathBuf::from(p);
-            if p.is_file() {
-                Ok(p)
-            } else {
-                Err(Error::config(format!(
-                    "ORT_DYLIB_PATH={} is not a file; point it at libonnxruntime.so",
-                    p.display()
-                )))
-            }
-        }
-        _ => Err(Error::config(
-            "--backend ort needs ORT_DYLIB_PATH pointing at libonnxruntime.so, e.g. from `pip install \
-             onnxruntime`: ORT_DYLIB_PATH=$(python -c 'import onnxruntime, glob, os; print(glob.glob(os.path.join(\
-             os.path.dirname(onnxruntime.__file__), \"capi\", \"libonnxruntime.so*\"))[0])')",
-        )),
-    }
-}
-
-fn environment() -> Result<&'static ort::environment::Environment> {
+/// The environment on library `path`; onnxruntime is loaded once per process, so the first call's library is
+/// the one every later session uses.
+fn environment(path: &Path) -> Result<&'static ort::environment::Environment> {
     let env = ENV.get_or_init(|| {
-        let path = dylib_path().map_err(|e| (e.to_string(), None))?;
-        let builder = ort::init_from(&path).map_err(|e| {
+        let builder = ort::init_from(path).map_err(|e| {
             let msg = format!("could not load onnxruntime from {}", path.display());
             (msg, Some(Arc::new(e) as Arc<DynError>))
         })?;
@@ -92,9 +72,10 @@ fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
 }
 
 impl OrtBackend {
-    /// Opens `path` in a session with `threads` intra-op threads.
-    pub fn load(path: &Path, shape: &InputShape, threads: usize) -> Result<Self> {
-        let env = environment()?;
+    /// Opens `path` in a session with `threads` intra-op threads, on onnxruntime's library `library` (see
+    /// [`super::select`]).
+    pub fn load(path: &Path, shape: &InputShape, threads: usize, library: &Path) -> Result<Self> {
+        let env = environment(library)?;
         let session = Session::builder(env)
             .map_err(|e| ort_err(path, "create a session builder", e))?
             .with_optimization_level(GraphOptimizationLevel::Level3)

@@ -19,7 +19,9 @@ use std::path::Path;
 
 use image::RgbImage;
 
-use super::{Backend, Embedder, InferenceBackend, InputShape, PreprocessConfig, Preprocessor};
+use super::{
+    Backend, BackendChoice, Embedder, InferenceBackend, InputShape, PreprocessConfig, Preprocessor,
+};
 use crate::{BBox, Error, Result};
 
 /// Integer crop `(x1, y1, x2, y2)` (end exclusive) of a box: rounded outward, clamped to `width x height`,
@@ -82,6 +84,7 @@ impl Default for EmbedderOptions {
 /// An ONNX re-identification model (OSNet and other torchreid exports: `[N, 3, H, W]` in, `[N, D]` out).
 pub struct OnnxEmbedder {
     backend: Box<dyn InferenceBackend>,
+    choice: BackendChoice,
     pre: Preprocessor,
     max_batch: usize,
     fixed_batch: Option<usize>,
@@ -112,7 +115,7 @@ impl OnnxEmbedder {
             width: Some(w as usize),
             height: Some(h as usize),
         };
-        let backend = super::open_backend(opts.backend, model, &shape, opts.threads)?;
+        let (backend, choice) = super::open_backend(opts.backend, model, &shape, opts.threads)?;
         let fixed_batch = backend.input_shape()[0];
         let mut cfg = opts
             .preprocess
@@ -123,6 +126,7 @@ impl OnnxEmbedder {
         let max_batch = fixed_batch.unwrap_or(opts.max_batch);
         Ok(OnnxEmbedder {
             backend,
+            choice,
             pre: Preprocessor::new(cfg),
             max_batch,
             fixed_batch,
@@ -130,6 +134,16 @@ impl OnnxEmbedder {
             output: Vec::new(),
             dim: None,
         })
+    }
+
+    /// The backend that runs (`tract` or `ort`).
+    pub fn backend_name(&self) -> &'static str {
+        self.backend.name()
+    }
+
+    /// How the backend was chosen (see [`super::select`]).
+    pub fn backend_choice(&self) -> &BackendChoice {
+        &self.choice
     }
 
     /// The raw (not normalised) embeddings of `boxes`, row-major into `out`; returns the embedding length.

@@ -292,3 +292,83 @@ fn errors_name_the_problem() {
     }
     assert!(!dir.join("d.txt").exists());
 }
+
+/// `--backend auto` (the default) says which runtime it chose, on stderr and in the `bench detect` JSON: tract
+/// with no onnxruntime anywhere in the environment; onnxruntime (in a build with the `ort` feature) when the
+/// only trace of it is the wheel in the Python environment of `KESTREL_PYTHON` (where `--backend ort` finds it
+/// too).
+#[test]
+fn backend_auto_names_the_backend_it_chose() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let frames = frames_dir(&data, "cli-auto-frames", 4);
+    let dir = common::temp_dir("cli-auto-out");
+    let model = data.join("models/yolox_nano.onnx");
+    // An environment with no onnxruntime: no ORT_DYLIB_PATH, no interpreter to look beside.
+    let run = |env: &[(&str, &Path)], backend: &str, out: &str| {
+        let mut c = kestrel();
+        c.env_remove("ORT_DYLIB_PATH")
+            .env_remove("KESTREL_PYTHON")
+            .env_remove("VIRTUAL_ENV")
+            .env("PATH", dir.join("no-bin"));
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        let json = dir.join(format!("{out}.json"));
+        let o = c
+            .args(["bench", "detect", "--arch", "yolox", "--warmup", "1"])
+            .args(["--backend", backend, "--model"])
+            .arg(&model)
+            .arg("--frames")
+            .arg(&frames)
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{stderr}");
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        (stderr, j)
+    };
+    let (stderr, j) = run(&[], "auto", "tract");
+    let want = if cfg!(feature = "ort") {
+        "yolox on auto: tract (ORT_DYLIB_PATH is unset and no Python interpreter"
+    } else {
+        "yolox on auto: tract (this build has no `ort` feature)"
+    };
+    assert!(stderr.contains(want), "{stderr}");
+    assert_eq!(j["backend"], "tract", "{j}");
+    assert_eq!(j["backend_requested"], "auto", "{j}");
+
+    // The onnxruntime wheel's library, linked into a fake venv: found through KESTREL_PYTHON alone.
+    let Some(lib) = std::env::var_os("ORT_DYLIB_PATH").filter(|_| cfg!(feature = "ort")) else {
+        println!("skipping the onnxruntime half: no ORT_DYLIB_PATH or no `ort` feature");
+        return;
+    };
+    let venv = dir.join("venv");
+    let capi = venv.join("lib/python3.99/site-packages/onnxruntime/capi");
+    std::fs::create_dir_all(&capi).unwrap();
+    std::fs::create_dir_all(venv.join("bin")).unwrap();
+    std::fs::write(venv.join("bin/python"), b"").unwrap();
+    let linked = capi.join("libonnxruntime.so.1");
+    std::os::unix::fs::symlink(&lib, &linked).unwrap();
+    let python = venv.join("bin/python");
+    let (stderr, j) = run(&[("KESTREL_PYTHON", &python)], "auto", "auto-ort");
+    assert!(
+        stderr.contains(&format!(
+            "yolox on auto: ort (onnxruntime {} from the Python environment of {})",
+            linked.display(),
+            python.display()
+        )),
+        "{stderr}"
+    );
+    assert_eq!(j["backend"], "ort", "{j}");
+    assert_eq!(j["backend_requested"], "auto", "{j}");
+    // --backend ort finds the same library the same way.
+    let (stderr, j) = run(&[("KESTREL_PYTHON", &python)], "ort", "ort");
+    assert!(stderr.contains("yolox on ort,"), "{stderr}");
+    assert_eq!(j["backend"], "ort", "{j}");
+    assert_eq!(j["backend_requested"], "ort", "{j}");
+}

@@ -742,6 +742,11 @@ impl Reid {
             },
         )
         .with_context(|| format!("loading {}", model.display()))?;
+        eprintln!(
+            "{}: re-id on {}",
+            model.display(),
+            embedder.backend_choice().describe()
+        );
         Ok(Reid {
             embedder,
             filter: if v.embed_all_crops { None } else { filter },
