@@ -12,12 +12,18 @@ Writes JSON comparable to kestrel's: {"pairs", "points", "corners_ms", "lk_ms", 
                    the issue's 10.8 ms refers to);
   pyramid_ms       buildOpticalFlowPyramid of one frame with derivatives (the Python binding cannot pass
                    prebuilt pyramids back to calcOpticalFlowPyrLK, so OpenCV always pays for both).
+
+With --kestrel BIN, also runs `BIN bench flow` with the same frames, points, repeats, pair limit and clock
+(single-threaded) right after OpenCV and prints the medians and kestrel/OpenCV ratios side by side (stderr,
+after the JSON), for a quiet rerun: `--quiet` drops the JSON from stdout so only the table is printed.
 """
 import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 import cv2
@@ -44,6 +50,9 @@ def main():
     ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
                     help="wall: elapsed time (default); cpu: this thread's CPU time (loaded machines)")
     ap.add_argument("--json", default=None, help="write the figures here")
+    ap.add_argument("--kestrel", default=None, metavar="BIN",
+                    help="also run `BIN bench flow` on the same frames and print the ratios side by side")
+    ap.add_argument("--quiet", action="store_true", help="do not print the JSON (the table still prints)")
     a = ap.parse_args()
     global CLOCK
     CLOCK = time.thread_time if a.clock == "cpu" else time.perf_counter
@@ -99,13 +108,47 @@ def main():
         "lk_ms": statistics.median(lk_ms),
         "pyramid_ms": statistics.median(pyr_ms),
     }
+    if a.kestrel:
+        k = bench_kestrel(a)
+        out["kestrel"] = k
+        print_ratios(out, k)
     text = json.dumps(out, indent=2)
-    print(text)
+    if not a.quiet:
+        print(text)
     if a.json:
         tmp = a.json + ".tmp"
         with open(tmp, "w") as f:
             f.write(text + "\n")
         os.replace(tmp, a.json)
+
+
+def bench_kestrel(a):
+    """`kestrel bench flow` with this run's settings; its JSON."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "k.json")
+        cmd = [a.kestrel, "bench", "flow", "--frames", a.frames, "--points", str(a.points), "--threads", "1",
+               "--repeats", str(a.repeats), "--clock", a.clock, "--json", path]
+        if a.max_pairs is not None:
+            cmd += ["--max-pairs", str(a.max_pairs)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.exit(f"kestrel bench flow failed: {r.stderr.strip()}")
+        with open(path) as f:
+            return json.load(f)
+
+
+def print_ratios(o, k):
+    """OpenCV and kestrel medians with kestrel/OpenCV ratios (the issue's goal: <= 0.5 for corners and LK)."""
+    rows = [
+        ("corners", "corners_ms", "corners_ms"),
+        ("LK (next pyramid + track)", "lk_ms", "lk_ms"),
+        ("LK, both pyramids", "lk_ms", "lk_both_pyramids_ms"),
+    ]
+    print(f"{o['points']} points, {o['pairs']} pairs, {o['clock']} clock, one thread", file=sys.stderr)
+    print(f"{'':<26} {'opencv ms':>10} {'kestrel ms':>11} {'ratio':>7}", file=sys.stderr)
+    for name, ok, kk in rows:
+        if kk in k and o.get(ok):
+            print(f"{name:<26} {o[ok]:>10.3f} {k[kk]:>11.3f} {k[kk] / o[ok]:>6.3f}x", file=sys.stderr)
 
 
 if __name__ == "__main__":
