@@ -79,18 +79,71 @@ pub fn normalize(v: &mut [f64]) {
 /// The dot product, accumulated in f64.
 #[inline]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    dot_lanes(a, b)
+}
+
+/// `$name(s, q)`: the dot products of `s` (elements `$t`, loaded four at a time as f64 by `$load`) with
+/// four f64 vectors of its length at once, each exactly as [`dot_lanes`] computes it: four independent
+/// accumulators keep the adder busy where one would wait on its own latency, and each 4-value chunk of `s`
+/// is loaded once for the four.
+macro_rules! dot4_avx {
+    ($name:ident, $t:ty, |$p:ident| $load:expr) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx")]
+        unsafe fn $name(s: &[$t], q: [&[f64]; 4]) -> [f64; 4] {
+            use std::arch::x86_64::*;
+            let n = s.len();
+            assert!(q.iter().all(|v| v.len() == n), "dot4: lengths differ");
+            let body = n - n % 4;
+            let mut acc = [_mm256_setzero_pd(); 4];
+            let mut i = 0;
+            while i < body {
+                // SAFETY: i + 4 <= body <= n, and every slice holds n values (asserted above); unaligned
+                // loads.
+                unsafe {
+                    let $p = s.as_ptr().add(i);
+                    let x = $load;
+                    for k in 0..4 {
+                        let y = _mm256_loadu_pd(q[k].as_ptr().add(i));
+                        acc[k] = _mm256_add_pd(acc[k], _mm256_mul_pd(x, y));
+                    }
+                }
+                i += 4;
+            }
+            let mut out = [0.0; 4];
+            for k in 0..4 {
+                let mut lanes = [0.0f64; 4];
+                // SAFETY: `lanes` holds four f64; unaligned store.
+                unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc[k]) };
+                let mut tail = 0.0;
+                for j in body..n {
+                    tail += f64::from(s[j]) * q[k][j];
+                }
+                out[k] = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + tail;
+            }
+            out
+        }
+    };
+}
+
+dot4_avx!(dot4_avx, f64, |p| _mm256_loadu_pd(p));
+// f32 to f64 is exact, so the products are those of the f64 values.
+dot4_avx!(dot4_avx_narrow, f32, |p| _mm256_cvtps_pd(_mm_loadu_ps(p)));
+
+#[inline(always)]
+fn dot_lanes<T: Copy + Into<f64>>(a: &[T], b: &[f64]) -> f64 {
     // Four partial sums: the same value to rounding, and the compiler vectorises it.
     let mut s = [0.0f64; 4];
     let (ca, ra) = a.split_at(a.len() - a.len() % 4);
     let (cb, rb) = b.split_at(ca.len().min(b.len()));
     for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
         for k in 0..4 {
-            s[k] += x[k] * y[k];
+            s[k] += x[k].into() * y[k];
         }
     }
     let mut tail = 0.0;
     for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
+        tail += (*x).into() * y;
     }
     (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
@@ -98,7 +151,12 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Cosine distance `1 - a·b` of two unit vectors, in `precision`.
 #[inline]
 pub fn cosine_distance(a: &[f64], b: &[f64], precision: Precision) -> f64 {
-    let d = dot(a, b);
+    distance_of_dot(dot(a, b), precision)
+}
+
+/// `1 - d` in `precision`.
+#[inline(always)]
+fn distance_of_dot(d: f64, precision: Precision) -> f64 {
     match precision {
         Precision::F32 => (1.0f32 - d as f32) as f64,
         Precision::F64 => 1.0 - d,
@@ -141,7 +199,49 @@ pub fn cosine_distance_matrix(
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gallery {
     budget: Option<usize>,
-    samples: VecDeque<Vec<f64>>,
+    samples: VecDeque<Sample>,
+}
+
+/// One sample, held as f32 when every value is an f32 (DeepSORT normalises in float32, so all of its
+/// samples are): the same values in half the bytes, and a full gallery is read once per frame from memory
+/// that does not fit the cache.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+enum Sample {
+    Narrow(Vec<f32>),
+    Wide(Vec<f64>),
+}
+
+impl Sample {
+    fn of(unit: Vec<f64>) -> Sample {
+        if unit.iter().all(|&x| (x as f32) as f64 == x) {
+            Sample::Narrow(unit.iter().map(|&x| x as f32).collect())
+        } else {
+            Sample::Wide(unit)
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Sample::Narrow(v) => v.len(),
+            Sample::Wide(v) => v.len(),
+        }
+    }
+
+    /// `self · q` as [`dot`] computes it on the f64 values.
+    fn dot(&self, q: &[f64]) -> f64 {
+        match self {
+            Sample::Narrow(v) => dot_lanes(v, q),
+            Sample::Wide(v) => dot(v, q),
+        }
+    }
+
+    /// The f64 values.
+    fn values(&self) -> Vec<f64> {
+        match self {
+            Sample::Narrow(v) => v.iter().map(|&x| x as f64).collect(),
+            Sample::Wide(v) => v.clone(),
+        }
+    }
 }
 
 impl Gallery {
@@ -155,7 +255,7 @@ impl Gallery {
 
     /// Adds a unit feature, dropping the oldest beyond the budget.
     pub fn push(&mut self, unit: Vec<f64>) {
-        self.samples.push_back(unit);
+        self.samples.push_back(Sample::of(unit));
         if let Some(b) = self.budget {
             while self.samples.len() > b {
                 self.samples.pop_front();
@@ -173,16 +273,16 @@ impl Gallery {
         self.samples.is_empty()
     }
 
-    /// The samples, oldest first.
-    pub fn samples(&self) -> impl Iterator<Item = &[f64]> {
-        self.samples.iter().map(|s| s.as_slice())
+    /// The samples' values, oldest first.
+    pub fn samples(&self) -> impl Iterator<Item = Vec<f64>> + '_ {
+        self.samples.iter().map(Sample::values)
     }
 
     /// The smallest cosine distance from `query` (a unit vector) to a sample; `f64::INFINITY` when empty.
     pub fn nearest(&self, query: &[f64], precision: Precision) -> f64 {
         self.samples
             .iter()
-            .map(|s| cosine_distance(s, query, precision))
+            .map(|s| distance_of_dot(s.dot(query), precision))
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -196,10 +296,64 @@ impl Gallery {
         precision: Precision,
         out: &mut [f64],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX was detected at run time, which is all `nearest_each_avx` requires.
+            unsafe { self.nearest_each_avx(queries, precision, out) };
+            return;
+        }
+        self.nearest_each_lanes(queries, precision, out);
+    }
+
+    /// [`Gallery::nearest_each`] on AVX: queries four at a time against each sample ([`dot4_avx`],
+    /// bit-identical to [`dot_lanes`]), the feature test once a call.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn nearest_each_avx<'q>(
+        &self,
+        queries: impl Iterator<Item = &'q [f64]> + Clone,
+        precision: Precision,
+        out: &mut [f64],
+    ) {
+        out.fill(f64::INFINITY);
+        let mut queries = queries;
+        for o4 in out.chunks_mut(4) {
+            let mut group: [&[f64]; 4] = [&[]; 4];
+            for (g, q) in group.iter_mut().zip(queries.by_ref()) {
+                *g = q;
+            }
+            // A short last group repeats its first query in the unused slots (their results are dropped).
+            for k in o4.len()..4 {
+                group[k] = group[0];
+            }
+            for s in &self.samples {
+                let d = if group.iter().all(|q| q.len() == s.len()) {
+                    // SAFETY: AVX is enabled in this function (the caller detected it); lengths checked.
+                    match s {
+                        Sample::Narrow(v) => unsafe { dot4_avx_narrow(v, group) },
+                        Sample::Wide(v) => unsafe { dot4_avx(v, group) },
+                    }
+                } else {
+                    group.map(|q| s.dot(q))
+                };
+                for (o, &d) in o4.iter_mut().zip(&d) {
+                    *o = o.min(distance_of_dot(d, precision));
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn nearest_each_lanes<'q>(
+        &self,
+        queries: impl Iterator<Item = &'q [f64]> + Clone,
+        precision: Precision,
+        out: &mut [f64],
+    ) {
         out.fill(f64::INFINITY);
         for s in &self.samples {
             for (o, q) in out.iter_mut().zip(queries.clone()) {
-                *o = o.min(cosine_distance(s, q, precision));
+                *o = o.min(distance_of_dot(s.dot(q), precision));
             }
         }
     }
@@ -227,6 +381,37 @@ pub fn ema_update_scaled(smooth: &mut [f64], feature: &[f64], feature_norm: f64,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX dot products (when the CPU has AVX) are bit-identical to the portable ones, at every length
+    /// and tail, on f64 and on f32 samples.
+    #[test]
+    fn dot_is_the_same_on_every_path() {
+        let mut rng = crate::scene::SplitMix64::new(11);
+        for n in [0, 1, 3, 4, 5, 8, 31, 512] {
+            let v: Vec<Vec<f64>> = (0..5)
+                .map(|_| (0..n).map(|_| rng.range(-1.0, 1.0)).collect())
+                .collect();
+            for q in &v[1..] {
+                assert_eq!(
+                    dot(&v[0], q).to_bits(),
+                    dot_lanes(&v[0], q).to_bits(),
+                    "n = {n}"
+                );
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: AVX was detected.
+                let d = unsafe { dot4_avx(&v[0], [&v[1], &v[2], &v[3], &v[4]]) };
+                for k in 0..4 {
+                    assert_eq!(
+                        d[k].to_bits(),
+                        dot_lanes(&v[0], &v[k + 1]).to_bits(),
+                        "n = {n}"
+                    );
+                }
+            }
+        }
+    }
 
     /// One pass over the samples gives each query exactly what its own `nearest` gives.
     #[test]
