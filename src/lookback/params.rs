@@ -155,6 +155,12 @@ pub struct PlusParams {
     /// After the IoU association, match a remaining detection to a remaining track whose search region
     /// holds the detection's centre (the shared `centre_association`, for lookback-plus alone).
     pub centre_association: bool,
+    /// When an answer re-locks a track whose box overlaps another track's, and the points' motion from
+    /// the answer's frame differs from the velocity of the track's fresh boxes by more than this fraction
+    /// of its shorter side per frame (and comes nearer to the other track's), the fresh box is marched
+    /// with that velocity instead: the points followed the occluder (0: off; measured in
+    /// `docs/lookback-identity.md`, not a default: it costs BlurCar2 accuracy).
+    pub velocity_gate: f64,
 }
 
 impl Default for PlusParams {
@@ -181,6 +187,7 @@ impl Default for PlusParams {
             confirm_score: 1.0,
             lost_answers: 2,
             centre_association: true,
+            velocity_gate: 0.0,
         }
     }
 }
@@ -284,6 +291,8 @@ lookback_keys! {
         "lookback-plus: answers a lost track is kept, hidden, to be found";
     "plus.centre_association" => plus.centre_association: bool,
         "lookback-plus: match what IoU left by centre in the search region";
+    "plus.velocity_gate" => plus.velocity_gate: f64,
+        "lookback-plus: re-lock marches by fresh-box velocity past this x side/frame";
     "key_frames.max_skip" => key_frames.max_skip: u32,
         "adaptive key frames: longest skip (<= --skip: fixed)";
     "key_frames.drift" => key_frames.drift: f64,

@@ -212,6 +212,10 @@ pub(crate) fn matched(
     let Arrival { j, t, hist } = at;
     let pp = ctx.p.plus.clone();
     let mut tr = std::mem::replace(&mut tracks[ti], LbTrack::placeholder());
+    if pp.velocity_gate > 0.0 {
+        let (cx, cy) = det.center();
+        tr.fresh_centre(cx, cy, j);
+    }
     let c_j = tr.cum_at(j, ctx.now);
     let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
     let relock = pp.relock_every_answer || tr.phase != Phase::Tracking;
@@ -271,6 +275,15 @@ pub(crate) fn matched(
         sel.clear();
         precalc
     };
+    let d = gate_motion_of(
+        &tr,
+        tracks,
+        ti,
+        fresh,
+        d,
+        t.saturating_sub(j),
+        pp.velocity_gate,
+    );
     let marched = det.translated(d.0, d.1);
     tr.bbox = if tr.phase == Phase::Tracking {
         fuse_position(&tr.bbox, &marched, t.saturating_sub(tr.last_match), &pp)
@@ -295,6 +308,43 @@ pub(crate) fn matched(
     carry_snapshots(&mut tr, j, t, &sel, &mut ctx.s.old);
     tracks[ti] = tr;
     ctx.s.sel = sel;
+}
+
+/// The flow motion `d` of track `tr` (box `b`) over `n` frames, or its fresh boxes' velocity times `n`
+/// ([`LbTrack::gated`]) where the flow left that velocity by more than `gate` and came nearer to the
+/// fresh boxes' velocity of a track whose box overlaps `b`: the flow followed that object's texture.
+/// `i` is `tr`'s index in `tracks` (a placeholder, id 0, may stand there).
+fn gate_motion_of(
+    tr: &LbTrack,
+    tracks: &[LbTrack],
+    i: usize,
+    b: BBox,
+    d: (f64, f64),
+    n: usize,
+    gate: f64,
+) -> (f64, f64) {
+    let (Some(v), true) = (tr.det_v, gate > 0.0) else {
+        return d;
+    };
+    let g = tr.gated(d, n, gate);
+    if g == d {
+        return d;
+    }
+    let n = n.max(1) as f64;
+    let own = (d.0 - v.0 * n).hypot(d.1 - v.1 * n);
+    let side = tr.bbox.width().min(tr.bbox.height()).max(1.0);
+    let follows_other = tracks.iter().enumerate().any(|(k, o)| {
+        k != i
+            && o.id != 0
+            && o.bbox
+                .intersection(&b, crate::geometry::PixelConvention::Continuous)
+                > 0.0
+            && o.det_v.is_some_and(|ov| {
+                (d.0 - ov.0 * n).hypot(d.1 - ov.1 * n) < own
+                    && (v.0 - ov.0).hypot(v.1 - ov.1) > gate * side
+            })
+    });
+    if follows_other { g } else { d }
 }
 
 /// Position fusion: the marched detection `marched` and the flow-followed box `followed`, carried `n`
@@ -441,6 +491,10 @@ pub(crate) fn catch_up(
 /// A new track for a detection of frame `at.j` first applied at frame `at.t`: caught up through the cache
 /// when enabled and possible, else the published L phase (points in the grown stale box).
 pub(crate) fn birth(ctx: &mut Ctx<'_>, tr: &mut LbTrack, det: BBox, at: Arrival<'_>) {
+    if ctx.p.plus.velocity_gate > 0.0 {
+        let (cx, cy) = det.center();
+        tr.fresh_centre(cx, cy, at.j);
+    }
     if ctx.p.plus.birth_catch_up {
         if let Some(b) = catch_up(ctx, tr, det, at) {
             tr.bbox = b;

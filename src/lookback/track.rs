@@ -153,6 +153,10 @@ pub(crate) struct LbTrack {
     pub confirmed: bool,
     /// Lost: unmatched beyond keep-alive, kept only to be found again, not output (lookback-plus).
     pub hidden: bool,
+    /// Centre of the last fresh box it was matched with (or born from), and that answer's frame.
+    pub det_c: Option<(f64, f64, usize)>,
+    /// Velocity of its fresh boxes, pixels per frame (smoothed; lookback-plus's `plus.velocity_gate`).
+    pub det_v: Option<(f64, f64)>,
 }
 
 impl LbTrack {
@@ -176,6 +180,8 @@ impl LbTrack {
             centroid_lost: false,
             confirmed: true,
             hidden: false,
+            det_c: None,
+            det_v: None,
         }
     }
 
@@ -214,6 +220,8 @@ impl LbTrack {
         self.centroid_lost = false;
         self.confirmed = true;
         self.hidden = false;
+        self.det_c = None;
+        self.det_v = None;
     }
 
     /// Box at frame `j` from the log (the current box when `j` is now or later, the oldest logged box
@@ -275,6 +283,37 @@ impl LbTrack {
             } else {
                 *ok = false;
             }
+        }
+    }
+
+    /// A fresh box centred at `(cx, cy)` in frame `j` was applied: updates the velocity of the fresh
+    /// boxes (half the new estimate, half the old one).
+    pub fn fresh_centre(&mut self, cx: f64, cy: f64, j: usize) {
+        if let Some((px, py, pj)) = self.det_c.filter(|c| c.2 < j) {
+            let n = (j - pj) as f64;
+            let v = ((cx - px) / n, (cy - py) / n);
+            self.det_v = Some(match self.det_v {
+                Some(o) => (0.5 * (o.0 + v.0), 0.5 * (o.1 + v.1)),
+                None => v,
+            });
+        }
+        self.det_c = Some((cx, cy, j));
+    }
+
+    /// `d`, the flow's motion over `n` frames, or the fresh boxes' velocity times `n` where the two differ
+    /// by more than `gate` times the box's shorter side per frame (the flow followed something else: an
+    /// occluder's texture); `d` as is without a velocity or with `gate` 0.
+    pub fn gated(&self, d: (f64, f64), n: usize, gate: f64) -> (f64, f64) {
+        let Some(v) = self.det_v.filter(|_| gate > 0.0) else {
+            return d;
+        };
+        let n = n.max(1) as f64;
+        let side = self.bbox.width().min(self.bbox.height()).max(1.0);
+        let p = (v.0 * n, v.1 * n);
+        if (d.0 - p.0).hypot(d.1 - p.1) > gate * side * n {
+            p
+        } else {
+            d
         }
     }
 
@@ -357,6 +396,32 @@ mod tests {
         assert_eq!(s.len(), 4);
         s.clear();
         assert_eq!((s.len(), s.free.len()), (0, Snapshots::MAX));
+    }
+
+    #[test]
+    fn the_velocity_gate_replaces_flow_that_leaves_the_fresh_boxes_velocity() {
+        let det = Detection::new(BBox::from_tlwh(0.0, 0.0, 20.0, 40.0), 0.9);
+        let mut t = LbTrack::with_room(8, 4);
+        t.reset(1, &det, 0);
+        assert_eq!(t.gated((5.0, 0.0), 1, 0.1), (5.0, 0.0), "no velocity yet");
+        // Centres 10 px apart over 5 frames: -2 px a frame; then -4: the estimate halves the two.
+        t.fresh_centre(100.0, 50.0, 0);
+        t.fresh_centre(90.0, 50.0, 5);
+        assert_eq!(t.det_v, Some((-2.0, 0.0)));
+        t.fresh_centre(70.0, 50.0, 10);
+        assert_eq!(t.det_v, Some((-3.0, 0.0)));
+        // Shorter side 20, gate 0.1: 2 px a frame. Over 5 frames the velocity says -15 px.
+        assert_eq!(
+            t.gated((-10.0, 0.0), 5, 0.1),
+            (-10.0, 0.0),
+            "5 px off: kept"
+        );
+        assert_eq!(
+            t.gated((2.0, 0.0), 5, 0.1),
+            (-15.0, 0.0),
+            "17 px off: replaced"
+        );
+        assert_eq!(t.gated((2.0, 0.0), 5, 0.0), (2.0, 0.0), "gate 0: off");
     }
 
     #[test]
