@@ -157,7 +157,8 @@ fn parse_kitti_line(line: &str, ctx: LineCtx) -> Result<KittiRow> {
     )? as u32;
     let id = ctx.int(NAMES[1], f[1])?;
     let class = f[2];
-    if class.parse::<f64>().is_ok() {
+    // An empty type comes from a comma-separated row with an empty field (`1,2,,0,...`).
+    if class.is_empty() || class.parse::<f64>().is_ok() {
         return Err(ctx.err(
             NAMES[2],
             "an object type name (Car, Pedestrian, DontCare, ...)",

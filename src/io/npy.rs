@@ -81,6 +81,16 @@ pub fn parse_npy_detections(bytes: &[u8], path: &Path, opts: &NpyOptions) -> Res
                 .into(),
         ));
     }
+    // npyz allocates the header length the file declares before reading it: a header longer than the
+    // file is refused here first.
+    let (header_len, header_start) = header_span(bytes);
+    if header_start + header_len > bytes.len() {
+        return Err(bad(format!(
+            "the header declares {header_len} bytes but the file holds {} after its {header_start}-byte \
+             preamble (a truncated or damaged file)",
+            bytes.len().saturating_sub(header_start)
+        )));
+    }
     // npyz multiplies the shape out unchecked; a header claiming more values than fit in 64 bits is
     // refused here first.
     if let Some(shape) = header_shape(bytes)
@@ -213,8 +223,15 @@ pub fn check_feature_dim(path: &Path, found: usize, shape: &str, want: usize) ->
 /// The data after the header: the header length is a little-endian u16 after magic + version in format
 /// 1.0, a u32 in 2.0 and 3.0 (NumPy's format documentation).
 fn data_bytes(bytes: &[u8]) -> &[u8] {
+    let (len, start) = header_span(bytes);
+    bytes.get(start + len..).unwrap_or(&[])
+}
+
+/// The header's declared length and where it starts (after the magic, the version and the length field:
+/// 2 bytes of length in version 1, 4 in versions 2 and 3).
+fn header_span(bytes: &[u8]) -> (usize, usize) {
     let major = bytes.get(6).copied().unwrap_or(1);
-    let (len, start) = if major == 1 {
+    if major == 1 {
         (
             bytes
                 .get(8..10)
@@ -228,8 +245,7 @@ fn data_bytes(bytes: &[u8]) -> &[u8] {
                 .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize),
             12,
         )
-    };
-    bytes.get(start + len..).unwrap_or(&[])
+    }
 }
 
 /// The `'shape': (...)` tuple of the header, when it reads as non-negative integers.

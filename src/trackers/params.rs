@@ -126,14 +126,26 @@ impl ParamValue for Option<f32> {
     fn parse_str(s: &str) -> std::result::Result<Self, String> {
         match s.trim() {
             "none" | "off" => Ok(None),
-            v => f64::parse_str(v).map(|x| Some(x as f32)),
+            v => f64::parse_str(v).and_then(narrow),
         }
     }
     fn from_toml(v: &toml::Value) -> std::result::Result<Self, String> {
         match v {
             toml::Value::String(s) => Self::parse_str(s),
-            other => f64::from_toml(other).map(|x| Some(x as f32)),
+            other => f64::from_toml(other).and_then(narrow),
         }
+    }
+}
+
+/// `x` as a finite f32: a finite f64 beyond f32's range (3.4e38) would become infinite.
+fn narrow(x: f64) -> std::result::Result<Option<f32>, String> {
+    let v = x as f32;
+    if v.is_finite() {
+        Ok(Some(v))
+    } else {
+        Err(format!(
+            "expected a finite number within +-3.4e38 (a 32-bit float), found {x}"
+        ))
     }
 }
 
@@ -510,6 +522,20 @@ tracker_params! {
 
 #[cfg(test)]
 mod tests {
+
+    /// Found by the lookback_params fuzz target: a finite f64 beyond f32's range was taken and became
+    /// infinite (and `--list-params` then printed a value that `--set` refuses).
+    #[test]
+    fn an_f32_parameter_refuses_values_beyond_f32() {
+        let e = <Option<f32>>::parse_str("5.5e64").unwrap_err();
+        assert_eq!(
+            e,
+            "expected a finite number within +-3.4e38 (a 32-bit float), found 55000000000000000000000000000000000000000000000000000000000000000"
+        );
+        assert_eq!(<Option<f32>>::parse_str("2.5"), Ok(Some(2.5)));
+        assert_eq!(<Option<f32>>::parse_str("none"), Ok(None));
+    }
+
     use super::*;
 
     #[test]

@@ -203,6 +203,12 @@ fn kitti() {
         ":2: expected 17 fields (frame track_id type truncated occluded alpha bbox_left bbox_top \
          bbox_right bbox_bottom height width length x y z rotation_y) or 18 with score, found 16",
     );
+    // Found by the kitti_labels fuzz target: a comma-separated row with an empty type field.
+    check(
+        "kitti_empty_type.txt",
+        read_kitti,
+        ":1: field `type`: expected an object type name (Car, Pedestrian, DontCare, ...), found \"\"",
+    );
     check(
         "kitti_bad_occluded.txt",
         read_kitti,
@@ -381,6 +387,13 @@ fn npy_detections() {
         "npy_negative_width.npy",
         any,
         ": row 2 (0-based, frame 2): column `bb_width`: expected a width > 0, found -5",
+    );
+    // Found by the npy fuzz target: a 37-byte file whose header claims 3.2 MB (the reader allocated it).
+    check(
+        "npy_header_longer_than_file.npy",
+        any,
+        ": the header declares 3211265 bytes but the file holds 25 after its 12-byte preamble (a \
+         truncated or damaged file)",
     );
     check(
         "npy_truncated.npy",
