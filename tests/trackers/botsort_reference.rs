@@ -262,17 +262,28 @@ fn gmc_file_names() {
     assert_eq!(f.path(), Path::new(&dir.join("GMC-MOT17-05.txt")));
 }
 
-/// What `botsort_reid_flow_cmc_near_original_on_vtest100` measured (the asserts allow 2 points below);
-/// placeholders until it has run (the test is ignored until then).
-const MEASURED_SHARE: f64 = 0.0;
-const MEASURED_HOTA: f64 = 0.0;
-const MEASURED_HOTA_BACK: f64 = 0.0;
+/// What `botsort_reid_flow_cmc_near_original_on_vtest100` measured (the asserts allow 2 points below):
+/// 92 of the 442 reference rows within 0.01 px (the warps differ slightly, so most boxes differ in the
+/// second decimal), HOTA 90.06 % each way.
+const MEASURED_SHARE: f64 = 0.2081;
+const MEASURED_HOTA: f64 = 90.06;
+const MEASURED_HOTA_BACK: f64 = 90.06;
 
 /// HOTA of `tracker` against `gt` (both result rows; MOT15 rules: no class or distractor filtering).
 fn hota_against(gt: &[MotRow], tracker: &[MotRow], seq_length: u32) -> f64 {
+    // Result rows carry class -1 and visibility -1: as ground truth every row is a considered pedestrian.
+    let gt: Vec<MotRow> = gt
+        .iter()
+        .map(|r| MotRow {
+            conf: 1.0,
+            class: 1,
+            visibility: 1.0,
+            ..*r
+        })
+        .collect();
     let m = evaluate_mot_sequence(
         &SequenceInput {
-            gt,
+            gt: &gt,
             tracker,
             seq_length,
         },
@@ -287,7 +298,6 @@ fn hota_against(gt: &[MotRow], tracker: &[MotRow], seq_length: u32) -> f64 {
 /// with a tolerance: the share of reference rows kestrel reproduces (same frame and id, box within 0.01)
 /// and the HOTA of each output scored against the other. vtest100 (the 100 frames in video/vtest_frames).
 #[test]
-#[ignore = "MEASURED_* not yet measured: run with --ignored --nocapture and fill them in"]
 fn botsort_reid_flow_cmc_near_original_on_vtest100() {
     let Some(data) = common::data_dir() else {
         return;
