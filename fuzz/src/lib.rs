@@ -80,10 +80,12 @@ pub const TEXT: Bound = Bound {
 };
 
 /// The TOML parser (`toml` crate) holds about 70 KB in its error path whatever the input (measured: a
-/// 66-byte table header of empty keys); otherwise as [`TEXT`].
+/// 66-byte table header of empty keys), and one block of about 300 KB for nested inline tables (found by
+/// the fuzzer: 326,880 bytes at once for a 403-byte file, 332,688 for 467 bytes, 341,936 for 595: linear at
+/// under 100 bytes per input byte above a constant); otherwise as [`TEXT`].
 pub const TOML: Bound = Bound {
     per_byte: 128,
-    constant: 256 << 10,
+    constant: 512 << 10,
 };
 
 /// Image decoders: the decoded image and its RGB copy. PNG's deflate expands at most 1032-fold and a
