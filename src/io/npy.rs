@@ -91,6 +91,17 @@ pub fn parse_npy_detections(bytes: &[u8], path: &Path, opts: &NpyOptions) -> Res
             bytes.len().saturating_sub(header_start)
         )));
     }
+    // npyz parses the header as a Python literal with a parser that backtracks on nested brackets (a
+    // 249-byte header of 40 `[` ran for minutes): a header nested deeper than a dictionary holding a
+    // tuple, the most a plain float array's header needs, is refused here first.
+    let header = &bytes[header_start..header_start + header_len];
+    if bracket_depth(header) > 2 {
+        return Err(bad(
+            "the header nests brackets deeper than {'shape': (...)}: expected a plain float32 or \
+             float64 array's header as np.save writes it"
+                .into(),
+        ));
+    }
     // npyz multiplies the shape out unchecked; a header claiming more values than fit in 64 bits is
     // refused here first.
     if let Some(shape) = header_shape(bytes)
@@ -249,6 +260,25 @@ fn header_span(bytes: &[u8]) -> (usize, usize) {
 }
 
 /// The `'shape': (...)` tuple of the header, when it reads as non-negative integers.
+/// The deepest nesting of `(`, `[` and `{` in a header, outside quoted strings.
+fn bracket_depth(header: &[u8]) -> usize {
+    let (mut depth, mut most, mut quote) = (0usize, 0usize, None);
+    for &b in header {
+        match (quote, b) {
+            (Some(q), _) if b == q => quote = None,
+            (Some(_), _) => {}
+            (None, b'\'' | b'"') => quote = Some(b),
+            (None, b'(' | b'[' | b'{') => {
+                depth += 1;
+                most = most.max(depth);
+            }
+            (None, b')' | b']' | b'}') => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    most
+}
+
 fn header_shape(bytes: &[u8]) -> Option<Vec<u64>> {
     let text = std::str::from_utf8(bytes.get(10..bytes.len().min(10 + 65_536))?).ok()?;
     let start = text.find("'shape'")? + "'shape'".len();

@@ -395,6 +395,13 @@ fn npy_detections() {
         ": the header declares 3211265 bytes but the file holds 25 after its 12-byte preamble (a \
          truncated or damaged file)",
     );
+    // Found by the npy fuzz target: 40 nested `[` made npyz's header parser run for minutes.
+    check(
+        "npy_nested_header.npy",
+        any,
+        ": the header nests brackets deeper than {'shape': (...)}: expected a plain float32 or float64 \
+         array's header as np.save writes it",
+    );
     check(
         "npy_truncated.npy",
         any,
