@@ -11,7 +11,7 @@ use anyhow::{Context, bail};
 use kestrel::io::atomic::write_atomic;
 use kestrel::io::mot::{DetOptions, WriteOptions};
 use kestrel::lookback::{LookbackParams, Mode};
-use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
+use kestrel::trackers::cmc::{CameraMotion, CmcMethod};
 use kestrel::trackers::params::split_assignment;
 use kestrel::trackers::{
     OutputFilter, Sequence, TrackerConfig, TrackerKind, TrackerSetup, read_split_sequences,
@@ -267,8 +267,7 @@ impl Args {
                     .gmc_dir
                     .as_deref()
                     .context("cmc=file reads BoT-SORT's GMC files: give --gmc-dir DIR")?;
-                let file = GmcFile::read(&GmcFile::path_for(dir, &seq.name))?;
-                CameraMotion::from_file(file, seq.frames(self.start_frame).count())?
+                CameraMotion::from_gmc_dir(dir, &seq.name, seq.frames(self.start_frame).count())?
             }
             CmcMethod::Flow => {
                 let dir = images.context(

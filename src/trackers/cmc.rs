@@ -329,6 +329,12 @@ pub enum CameraMotion {
 }
 
 impl CameraMotion {
+    /// Sequence `seq`'s GMC file in `dir` (BoT-SORT's `GMC-<seq>.txt` naming, [`GmcFile::path_for`]) for
+    /// a run of `updates` update calls ([`CameraMotion::from_file`]).
+    pub fn from_gmc_dir(dir: &Path, seq: &str, updates: usize) -> Result<CameraMotion> {
+        CameraMotion::from_file(GmcFile::read(&GmcFile::path_for(dir, seq))?, updates)
+    }
+
     /// A GMC file for a run of `updates` update calls; a file with another number of lines belongs to
     /// another run (another split of the sequence, or another sequence) and is refused.
     pub fn from_file(file: GmcFile, updates: usize) -> Result<CameraMotion> {

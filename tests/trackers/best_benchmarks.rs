@@ -10,7 +10,7 @@ use crate::common;
 use kestrel::eval::{Benchmark, SplitConfig, SplitRules, evaluate_split};
 use kestrel::io::layout::read_split;
 use kestrel::io::mot::{DetOptions, WriteOptions, read_detections, write_results_with};
-use kestrel::trackers::cmc::{CameraMotion, CmcMethod, GmcFile};
+use kestrel::trackers::cmc::{CameraMotion, CmcMethod};
 use kestrel::trackers::{
     OutputFilter, Sequence, TrackerConfig, TrackerKind, run_sequence_with_motion,
 };
@@ -49,8 +49,12 @@ fn hota_of(
             None => CameraMotion::None,
             Some(dir) => {
                 cfg.set_cmc(CmcMethod::File).unwrap();
-                let file = GmcFile::read(&GmcFile::path_for(&data.join(dir), &seq.name)).unwrap();
-                CameraMotion::from_file(file, sequence.frames(None).count()).unwrap()
+                CameraMotion::from_gmc_dir(
+                    &data.join(dir),
+                    &seq.name,
+                    sequence.frames(None).count(),
+                )
+                .unwrap()
             }
         };
         let run = run_sequence_with_motion(

@@ -93,8 +93,12 @@ fn check_mot17(name: &str, gmc_dir: Option<&str>, want_rows: usize, want_hota: f
             None => CameraMotion::None,
             Some(dir) => {
                 cfg.set_cmc(CmcMethod::File).unwrap();
-                let file = GmcFile::read(&GmcFile::path_for(&data.join(dir), &seq.name)).unwrap();
-                CameraMotion::from_file(file, sequence.frames(None).count()).unwrap()
+                CameraMotion::from_gmc_dir(
+                    &data.join(dir),
+                    &seq.name,
+                    sequence.frames(None).count(),
+                )
+                .unwrap()
             }
         };
         let run = run_sequence_with_motion(
