@@ -47,7 +47,7 @@ fn configs() -> [(&'static str, TrackerConfig); 3] {
     for (k, v) in [
         ("track_thresh", "3"),
         ("new_thresh", "3"),
-        ("kalman", "true"),
+        ("offset", "kalman"),
     ] {
         ct.set(k, v).expect("centertrack parameter");
     }
