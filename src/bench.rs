@@ -15,6 +15,10 @@
 //! [`time_tracker`] runs a fresh tracker over the frames several times and keeps the fastest pass (the one
 //! least disturbed by other work on the machine).
 //!
+//! The look-back frame loop reads pixels, so its benchmarks (`kestrel bench lookback-density`, `kestrel
+//! bench streams` with a look-back mode) run on [`lookback_scene`]: a rendered scene with exactly `N`
+//! objects in view in every frame, as grey frames, and a simulated detector's answer for every frame.
+//!
 //! ```
 //! use kestrel::bench::{CrowdParams, synthetic_crowd, time_tracker};
 //! use kestrel::trackers::{TrackerConfig, TrackerKind};
@@ -26,11 +30,14 @@
 //! ```
 
 use crate::error::{Error, Location, Result};
+use crate::flow::{GrayImage, rgb_to_gray};
 use crate::geometry::BBox;
 use crate::io::mot::{FrameDets, read_rows};
-use crate::scene::SplitMix64;
+use crate::lookback::{SimulatedDetector, SimulatedParams};
+use crate::scene::{ObjectSpec, Pattern, Scene, SceneConfig, SplitMix64};
 use crate::trackers::TrackerConfig;
 use crate::types::Detection;
+use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
 
@@ -204,6 +211,91 @@ pub fn time_tracker(cfg: &TrackerConfig, dets: &FrameDets, passes: usize) -> Tra
     }
 }
 
+/// A rendered scene for the look-back loop's benchmarks: grey frames and a detector answer per frame.
+#[derive(Debug, Clone)]
+pub struct LookbackScene {
+    /// The frames, grey (what a camera's luma plane gives).
+    pub frames: Vec<GrayImage>,
+    /// The simulated detector's boxes for every frame (seeded noise, 5 % misses, a few false positives).
+    pub detections: Vec<Vec<Detection>>,
+}
+
+/// A `width x height` scene of `frames` frames with `objects` textured objects in view from the first frame
+/// to the last (a static camera, over the scene renderer's terrain): each walks in a straight line from one
+/// point of the view to another, with a little sway, so none leaves; heights shrink as `1 / sqrt(objects)`
+/// so that a hundred fit. Equal arguments give identical frames and detections.
+pub fn lookback_scene(
+    objects: usize,
+    frames: u32,
+    (width, height): (u32, u32),
+    seed: u64,
+) -> Result<LookbackScene> {
+    let cfg = SceneConfig {
+        name: "bench".into(),
+        width,
+        height,
+        frames,
+        seed,
+        camera_pan: false,
+        camera_zoom: false,
+        ..SceneConfig::default()
+    };
+    let (w, h) = (width as f64, height as f64);
+    let mut rng = SplitMix64::new(seed ^ 0x6c6f_6f6b_6261_636b);
+    let top = (0.6 / (objects.max(1) as f64).sqrt()).min(0.2);
+    let specs = (0..objects)
+        .map(|i| {
+            let oh = rng.range(0.6, 1.0) * top * h;
+            let ow = oh * rng.range(0.4, 0.9);
+            let point = |rng: &mut SplitMix64| {
+                (
+                    rng.range(0.02 * w, 0.98 * w - ow),
+                    rng.range(0.02 * h, 0.98 * h - oh),
+                )
+            };
+            let (a, b) = (point(&mut rng), point(&mut rng));
+            let n = frames.max(2) as f64 - 1.0;
+            ObjectSpec {
+                id: i as u64 + 1,
+                size: (ow, oh),
+                start: a,
+                velocity: ((b.0 - a.0) / n, (b.1 - a.1) / n),
+                sway: (0.0, 60.0, 0.0),
+                first_frame: 0,
+                last_frame: None,
+                depth: rng.next_f64(),
+                pattern: Pattern::ALL[rng.below(Pattern::ALL.len() as u64) as usize],
+                texture_seed: rng.next_u64(),
+            }
+        })
+        .collect();
+    let scene = Scene::with_objects(&cfg, specs)?;
+    let gray: Vec<GrayImage> = (0..frames)
+        .into_par_iter()
+        .map(|k| {
+            let mut g = GrayImage::new();
+            rgb_to_gray(&scene.frame(k), &mut g);
+            g
+        })
+        .collect();
+    let gt = (0..frames)
+        .map(|k| scene.gt(k).into_iter().map(|g| g.bbox).collect())
+        .collect();
+    let det = SimulatedDetector::new(
+        gt,
+        w,
+        h,
+        SimulatedParams {
+            seed,
+            ..SimulatedParams::default()
+        },
+    )?;
+    Ok(LookbackScene {
+        detections: (0..frames as usize).map(|k| det.frame(k)).collect(),
+        frames: gray,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,5 +352,25 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_lookback_scene_keeps_its_objects_in_view() {
+        let s = lookback_scene(20, 30, (320, 240), 5).unwrap();
+        assert_eq!(s.frames.len(), 30);
+        assert!(s.frames.iter().all(|f| (f.width, f.height) == (320, 240)));
+        // 20 objects, 5 % missed, up to 2 false positives: 17 to 22 boxes in each frame.
+        for d in &s.detections {
+            assert!((15..=22).contains(&d.len()), "{}", d.len());
+        }
+        let n: usize = s.detections.iter().map(Vec::len).sum();
+        assert!((540..=640).contains(&n), "{n}");
+        let again = lookback_scene(20, 30, (320, 240), 5).unwrap();
+        assert_eq!(again.frames, s.frames);
+        assert_eq!(again.detections, s.detections);
+        assert_ne!(
+            lookback_scene(20, 30, (320, 240), 6).unwrap().frames,
+            s.frames
+        );
     }
 }

@@ -22,11 +22,11 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::flow::{GrayImage, Pyramid, rgb_to_gray};
+use crate::flow::Pyramid;
 use crate::geometry::BBox;
 use crate::lookback::{
     DetectorSim, Engine, FrameProvider, KeyFrames, LookbackParams, Mode, PyramidHistory,
-    SimulatedDetector, SimulatedParams, VirtualSchedule,
+    PyramidRing, SimulatedDetector, SimulatedParams, VirtualSchedule,
 };
 use crate::scene::SplitMix64;
 use crate::scene::{Scene, SceneConfig};
@@ -71,7 +71,7 @@ impl FromStr for Subject {
         match s.parse::<Mode>() {
             Ok(m) => Ok(Subject::Lookback(m)),
             Err(_) => Err(Error::config(format!(
-                "soak: unknown tracker {s:?}, expected sort, bytetrack, ocsort, centertrack or a look-back \
+                "unknown tracker {s:?}, expected sort, bytetrack, ocsort, centertrack or a look-back \
                  mode (lookback, lookback-plus, motion-off, roi-every-frame, full-frame-flow, every-frame, \
                  interp-delayed)"
             ))),
@@ -317,16 +317,13 @@ impl Crowd {
 struct SceneFrames<'a> {
     scene: &'a Scene,
     frames: usize,
-    levels: usize,
-    ring: Vec<(Option<usize>, Pyramid)>,
+    ring: PyramidRing,
     rgb: image::RgbImage,
-    gray: GrayImage,
 }
 
 impl PyramidHistory for SceneFrames<'_> {
     fn get(&self, k: usize) -> Option<&Pyramid> {
-        let (idx, p) = &self.ring[k % self.ring.len()];
-        (*idx == Some(k)).then_some(p)
+        self.ring.get(k)
     }
 }
 
@@ -337,11 +334,7 @@ impl FrameProvider for SceneFrames<'_> {
     fn load(&mut self, k: usize) -> Result<()> {
         let period = self.scene.len() as usize;
         self.scene.frame_into((k % period) as u32, &mut self.rgb);
-        rgb_to_gray(&self.rgb, &mut self.gray);
-        let n = self.ring.len();
-        let slot = &mut self.ring[k % n];
-        slot.1.build(&self.gray, self.levels);
-        slot.0 = Some(k);
+        self.ring.ingest_rgb(k, &self.rgb);
         Ok(())
     }
     fn image(&self, _k: usize) -> Option<&image::RgbImage> {
@@ -429,10 +422,8 @@ pub fn run_soak(cfg: &SoakConfig, on_frame: &mut dyn FnMut(usize)) -> Result<Soa
             let mut src = SceneFrames {
                 scene: &scene,
                 frames: cfg.frames,
-                levels: params.lk.max_level,
-                ring: (0..history).map(|_| (None, Pyramid::new())).collect(),
+                ring: PyramidRing::new(history, params.lk.max_level),
                 rgb: image::RgbImage::new(0, 0),
-                gray: GrayImage::default(),
             };
             let fps = scene_cfg.fps;
             let mut engine = Engine::new(mode, params.clone(), fps);
@@ -575,7 +566,7 @@ mod tests {
             }
         }
         let mut p = Pyramid::new();
-        p.build(&GrayImage::filled(64, 48, 9), 2);
+        p.build(&crate::flow::GrayImage::filled(64, 48, 9), 2);
         let ring = Ring(vec![p.clone(), p]);
         let mut e = Engine::new(Mode::MotionOff, LookbackParams::default(), 30.0);
         let mut out = Vec::new();

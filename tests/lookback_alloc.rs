@@ -13,6 +13,10 @@ use std::sync::atomic::Ordering;
 
 use counting::ALLOCS;
 
+/// The counter is global: the tests of this file take turns, so that neither counts the other's
+/// allocations.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// One pass over the sequence at `skip`, as the virtual clock orders the calls: the detector takes frames
 /// 0, s+1, 2(s+1), ...; the answer for frame `j` is applied at frame `j + s + 1`, before that frame is
 /// offered. Returns the allocations counted during the pass and how many frames it output with tracks.
@@ -44,6 +48,7 @@ fn pass(
 
 #[test]
 fn a_warm_frame_allocates_only_its_output() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (Some(dir), Some(dets)) = (
         common::data("video/vtest_frames"),
         common::data("reference/yolox_vtest/vtest_dets.txt"),
@@ -78,4 +83,59 @@ fn a_warm_frame_allocates_only_its_output() {
             );
         }
     }
+}
+
+/// `LiveTracker::step` (the loop a program steps itself) keeps the engine's claim: it builds each frame's
+/// pyramid into a slot of its ring, so a warm step allocates only the tracks it returns.
+#[test]
+fn a_warm_live_step_allocates_only_its_output() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    use kestrel::flow::{GrayImage, rgb_to_gray};
+    use kestrel::lookback::{DetectorSource, LiveTracker};
+    let (Some(dir), Some(dets)) = (
+        common::data("video/vtest_frames"),
+        common::data("reference/yolox_vtest/vtest_dets.txt"),
+    ) else {
+        return;
+    };
+    let paths = kestrel::io::frames::list_images(&dir).unwrap();
+    let mut det = FileDetector::from_file(&dets).unwrap();
+    let gray: Vec<GrayImage> = paths
+        .iter()
+        .map(|p| {
+            let mut g = GrayImage::new();
+            rgb_to_gray(&kestrel::io::frames::load_rgb(p).unwrap(), &mut g);
+            g
+        })
+        .collect();
+    let empty = image::RgbImage::new(0, 0);
+    let answers: Vec<_> = (0..gray.len())
+        .map(|k| det.detect(k, &empty).unwrap())
+        .collect();
+    let skip = 4;
+    let stride = skip + 1;
+    let mut live =
+        LiveTracker::new(Mode::LookbackPlus, LookbackParams::default(), 10.0, stride).unwrap();
+    let mut counted = (0, 0);
+    for pass in 0..3 {
+        live.reset();
+        let (mut allocs, mut outputs) = (0, 0);
+        for (k, g) in gray.iter().enumerate() {
+            let due =
+                (k >= stride && k % stride == 0).then(|| (k - stride, &answers[k - stride][..]));
+            let before = ALLOCS.load(Ordering::Relaxed);
+            let n = live.step(g, k % stride == 0, due).unwrap().len();
+            allocs += ALLOCS.load(Ordering::Relaxed) - before;
+            outputs += usize::from(n > 0);
+        }
+        if pass == 2 {
+            counted = (allocs, outputs);
+        }
+    }
+    let (allocs, outputs) = counted;
+    eprintln!(
+        "live lookback-plus skip {skip}: {allocs} allocations, {outputs} outputs with tracks"
+    );
+    assert!(outputs > 90, "{outputs} frames with tracks");
+    assert_eq!(allocs, outputs, "allocations beyond one per output");
 }

@@ -1,9 +1,11 @@
 //! `kestrel bench ...`: benchmarks that print figures and write JSON.
 
 use clap::Subcommand;
-use kestrel::bench::{CrowdParams, TrackTiming, mot20_crowd, synthetic_crowd, time_tracker};
+use kestrel::bench::{
+    CrowdParams, TrackTiming, lookback_scene, mot20_crowd, synthetic_crowd, time_tracker,
+};
 use kestrel::io::mot::{DetOptions, FrameDets, MotRow, WriteOptions, read_detections};
-use kestrel::streams::{PacedRun, StreamPool, run_paced};
+use kestrel::streams::{LookbackStream, PacedRun, StreamPool, run_paced};
 use kestrel::trackers::{TrackerKind, TrackerSetup};
 use kestrel::viz::plot::{LinePlot, Plot, Series};
 use serde_json::json;
@@ -28,8 +30,12 @@ enum What {
     Lookback(super::lookback::BenchArgs),
     /// Tracker speed (frames/s, microseconds per object) on a crowd of a chosen density or a detection file.
     Track(TrackArgs),
-    /// Many independent streams (cameras) paced at 30 fps on a thread pool: p99 latency per frame.
+    /// Many independent streams (cameras) paced at 30 fps on a thread pool: p99 latency per frame, for a
+    /// tracker or the look-back frame loop.
     Streams(StreamsArgs),
+    /// The look-back frame loop's cost per frame and per object against the number of objects in view,
+    /// on rendered scenes.
+    LookbackDensity(LookbackDensityArgs),
     /// Memory over a long synthetic run: a tracker on a seeded crowd, or a look-back mode on a rendered
     /// scene (virtual clock), resident memory sampled at the start, after the warm-up and at the end.
     Soak(SoakArgs),
@@ -227,6 +233,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Lookback(a) => super::lookback::run_bench(a),
         What::Track(a) => run_track(a),
         What::Streams(a) => run_streams(a),
+        What::LookbackDensity(a) => run_lookback_density(a),
         What::Soak(a) => run_soak(a),
         What::Association(a) => run_association(a),
     }
@@ -361,12 +368,20 @@ pub struct StreamsArgs {
     /// After the given counts, keep doubling the last one until the p99 latency breaks one frame interval.
     #[arg(long)]
     until_break: bool,
-    /// Tracker of every stream.
-    #[arg(long, value_enum, default_value = "bytetrack")]
-    tracker: TrackerKind,
-    /// People per frame in every stream (seeded synthetic crowds, one seed per stream up to 16 then reused).
-    #[arg(long, default_value_t = 20, value_parser = crate::cli::at_least_one)]
-    objects: usize,
+    /// What every stream runs: sort, bytetrack, ocsort, centertrack (on seeded synthetic crowds), or a
+    /// look-back mode such as lookback-plus (the frame loop on rendered scenes, see --skip and --size).
+    #[arg(long, default_value = "bytetrack", value_parser = soak_subject)]
+    tracker: kestrel::soak::Subject,
+    /// Objects per frame in every stream [default: 20 for a tracker, 10 for a look-back mode]. Trackers:
+    /// one synthetic crowd per stream up to 16, then reused; look-back: 4 rendered scenes, reused.
+    #[arg(long, value_parser = crate::cli::at_least_one)]
+    objects: Option<usize>,
+    /// Look-back modes: the detector looks at every (skip + 1)-th frame and answers skip + 1 frames later.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=63))]
+    skip: u32,
+    /// Look-back modes: the frame size, WxH.
+    #[arg(long, default_value = "640x480", value_name = "WxH", value_parser = super::detect::parse_size)]
+    size: (u32, u32),
     /// Threads of the pool.
     #[arg(long, default_value_t = 1, value_parser = crate::cli::at_least_one)]
     threads: usize,
@@ -384,39 +399,113 @@ pub struct StreamsArgs {
     plot: Option<PathBuf>,
 }
 
-/// Distinct seeded crowds behind the streams: enough that neighbouring streams differ, few enough that a
-/// thousand streams do not hold a thousand copies.
+/// Distinct seeded crowds behind the tracker streams: enough that neighbouring streams differ, few enough
+/// that a thousand streams do not hold a thousand copies.
 const DISTINCT_CROWDS: usize = 16;
 
+/// Distinct rendered scenes behind the look-back streams (each is `frames` grey images in memory).
+const DISTINCT_SCENES: usize = 4;
+
+/// What the streams of one run are fed.
+enum StreamInput {
+    Crowds(kestrel::trackers::TrackerConfig, Vec<FrameDets>),
+    Scenes(kestrel::lookback::Mode, Vec<kestrel::bench::LookbackScene>),
+}
+
+impl StreamInput {
+    /// A paced run of `n` streams.
+    fn run(&self, n: usize, a: &StreamsArgs) -> anyhow::Result<PacedRun> {
+        Ok(match self {
+            StreamInput::Crowds(cfg, crowds) => {
+                let mut pool = StreamPool::trackers(cfg, n, a.threads)?;
+                run_paced(&mut pool, a.frames, a.fps, |i, f, s| {
+                    s.update(crowds[i % crowds.len()].get(f as u32 + 1))
+                })
+            }
+            StreamInput::Scenes(mode, scenes) => {
+                let streams = (0..n)
+                    .map(|_| {
+                        LookbackStream::new(
+                            *mode,
+                            kestrel::lookback::LookbackParams::default(),
+                            a.fps,
+                            a.skip as usize,
+                        )
+                    })
+                    .collect::<kestrel::Result<Vec<_>>>()?;
+                let mut pool = StreamPool::new(streams, a.threads)?;
+                let failed = std::sync::Mutex::new(None);
+                let run = run_paced(&mut pool, a.frames, a.fps, |i, f, s| {
+                    let scene = &scenes[i % scenes.len()];
+                    if let Err(e) = s.step(&scene.frames[f], |j| &scene.detections[j]) {
+                        *failed.lock().expect("not poisoned") = Some(e);
+                    }
+                });
+                if let Some(e) = failed.into_inner().expect("not poisoned") {
+                    return Err(e.into());
+                }
+                run
+            }
+        })
+    }
+}
+
 fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
+    use kestrel::soak::Subject;
     super::check_outputs(&[args.json.as_deref(), args.plot.as_deref()])?;
     if args.fps.is_nan() || args.fps <= 0.0 {
         anyhow::bail!("--fps must be positive, found {}", args.fps);
     }
-    if args.tracker.needs_embeddings() {
-        anyhow::bail!(
-            "--tracker {} needs appearance embeddings",
-            args.tracker.name()
-        );
-    }
-    let cfg = TrackerSetup::new(args.tracker).config(Some(args.fps))?;
-    let crowds: Vec<FrameDets> = (0..DISTINCT_CROWDS)
-        .map(|i| {
-            synthetic_crowd(&CrowdParams {
-                density: args.objects,
-                frames: args.frames as u32,
-                seed: 1000 + i as u64,
-                ..CrowdParams::default()
-            })
-        })
-        .collect();
+    let (input, objects, what) = match args.tracker {
+        Subject::Tracker(kind) => {
+            let objects = args.objects.unwrap_or(20);
+            let cfg = TrackerSetup::new(kind).config(Some(args.fps))?;
+            let crowds: Vec<FrameDets> = (0..DISTINCT_CROWDS)
+                .map(|i| {
+                    synthetic_crowd(&CrowdParams {
+                        density: objects,
+                        frames: args.frames as u32,
+                        seed: 1000 + i as u64,
+                        ..CrowdParams::default()
+                    })
+                })
+                .collect();
+            let what = format!("{} on synthetic crowds", kind.name());
+            (StreamInput::Crowds(cfg, crowds), objects, what)
+        }
+        Subject::Lookback(mode) => {
+            let objects = args.objects.unwrap_or(10);
+            let frames = u32::try_from(args.frames)
+                .ok()
+                .filter(|&f| f <= 100_000)
+                .ok_or_else(|| {
+                    anyhow::anyhow!("--frames: a look-back run renders at most 100000")
+                })?;
+            let bar =
+                super::progress::bar("rendering", Some(DISTINCT_SCENES as u64), "scenes", true);
+            let scenes = (0..DISTINCT_SCENES)
+                .map(|i| {
+                    let s = lookback_scene(objects, frames, args.size, 2000 + i as u64);
+                    bar.inc(1);
+                    s
+                })
+                .collect::<kestrel::Result<Vec<_>>>()?;
+            bar.finish_and_clear();
+            let what = format!(
+                "{} frame loop on {}x{} scenes, skip {}",
+                mode.name(),
+                args.size.0,
+                args.size.1,
+                args.skip
+            );
+            (StreamInput::Scenes(mode, scenes), objects, what)
+        }
+    };
     let budget_ms = 1000.0 / args.fps;
     println!(
-        "{} streams of {} objects/frame at {} fps on {} thread(s); budget {budget_ms:.1} ms per frame",
-        args.tracker.name(),
-        args.objects,
-        args.fps,
-        args.threads
+        "streams of {what}, {objects} objects/frame, at {} fps on {} thread(s); budget {budget_ms:.1} ms per \
+         frame",
+        args.fps, args.threads
     );
     println!(
         "{:>8} {:>10} {:>10} {:>10}  keeps up",
@@ -427,10 +516,7 @@ fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
     let mut k = 0;
     while k < counts.len() {
         let n = counts[k];
-        let mut pool = StreamPool::new(&cfg, n, args.threads)?;
-        let run = run_paced(&mut pool, args.frames, args.fps, |i, f| {
-            crowds[i % DISTINCT_CROWDS].get(f as u32 + 1)
-        });
+        let run = input.run(n, &args)?;
         println!(
             "{n:>8} {:>10.3} {:>10.3} {:>10.3}  {}",
             1e3 * run.quantile(0.5),
@@ -465,9 +551,7 @@ fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
         let budget = runs.iter().map(|r| (r.streams as f64, budget_ms)).collect();
         let plot = Plot::Line(LinePlot {
             title: format!(
-                "{} streams, {} objects/frame, {} thread(s)",
-                args.tracker.name(),
-                args.objects,
+                "{what}, {objects} objects/frame, {} thread(s)",
                 args.threads
             ),
             x_label: "streams".into(),
@@ -499,17 +583,177 @@ fn run_streams(args: StreamsArgs) -> anyhow::Result<()> {
                 })
             })
             .collect();
+        let lookback = matches!(args.tracker, Subject::Lookback(_));
         super::write_json(
             p,
             &json!({
                 "tracker": args.tracker.name(),
-                "objects": args.objects,
+                "objects": objects,
+                "skip": lookback.then_some(args.skip),
+                "size": lookback.then(|| format!("{}x{}", args.size.0, args.size.1)),
                 "threads": args.threads,
                 "fps": args.fps,
                 "frames": args.frames,
                 "runs": rows,
                 "sustained_streams": best,
                 "streams_per_core": best.map(|n| n as f64 / args.threads as f64),
+            }),
+        )?;
+    }
+    Ok(())
+}
+
+/// `kestrel bench lookback-density`.
+#[derive(Debug, clap::Args)]
+pub struct LookbackDensityArgs {
+    /// The look-back mode.
+    #[arg(long, default_value = "lookback-plus")]
+    mode: kestrel::lookback::Mode,
+    /// Objects in view, comma-separated: one rendered scene each.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,5,10,20,50,100", value_parser = crate::cli::at_least_one)]
+    objects: Vec<usize>,
+    /// The detector looks at every (skip + 1)-th frame and answers skip + 1 frames later.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=63))]
+    skip: u32,
+    /// Frame size, WxH.
+    #[arg(long, default_value = "640x480", value_name = "WxH", value_parser = super::detect::parse_size)]
+    size: (u32, u32),
+    /// Frames per scene.
+    #[arg(long, default_value_t = 150, value_parser = clap::value_parser!(u32).range(2..=100_000))]
+    frames: u32,
+    /// Passes over each scene, each with a fresh loop; the fastest is reported.
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one)]
+    passes: usize,
+    /// Seed of the scenes.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the figures as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Plot microseconds per frame and per object against objects here (.svg or .png).
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
+}
+
+/// One scene's figures.
+struct LoopTiming {
+    objects: usize,
+    tracks_per_frame: f64,
+    us_per_frame: f64,
+    p99_us: f64,
+}
+
+fn run_lookback_density(a: LookbackDensityArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref(), a.plot.as_deref()])?;
+    println!(
+        "{} frame loop, {}x{}, skip {}, {} frames, one thread: the fastest of {} passes",
+        a.mode.name(),
+        a.size.0,
+        a.size.1,
+        a.skip,
+        a.frames,
+        a.passes
+    );
+    println!(
+        "{:>8} {:>12} {:>12} {:>12} {:>12}",
+        "objects", "tracks/frame", "us/frame", "p99 us", "us/object"
+    );
+    let mut rows = Vec::new();
+    for &n in &a.objects {
+        let scene = lookback_scene(n, a.frames, a.size, a.seed)?;
+        let mut best: Option<LoopTiming> = None;
+        for _ in 0..a.passes {
+            let mut s = LookbackStream::new(
+                a.mode,
+                kestrel::lookback::LookbackParams::default(),
+                30.0,
+                a.skip as usize,
+            )?;
+            let mut times = Vec::with_capacity(scene.frames.len());
+            let mut tracks = 0usize;
+            for f in &scene.frames {
+                let t = std::time::Instant::now();
+                s.step(f, |j| &scene.detections[j])?;
+                times.push(t.elapsed().as_secs_f64() * 1e6);
+                tracks += s.output().len();
+            }
+            let mean = times.iter().sum::<f64>() / times.len() as f64;
+            times.sort_by(f64::total_cmp);
+            let k = ((0.99 * times.len() as f64).ceil() as usize).clamp(1, times.len());
+            let t = LoopTiming {
+                objects: n,
+                tracks_per_frame: tracks as f64 / times.len() as f64,
+                us_per_frame: mean,
+                p99_us: times[k - 1],
+            };
+            if best
+                .as_ref()
+                .is_none_or(|b| t.us_per_frame < b.us_per_frame)
+            {
+                best = Some(t);
+            }
+        }
+        let t = best.expect("at least one pass");
+        println!(
+            "{:>8} {:>12.1} {:>12.1} {:>12.1} {:>12.2}",
+            t.objects,
+            t.tracks_per_frame,
+            t.us_per_frame,
+            t.p99_us,
+            t.us_per_frame / t.tracks_per_frame.max(1.0)
+        );
+        rows.push(t);
+    }
+    if let Some(p) = &a.plot {
+        let per_object = rows
+            .iter()
+            .map(|t| {
+                (
+                    t.objects as f64,
+                    t.us_per_frame / t.tracks_per_frame.max(1.0),
+                )
+            })
+            .collect();
+        let plot = Plot::Line(LinePlot {
+            title: format!(
+                "{} frame loop, {}x{}, skip {}: cost per tracked object",
+                a.mode.name(),
+                a.size.0,
+                a.size.1,
+                a.skip
+            ),
+            x_label: "objects in view".into(),
+            y_label: "microseconds per object per frame".into(),
+            series: vec![Series {
+                name: "us/object".into(),
+                points: per_object,
+            }],
+            y_range: None,
+        });
+        plot.write(p, 800, 500)?;
+    }
+    if let Some(p) = &a.json {
+        let doc: Vec<_> = rows
+            .iter()
+            .map(|t| {
+                json!({
+                    "objects": t.objects,
+                    "tracks_per_frame": t.tracks_per_frame,
+                    "us_per_frame": t.us_per_frame,
+                    "p99_us_per_frame": t.p99_us,
+                    "us_per_object": t.us_per_frame / t.tracks_per_frame.max(1.0),
+                })
+            })
+            .collect();
+        super::write_json(
+            p,
+            &json!({
+                "mode": a.mode.name(),
+                "skip": a.skip,
+                "size": format!("{}x{}", a.size.0, a.size.1),
+                "frames": a.frames,
+                "passes": a.passes,
+                "rows": doc,
             }),
         )?;
     }

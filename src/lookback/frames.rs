@@ -51,11 +51,71 @@ enum Frames {
 /// streaming source of both clocks).
 pub struct FrameFolder {
     frames: Frames,
-    levels: usize,
-    ring: Vec<(Option<usize>, Pyramid)>,
-    gray: GrayImage,
+    ring: PyramidRing,
     keep_image: bool,
     image: Option<(usize, image::RgbImage)>,
+}
+
+/// The pyramids of the last `len` frames, by frame index: frame `k` lives in slot `k % len` until frame
+/// `k + len` replaces it. Its buffers are reused, so once every slot has held a frame of a size, building
+/// another allocates nothing. Every frame source of the look-back loop keeps its frames in one.
+#[derive(Debug, Clone)]
+pub struct PyramidRing {
+    levels: usize,
+    slots: Vec<(Option<usize>, Pyramid)>,
+    gray: GrayImage,
+}
+
+impl PyramidRing {
+    /// A ring of `len` slots (at least 2: the motion step reads the previous frame) of pyramids with
+    /// `levels` levels above the base.
+    pub fn new(len: usize, levels: usize) -> Self {
+        PyramidRing {
+            levels,
+            slots: (0..len.max(2)).map(|_| (None, Pyramid::new())).collect(),
+            gray: GrayImage::default(),
+        }
+    }
+
+    /// Number of slots.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Whether the ring has no slots (never: it has at least 2).
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// Builds frame `k`'s pyramid from its grey image, replacing frame `k - len`'s.
+    pub fn ingest_gray(&mut self, k: usize, gray: &GrayImage) {
+        let n = self.slots.len();
+        let slot = &mut self.slots[k % n];
+        slot.1.build(gray, self.levels);
+        slot.0 = Some(k);
+    }
+
+    /// Builds frame `k`'s pyramid from a colour frame (grey as every frame reader makes it).
+    pub fn ingest_rgb(&mut self, k: usize, rgb: &image::RgbImage) {
+        let mut gray = std::mem::take(&mut self.gray);
+        rgb_to_gray(rgb, &mut gray);
+        self.ingest_gray(k, &gray);
+        self.gray = gray;
+    }
+
+    /// Forgets every frame (the buffers stay).
+    pub fn clear(&mut self) {
+        for s in &mut self.slots {
+            s.0 = None;
+        }
+    }
+}
+
+impl PyramidHistory for PyramidRing {
+    fn get(&self, k: usize) -> Option<&Pyramid> {
+        let (idx, p) = &self.slots[k % self.slots.len()];
+        (*idx == Some(k)).then_some(p)
+    }
 }
 
 impl FrameFolder {
@@ -67,11 +127,7 @@ impl FrameFolder {
     fn with_frames(frames: Frames, levels: usize, history: usize, keep_image: bool) -> Self {
         FrameFolder {
             frames,
-            levels,
-            ring: (0..history.max(2))
-                .map(|_| (None, Pyramid::new()))
-                .collect(),
-            gray: GrayImage::default(),
+            ring: PyramidRing::new(history, levels),
             keep_image,
             image: None,
         }
@@ -113,18 +169,13 @@ impl FrameFolder {
     /// Builds frame `k`'s pyramid from an already decoded image (the real-time loop decodes its frames
     /// itself, and shares each image with the detector thread).
     pub(crate) fn ingest(&mut self, k: usize, rgb: &image::RgbImage) {
-        rgb_to_gray(rgb, &mut self.gray);
-        let n = self.ring.len();
-        let slot = &mut self.ring[k % n];
-        slot.1.build(&self.gray, self.levels);
-        slot.0 = Some(k);
+        self.ring.ingest_rgb(k, rgb);
     }
 }
 
 impl PyramidHistory for FrameFolder {
     fn get(&self, k: usize) -> Option<&Pyramid> {
-        let (idx, p) = &self.ring[k % self.ring.len()];
-        (*idx == Some(k)).then_some(p)
+        self.ring.get(k)
     }
 }
 

@@ -17,14 +17,15 @@
 //! 2. `params`: [`LookbackParams`] and [`PlusParams`] by name, [`RunConfig`]; `faults`: detector faults
 //!    injected ([`Fault`], [`FaultyDetector`]), bad boxes kept out ([`sanitize_detections`]), what a run
 //!    saw of its detector ([`DetectorHealth`]);
-//! 3. `frames`: the pyramids of past frames ([`PyramidHistory`]) and their providers, [`FrameFolder`] and
+//! 3. `frames`: the pyramids of past frames ([`PyramidHistory`], [`PyramidRing`]) and their providers, [`FrameFolder`] and
 //!    [`PreparedFrames`];
 //! 4. `track`: one track, its phase ([`Phase`]), motion log and snapshots;
 //! 5. `core`: the tracks, IoU association, keep-alive, output, and the context the modes see;
 //! 6. the modes, each on its own: `published` (YOLBO IV.C-D), `plus` (lookback-plus), `baselines`;
 //! 7. `engine`: [`Engine`], the frame-step calls, each mode's own state;
-//! 8. `output` ([`RunOutput`], [`FrameOutput`], [`FrameEvent`], [`latency_stats`]) and `worker` (the
-//!    real-time detector thread and its one-frame mailbox);
+//! 8. `output` ([`RunOutput`], [`FrameOutput`], [`FrameEvent`], [`latency_stats`]), `worker` (the
+//!    real-time detector thread and its one-frame mailbox) and `live` ([`LiveTracker`]: the loop stepped
+//!    one camera frame at a time by a program that runs its own detector);
 //! 9. the runs: `virtual_clock` ([`run_virtual`], [`run_virtual_with`]: a callback per frame) and
 //!    `real_time` ([`run_real`]; [`run_real_from`]: any frame source, a decoded video, each frame's output
 //!    handed to a callback as soon as it is ready);
@@ -66,6 +67,7 @@ mod detectors;
 mod engine;
 mod faults;
 mod frames;
+mod live;
 mod mode;
 mod output;
 mod params;
@@ -86,7 +88,8 @@ pub use faults::{
     DetectorHealth, DetectorStatus, Fault, FaultLog, FaultyDetector, Injected, fault_draw,
     sanitize_detections,
 };
-pub use frames::{FrameFolder, FrameProvider, PreparedFrames, PyramidHistory};
+pub use frames::{FrameFolder, FrameProvider, PreparedFrames, PyramidHistory, PyramidRing};
+pub use live::LiveTracker;
 pub use mode::{MAX_SKIP, Mode, parse_skips};
 pub use output::{FrameEvent, FrameOutput, RunOutput, latency_stats};
 pub use params::{LOOKBACK_KEYS, LookbackParams, PlusParams, RunConfig};

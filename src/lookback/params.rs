@@ -311,7 +311,7 @@ impl LookbackParams {
         out
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         if self.lk.win_size < 3 || self.lk.win_size % 2 == 0 {
             return Err(Error::config(format!(
                 "look-back parameter `lk.win_size` must be an odd number >= 3, found {}",

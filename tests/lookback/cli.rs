@@ -404,3 +404,125 @@ fn bench_lookback_times_every_mode_beside_every_frame() {
         "{err}"
     );
 }
+
+#[test]
+fn lookback_density_and_streams_benches_report_the_library_loop() {
+    use kestrel::bench::lookback_scene;
+    use kestrel::lookback::{LookbackParams, Mode};
+    use kestrel::streams::LookbackStream;
+    let out = common::temp_dir("lookback-cli-density");
+    let json = out.join("d.json");
+    let run = kestrel(&[
+        "bench",
+        "lookback-density",
+        "--mode",
+        "lookback",
+        "--objects",
+        "1,4",
+        "--skip",
+        "1",
+        "--frames",
+        "20",
+        "--passes",
+        "1",
+        "--size",
+        "160x120",
+        "--json",
+        text(&json),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, n) in rows.iter().zip([1usize, 4]) {
+        assert_eq!(row["objects"], n);
+        // The tracks it counted are those of the library's loop on the same scene.
+        let scene = lookback_scene(n, 20, (160, 120), 1).unwrap();
+        let mut s =
+            LookbackStream::new(Mode::Lookback, LookbackParams::default(), 30.0, 1).unwrap();
+        let mut tracks = 0;
+        for f in &scene.frames {
+            s.step(f, |j| &scene.detections[j]).unwrap();
+            tracks += s.output().len();
+        }
+        assert!(tracks > 0);
+        assert_eq!(
+            row["tracks_per_frame"].as_f64().unwrap(),
+            tracks as f64 / 20.0
+        );
+        assert!(row["us_per_frame"].as_f64().unwrap() > 0.0);
+        // Over 20 frames the nearest-rank p99 is the slowest frame, at least the mean.
+        assert!(row["p99_us_per_frame"].as_f64().unwrap() >= row["us_per_frame"].as_f64().unwrap());
+    }
+
+    let json = out.join("s.json");
+    let run = kestrel(&[
+        "bench",
+        "streams",
+        "--tracker",
+        "lookback-plus",
+        "--objects",
+        "3",
+        "--streams",
+        "1,2",
+        "--frames",
+        "12",
+        "--size",
+        "160x120",
+        "--json",
+        text(&json),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("lookback-plus frame loop on 160x120 scenes, skip 4, 3 objects/frame"),
+        "{stdout}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(
+        (v["skip"].as_u64(), v["size"].as_str()),
+        (Some(4), Some("160x120"))
+    );
+    let runs = v["runs"].as_array().unwrap();
+    let counts: Vec<_> = runs
+        .iter()
+        .map(|r| r["streams"].as_u64().unwrap())
+        .collect();
+    assert_eq!(counts, [1, 2]);
+    for r in runs {
+        let q = |k: &str| r[k].as_f64().unwrap();
+        assert!(
+            q("p50_ms") <= q("p99_ms") && q("p99_ms") <= q("max_ms"),
+            "{r}"
+        );
+    }
+
+    let run = kestrel(&["bench", "streams", "--tracker", "deepsort"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(stderr.contains("unknown tracker \"deepsort\""), "{stderr}");
+    let run = kestrel(&[
+        "bench",
+        "lookback-density",
+        "--mode",
+        "interp-delayed",
+        "--objects",
+        "1",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(
+        stderr.contains("interp-delayed outputs frames late"),
+        "{stderr}"
+    );
+}

@@ -17,7 +17,7 @@ const LAYERS: &[&[&str]] = &[
     &["core"],
     &["published", "plus", "baselines"],
     &["engine"],
-    &["output", "worker"],
+    &["output", "worker", "live"],
     &["virtual_clock", "real_time"],
     &["run"],
     &["sweep"],

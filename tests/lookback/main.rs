@@ -11,6 +11,7 @@ mod determinism;
 mod faults;
 mod identity;
 mod layers;
+mod live;
 mod modes;
 mod pipeline;
 mod realtime;
