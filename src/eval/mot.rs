@@ -258,6 +258,7 @@ pub fn preprocess(
     let mut sim = Vec::new();
     let mut tboxes: Vec<crate::BBox> = Vec::new();
     let mut cost = Vec::new();
+    let mut kept: Vec<f64> = Vec::new();
     let mut remove = Vec::new();
     let mut keep_gt = Vec::new();
     let mut keep_tr = Vec::new();
@@ -369,16 +370,24 @@ pub fn preprocess(
             out.push_frame(&gt_ids, &tr_ids, sim.iter().copied());
             continue;
         }
-        let (sim, keep_gt, keep_tr) = (&sim, &keep_gt, &keep_tr);
-        out.push_frame(
-            &gt_ids,
-            &tr_ids,
-            (0..ng).filter(|&i| keep_gt[i]).flat_map(move |i| {
-                (0..nt)
-                    .filter(move |&j| keep_tr[j])
-                    .map(move |j| sim[i * nt + j])
-            }),
-        );
+        // The kept rows of the kept columns, a row slice at a time when every column is kept (the usual
+        // case: ground truth of other classes removed, no tracker box on a distractor).
+        kept.clear();
+        let every_tr = keep_tr.iter().all(|&k| k);
+        for i in (0..ng).filter(|&i| keep_gt[i]) {
+            let row = &sim[i * nt..(i + 1) * nt];
+            if every_tr {
+                kept.extend_from_slice(row);
+            } else {
+                kept.extend(
+                    row.iter()
+                        .zip(&keep_tr)
+                        .filter(|(_, k)| **k)
+                        .map(|(s, _)| *s),
+                );
+            }
+        }
+        out.push_frame(&gt_ids, &tr_ids, kept.iter().copied());
     }
     Ok(out.finish())
 }

@@ -50,7 +50,12 @@ pub(crate) const MAX_FIELDS: usize = 24;
 /// otherwise on runs of spaces and tabs. A single trailing empty field (a trailing comma) is dropped, as
 /// TrackEval's reader does. Returns the number of fields; at most `MAX_FIELDS` are stored, further ones
 /// are counted.
+///
+/// The evaluation reads a million rows, and `str::split` plus `str::trim` per field was a fifth of its
+/// instructions: commas are found eight bytes at a time, and a field without white space at its ends is
+/// taken as it is.
 pub(crate) fn split_fields<'a>(line: &'a str, out: &mut [&'a str; MAX_FIELDS]) -> usize {
+    let b = line.as_bytes();
     let mut n = 0;
     let mut push = |f: &'a str| {
         if n < MAX_FIELDS {
@@ -58,18 +63,104 @@ pub(crate) fn split_fields<'a>(line: &'a str, out: &mut [&'a str; MAX_FIELDS]) -
         }
         n += 1;
     };
-    if line.contains(',') {
-        let trimmed = line.trim_end();
-        let trimmed = trimmed.strip_suffix(',').unwrap_or(trimmed);
-        for f in trimmed.split(',') {
-            push(f.trim());
+    let t_end = trim_end(line).len();
+    let trailing = t_end > 0 && b[t_end - 1] == b',';
+    let end = t_end - usize::from(trailing);
+    // The commas of b[..end], eight bytes at a time (the byte loop was most of the splitting).
+    let mut start = 0;
+    let mut base = 0;
+    while base + 8 <= end {
+        let word = u64::from_le_bytes(b[base..base + 8].try_into().expect("eight bytes"));
+        let mut m = comma_bytes(word);
+        while m != 0 {
+            let c = base + (m.trailing_zeros() / 8) as usize;
+            push(trim(&line[start..c]));
+            start = c + 1;
+            m &= m - 1;
         }
-    } else {
-        for f in line.split([' ', '\t']).filter(|f| !f.is_empty()) {
-            push(f);
+        base += 8;
+    }
+    for c in base..end {
+        if b[c] == b',' {
+            push(trim(&line[start..c]));
+            start = c + 1;
         }
     }
+    if start > 0 || trailing {
+        push(trim(&line[start..end]));
+        return n;
+    }
+    for f in line.split([' ', '\t']).filter(|f| !f.is_empty()) {
+        push(f);
+    }
     n
+}
+
+/// The high bit of every byte of `word` that is a comma, and no other bit (the exact form of the
+/// zero-byte test: no carry crosses a byte, so no false positives next to a match).
+#[inline]
+fn comma_bytes(word: u64) -> u64 {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    let x = word ^ 0x2c2c_2c2c_2c2c_2c2c;
+    !(((x & LOW7) + LOW7) | x | LOW7)
+}
+
+/// `str::trim_end`, at once when the last byte is visible ASCII (as in nearly every field).
+#[inline]
+fn trim_end(s: &str) -> &str {
+    match s.as_bytes().last() {
+        Some(&c) if c > b' ' && c < 0x80 => s,
+        None => s,
+        _ => s.trim_end(),
+    }
+}
+
+/// `str::trim`, at once when both end bytes are visible ASCII.
+#[inline]
+fn trim(s: &str) -> &str {
+    let t = trim_end(s);
+    match t.as_bytes().first() {
+        Some(&c) if c > b' ' && c < 0x80 => t,
+        None => t,
+        _ => t.trim_start(),
+    }
+}
+
+/// Parses a decimal number as `str::parse::<f64>` does, bit for bit. The common form of these files,
+/// `[-+]digits[.digits]` with at most 15 digits in all, takes Clinger's fast path: the digits as an
+/// integer `m < 2^53` and `10^k` for `k <= 22` fractional digits are both exact doubles, so the one
+/// correctly rounded division `m / 10^k` is the correctly rounded value of the text, which is what the
+/// standard parser returns. Anything else (exponents, long mantissas, `nan`, `inf`, junk) goes to the
+/// standard parser.
+#[inline]
+pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloatError> {
+    const POW10: [f64; 16] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+    ];
+    let b = s.as_bytes();
+    let (neg, digits) = match b.first() {
+        Some(b'-') => (true, &b[1..]),
+        Some(b'+') => (false, &b[1..]),
+        _ => (false, b),
+    };
+    let (mut m, mut count, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
+    for &c in digits {
+        match c {
+            b'0'..=b'9' => {
+                m = m * 10 + u64::from(c - b'0');
+                count += 1;
+                frac += usize::from(dot);
+            }
+            b'.' if !dot => dot = true,
+            _ => return s.parse(),
+        }
+    }
+    // "", "-", "." and "-." are not numbers; 15 digits keep m below 10^15 < 2^53.
+    if count == 0 || count > 15 {
+        return s.parse();
+    }
+    let v = m as f64 / POW10[frac];
+    Ok(if neg { -v } else { v })
 }
 
 /// Whether a line holds nothing but white space (such lines are skipped by every reader).
@@ -112,13 +203,13 @@ impl LineCtx<'_> {
     /// Any number (NaN and infinities included: the callers decide whether they are allowed).
     #[inline]
     pub fn f64(&self, field: &str, s: &str) -> Result<f64> {
-        s.parse::<f64>().map_err(|_| self.err(field, "a number", s))
+        parse_f64(s).map_err(|_| self.err(field, "a number", s))
     }
 
     /// A finite number.
     #[inline]
     pub fn finite(&self, field: &str, s: &str) -> Result<f64> {
-        match s.parse::<f64>() {
+        match parse_f64(s) {
             Ok(v) if v.is_finite() => Ok(v),
             _ => Err(self.err(field, "a finite number", s)),
         }
@@ -131,7 +222,7 @@ impl LineCtx<'_> {
         if let Ok(v) = s.parse::<i64>() {
             return Ok(v);
         }
-        match s.parse::<f64>() {
+        match parse_f64(s) {
             Ok(v) if v.is_finite() && v.fract() == 0.0 && v.abs() < 9.0e15 => Ok(v as i64),
             _ => Err(self.err(field, "an integer", s)),
         }
@@ -167,6 +258,96 @@ mod tests {
         assert_eq!(fields("1,,3"), ["1", "", "3"]);
         assert_eq!(fields("1 2\t3  "), ["1", "2", "3"]);
         assert_eq!(fields("  1\t\t2 3"), ["1", "2", "3"]);
+    }
+
+    /// The one-pass splitter against the two-pass definition it replaced, on every line shape.
+    #[test]
+    fn split_fields_equals_split_and_trim() {
+        fn reference(line: &str) -> Vec<&str> {
+            if line.contains(',') {
+                let t = line.trim_end();
+                let t = t.strip_suffix(',').unwrap_or(t);
+                t.split(',').map(str::trim).collect()
+            } else {
+                line.split([' ', '\t']).filter(|f| !f.is_empty()).collect()
+            }
+        }
+        let mut rng = crate::rng::SplitMix64::new(3);
+        let pieces = [
+            "1", "-2.5", " ", "\t", ",", ",", "", "\u{a0}", "é", "\r", "x y", "123.4567", ",,",
+            "\x0b",
+        ];
+        for _ in 0..50_000 {
+            let n = rng.below(24) as usize;
+            let line: String = (0..n)
+                .map(|_| pieces[rng.below(pieces.len() as u64) as usize])
+                .collect();
+            let got = fields(&line);
+            let want = reference(&line);
+            assert_eq!(got, want[..want.len().min(MAX_FIELDS)], "{line:?}");
+            let mut buf = [""; MAX_FIELDS];
+            assert_eq!(split_fields(&line, &mut buf), want.len(), "{line:?}");
+        }
+        assert_eq!(fields(" 1 ,\u{a0}2\u{a0}, 3 ,"), ["1", "2", "3"]);
+    }
+
+    /// The fast path returns the standard parser's value bit for bit, and its errors.
+    #[test]
+    fn parse_f64_equals_the_standard_parser() {
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let check = |t: &str| {
+            let (a, b) = (parse_f64(t), t.parse::<f64>());
+            match (a, b) {
+                (Ok(x), Ok(y)) => assert_eq!(x.to_bits(), y.to_bits(), "{t:?}"),
+                (Err(_), Err(_)) => {}
+                (x, y) => panic!("{t:?}: {x:?} against {y:?}"),
+            }
+        };
+        for t in [
+            "",
+            "-",
+            "+",
+            ".",
+            "-.",
+            "0",
+            "-0",
+            "-0.0",
+            "+1",
+            "1.",
+            ".5",
+            "1..2",
+            "1.2.3",
+            "1e5",
+            "nan",
+            "inf",
+            "-1",
+            "912.5",
+            "0.1",
+            "0.3",
+            "123456789012345",
+            "1234567890123456",
+            "0.000000000000001",
+            "9007199254740993",
+            "1 ",
+            "--1",
+            "1-",
+            "0x10",
+        ] {
+            check(t);
+        }
+        for _ in 0..200_000 {
+            let width = rng.below(10) as u32 + 1;
+            let int = rng.below(10u64.pow(width));
+            let frac_digits = rng.below(12) as usize;
+            let frac = rng.below(10u64.pow(frac_digits as u32).max(1));
+            let sign = ["", "-", "+"][rng.below(3) as usize];
+            let t = if frac_digits == 0 {
+                format!("{sign}{int}")
+            } else {
+                format!("{sign}{int}.{frac:0frac_digits$}")
+            };
+            check(&t);
+        }
     }
 
     #[test]
