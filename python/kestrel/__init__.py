@@ -50,7 +50,11 @@ COLUMNS = ("x1", "y1", "x2", "y2", "id", "score", "class", "det_index")
 
 
 def _array(a: Any, name: str, dtype: type, ndim: int) -> np.ndarray:
-    """``a`` as a ``dtype`` array of ``ndim`` dimensions, without a copy when it already is one."""
+    """``a`` as a ``dtype`` array of ``ndim`` dimensions, without a copy when it already is one.
+
+    The trackers' ``update`` (in Rust) takes float64 and float32 arrays as they are and calls this for
+    any other argument (lists, integer arrays, ``[]`` for an empty frame): the one place where array-likes
+    are converted and their dtype and dimensions checked."""
     arr = np.asarray(a)
     if arr.dtype.kind not in "biuf":
         raise ValueError(f"{name}: expected a numeric array, found dtype {arr.dtype}")
@@ -75,33 +79,9 @@ class Tracker(_kestrel.Tracker):
     def __init__(self, name: str, **params: Any) -> None:
         pass
 
-    def update(
-        self,
-        xyxy: Any,
-        scores: Any,
-        classes: Optional[Any] = None,
-        embeddings: Optional[Any] = None,
-        warp: Optional[Any] = None,
-    ) -> np.ndarray:
-        """One frame's detections in, that frame's tracks out.
-
-        ``xyxy`` (N, 4) boxes x1, y1, x2, y2 in pixels; ``scores`` (N,); ``classes`` (N,) integer class
-        indices or None; ``embeddings`` (N, D) appearance features (DeepSORT / StrongSORT, and BoT-SORT's
-        re-identification when given) or None; ``warp`` the camera motion from the previous frame to this
-        one, a (2, 3) affine or (3, 3) matrix mapping the previous frame's pixels to this frame's (a row of
-        BoT-SORT's GMC files), or None for none; only BoT-SORT uses it.
-        Returns an (M, 8) float64 array: x1, y1, x2, y2, id, score, class (-1 without classes), and the
-        index of the detection that updated the track in this frame (-1 when it coasted).
-        """
-        xyxy = _array(xyxy, "xyxy", np.float64, 2)
-        scores = _array(scores, "scores", np.float64, 1)
-        if classes is not None:
-            classes = _array(classes, "classes", np.int64, 1)
-        if embeddings is not None:
-            embeddings = _array(embeddings, "embeddings", np.float32, 2)
-        if warp is not None:
-            warp = _array(warp, "warp", np.float64, 2)
-        return super().update(xyxy, scores, classes, embeddings, warp)
+    # ``update`` is the extension's own method (documented there): called straight from Python, no
+    # Python frame in between. float64 and float32 arrays are read in place; anything else goes through
+    # ``_array`` above, called back from Rust.
 
     def __reduce__(self):
         # The whole state as bytes (the library's tracker structs through serde, in CBOR); ``_restore``

@@ -35,11 +35,13 @@ def kestrel_params(names: dict, params: dict) -> dict:
 
 
 def detections_to_arrays(detections: "sv.Detections"):
-    """The (xyxy, scores, classes) arrays kestrel's ``update`` takes (scores 1 when absent)."""
-    xyxy = np.asarray(detections.xyxy, dtype=np.float64)
-    n = len(xyxy)
-    scores = np.ones(n) if detections.confidence is None else np.asarray(detections.confidence, dtype=np.float64)
-    classes = None if detections.class_id is None else np.asarray(detections.class_id, dtype=np.int64)
+    """The (xyxy, scores, classes) arrays kestrel's ``update`` takes (scores 1 when absent).
+
+    As they are: ``update`` reads float32 (what detectors give supervision) and float64 in place and
+    converts any other dtype itself, so no copy is made here."""
+    xyxy = np.asarray(detections.xyxy)
+    scores = np.ones(len(xyxy)) if detections.confidence is None else np.asarray(detections.confidence)
+    classes = None if detections.class_id is None else np.asarray(detections.class_id)
     return xyxy, scores, classes
 
 

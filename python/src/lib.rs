@@ -15,7 +15,7 @@ use kestrel::trackers::{
 };
 use kestrel::{BBox, Detection};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyString};
@@ -228,14 +228,20 @@ struct PyTracker {
 }
 
 /// `v` when finite; else a ValueError naming the argument and the row.
+#[inline]
 fn check_finite(name: &str, i: usize, v: f64) -> PyResult<f64> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(PyValueError::new_err(format!(
-            "{name}[{i}]: expected finite values, found {v}"
-        )))
+        Err(not_finite(name, i, v))
     }
+}
+
+/// The error of [`check_finite`], out of line: the check itself is inlined into the per-detection loop.
+#[cold]
+#[inline(never)]
+fn not_finite(name: &str, i: usize, v: f64) -> PyErr {
+    PyValueError::new_err(format!("{name}[{i}]: expected finite values, found {v}"))
 }
 
 #[pymethods]
@@ -291,22 +297,42 @@ impl PyTracker {
             .collect()
     }
 
-    /// One frame: boxes `(N, 4)` x1, y1, x2, y2 (float64), `scores` `(N,)` (float64), `classes` `(N,)`
-    /// (int64) or None, `embeddings` `(N, D)` (float32) or None, `warp` the camera motion from the
-    /// previous frame to this one as a `(2, 3)` or `(3, 3)` float64 matrix or None (BoT-SORT uses it, the
-    /// others ignore it). Returns `(M, 8)` float64 rows x1, y1, x2, y2, id, score, class, detection index
-    /// (-1 for a track reported while coasting).
+    /// One frame's detections in, that frame's tracks out.
+    ///
+    /// `xyxy` (N, 4) boxes x1, y1, x2, y2 in pixels; `scores` (N,); `classes` (N,) integer class
+    /// indices or None; `embeddings` (N, D) appearance features (DeepSORT / StrongSORT, and BoT-SORT's
+    /// re-identification when given) or None; `warp` the camera motion from the previous frame to this
+    /// one, a (2, 3) affine or (3, 3) matrix mapping the previous frame's pixels to this frame's (a row of
+    /// BoT-SORT's GMC files), or None for none; only BoT-SORT uses it.
+    /// Returns a new (M, 8) float64 array: x1, y1, x2, y2, id, score, class (-1 without classes), and the
+    /// index of the detection that updated the track in this frame (-1 when it coasted).
+    ///
+    /// float64 and float32 arrays (any layout) are read in place, without a copy; other array-likes
+    /// (lists, integer arrays) are converted first. The call holds the GIL: a frame takes microseconds,
+    /// less than handing the GIL over and taking it back costs a thread waiting for it.
     #[pyo3(signature = (xyxy, scores, classes = None, embeddings = None, warp = None))]
     fn update<'py>(
         &self,
         py: Python<'py>,
-        xyxy: PyReadonlyArray2<'py, f64>,
-        scores: PyReadonlyArray1<'py, f64>,
-        classes: Option<PyReadonlyArray1<'py, i64>>,
-        embeddings: Option<PyReadonlyArray2<'py, f32>>,
-        warp: Option<PyReadonlyArray2<'py, f64>>,
+        xyxy: &Bound<'py, PyAny>,
+        scores: &Bound<'py, PyAny>,
+        classes: Option<&Bound<'py, PyAny>>,
+        embeddings: Option<&Bound<'py, PyAny>>,
+        warp: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let warp = warp.map(|w| transform_of(&w)).transpose()?;
+        // Converted in the order the package's Python wrapper did, so that a frame with several bad
+        // arguments names the same one first.
+        let xyxy = Floats::<numpy::Ix2>::extract(xyxy, "xyxy")?;
+        let scores = Floats::<numpy::Ix1>::extract(scores, "scores")?;
+        let classes = classes.map(|c| int_array(c, "classes")).transpose()?;
+        let embeddings = embeddings
+            .map(|e| f32_array2(e, "embeddings"))
+            .transpose()?;
+        let warp = warp
+            .map(|w| f64_array::<numpy::Ix2>(w, "warp"))
+            .transpose()?
+            .map(|w| transform_of(&w))
+            .transpose()?;
         let needs = self
             .config
             .kind()
@@ -330,7 +356,7 @@ impl PyTracker {
             Some(w) => tracker.update_with_motion(&inner.dets, w),
             None => tracker.update(&inner.dets),
         };
-        Ok(track_rows(tracks).into_pyarray(py))
+        Ok(track_array(py, tracks))
     }
 
     /// The tracker's whole state (parameters, tracks, counters) as bytes, for pickling: a tracker
@@ -400,37 +426,179 @@ impl PyTracker {
 }
 
 /// Tracks as the `(M, 8)` rows `update` returns: x1, y1, x2, y2, id, score, class, detection index (-1
-/// for none).
+/// for none). The look-back pipeline builds them without the GIL and hands them over afterwards.
 pub(crate) fn track_rows(tracks: &[kestrel::Track]) -> Array2<f64> {
     let mut out = Vec::with_capacity(tracks.len() * 8);
     for t in tracks {
-        let b = &t.bbox;
-        out.extend_from_slice(&[
-            b.x1,
-            b.y1,
-            b.x2,
-            b.y2,
-            t.id as f64,
-            t.score,
-            t.class as f64,
-            t.det_index.map_or(-1.0, f64::from),
-        ]);
+        out.extend_from_slice(&track_row(t));
     }
     Array2::from_shape_vec((tracks.len(), 8), out).expect("8 values per track")
+}
+
+/// One track as a row of [`track_rows`].
+fn track_row(t: &kestrel::Track) -> [f64; 8] {
+    let b = &t.bbox;
+    [
+        b.x1,
+        b.y1,
+        b.x2,
+        b.y2,
+        t.id as f64,
+        t.score,
+        t.class as f64,
+        t.det_index.map_or(-1.0, f64::from),
+    ]
+}
+
+/// The rows of [`track_rows`] written straight into a new numpy array: one numpy allocation and no Rust
+/// buffer in between (an owned `Array2` handed to numpy costs a Rust allocation and a keep-alive object
+/// besides).
+fn track_array<'py>(py: Python<'py>, tracks: &[kestrel::Track]) -> Bound<'py, PyArray2<f64>> {
+    // SAFETY: `new` leaves the values uninitialised; every one is written below before the array is
+    // returned, and no other reference to it exists until then.
+    let arr = unsafe { PyArray2::<f64>::new(py, [tracks.len(), 8], false) };
+    // SAFETY: the array was just created, C-contiguous, and is not shared (see above).
+    let out = unsafe { arr.as_slice_mut() }.expect("a new C-order array is contiguous");
+    for (row, t) in out.chunks_exact_mut(8).zip(tracks) {
+        row.copy_from_slice(&track_row(t));
+    }
+    arr
+}
+
+/// A float array argument, borrowed from Python as it came when it is float64 or float32 (f32 widens
+/// to f64 exactly, so both give the tracker the same values); anything else went through the package's
+/// `kestrel._array` first (lists, integer arrays, empty frames given as `[]`), which converts or names
+/// what is wrong.
+pub(crate) enum Floats<'py, D: numpy::ndarray::Dimension> {
+    F64(numpy::PyReadonlyArray<'py, f64, D>),
+    F32(numpy::PyReadonlyArray<'py, f32, D>),
+}
+
+impl<'py, D: numpy::ndarray::Dimension> Floats<'py, D> {
+    /// `obj` as `ndim` dimensions of float64 or float32 (argument `name`).
+    pub(crate) fn extract(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Self> {
+        if let Ok(a) = obj.cast::<numpy::PyArray<f64, D>>() {
+            return Ok(Floats::F64(readonly(a, name)?));
+        }
+        if let Ok(a) = obj.cast::<numpy::PyArray<f32, D>>() {
+            return Ok(Floats::F32(readonly(a, name)?));
+        }
+        let a = coerce(obj, name, "float64", D::NDIM.unwrap_or(0))?;
+        Ok(Floats::F64(readonly(cast_array(&a, name)?, name)?))
+    }
+}
+
+/// An int64 `(N,)` argument: as it came, or through `kestrel._array` (other integer dtypes, floats
+/// holding integers, lists).
+pub(crate) fn int_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<PyReadonlyArray1<'py, i64>> {
+    if let Ok(a) = obj.cast::<PyArray1<i64>>() {
+        return readonly(a, name);
+    }
+    let a = coerce(obj, name, "int64", 1)?;
+    readonly(cast_array(&a, name)?, name)
+}
+
+/// An `(N, D)` float32 argument (embeddings): as it came, or through `kestrel._array`.
+fn f32_array2<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArray2<'py, f32>> {
+    if let Ok(a) = obj.cast::<PyArray2<f32>>() {
+        return readonly(a, name);
+    }
+    let a = coerce(obj, name, "float32", 2)?;
+    readonly(cast_array(&a, name)?, name)
+}
+
+/// A float64 argument of `D` dimensions (the camera motion): as it came, or through `kestrel._array`.
+fn f64_array<'py, D: numpy::ndarray::Dimension>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<numpy::PyReadonlyArray<'py, f64, D>> {
+    if let Ok(a) = obj.cast::<numpy::PyArray<f64, D>>() {
+        return readonly(a, name);
+    }
+    let a = coerce(obj, name, "float64", D::NDIM.unwrap_or(0))?;
+    readonly(cast_array(&a, name)?, name)
+}
+
+/// A read-only view of `a`, or a ValueError naming argument `name` while Rust code elsewhere holds it
+/// writable.
+fn readonly<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &Bound<'py, numpy::PyArray<T, D>>,
+    name: &str,
+) -> PyResult<numpy::PyReadonlyArray<'py, T, D>> {
+    a.try_readonly()
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+}
+
+/// `a`, which `kestrel._array` made, as the array type it promises.
+fn cast_array<'a, 'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &'a Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<&'a Bound<'py, numpy::PyArray<T, D>>> {
+    a.cast::<numpy::PyArray<T, D>>()
+        .map_err(|e| PyTypeError::new_err(format!("{name}: kestrel._array returned {e}")))
+}
+
+/// The package's `kestrel._array(obj, name, np.<dtype>, ndim)`: the one place where array-likes are
+/// converted and their dtype and dimensions checked, with its messages.
+fn coerce<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    dtype: &str,
+    ndim: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    py.import("kestrel")?
+        .getattr("_array")?
+        .call1((obj, name, np.getattr(dtype)?, ndim))
 }
 
 /// One frame's detections from the arrays `update` takes, checked (shapes, finite values, boxes with
 /// x1 <= x2 and y1 <= y2) into `out`; `needs_embeddings` names a tracker that requires them.
 pub(crate) fn read_detections(
-    xyxy: &PyReadonlyArray2<'_, f64>,
-    scores: &PyReadonlyArray1<'_, f64>,
+    xyxy: &Floats<'_, numpy::Ix2>,
+    scores: &Floats<'_, numpy::Ix1>,
     classes: Option<&PyReadonlyArray1<'_, i64>>,
     embeddings: Option<&PyReadonlyArray2<'_, f32>>,
     needs_embeddings: Option<&str>,
     out: &mut Vec<Detection>,
 ) -> PyResult<()> {
-    let boxes = xyxy.as_array();
-    let scores = scores.as_array();
+    let classes = classes.map(|c| c.as_array());
+    let embeddings = embeddings.map(|e| e.as_array());
+    let extra = Extra {
+        classes,
+        embeddings,
+        needs_embeddings,
+    };
+    // One monomorphic loop per dtype pair: the values are read in place, widened to f64 as they go.
+    match (xyxy, scores) {
+        (Floats::F64(b), Floats::F64(s)) => fill(b.as_array(), s.as_array(), &extra, out),
+        (Floats::F64(b), Floats::F32(s)) => fill(b.as_array(), s.as_array(), &extra, out),
+        (Floats::F32(b), Floats::F64(s)) => fill(b.as_array(), s.as_array(), &extra, out),
+        (Floats::F32(b), Floats::F32(s)) => fill(b.as_array(), s.as_array(), &extra, out),
+    }
+}
+
+/// The optional per-detection arrays of [`read_detections`].
+struct Extra<'a, 'n> {
+    classes: Option<numpy::ndarray::ArrayView1<'a, i64>>,
+    embeddings: Option<numpy::ndarray::ArrayView2<'a, f32>>,
+    needs_embeddings: Option<&'n str>,
+}
+
+fn fill<B, S>(
+    boxes: numpy::ndarray::ArrayView2<'_, B>,
+    scores: numpy::ndarray::ArrayView1<'_, S>,
+    extra: &Extra<'_, '_>,
+    out: &mut Vec<Detection>,
+) -> PyResult<()>
+where
+    B: Copy + Into<f64>,
+    S: Copy + Into<f64>,
+{
     let n = boxes.nrows();
     if boxes.ncols() != 4 {
         return Err(PyValueError::new_err(format!(
@@ -444,8 +612,7 @@ pub(crate) fn read_detections(
             scores.len()
         )));
     }
-    let classes = classes.map(|c| c.as_array());
-    if let Some(c) = &classes {
+    if let Some(c) = &extra.classes {
         if c.len() != n {
             return Err(PyValueError::new_err(format!(
                 "classes: expected shape ({n},) to match xyxy, found ({},)",
@@ -453,8 +620,7 @@ pub(crate) fn read_detections(
             )));
         }
     }
-    let embeddings = embeddings.map(|e| e.as_array());
-    if let Some(e) = &embeddings {
+    if let Some(e) = &extra.embeddings {
         if e.nrows() != n {
             return Err(PyValueError::new_err(format!(
                 "embeddings: expected shape ({n}, D) to match xyxy, found ({}, {})",
@@ -462,14 +628,24 @@ pub(crate) fn read_detections(
                 e.ncols()
             )));
         }
-    } else if let (Some(name), true) = (needs_embeddings, n > 0) {
+    } else if let (Some(name), true) = (extra.needs_embeddings, n > 0) {
         return Err(PyValueError::new_err(format!(
             "{name} compares appearance: update needs embeddings of shape (N, D)"
         )));
     }
     out.clear();
+    out.reserve(n);
+    // C-ordered boxes (what detectors and numpy give) as one slice of 4-value chunks; other layouts
+    // (a transposed or sliced view) row by row.
+    let contiguous = boxes.as_slice();
     for i in 0..n {
-        let b = [0, 1, 2, 3].map(|j| boxes[[i, j]]);
+        let b: [f64; 4] = match contiguous {
+            Some(s) => {
+                let r = &s[4 * i..4 * i + 4];
+                [r[0].into(), r[1].into(), r[2].into(), r[3].into()]
+            }
+            None => [0, 1, 2, 3].map(|j| boxes[[i, j]].into()),
+        };
         for v in b {
             check_finite("xyxy", i, v)?;
         }
@@ -478,14 +654,14 @@ pub(crate) fn read_detections(
                 "xyxy[{i}]: expected x1 <= x2 and y1 <= y2, found {b:?} (negative width or height)"
             )));
         }
-        let score = check_finite("scores", i, scores[i])?;
-        let class = match &classes {
+        let score = check_finite("scores", i, scores[i].into())?;
+        let class = match &extra.classes {
             Some(c) => i32::try_from(c[i]).map_err(|_| {
                 PyValueError::new_err(format!("classes[{i}]: {} is out of range", c[i]))
             })?,
             None => -1,
         };
-        let embedding = match &embeddings {
+        let embedding = match &extra.embeddings {
             Some(e) => {
                 let row: Vec<f32> = e.row(i).to_vec();
                 if row.iter().any(|x| !x.is_finite()) {

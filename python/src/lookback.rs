@@ -7,14 +7,12 @@
 //! `k` (motion from the previous frame), applies every answer queued since the last call (in the order
 //! they came), marks `k` as handed to the detector when asked, and returns frame `k`'s tracks.
 
-use crate::{param_text, read_detections, track_rows};
+use crate::{Floats, int_array, param_text, read_detections, track_rows};
 use kestrel::Detection;
 use kestrel::flow::gray::luma;
 use kestrel::flow::{GrayImage, Pyramid};
 use kestrel::lookback::{Engine, LOOKBACK_KEYS, LookbackParams, MAX_SKIP, Mode, PyramidHistory};
-use numpy::{
-    IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
-};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -245,9 +243,9 @@ impl PyLookBack {
     fn detections(
         &self,
         frame_index: usize,
-        xyxy: PyReadonlyArray2<'_, f64>,
-        scores: PyReadonlyArray1<'_, f64>,
-        classes: Option<PyReadonlyArray1<'_, i64>>,
+        xyxy: &Bound<'_, PyAny>,
+        scores: &Bound<'_, PyAny>,
+        classes: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let read = self.frames_read();
         if frame_index >= read {
@@ -255,6 +253,9 @@ impl PyLookBack {
                 "frame_index: {frame_index} is not a frame read yet ({read} read)"
             )));
         }
+        let xyxy = Floats::<numpy::Ix2>::extract(xyxy, "xyxy")?;
+        let scores = Floats::<numpy::Ix1>::extract(scores, "scores")?;
+        let classes = classes.map(|c| int_array(c, "classes")).transpose()?;
         let mut dets = Vec::new();
         read_detections(&xyxy, &scores, classes.as_ref(), None, None, &mut dets)?;
         self.mailbox
