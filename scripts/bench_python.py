@@ -256,11 +256,13 @@ def main():
                 line += (" | " if i == 0 else " ") + f"{1e6 * s / n_frames:{17 if i == 0 else 9}.2f} {ratio:>8}"
         print(line)
     if floor is not None:
-        print(f"{'kestrel, Rust alone':24} | {1e6 * floor / n_frames:17.2f}   (kestrel bench track, "
-              f"best of 5 per sequence: ByteTrack's update without Python)")
+        # One figure, comparable with the best-pass columns (bench track keeps each sequence's best pass).
+        base = fig.get(("kestrel", "update"), (None, None))[0]
+        ratio = f"({floor / base:6.2f}x)" if base else ""
+        line = f"{'kestrel, Rust alone':24} | {'-':>17} {'':8} {'-':>9} {'':8} | {1e6 * floor / n_frames:17.2f} {ratio:>8}"
+        print(line + f" {'-':>9}   (kestrel bench track, best of 5 per sequence: no Python)")
     elif binary is None and want_floor:
         print("kestrel, Rust alone: no kestrel binary (cargo build --release --bin kestrel, or --kestrel-bin)")
-
 
 if __name__ == "__main__":
     sys.exit(main())
