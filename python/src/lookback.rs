@@ -1,74 +1,29 @@
-//! `kestrel.LookBack`: the library's look-back engine ([`Engine`]) stepped frame by frame from a Python
+//! `kestrel.LookBack`: the library's look-back loop ([`LiveTracker`]) stepped frame by frame from a Python
 //! camera loop, with the detector's answers handed in from any thread. The frame step (grey conversion,
 //! pyramid, flow, association) runs with the GIL released; handing in an answer only queues it, so a
 //! detector thread never waits for a frame step.
 //!
-//! The calls are the engine's steps in the virtual clock's order (`run_virtual`): `update` reads frame
-//! `k` (motion from the previous frame), applies every answer queued since the last call (in the order
-//! they came), marks `k` as handed to the detector when asked, and returns frame `k`'s tracks.
+//! `update` is one [`LiveTracker::step`]: it reads frame `k` (motion from the previous frame), applies
+//! every answer queued since the last call (in the order they came), marks `k` as handed to the detector
+//! when asked, and returns frame `k`'s tracks.
 
 use crate::{Floats, int_array, param_text, read_detections, track_rows};
 use kestrel::Detection;
+use kestrel::flow::GrayImage;
 use kestrel::flow::gray::luma;
-use kestrel::flow::{GrayImage, Pyramid};
-use kestrel::lookback::{Engine, LOOKBACK_KEYS, LookbackParams, MAX_SKIP, Mode, PyramidHistory};
+use kestrel::lookback::{LOOKBACK_KEYS, LiveTracker, LookbackParams, MAX_SKIP, Mode};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Mutex;
 
-/// The pyramids of the last frames, by frame index (what the engine reads past frames from).
-struct Ring {
-    levels: usize,
-    slots: Vec<(Option<usize>, Pyramid)>,
-    gray: GrayImage,
-}
-
-impl Ring {
-    fn new(len: usize, levels: usize) -> Ring {
-        Ring {
-            levels,
-            slots: (0..len.max(2)).map(|_| (None, Pyramid::new())).collect(),
-            gray: GrayImage::new(),
-        }
-    }
-
-    /// Frame `k` from packed RGB pixels: grey as the library's frame readers make it, then its pyramid.
-    fn ingest(&mut self, k: usize, width: usize, height: usize, rgb: &[u8]) {
-        let data = rgb
-            .chunks_exact(3)
-            .map(|p| luma(p[0], p[1], p[2]))
-            .collect();
-        self.gray = GrayImage::from_vec(width, height, data).expect("width x height pixels");
-        let n = self.slots.len();
-        let slot = &mut self.slots[k % n];
-        slot.1.build(&self.gray, self.levels);
-        slot.0 = Some(k);
-    }
-
-    fn clear(&mut self) {
-        for s in &mut self.slots {
-            s.0 = None;
-        }
-    }
-}
-
-impl PyramidHistory for Ring {
-    fn get(&self, k: usize) -> Option<&Pyramid> {
-        let (idx, p) = &self.slots[k % self.slots.len()];
-        (*idx == Some(k)).then_some(p)
-    }
-}
-
 struct Inner {
-    engine: Engine,
-    ring: Ring,
-    /// Frames read so far (the next frame's index).
-    frames: usize,
+    live: LiveTracker,
+    /// The frame being read, grey.
+    gray: GrayImage,
     /// The frames' (height, width), fixed by the first.
     shape: Option<(usize, usize)>,
-    out: Vec<(usize, Vec<kestrel::Track>)>,
 }
 
 /// Answers handed in and not applied yet, in the order they came.
@@ -133,16 +88,15 @@ impl PyLookBack {
                 p.history.min(MAX_SKIP as usize)
             )));
         }
-        let ring = Ring::new(mode.history_frames(max_lag as u32), p.lk.max_level);
+        let live = LiveTracker::new(mode, p.clone(), frame_rate, max_lag)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(PyLookBack {
             mode,
             max_lag,
             inner: Mutex::new(Inner {
-                engine: Engine::new(mode, p.clone(), frame_rate),
-                ring,
-                frames: 0,
+                live,
+                gray: GrayImage::new(),
                 shape: None,
-                out: Vec::new(),
             }),
             params: p,
             mailbox: Mutex::new(Mailbox::default()),
@@ -210,27 +164,23 @@ impl PyLookBack {
                 }
             }
             inner.shape = Some((h, w));
-            let k = inner.frames;
-            inner.ring.ingest(k, w, h, &rgb);
-            inner.engine.begin_frame(k, &inner.ring);
+            let k = inner.live.frames_read();
+            let gray = &mut inner.gray;
+            (gray.width, gray.height) = (w, h);
+            gray.data.clear();
+            gray.data
+                .extend(rgb.chunks_exact(3).map(|p| luma(p[0], p[1], p[2])));
             let answers = std::mem::take(&mut self.mailbox.lock().map_err(poisoned)?.answers);
-            for (j, dets) in &answers {
-                inner.engine.apply_detections(*j, dets, &inner.ring);
-            }
-            if offered {
-                inner.engine.detector_frame(k);
-            }
-            inner.out.clear();
-            inner.engine.end_frame(k, &inner.ring, &mut inner.out);
-            inner.frames = k + 1;
+            let tracks = inner
+                .live
+                .step(
+                    &inner.gray,
+                    offered,
+                    answers.iter().map(|(j, d)| (*j, d.as_slice())),
+                )
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             self.frames_read
                 .store(k + 1, std::sync::atomic::Ordering::Release);
-            let tracks = inner
-                .out
-                .iter()
-                .find(|(f, _)| *f == k)
-                .map(|(_, t)| t.as_slice())
-                .unwrap_or(&[]);
             Ok(track_rows(tracks))
         })?;
         Ok(rows.into_pyarray(py))
@@ -272,17 +222,15 @@ impl PyLookBack {
         self.inner
             .lock()
             .map_err(poisoned)?
-            .engine
-            .offer_withdrawn(frame_index);
+            .live
+            .withdraw(frame_index);
         Ok(())
     }
 
     /// Forgets every track, frame and pending answer (a new stream); frame indices restart at 0.
     fn reset(&self) -> PyResult<()> {
         let mut inner = self.inner.lock().map_err(poisoned)?;
-        inner.engine.reset();
-        inner.ring.clear();
-        inner.frames = 0;
+        inner.live.reset();
         inner.shape = None;
         self.mailbox.lock().map_err(poisoned)?.answers.clear();
         self.frames_read

@@ -109,19 +109,26 @@ impl LiveTracker {
         self.frames
     }
 
-    /// Whether an answer for frame `j` can still be applied at the next step: a frame already read, at
-    /// most [`LiveTracker::max_lag`] frames before it.
-    pub fn accepts(&self, j: usize) -> bool {
+    /// Whether an answer for frame `j`, handed to the next step, is marched exactly: a frame already read,
+    /// at most [`LiveTracker::max_lag`] frames before it (an older one is marched through the frames still
+    /// held only).
+    pub fn marches_exactly(&self, j: usize) -> bool {
         j < self.frames && self.frames - j <= self.max_lag
+    }
+
+    /// Frame `j`, handed to the detector, was replaced by a newer frame before the detector took it (a
+    /// one-frame mailbox), so no answer for it will come.
+    pub fn withdraw(&mut self, j: usize) {
+        self.engine.offer_withdrawn(j);
     }
 
     /// Reads the next frame (index [`LiveTracker::frames_read`]) and returns its tracks: the motion from the
     /// previous frame, then every `(j, detections)` answer in `answers` (in the order given; each for a
     /// frame already read), then, when `offered`, this frame marked as handed to the detector.
     ///
-    /// A frame whose size differs from the first frame's, or an answer for a frame not read yet or older
-    /// than `max_lag`, is refused and changes nothing. Once warm, a step allocates only the tracks it
-    /// returns (the engine's allocation claim).
+    /// A frame whose size differs from the first frame's, or an answer for a frame not read yet, is refused
+    /// and changes nothing. Once warm, a step allocates only the tracks it returns (the engine's
+    /// allocation claim, `tests/lookback_alloc.rs`).
     pub fn step<'a>(
         &mut self,
         frame: &GrayImage,
@@ -138,14 +145,9 @@ impl LiveTracker {
             )));
         }
         let k = self.frames;
-        if let Some((j, _)) = answers
-            .clone()
-            .into_iter()
-            .find(|(j, _)| *j >= k || k - j > self.max_lag)
-        {
+        if let Some((j, _)) = answers.clone().into_iter().find(|(j, _)| *j >= k) {
             return Err(Error::config(format!(
-                "an answer for frame {j} at frame {k}: expected one of the last {} frames read",
-                self.max_lag
+                "an answer for frame {j} while frame {k} is read: expected a frame read before"
             )));
         }
         self.size = Some(size);

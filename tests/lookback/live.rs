@@ -109,25 +109,31 @@ fn a_lookback_stream_gives_the_virtual_clocks_tracks() {
 }
 
 #[test]
-fn a_live_tracker_refuses_answers_it_cannot_march_and_a_delayed_mode() {
+fn a_live_tracker_refuses_answers_from_the_future_and_a_delayed_mode() {
     let mut live = LiveTracker::new(Mode::Lookback, LookbackParams::default(), 30.0, 3).unwrap();
     let frame = GrayImage::filled(64, 48, 9);
     let none: [(usize, &[Detection]); 0] = [];
     for _ in 0..5 {
         live.step(&frame, false, none).unwrap();
     }
-    // Frame 5 is being read: answers for frames 2..=4 can be marched; 1 is too old and 5 is not read.
-    assert!(live.accepts(2) && live.accepts(4));
-    assert!(!live.accepts(1) && !live.accepts(5));
-    for j in [1, 5] {
+    // Frame 5 is being read: answers for frames 2..=4 are marched exactly, 1 through what is held, and
+    // one for frame 5 or later is refused.
+    assert!(live.marches_exactly(2) && live.marches_exactly(4));
+    assert!(!live.marches_exactly(1) && !live.marches_exactly(5));
+    for j in [5, 6] {
         let e = live.step(&frame, false, [(j, &[][..])]).unwrap_err();
-        assert!(
-            e.to_string().contains(&format!(
-                "an answer for frame {j} at frame 5: expected one of the last 3"
-            )),
-            "{e}"
-        );
+        let want =
+            format!("an answer for frame {j} while frame 5 is read: expected a frame read before");
+        assert!(e.to_string().contains(&want), "{e}");
     }
+    let e = live
+        .step(&GrayImage::filled(32, 48, 9), false, none)
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("frame 5: expected the first frame's size 64x48, found 32x48"),
+        "{e}"
+    );
     assert_eq!(live.frames_read(), 5, "a refused step reads nothing");
     let e = LiveTracker::new(Mode::InterpDelayed, LookbackParams::default(), 30.0, 3).unwrap_err();
     assert!(
