@@ -16,9 +16,10 @@
 //! let frame = GrayImage::filled(64, 48, 9);
 //! let person = [Detection::new(BBox::from_tlwh(5.0, 5.0, 10.0, 10.0), 0.9)];
 //! // Frame 0 goes to the detector; its answer comes back while frame 2 is read.
-//! assert!(live.step(&frame, true, []).is_empty());
-//! assert!(live.step(&frame, false, []).is_empty());
-//! let tracks = live.step(&frame, false, [(0, &person[..])]);
+//! let none: [(usize, &[Detection]); 0] = [];
+//! assert!(live.step(&frame, true, none).unwrap().is_empty());
+//! assert!(live.step(&frame, false, none).unwrap().is_empty());
+//! let tracks = live.step(&frame, false, [(0, &person[..])]).unwrap();
 //! assert_eq!(tracks[0].bbox, person[0].bbox);
 //! assert_eq!(live.frames_read(), 3);
 //! ```
