@@ -56,6 +56,38 @@ pub struct SceneConfig {
     pub format: FrameFormat,
     /// JPEG quality (1..=100) when `format` is JPEG.
     pub jpeg_quality: u8,
+    /// Static occluders (pillars drawn in front of everything, not objects themselves), each with a pair
+    /// of similar-size objects of distinct colours that meet behind it (ids after the `objects` random
+    /// ones). 0 (the default) adds nothing and leaves the scene as it was.
+    #[serde(default)]
+    pub occluders: u32,
+    /// Range of frames each object of an occluded pair is mostly hidden (less than half visible: its centre
+    /// is behind the occluder), drawn per occluder; the occluder is as wide as the pair walks in that time.
+    #[serde(default = "default_hidden_frames")]
+    pub hidden_frames: (u32, u32),
+    /// What the occluded pairs do while hidden.
+    #[serde(default)]
+    pub hidden_motion: HiddenMotion,
+}
+
+fn default_hidden_frames() -> (u32, u32) {
+    (10, 40)
+}
+
+/// What a pair of objects does while hidden behind an occluder ([`SceneConfig::occluders`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum HiddenMotion {
+    /// They walk towards each other from both sides and keep going: each comes out on the other's side,
+    /// where a constant-velocity prediction expects it (the control case).
+    Straight,
+    /// They walk towards each other, meet at the occluder's centre and turn back: each comes out where
+    /// it went in, and where a constant-velocity prediction expects the other.
+    TurnBack,
+    /// They walk side by side the same way and swap lanes while hidden: each comes out in the other's lane.
+    SwapLanes,
+    /// `TurnBack` behind the first, third, ... occluder, `SwapLanes` behind the others.
+    #[default]
+    Mixed,
 }
 
 impl Default for SceneConfig {
@@ -76,6 +108,9 @@ impl Default for SceneConfig {
             aspect: (0.5, 1.8),
             format: FrameFormat::Jpeg,
             jpeg_quality: 92,
+            occluders: 0,
+            hidden_frames: default_hidden_frames(),
+            hidden_motion: HiddenMotion::Mixed,
         }
     }
 }
@@ -135,6 +170,17 @@ impl SceneConfig {
                 "jpeg_quality",
                 "between 1 and 100",
                 self.jpeg_quality.to_string(),
+            );
+        }
+        if self.occluders > 64 {
+            return bad("occluders", "at most 64", self.occluders.to_string());
+        }
+        let (lo, hi) = self.hidden_frames;
+        if lo == 0 || hi < lo || hi > 10_000 {
+            return bad(
+                "hidden_frames",
+                "a range 1 <= lo <= hi <= 10000",
+                format!("{:?}", self.hidden_frames),
             );
         }
         if self.name.is_empty() || self.name.contains(['/', '\\', '\n']) {

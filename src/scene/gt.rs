@@ -2,6 +2,7 @@
 //! of rectangles, no pixel counting).
 
 use super::Scene;
+use crate::error::{Error, Result};
 use crate::geometry::BBox;
 use crate::io::mot::MotRow;
 use serde::{Deserialize, Serialize};
@@ -27,6 +28,14 @@ impl Scene {
         Some(BBox::new(x1, y1, x2, y2))
     }
 
+    /// Image box of occluder `j` at frame `k` (unclipped).
+    pub(super) fn occluder_box(&self, j: usize, k: u32) -> BBox {
+        let r = &self.occluders[j].rect;
+        let (x1, y1) = self.world_to_image(k, r.x1, r.y1);
+        let (x2, y2) = self.world_to_image(k, r.x2, r.y2);
+        BBox::new(x1, y1, x2, y2)
+    }
+
     fn clip(&self, b: &BBox) -> Option<BBox> {
         let c = BBox::new(
             b.x1.max(0.0),
@@ -39,8 +48,11 @@ impl Scene {
     }
 
     /// Ground truth of frame `k` (0-based): every object whose clipped box is at least one pixel wide and
-    /// high, in id order, with its visibility.
+    /// high, in id order, with its visibility (occluders hide what is behind them like nearer objects do).
     pub fn gt(&self, k: u32) -> Vec<GtBox> {
+        let occluders: Vec<BBox> = (0..self.occluders.len())
+            .map(|j| self.occluder_box(j, k))
+            .collect();
         // Clipped boxes in drawing order (far to near).
         let drawn: Vec<(usize, BBox, f64)> = self
             .order
@@ -56,7 +68,9 @@ impl Scene {
             .map(|(pos, (i, b, whole_area))| {
                 let front: Vec<BBox> = drawn[pos + 1..]
                     .iter()
-                    .filter_map(|(_, f, _)| intersect(b, f))
+                    .map(|(_, f, _)| f)
+                    .chain(&occluders)
+                    .filter_map(|f| intersect(b, f))
                     .collect();
                 let hidden = union_area(&front);
                 let seen = b.width() * b.height() - hidden;
@@ -89,6 +103,50 @@ impl Scene {
             }
         }
         rows
+    }
+}
+
+impl Scene {
+    /// Detections made from the ground truth, as a perfect detector that sees only what is visible would
+    /// report them: one row per box at least `min_visibility` visible (frames 1-based, id -1), its whole
+    /// (clipped) ground-truth box with each edge moved by a uniform draw in `[-jitter, jitter]` times the
+    /// box's width (left, right) or height (top, bottom), and score `0.6 + 0.4 * visibility`, the way a
+    /// detector's confidence falls as less of an object is seen. The jitter is a hash of the scene's seed,
+    /// the frame and the id, so the rows are the same on every run. `min_visibility` must lie in `[0, 1]`
+    /// and `jitter` in `[0, 0.2]` (larger moves could turn a box inside out).
+    pub fn detection_rows(&self, min_visibility: f64, jitter: f64) -> Result<Vec<MotRow>> {
+        if !(0.0..=1.0).contains(&min_visibility) {
+            return Err(Error::config(format!(
+                "scene detections: the minimum visibility must be between 0 and 1, found {min_visibility}"
+            )));
+        }
+        if !(0.0..=0.2).contains(&jitter) {
+            return Err(Error::config(format!(
+                "scene detections: the jitter must be between 0 and 0.2, found {jitter}"
+            )));
+        }
+        let seed = crate::rng::mix(self.cfg.seed ^ 0x6465_7465_6374_696F);
+        let mut rows = Vec::new();
+        for k in 0..self.cfg.frames {
+            for g in self.gt(k) {
+                if g.visibility <= 0.0 || g.visibility < min_visibility {
+                    continue;
+                }
+                let (bw, bh) = (g.bbox.width(), g.bbox.height());
+                let d = |edge: i64| {
+                    let u = crate::rng::hash_unit(seed, k as i64, g.id as i64, edge);
+                    jitter * (2.0 * u - 1.0)
+                };
+                let b = BBox::new(
+                    g.bbox.x1 + d(0) * bw,
+                    g.bbox.y1 + d(1) * bh,
+                    g.bbox.x2 + d(2) * bw,
+                    g.bbox.y2 + d(3) * bh,
+                );
+                rows.push(MotRow::result(k + 1, -1, b, 0.6 + 0.4 * g.visibility));
+            }
+        }
+        Ok(rows)
     }
 }
 

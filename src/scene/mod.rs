@@ -38,15 +38,15 @@ mod render;
 mod texture;
 
 pub use crate::rng::SplitMix64;
-pub use config::{FrameFormat, SceneConfig};
+pub use config::{FrameFormat, HiddenMotion, SceneConfig};
 pub use gt::GtBox;
-pub use motion::{CameraPose, ObjectSpec};
+pub use motion::{CameraPose, ObjectSpec, Occluder, Turn};
 pub use output::{SceneSummary, render_scene, render_scene_with_progress, write_scene};
 pub use render::encode;
 pub use texture::Pattern;
 
 use crate::error::{Error, Result};
-use motion::{camera_path, random_objects};
+use motion::{camera_path, occluded_pairs, random_objects};
 use texture::Texture;
 
 /// A rendered-on-demand synthetic video with ground truth.
@@ -57,6 +57,9 @@ pub struct Scene {
     /// Objects sorted far to near (drawing order), as indices into `objects`.
     order: Vec<usize>,
     textures: Vec<Texture>,
+    /// Static foreground occluders, drawn after (in front of) every object.
+    occluders: Vec<Occluder>,
+    occluder_textures: Vec<Texture>,
     background: Texture,
     /// World coordinates of the background texture's top-left corner.
     origin: (f64, f64),
@@ -65,22 +68,58 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// A random scene from the config: terrain, camera path and `cfg.objects` objects in crossing pairs.
+    /// A random scene from the config: terrain, camera path, `cfg.objects` objects in crossing pairs, and
+    /// `cfg.occluders` occluders with a pair of objects meeting behind each.
     pub fn new(cfg: &SceneConfig) -> Result<Scene> {
         cfg.validate()?;
         let mut rng = SplitMix64::new(cfg.seed);
         let mut cam_rng = rng.fork(1);
         let mut obj_rng = rng.fork(2);
         let cameras = camera_path(cfg, &mut cam_rng);
-        let objects = random_objects(cfg, &cameras, &mut obj_rng);
-        Self::build(cfg, objects, cameras, &mut rng)
+        let mut objects = random_objects(cfg, &cameras, &mut obj_rng);
+        let mut occluders = Vec::new();
+        if cfg.occluders > 0 {
+            // A stream of its own, drawn after the random objects': a scene without occluders is unchanged.
+            let mut occ_rng = obj_rng.fork(3);
+            let (pairs, occ) = occluded_pairs(
+                cfg,
+                &cameras,
+                &mut occ_rng,
+                cfg.objects as u64 + 1,
+                cfg.objects as f64,
+            );
+            objects.extend(pairs);
+            occluders = occ;
+        }
+        Self::build(cfg, objects, occluders, cameras, &mut rng)
     }
 
     /// A scene with hand-made objects (for tests with known overlaps). The camera follows the config
     /// (static with `camera_pan` and `camera_zoom` off, where world = image coordinates); `cfg.objects` is
     /// ignored.
     pub fn with_objects(cfg: &SceneConfig, objects: Vec<ObjectSpec>) -> Result<Scene> {
+        Self::with_parts(cfg, objects, Vec::new())
+    }
+
+    /// [`Scene::with_objects`] with hand-made occluders as well (`cfg.occluders` is ignored too).
+    pub fn with_parts(
+        cfg: &SceneConfig,
+        objects: Vec<ObjectSpec>,
+        occluders: Vec<Occluder>,
+    ) -> Result<Scene> {
         cfg.validate()?;
+        for (i, o) in occluders.iter().enumerate() {
+            let r = &o.rect;
+            let finite = [r.x1, r.y1, r.x2, r.y2].iter().all(|v| v.is_finite());
+            if !finite || r.x2 <= r.x1 || r.y2 <= r.y1 || r.width() > 8192.0 || r.height() > 8192.0
+            {
+                return Err(Error::config(format!(
+                    "scene occluder {}: its rectangle must be finite, non-empty and at most 8192 \
+                     pixels wide and high, found {r:?}",
+                    i + 1
+                )));
+            }
+        }
         let mut ids = std::collections::HashSet::new();
         for o in &objects {
             if o.id == 0 || !ids.insert(o.id) {
@@ -107,9 +146,19 @@ impl Scene {
                 o.sway.2,
                 o.depth,
             ];
-            if finite.iter().any(|v| !v.is_finite()) {
+            let turns_finite = o
+                .turns
+                .iter()
+                .all(|t| t.velocity.0.is_finite() && t.velocity.1.is_finite());
+            if finite.iter().any(|v| !v.is_finite()) || !turns_finite {
                 return Err(Error::config(format!(
                     "scene object {}: every number must be finite",
+                    o.id
+                )));
+            }
+            if o.turns.windows(2).any(|w| w[1].frame <= w[0].frame) {
+                return Err(Error::config(format!(
+                    "scene object {}: turns must be in increasing frame order",
                     o.id
                 )));
             }
@@ -118,12 +167,13 @@ impl Scene {
         let mut cam_rng = rng.fork(1);
         let _ = rng.fork(2); // keep the background stream the same as in `new`
         let cameras = camera_path(cfg, &mut cam_rng);
-        Self::build(cfg, objects, cameras, &mut rng)
+        Self::build(cfg, objects, occluders, cameras, &mut rng)
     }
 
     fn build(
         cfg: &SceneConfig,
         objects: Vec<ObjectSpec>,
+        occluders: Vec<Occluder>,
         cameras: Vec<CameraPose>,
         rng: &mut SplitMix64,
     ) -> Result<Scene> {
@@ -150,6 +200,14 @@ impl Scene {
                 texture::object_texture(o.texture_seed, o.pattern, tw, th)
             })
             .collect();
+        let occluder_textures = occluders
+            .iter()
+            .map(|o| {
+                let tw = o.rect.width().ceil().max(1.0) as usize;
+                let th = o.rect.height().ceil().max(1.0) as usize;
+                texture::occluder_texture(o.texture_seed, tw, th)
+            })
+            .collect();
         let mut order: Vec<usize> = (0..objects.len()).collect();
         // Far to near; ties by id so the order never depends on the input order.
         order.sort_by(|&a, &b| {
@@ -163,6 +221,8 @@ impl Scene {
             objects,
             order,
             textures,
+            occluders,
+            occluder_textures,
             background,
             origin,
             cameras,
@@ -188,6 +248,11 @@ impl Scene {
     /// The objects, in id order as generated.
     pub fn objects(&self) -> &[ObjectSpec] {
         &self.objects
+    }
+
+    /// The static occluders, drawn in front of every object.
+    pub fn occluders(&self) -> &[Occluder] {
+        &self.occluders
     }
 
     /// The camera at frame `k` (0-based).

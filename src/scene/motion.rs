@@ -1,8 +1,8 @@
 //! How things move: the camera path and the objects' paths, drawn from the scene's seed. Objects come in
 //! pairs that meet at one point of the view, so every pair crosses and one hides the other.
 
-use super::SceneConfig;
 use super::texture::Pattern;
+use super::{HiddenMotion, SceneConfig};
 use crate::geometry::BBox;
 use crate::rng::SplitMix64;
 use serde::{Deserialize, Serialize};
@@ -34,6 +34,30 @@ pub struct ObjectSpec {
     pub pattern: Pattern,
     /// Seed of its colours and pattern details.
     pub texture_seed: u64,
+    /// Changes of direction: from each turn's frame on, the object moves with that turn's velocity (in
+    /// increasing frame order; empty: a straight path). The sway stays perpendicular to `velocity`.
+    #[serde(default)]
+    pub turns: Vec<Turn>,
+}
+
+/// A change of an object's velocity: the step from frame `frame` to `frame + 1` and every later one
+/// (until the next turn) moves by `velocity`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Turn {
+    /// The frame where the new velocity starts.
+    pub frame: i64,
+    /// World pixels per frame from then on.
+    pub velocity: (f64, f64),
+}
+
+/// A static foreground object (a pillar, a wall) in world coordinates: drawn in front of every object,
+/// not an object itself (no identity, no ground truth), but it hides what passes behind it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Occluder {
+    /// Its extent in world pixels.
+    pub rect: BBox,
+    /// Seed of its surface texture.
+    pub texture_seed: u64,
 }
 
 impl ObjectSpec {
@@ -52,6 +76,18 @@ impl ObjectSpec {
             self.start.0 + self.velocity.0 * t,
             self.start.1 + self.velocity.1 * t,
         );
+        // Each turn replaces the velocity of the steps after its frame (a straight path has none, and its
+        // arithmetic above is unchanged by them).
+        let mut prev = self.velocity;
+        for turn in &self.turns {
+            if k <= turn.frame {
+                break;
+            }
+            let steps = (k - turn.frame.max(self.first_frame)) as f64;
+            x += (turn.velocity.0 - prev.0) * steps;
+            y += (turn.velocity.1 - prev.1) * steps;
+            prev = turn.velocity;
+        }
         let (amp, period, phase) = self.sway;
         if amp != 0.0 && period > 0.0 {
             let speed = self.velocity.0.hypot(self.velocity.1);
@@ -175,6 +211,7 @@ pub(super) fn random_objects(
                 depth: depths[(id - 1) as usize],
                 pattern,
                 texture_seed: rng.next_u64(),
+                turns: Vec::new(),
             };
             spec = place(spec, target, meet_k, cameras, (w, h));
             // The first pair meets earliest; its first object is sped up if needed so that at least one
@@ -245,4 +282,155 @@ fn place(
 fn leaves(spec: &ObjectSpec, meet: i64, cameras: &[CameraPose], size: (f64, f64)) -> bool {
     (meet.max(0) as usize..cameras.len())
         .any(|k| outside_view(&cameras[k], &spec.position(k as i64), size))
+}
+
+/// The occluded encounters of [`SceneConfig::occluders`]: one static occluder per encounter, spread
+/// across the view, and behind each a pair of similar-size objects of distinct colours (ids from
+/// `first_id`, drawn nearer than every random object: depths from `first_depth`) that meet behind it
+/// while fully hidden for a drawn number of frames in [`SceneConfig::hidden_frames`], doing what
+/// [`SceneConfig::hidden_motion`] says.
+///
+/// The occluder's width is chosen so that a constant-velocity prediction of one object, carried through
+/// the hidden frames, lands where the other one comes out: with speed `v` and `T` frames less than half
+/// visible (centre behind the occluder), the occluder is `v * T` wide, and the objects turn at its centre.
+pub(super) fn occluded_pairs(
+    cfg: &SceneConfig,
+    cameras: &[CameraPose],
+    rng: &mut SplitMix64,
+    first_id: u64,
+    first_depth: f64,
+) -> (Vec<ObjectSpec>, Vec<Occluder>) {
+    let (w, h) = (cfg.width as f64, cfg.height as f64);
+    let n = cfg.occluders as usize;
+    let mut objects = Vec::with_capacity(2 * n);
+    let mut occluders = Vec::with_capacity(n);
+    // People are painted, not vehicles; their first paint differs within a pair.
+    const PEOPLE: [Pattern; 3] = [Pattern::Checker, Pattern::Stripes, Pattern::Blobs];
+    for j in 0..n {
+        let motion = match cfg.hidden_motion {
+            HiddenMotion::Mixed if j % 2 == 0 => HiddenMotion::TurnBack,
+            HiddenMotion::Mixed => HiddenMotion::SwapLanes,
+            m => m,
+        };
+        let oh = rng.range(cfg.size.0, cfg.size.1) * h;
+        // People: upright, narrower than tall (not `cfg.aspect`, which holds vehicles too).
+        let aspect = rng.range(0.35, 0.55);
+        let sizes: [(f64, f64); 2] = std::array::from_fn(|_| {
+            let hh = oh * rng.range(0.95, 1.05);
+            (hh * aspect * rng.range(0.95, 1.05), hh)
+        });
+        let (lo, hi) = cfg.hidden_frames;
+        let hidden = lo as i64 + rng.below((hi - lo) as u64 + 1) as i64;
+        let ww = sizes[0].0.max(sizes[1].0);
+        let hh = sizes[0].1.max(sizes[1].1);
+        // An object is less than half visible while its centre is behind the occluder, so an occluder
+        // `v * hidden` wide hides each for `hidden` frames; it must be wider than the objects to hide them
+        // wholly, which sets the slowest speed.
+        let v = rng
+            .range(cfg.speed.0, cfg.speed.1)
+            .max(0.25)
+            .max(1.2 * ww / hidden as f64);
+        let occ_w = v * hidden as f64;
+        // Frames each object walks in full sight before it is hidden, and again after.
+        let approach = (rng.range(1.5, 3.0) * ww / v).ceil().max(4.0) as i64;
+        // The pair exists from `meet - half` to `meet + half`; meeting frames are spread over the sequence.
+        let half = hidden.div_euclid(2) + (ww / 2.0 / v).ceil() as i64 + approach;
+        let span = (cfg.frames as i64 - 1 - 2 * half).max(0) as f64;
+        let meet = half + (span * rng.next_f64()).round() as i64;
+        let cam = cameras[(meet.clamp(0, cameras.len() as i64 - 1)) as usize];
+        let tu = ((j as f64 + rng.range(0.35, 0.65)) / n as f64) * w;
+        let tv = rng.range(0.35, 0.65) * h;
+        let centre = (
+            (tu - w / 2.0) / cam.zoom + cam.cx,
+            (tv - h / 2.0) / cam.zoom + cam.cy,
+        );
+        let lane_gap = if motion == HiddenMotion::SwapLanes {
+            // Side by side, the farther one 70 % visible behind the nearer one.
+            0.7 * hh
+        } else {
+            0.0
+        };
+        let occ_h = 1.3 * hh + lane_gap;
+        occluders.push(Occluder {
+            rect: BBox::from_tlwh(centre.0 - occ_w / 2.0, centre.1 - occ_h / 2.0, occ_w, occ_h),
+            texture_seed: rng.next_u64(),
+        });
+        let dir = if rng.next_f64() < 0.5 { 1.0 } else { -1.0 };
+        let mut seeds = [rng.next_u64(), 0];
+        loop {
+            seeds[1] = rng.next_u64();
+            if super::texture::first_paint(seeds[1]) != super::texture::first_paint(seeds[0]) {
+                break;
+            }
+        }
+        // Small vertical offsets so that neither height nor lane tells the two apart.
+        let dy = [rng.range(-0.04, 0.04) * hh, rng.range(-0.04, 0.04) * hh];
+        let first = meet - half;
+        let last = meet + half;
+        for m in 0..2 {
+            let (ow, oh) = sizes[m];
+            // Centre path relative to the occluder's centre at the meeting frame.
+            let (vel, turns, y0) = match motion {
+                HiddenMotion::TurnBack => {
+                    // Member 0 comes from one side, member 1 from the other; both turn back at the centre.
+                    let s = if m == 0 { dir } else { -dir };
+                    let v0 = (s * v, 0.0);
+                    (
+                        v0,
+                        vec![Turn {
+                            frame: meet,
+                            velocity: (-v0.0, 0.0),
+                        }],
+                        dy[m],
+                    )
+                }
+                HiddenMotion::SwapLanes => {
+                    // Side by side in two lanes, the same way; they change lanes while hidden.
+                    let lane = if m == 0 { -0.5 } else { 0.5 } * lane_gap;
+                    // While wholly hidden.
+                    let t_change = (hidden - (ww / v).ceil() as i64).max(1);
+                    let vy = -2.0 * lane / t_change as f64;
+                    let start_change = meet - t_change / 2;
+                    (
+                        (dir * v, 0.0),
+                        vec![
+                            Turn {
+                                frame: start_change,
+                                velocity: (dir * v, vy),
+                            },
+                            Turn {
+                                frame: start_change + t_change,
+                                velocity: (dir * v, 0.0),
+                            },
+                        ],
+                        lane + dy[m],
+                    )
+                }
+                HiddenMotion::Straight | HiddenMotion::Mixed => {
+                    let s = if m == 0 { dir } else { -dir };
+                    ((s * v, 0.0), Vec::new(), dy[m])
+                }
+            };
+            let mut spec = ObjectSpec {
+                id: first_id + (2 * j + m) as u64,
+                size: (ow, oh),
+                start: (0.0, 0.0),
+                velocity: vel,
+                sway: (0.0, 0.0, 0.0),
+                first_frame: first,
+                last_frame: Some(last),
+                depth: first_depth + (2 * j + m) as f64,
+                pattern: PEOPLE[rng.below(PEOPLE.len() as u64) as usize],
+                texture_seed: seeds[m],
+                turns,
+            };
+            // Centre x at the occluder's centre at the meeting frame, centre y on its lane at the first frame
+            // (the path is linear in `start`).
+            let cx = spec.position(meet).center().0;
+            let cy = spec.position(first).center().1;
+            spec.start = (centre.0 - cx, centre.1 + y0 - cy);
+            objects.push(spec);
+        }
+    }
+    (objects, occluders)
 }

@@ -67,6 +67,17 @@ impl Scene {
                 }
             }
         }
+        // Occluders in front of everything, with the same edge coverage.
+        for (j, tex) in self.occluder_textures.iter().enumerate() {
+            let b = self.occluder_box(j, k);
+            let r = self.occluders[j].rect;
+            let (sx, sy) = (tex.w as f64 / r.width(), tex.h as f64 / r.height());
+            paint_box(&mut acc, (w, h), &b, |u, v| {
+                let wx = (u as f64 + 0.5 - w as f64 / 2.0) / cam.zoom + cam.cx;
+                let wy = (v as f64 + 0.5 - h as f64 / 2.0) / cam.zoom + cam.cy;
+                tex.sample((wx - r.x1) * sx, (wy - r.y1) * sy)
+            });
+        }
         // Sensor noise (a new draw every frame) and quantisation.
         let noise = self.cfg.noise as f32;
         let seed = self.noise_seed ^ crate::rng::mix(k as u64 + 1);
@@ -84,6 +95,33 @@ impl Scene {
     /// The encoded bytes of frame `k` in the configured format.
     pub fn encode_frame(&self, k: u32) -> Result<Vec<u8>> {
         encode(&self.frame(k), self.cfg.format, self.cfg.jpeg_quality)
+    }
+}
+
+/// Blends the colour `colour(u, v)` into the pixels of image box `b` by each pixel's exact coverage.
+fn paint_box(
+    acc: &mut [[f32; 3]],
+    (w, h): (usize, usize),
+    b: &crate::BBox,
+    colour: impl Fn(usize, usize) -> [f32; 3],
+) {
+    let u0 = b.x1.max(0.0).floor() as usize;
+    let v0 = b.y1.max(0.0).floor() as usize;
+    let u1 = (b.x2.min(w as f64).ceil().max(0.0) as usize).min(w);
+    let v1 = (b.y2.min(h as f64).ceil().max(0.0) as usize).min(h);
+    for v in v0..v1 {
+        let cy = overlap(v as f64, v as f64 + 1.0, b.y1, b.y2);
+        for u in u0..u1 {
+            let a = (cy * overlap(u as f64, u as f64 + 1.0, b.x1, b.x2)) as f32;
+            if a <= 0.0 {
+                continue;
+            }
+            let c = colour(u, v);
+            let p = &mut acc[v * w + u];
+            for ch in 0..3 {
+                p[ch] += (c[ch] - p[ch]) * a;
+            }
+        }
     }
 }
 

@@ -353,6 +353,33 @@ pub(crate) fn object_texture(seed: u64, pattern: Pattern, w: usize, h: usize) ->
     tex
 }
 
+/// The index into the paint list of an object texture's main colour (the first draw of
+/// [`object_texture`]), so that two objects can be given different main colours.
+pub(crate) fn first_paint(seed: u64) -> u64 {
+    SplitMix64::new(seed).below(PAINT.len() as u64)
+}
+
+/// An occluder's surface, `w` x `h` texels: weathered concrete (grey with noise and horizontal joints), in
+/// no paint colour, with a dark outline.
+pub(crate) fn occluder_texture(seed: u64, w: usize, h: usize) -> Texture {
+    let mut rng = SplitMix64::new(seed);
+    let base = rng.range(105.0, 150.0);
+    let noise_seed = rng.next_u64();
+    let joint = rng.range(14.0, 24.0);
+    let mut tex = Texture::filled(w, h, [0.0; 3]);
+    for y in 0..h {
+        for x in 0..w {
+            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            let g = base * (0.8 + 0.4 * fbm(noise_seed, fx, fy, 12.0, 3));
+            let g = if fy % joint < 1.5 { g * 0.7 } else { g };
+            let edge = x < 2 || y < 2 || x + 2 >= w || y + 2 >= h;
+            let g = if edge { g * 0.45 } else { g };
+            tex.data[y * w + x] = [g as f32, g as f32, (g * 0.97) as f32];
+        }
+    }
+    tex
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

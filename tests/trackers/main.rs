@@ -25,6 +25,7 @@ mod munkres_sklearn;
 mod ocsort_reference;
 mod ocsort_use_byte;
 mod per_class;
+mod scene_identity;
 mod sort_reference;
 mod strongsort_reference;
 mod ttc_cli;

@@ -1,4 +1,4 @@
-//! Synthetic scenes, drawing, plots, video encoding and `kestrel demo`.
+//! Synthetic scenes (and their occlusion options), drawing, plots, video encoding and `kestrel demo`.
 //!
 //! One test binary per stage of the data path (link time); each file below is one subject.
 
@@ -7,5 +7,6 @@ mod common;
 
 mod demo;
 mod determinism;
+mod occlusion;
 mod render;
 mod scene;

@@ -47,6 +47,7 @@ fn object(id: u64, x: f64, y: f64, w: f64, h: f64, depth: f64) -> ObjectSpec {
         depth,
         pattern: Pattern::Checker,
         texture_seed: id * 77,
+        turns: Vec::new(),
     }
 }
 
