@@ -1,7 +1,8 @@
 //! Identity with appearance: on a rendered scene where pairs of similar-size people meet behind pillars
 //! and come out where a constant-velocity prediction expects the other one (`kestrel scene --occluders`),
-//! embedded with OSNet through kestrel's own embedder, the appearance trackers keep identities that the
-//! motion-only trackers swap; the same trackers with appearance taken away swap them again.
+//! embedded with OSNet through kestrel's own embedder, DeepSORT and StrongSORT keep identities that
+//! ByteTrack and OC-SORT swap, and the same trackers with appearance taken away swap them again; BoT-SORT,
+//! whose appearance only acts where the IoU with the prediction is already good, swaps them as ByteTrack.
 //!
 //! The detections are the scene's ground-truth boxes of the people at least 40 % visible
 //! ([`Scene::detection_rows`], 2 % seeded edge jitter), so every tracker gets the same boxes and the only
@@ -188,8 +189,9 @@ fn appearance_trackers_keep_identities_behind_occluders() {
     assert!(get("deepsort, Mahalanobis only").idsw >= get("deepsort").idsw + 2);
     assert!(get("strongsort, equal features").idsw >= get("strongsort").idsw + 4);
     // BoT-SORT cannot do it here, by its design (as the original): its cost is min(IoU distance,
-    // appearance distance), the appearance counted only where the IoU with the prediction is at least
-    // 0.5 (`proximity_thresh`), so a confident wrong overlap always wins and a person coming out away from
-    // its prediction is never compared; with and without re-identification it makes the same switches.
+    // appearance distance / 2), the appearance counted only where the IoU with the prediction is at least
+    // 0.5 (`proximity_thresh`), so a person coming out away from its prediction is never compared and the
+    // other one, standing on the prediction, has an IoU distance near 0 that no appearance undercuts; with
+    // and without re-identification it makes the same switches.
     assert_eq!(get("botsort").idsw, get("botsort, with_reid=false").idsw);
 }
