@@ -188,6 +188,35 @@ fn appearance_trackers_keep_identities_behind_occluders() {
     // ... because of appearance: without it the same trackers switch more.
     assert!(get("deepsort, Mahalanobis only").idsw >= get("deepsort").idsw + 2);
     assert!(get("strongsort, equal features").idsw >= get("strongsort").idsw + 4);
+    // The control: the same scene with pairs that pass straight behind the pillars (the same draws: places,
+    // sizes, speeds, hidden frames). There the motion trackers keep every identity (no embeddings needed),
+    // so their switches above come from the turns behind the pillars, not from the occlusions' length.
+    let straight = Scene::new(&SceneConfig {
+        hidden_motion: HiddenMotion::Straight,
+        ..scene_config()
+    })
+    .unwrap();
+    let plain: Vec<(u32, Detection)> = straight
+        .detection_rows(0.4, 0.02)
+        .unwrap()
+        .iter()
+        .map(|r| (r.frame, Detection::new(r.bbox, r.conf)))
+        .collect();
+    let plain = FrameDets::from_detections(plain).unwrap();
+    for kind in [ByteTrack, OcSort] {
+        let f = run(&straight, &plain, kind, &[]);
+        println!(
+            "{:<28} {:>4} {:>6.3} {:>6.3}",
+            format!("{kind:?}, straight"),
+            f.idsw,
+            f.idf1,
+            f.hota
+        );
+        assert!(
+            f.idsw == 0 && f.idf1 > 0.9,
+            "{kind:?} on the straight control: {f:?}"
+        );
+    }
     // BoT-SORT cannot do it here, by its design (as the original): its cost is min(IoU distance,
     // appearance distance / 2), the appearance counted only where the IoU with the prediction is at least
     // 0.5 (`proximity_thresh`), so a person coming out away from its prediction is never compared and the
