@@ -46,26 +46,11 @@ impl Scene {
             let tex = &self.textures[i];
             let wb = o.world_box(k as i64).expect("image_box implies existence");
             let (sx, sy) = (tex.w as f64 / o.size.0, tex.h as f64 / o.size.1);
-            let u0 = b.x1.max(0.0).floor() as usize;
-            let v0 = b.y1.max(0.0).floor() as usize;
-            let u1 = (b.x2.min(w as f64).ceil().max(0.0) as usize).min(w);
-            let v1 = (b.y2.min(h as f64).ceil().max(0.0) as usize).min(h);
-            for v in v0..v1 {
-                let cy = overlap(v as f64, v as f64 + 1.0, b.y1, b.y2);
+            paint_box(&mut acc, (w, h), &b, |u, v| {
+                let wx = (u as f64 + 0.5 - w as f64 / 2.0) / cam.zoom + cam.cx;
                 let wy = (v as f64 + 0.5 - h as f64 / 2.0) / cam.zoom + cam.cy;
-                for u in u0..u1 {
-                    let a = (cy * overlap(u as f64, u as f64 + 1.0, b.x1, b.x2)) as f32;
-                    if a <= 0.0 {
-                        continue;
-                    }
-                    let wx = (u as f64 + 0.5 - w as f64 / 2.0) / cam.zoom + cam.cx;
-                    let c = tex.sample((wx - wb.x1) * sx, (wy - wb.y1) * sy);
-                    let p = &mut acc[v * w + u];
-                    for ch in 0..3 {
-                        p[ch] += (c[ch] - p[ch]) * a;
-                    }
-                }
-            }
+                tex.sample((wx - wb.x1) * sx, (wy - wb.y1) * sy)
+            });
         }
         // Occluders in front of everything, with the same edge coverage.
         for (j, tex) in self.occluder_textures.iter().enumerate() {
@@ -98,7 +83,8 @@ impl Scene {
     }
 }
 
-/// Blends the colour `colour(u, v)` into the pixels of image box `b` by each pixel's exact coverage.
+/// Blends the colour `colour(u, v)` into the pixels of image box `b` by each pixel's exact coverage (objects
+/// and occluders alike).
 fn paint_box(
     acc: &mut [[f32; 3]],
     (w, h): (usize, usize),
