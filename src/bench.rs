@@ -266,6 +266,7 @@ pub fn lookback_scene(
                 depth: rng.next_f64(),
                 pattern: Pattern::ALL[rng.below(Pattern::ALL.len() as u64) as usize],
                 texture_seed: rng.next_u64(),
+                turns: Vec::new(),
             }
         })
         .collect();
