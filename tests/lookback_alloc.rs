@@ -46,17 +46,20 @@ fn pass(
     (allocs, with_tracks)
 }
 
+/// vtest's frames and YOLOX-Nano's detections of them (`None`, with the reason printed, without the data).
+fn vtest() -> Option<(Vec<std::path::PathBuf>, FileDetector)> {
+    let dir = common::data("video/vtest_frames")?;
+    let dets = common::data("reference/yolox_vtest/vtest_dets.txt")?;
+    let paths = kestrel::io::frames::list_images(&dir).unwrap();
+    Some((paths, FileDetector::from_file(&dets).unwrap()))
+}
+
 #[test]
 fn a_warm_frame_allocates_only_its_output() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let (Some(dir), Some(dets)) = (
-        common::data("video/vtest_frames"),
-        common::data("reference/yolox_vtest/vtest_dets.txt"),
-    ) else {
+    let Some((paths, mut det)) = vtest() else {
         return;
     };
-    let paths = kestrel::io::frames::list_images(&dir).unwrap();
-    let mut det = FileDetector::from_file(&dets).unwrap();
     let params = LookbackParams::default();
     let frames = PreparedFrames::new(&paths, params.lk.max_level, &mut det).unwrap();
     let mut out = Vec::with_capacity(4);
@@ -92,14 +95,9 @@ fn a_warm_live_step_allocates_only_its_output() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     use kestrel::flow::{GrayImage, rgb_to_gray};
     use kestrel::lookback::{DetectorSource, LiveTracker};
-    let (Some(dir), Some(dets)) = (
-        common::data("video/vtest_frames"),
-        common::data("reference/yolox_vtest/vtest_dets.txt"),
-    ) else {
+    let Some((paths, mut det)) = vtest() else {
         return;
     };
-    let paths = kestrel::io::frames::list_images(&dir).unwrap();
-    let mut det = FileDetector::from_file(&dets).unwrap();
     let gray: Vec<GrayImage> = paths
         .iter()
         .map(|p| {
