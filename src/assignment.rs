@@ -17,6 +17,14 @@
 //! Non-finite costs (NaN, ±inf) mean "never match this pair": they are replaced by a finite cost above
 //! anything that could be chosen and the pair is never reported as a match.
 //!
+//! In a crowd the extended matrix is large (`R + C` square) and almost all one value (`1 - 0` for boxes that
+//! do not overlap, the padding constants), and the dense loops spend nearly all their time reading rows of
+//! it. From 48 rows and columns on, when at most a quarter of the real block differs from its largest value,
+//! the same steps run on the few entries that differ and on max-trees of the column duals instead
+//! (`assignment::sparse`): the same comparisons on the same floating-point values, so the same assignment,
+//! ties included ([`LapPath`] picks the loops; `tests/trackers/assignment_bruteforce.rs` compares them on
+//! 20,000 tie-heavy matrices and both against `lap` itself).
+//!
 //! ```
 //! use kestrel::assignment::{Assignment, LapSolver};
 //! use kestrel::geometry::Matrix;
@@ -35,6 +43,7 @@
 
 pub mod lsap;
 pub mod munkres;
+mod sparse;
 
 use crate::geometry::Matrix;
 
@@ -197,6 +206,21 @@ pub struct LapSolver {
     sanitized: Vec<f64>,
     forbidden: Vec<bool>,
     st: State,
+    sparse: sparse::Sparse,
+    path: LapPath,
+}
+
+/// Which loops [`LapSolver::solve`] runs. Both give the same assignment, bit for bit, ties included (the
+/// tests compare them); they differ in speed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum LapPath {
+    /// The sparse loops where the matrix is large and mostly one value (IoU costs in a crowd), else dense.
+    #[default]
+    Auto,
+    /// Always the dense loops, which read whole rows as `lap` does.
+    Dense,
+    /// The sparse loops on every non-empty matrix, whatever its size.
+    Sparse,
 }
 
 /// The algorithm's working arrays.
@@ -219,6 +243,14 @@ impl LapSolver {
         Self::default()
     }
 
+    /// A solver that runs `path`'s loops.
+    pub fn with_path(path: LapPath) -> Self {
+        LapSolver {
+            path,
+            ..Self::default()
+        }
+    }
+
     /// Solves `cost` (rows x columns) like `lap.lapjv(cost, extend_cost=True, cost_limit=cost_limit)`.
     ///
     /// `cost_limit = f64::INFINITY` gives the plain rectangular problem (every row or every column matched,
@@ -234,7 +266,14 @@ impl LapSolver {
         }
         let limited = cost_limit < f64::INFINITY;
         let n = if limited { nr + nc } else { nr.max(nc) };
-        let any_forbidden = cost.as_slice().iter().any(|c| !c.is_finite());
+        // One pass for both: whether some pair is forbidden, and the largest cost (the sparse loops' common
+        // value when the matrix is used as it is).
+        let (any_forbidden, largest) = cost
+            .as_slice()
+            .iter()
+            .fold((false, f64::NEG_INFINITY), |(bad, m), &c| {
+                (bad | !c.is_finite(), if c > m { c } else { m })
+            });
         let data: &[f64] = if any_forbidden {
             self.sanitize(cost, cost_limit, limited, n);
             &self.sanitized
@@ -252,7 +291,16 @@ impl LapSolver {
             pad_dr: half,
             pad_dd: 0.0,
         };
-        self.st.run(&costs);
+        let sparse = match self.path {
+            LapPath::Dense => false,
+            LapPath::Auto => self.sparse.prepare(&costs, false, largest, any_forbidden),
+            LapPath::Sparse => self.sparse.prepare(&costs, true, largest, any_forbidden),
+        };
+        if sparse {
+            self.st.run_sparse(&costs, &mut self.sparse);
+        } else {
+            self.st.run(&costs);
+        }
         let x = &self.st.x;
         for r in 0..nr {
             let c = x[r];
@@ -327,17 +375,7 @@ impl State {
     /// `lapjv_internal`: column reduction and reduction transfer, up to two rounds of augmenting row
     /// reduction, then augmentation along shortest paths for the rows still free.
     fn run(&mut self, costs: &Costs) {
-        let n = costs.n;
-        self.x.clear();
-        self.x.resize(n, -1);
-        self.y.clear();
-        self.y.resize(n, 0);
-        self.v.clear();
-        self.v.resize(n, LARGE);
-        self.free_rows.clear();
-        self.free_rows.resize(n, 0);
-        self.row.clear();
-        self.row.resize(n, 0.0);
+        self.init(costs.n);
         let mut n_free = self.column_reduction(costs);
         let mut rounds = 0;
         while n_free > 0 && rounds < 2 {
@@ -349,13 +387,27 @@ impl State {
         }
     }
 
+    /// The arrays for an `n x n` problem: nothing assigned, column duals at `LARGE`.
+    fn init(&mut self, n: usize) {
+        self.x.clear();
+        self.x.resize(n, -1);
+        self.y.clear();
+        self.y.resize(n, 0);
+        self.v.clear();
+        self.v.resize(n, LARGE);
+        self.free_rows.clear();
+        self.free_rows.resize(n, 0);
+        self.row.clear();
+        self.row.resize(n, 0.0);
+    }
+
     /// `_ccrrt_dense`. The column minima are taken row by row with a strict `<`, so the first row holding
     /// a column's minimum wins; over a constant block only the block's first row can win, which lets the
     /// padding be handled once instead of row by row.
     fn column_reduction(&mut self, costs: &Costs) -> usize {
         let Costs { c, n, nr, nc, .. } = *costs;
         // Slices, not Vecs: keeps the pointers in registers in the hot loops.
-        let (x, y, v) = (&mut self.x[..n], &mut self.y[..n], &mut self.v[..n]);
+        let (y, v) = (&mut self.y[..n], &mut self.v[..n]);
         for (i, row) in c.chunks_exact(nc).take(nr).enumerate() {
             for ((&cij, vj), yj) in row.iter().zip(v[..nc].iter_mut()).zip(y[..nc].iter_mut()) {
                 if cij < *vj {
@@ -364,6 +416,24 @@ impl State {
                 }
             }
         }
+        Self::pad_reduction(costs, y, v);
+        let n_free = self.assign_unique(n);
+        // The reduction transfer, row by row in increasing order (each row sees the duals the earlier ones
+        // left).
+        let (x, v) = (&self.x[..n], &mut self.v[..n]);
+        for i in 0..n {
+            if x[i] >= 0 && self.unique[i] {
+                let j = x[i] as usize;
+                let min = costs.row_min_excluding(i, v, j);
+                v[j] -= min;
+            }
+        }
+        n_free
+    }
+
+    /// The column minima over the padding: the columns right of the real ones and the dummy rows.
+    fn pad_reduction(costs: &Costs, y: &mut [isize], v: &mut [f64]) {
+        let Costs { n, nr, nc, .. } = *costs;
         for j in nc..n {
             // Real rows (first: row 0), then dummy rows (first: row nr).
             if nr > 0 && costs.pad_rd < v[j] {
@@ -383,6 +453,13 @@ impl State {
                 }
             }
         }
+    }
+
+    /// Each row gets the last column whose minimum it holds (columns from the right); the others of its
+    /// columns are left unassigned, and it is unique when it held one. Lists the rows without a column in
+    /// `free_rows`, increasing, and returns their number.
+    fn assign_unique(&mut self, n: usize) -> usize {
+        let (x, y) = (&mut self.x[..n], &mut self.y[..n]);
         self.unique.clear();
         self.unique.resize(n, true);
         for j in (0..n).rev() {
@@ -399,10 +476,6 @@ impl State {
             if x[i] < 0 {
                 self.free_rows[n_free] = i;
                 n_free += 1;
-            } else if self.unique[i] {
-                let j = x[i] as usize;
-                let min = costs.row_min_excluding(i, v, j);
-                v[j] -= min;
             }
         }
         n_free
@@ -470,35 +543,44 @@ impl State {
 
     /// `_ca_dense`: for each free row, find the shortest augmenting path and flip it.
     fn augment(&mut self, costs: &Costs, n_free: usize) {
-        let n = costs.n;
+        self.augment_buffers(costs.n);
+        for f in 0..n_free {
+            let free_i = self.free_rows[f];
+            let (j, _) = self.find_path(costs, free_i);
+            self.flip_path(free_i, j);
+        }
+    }
+
+    fn augment_buffers(&mut self, n: usize) {
         self.cols.clear();
         self.cols.resize(n, 0);
         self.d.clear();
         self.d.resize(n, 0.0);
         self.pred.clear();
         self.pred.resize(n, 0);
-        for f in 0..n_free {
-            let free_i = self.free_rows[f];
-            let mut j = self.find_path(costs, free_i);
-            let mut i = usize::MAX;
-            let mut steps = 0;
-            while i != free_i {
-                i = self.pred[j];
-                self.y[j] = i as isize;
-                let prev = self.x[i];
-                self.x[i] = j as isize;
-                j = prev as usize;
-                steps += 1;
-                debug_assert!(steps <= n, "augmenting path longer than n");
-            }
+    }
+
+    /// Flips the path found from `free_i` to the free column `j` (through `pred`).
+    fn flip_path(&mut self, free_i: usize, mut j: usize) {
+        let mut i = usize::MAX;
+        let mut steps = 0;
+        while i != free_i {
+            i = self.pred[j];
+            self.y[j] = i as isize;
+            let prev = self.x[i];
+            self.x[i] = j as isize;
+            j = prev as usize;
+            steps += 1;
+            debug_assert!(steps <= self.x.len(), "augmenting path longer than n");
         }
     }
 
-    /// `find_path_dense`: one Dijkstra-like search from `start_i`; returns the free column reached and
-    /// updates the column duals of the columns made ready.
+    /// `find_path_dense`: one Dijkstra-like search from `start_i`; returns the free column reached and the
+    /// number of columns made ready (`cols[..n_ready]`), whose duals it updates.
     // The C loops move `hi` inside `for (k = hi; k < n; k++)`; the range is meant to be fixed at entry.
     #[allow(clippy::mut_range_bound)]
-    fn find_path(&mut self, costs: &Costs, start_i: usize) -> usize {
+    #[inline(never)]
+    fn find_path(&mut self, costs: &Costs, start_i: usize) -> (usize, usize) {
         let n = costs.n;
         let (y, v) = (&self.y[..n], &mut self.v[..n]);
         let (cols, d) = (&mut self.cols[..n], &mut self.d[..n]);
@@ -576,7 +658,7 @@ impl State {
         for &j in &cols[..n_ready] {
             v[j] += d[j] - mind;
         }
-        final_j.unwrap_or(0)
+        (final_j.unwrap_or(0), n_ready)
     }
 }
 

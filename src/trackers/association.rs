@@ -215,7 +215,6 @@ impl Matcher {
         fuse_scores: Option<&[f64]>,
     ) {
         let nc = cols.len();
-        self.cost.reset(rows.len(), nc, 0.0);
         self.col_area.clear();
         self.col_area.extend(cols.iter().map(|b| b.area(conv)));
         let e = match conv {
@@ -267,6 +266,7 @@ impl Matcher {
             }
             return;
         }
+        self.cost.reset(rows.len(), nc, 0.0);
         for (i, a) in rows.iter().enumerate() {
             let area_a = a.area(conv);
             let row = self.cost.row_mut(i);
@@ -287,7 +287,8 @@ impl Matcher {
     ///
     /// The whole matrix is solved at once, even in a crowd: splitting it into independent blocks (rows and
     /// columns joined by pairs under the limit) gives an assignment of the same cost but, where several cost
-    /// exactly the same, not always `lap`'s choice (a tie-heavy test found one), so it is not done.
+    /// exactly the same, not always `lap`'s choice (a tie-heavy test found one), so it is not done. A crowd's
+    /// matrix is mostly `1 - 0`, which the solver's sparse loops exploit without changing a comparison.
     pub fn assign(&mut self, limit: f64) -> &Assignment {
         self.solver.solve(&self.cost, limit, &mut self.result);
         &self.result

@@ -3,7 +3,7 @@
 //! assignment for assignment, which is what makes the trackers' tie-breaking identical to the originals.
 use crate::common;
 
-use kestrel::assignment::{Assignment, LapSolver, greedy_assignment};
+use kestrel::assignment::{Assignment, LapPath, LapSolver, greedy_assignment};
 use kestrel::geometry::Matrix;
 use std::fmt::Write as _;
 
@@ -217,16 +217,24 @@ fn lap_equals_python_lap_exactly() {
     let mut rng = Rng(7);
     let mut cases = Vec::new();
     let mut text = String::new();
-    for case in 0..3000 {
-        let (r, c) = (rng.below(9) as usize, rng.below(9) as usize);
-        let mut m = Matrix::filled(r, c, 0.0);
-        for v in m.as_mut_slice() {
-            *v = match rng.below(4) {
-                0 => 1.0,
-                1 => rng.below(4) as f64 * 0.25,
-                _ => rng.unit(),
-            };
-        }
+    for case in 0..3300 {
+        // 3000 small matrices, then 300 crowd-sized ones, mostly the common 1 - 0 (the sparse loops' case).
+        let m = if case < 3000 {
+            let (r, c) = (rng.below(9) as usize, rng.below(9) as usize);
+            let mut m = Matrix::filled(r, c, 0.0);
+            for v in m.as_mut_slice() {
+                *v = match rng.below(4) {
+                    0 => 1.0,
+                    1 => rng.below(4) as f64 * 0.25,
+                    _ => rng.unit(),
+                };
+            }
+            m
+        } else {
+            let n = 20 + rng.below(100) as usize;
+            crowd_matrix(&mut rng, n)
+        };
+        let (r, c) = (m.rows(), m.cols());
         let limit = if case % 4 == 0 {
             f64::INFINITY
         } else {
@@ -268,23 +276,25 @@ for line in open(sys.argv[1]):
         String::from_utf8_lossy(&out.stderr)
     );
     let stdout = String::from_utf8(out.stdout).unwrap();
-    let mut solver = LapSolver::new();
+    let mut solvers = [LapPath::Auto, LapPath::Dense, LapPath::Sparse].map(LapSolver::with_path);
     let mut got = Assignment::default();
     let mut mismatches = 0;
     for (k, ((m, limit), line)) in cases.iter().zip(stdout.lines()).enumerate() {
-        solver.solve(m, *limit, &mut got);
-        let mut x = vec![-1i64; m.rows()];
-        for &(r, c) in &got.matches {
-            x[r] = c as i64;
-        }
         let want: Vec<i64> = line
             .split_whitespace()
             .map(|v| v.parse().unwrap())
             .collect();
-        if x != want {
-            mismatches += 1;
-            if mismatches < 5 {
-                eprintln!("case {k}: kestrel {x:?} lap {want:?} limit {limit}\n{m:?}");
+        for solver in &mut solvers {
+            solver.solve(m, *limit, &mut got);
+            let mut x = vec![-1i64; m.rows()];
+            for &(r, c) in &got.matches {
+                x[r] = c as i64;
+            }
+            if x != want {
+                mismatches += 1;
+                if mismatches < 5 {
+                    eprintln!("case {k}: kestrel {x:?} lap {want:?} limit {limit}\n{m:?}");
+                }
             }
         }
     }
@@ -292,7 +302,78 @@ for line in open(sys.argv[1]):
     assert_eq!(
         mismatches,
         0,
-        "{mismatches} of {} assignments differ from lap",
+        "{mismatches} of {} assignments (three loops each) differ from lap",
         cases.len()
     );
+}
+
+/// A crowd's cost matrix: `n` tracks by about as many detections, each track overlapping a few detections
+/// (costs on a coarse grid, so ties with each other and with half the limit are common), `1 - 0` elsewhere.
+fn crowd_matrix(rng: &mut Rng, n: usize) -> Matrix {
+    let (r, c) = (
+        n,
+        (n as u64 + rng.below(n as u64 / 4 + 2)).saturating_sub(n as u64 / 8) as usize,
+    );
+    let mut m = Matrix::filled(r, c, 1.0);
+    for i in 0..r {
+        for _ in 0..rng.below(5) {
+            let j = rng.below(c.max(1) as u64) as usize;
+            if c > 0 {
+                m.set(i, j, rng.below(20) as f64 * 0.05);
+            }
+        }
+    }
+    m
+}
+
+/// The sparse loops give the dense loops' assignment, ties included, on 20,000 tie-heavy matrices: crowd-like
+/// ones (mostly `1 - 0`) and dense ones, with and without a limit, some entries forbidden; and so do the
+/// automatic choice's on crowds big enough for it to take the sparse loops.
+#[test]
+fn sparse_loops_equal_the_dense_ones() {
+    let mut rng = Rng(11);
+    let mut dense = LapSolver::with_path(LapPath::Dense);
+    let mut sparse = LapSolver::with_path(LapPath::Sparse);
+    let mut auto = LapSolver::new();
+    let (mut a, mut b, mut c) = (
+        Assignment::default(),
+        Assignment::default(),
+        Assignment::default(),
+    );
+    for case in 0..20_000 {
+        let kind = case % 4;
+        let mut m = if kind == 3 {
+            random_matrix(&mut rng, case % 8 == 3)
+        } else {
+            let n = 1 + rng.below(if kind == 0 { 80 } else { 12 }) as usize;
+            crowd_matrix(&mut rng, n)
+        };
+        if kind == 2 {
+            // SORT / OC-SORT style: -IoU, so the common value is -0.
+            for v in m.as_mut_slice() {
+                *v = -(1.0 - *v);
+            }
+        }
+        if case % 16 == 5 && m.rows() * m.cols() > 0 {
+            let (i, j) = (
+                rng.below(m.rows() as u64) as usize,
+                rng.below(m.cols() as u64) as usize,
+            );
+            m.set(
+                i,
+                j,
+                if case % 32 == 5 {
+                    f64::INFINITY
+                } else {
+                    f64::NAN
+                },
+            );
+        }
+        let limit = [f64::INFINITY, 0.5, 0.7, 0.8, 0.9, 1.0, 2.0][rng.below(7) as usize];
+        dense.solve(&m, limit, &mut a);
+        sparse.solve(&m, limit, &mut b);
+        auto.solve(&m, limit, &mut c);
+        assert_eq!(a, b, "case {case}, limit {limit}:\n{m:?}");
+        assert_eq!(a, c, "case {case} (auto), limit {limit}:\n{m:?}");
+    }
 }
