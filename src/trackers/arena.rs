@@ -1,5 +1,5 @@
-//! The track store of the ByteTrack family (BoT-SORT and kestrel's `best` build on it): the original's
-//! track lists (`tracked_stracks`, `lost_stracks`, `removed_stracks`) and their bookkeeping
+//! The track store of the ByteTrack family (ByteTrack, and BoT-SORT and kestrel's `best`, which build on it):
+//! the original's track lists (`tracked_stracks`, `lost_stracks`, `removed_stracks`) and their bookkeeping
 //! (`joint_stracks`, `sub_stracks`, `remove_duplicate_stracks`) over one arena of tracks.
 //!
 //! **How the tracks are stored.** The originals keep track objects in Python lists and move references

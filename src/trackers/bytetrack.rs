@@ -18,17 +18,10 @@
 //! The frame counter starts at the first [`Tracker::update`] call: call it from the first frame with
 //! detections to reproduce the reference evaluation.
 //!
-//! **How the tracks are stored.** The original keeps track objects in Python lists (`tracked_stracks`,
-//! `lost_stracks`, `removed_stracks`) and moves references between them with `joint_stracks` /
-//! `sub_stracks`, which test membership by track id. Here every track lives in one arena (`Vec<STrack>`),
-//! the lists hold arena indices, and a deleted track's slot goes on a free list for the next new track, so
-//! that a frame moves indices, not tracks, and allocates nothing once the arena has reached the largest
-//! number of tracks held at once. Membership tests use stamps instead of sets: each list operation takes a
-//! fresh number from a counter, marks the tracks of one list with it (`mark = stamp`), and a track is "in"
-//! that list when its mark equals the stamp, so no set is built or cleared per operation and an older mark
-//! can never be mistaken for a current one. The removed list, which the original lets grow for the whole
-//! run and reads only to filter the lost list, is a flag (`in_removed`); a track in neither the tracked nor
-//! the lost list after a frame's bookkeeping is dead and its slot is freed.
+//! The tracks live in the arena of the ByteTrack family ([`super::arena`]: the original's track lists as
+//! indices into one store, membership by stamps, slots reused), with the Kalman state and the index of the
+//! last matched detection as each track's payload, so that a frame allocates nothing once the arena has
+//! reached the largest number of tracks held at once.
 //!
 //! ```
 //! use kestrel::trackers::{ByteTrack, ByteTrackParams, Tracker};
@@ -40,7 +33,8 @@
 //! assert_eq!(tracks[0].bbox, BBox::from_tlwh(100.0, 100.0, 40.0, 100.0));
 //! ```
 
-use super::{IdCounter, Matcher, Tracker};
+use super::arena::{Changes, State, TrackBox, Tracks};
+use super::{Matcher, Tracker};
 use crate::assignment::Assignment;
 use crate::geometry::{BBox, PixelConvention};
 use crate::motion::{XyahKalman, XyahState};
@@ -55,40 +49,29 @@ const SECOND_MATCH_THRESH: f64 = 0.5;
 const UNCONFIRMED_MATCH_THRESH: f64 = 0.7;
 /// New tracks need a score of `track_thresh` plus this.
 const NEW_TRACK_MARGIN: f64 = 0.1;
-/// Tracked/lost pairs closer than this IoU distance are duplicates; the younger one is dropped.
-const DUPLICATE_DIST: f64 = 0.15;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-enum State {
-    Tracked,
-    Lost,
-    Removed,
-}
-
-/// One track (the original's `STrack`).
+/// What ByteTrack keeps per track besides the arena's bookkeeping (the rest of the original's `STrack`).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-struct STrack {
-    id: u64,
+struct ByteState {
     kf: XyahState,
-    state: State,
-    is_activated: bool,
-    score: f64,
-    class: i32,
-    frame_id: u32,
-    start_frame: u32,
-    hits: u32,
-    /// The detection (index in the input of frame `frame_id`) that last started or updated the track.
+    /// The detection (index in the input of the track's last frame) that last started or updated it.
     det_index: u32,
-    /// In the original's `removed_stracks` list (only ever used to filter the lost list).
-    in_removed: bool,
-    /// Slot in use.
-    alive: bool,
-    /// Scratch stamp for list operations.
-    mark: u64,
 }
 
-impl STrack {
-    /// The box of the Kalman state (`STrack.tlbr`).
+impl Default for ByteState {
+    fn default() -> Self {
+        ByteState {
+            kf: XyahState {
+                mean: [0.0; 8],
+                cov: [[0.0; 8]; 8],
+            },
+            det_index: 0,
+        }
+    }
+}
+
+impl TrackBox for ByteState {
+    /// `STrack.tlbr`.
     #[inline]
     fn tlbr(&self) -> BBox {
         let [x, y, w, h] = self.kf.tlwh();
@@ -131,161 +114,20 @@ impl Det {
     }
 }
 
-/// The tracks: the arena that holds them, the original's two track lists as indices into it, and the frame
-/// and identity counters (see the module documentation).
-#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
-struct Tracks {
-    frame_id: u32,
-    ids: IdCounter,
-    arena: Vec<STrack>,
-    /// Arena slots of deleted tracks, for reuse.
-    free: Vec<usize>,
-    /// The last stamp handed out.
-    stamp: u64,
-    /// `tracked_stracks`: tracked tracks, confirmed or not.
-    tracked: Vec<usize>,
-    /// `lost_stracks`.
-    lost: Vec<usize>,
+/// `STrack.activate`: a new track from a detection.
+fn start_track(tracks: &mut Tracks<ByteState>, kf: &XyahKalman, det: &Det) -> usize {
+    tracks.start(det.score, det.class, |st| {
+        st.kf = kf.initiate(det.xyah());
+        st.det_index = det.index;
+    })
 }
 
-impl Tracks {
-    fn next_stamp(&mut self) -> u64 {
-        self.stamp += 1;
-        self.stamp
-    }
-
-    /// `STrack.activate`: a new track from a detection, in a free slot.
-    fn start(&mut self, kf: &XyahKalman, det: &Det) -> usize {
-        let t = STrack {
-            id: self.ids.next_id(),
-            kf: kf.initiate(det.xyah()),
-            state: State::Tracked,
-            // Only tracks born on the first frame are confirmed without a second match.
-            is_activated: self.frame_id == 1,
-            score: det.score,
-            class: det.class,
-            frame_id: self.frame_id,
-            start_frame: self.frame_id,
-            hits: 1,
-            det_index: det.index,
-            in_removed: false,
-            alive: true,
-            mark: 0,
-        };
-        match self.free.pop() {
-            Some(slot) => {
-                self.arena[slot] = t;
-                slot
-            }
-            None => {
-                self.arena.push(t);
-                self.arena.len() - 1
-            }
-        }
-    }
-
-    /// `STrack.update` / `STrack.re_activate` (same effect on the state we keep).
-    fn update(&mut self, kf: &XyahKalman, idx: usize, det: &Det) {
-        let frame_id = self.frame_id;
-        let t = &mut self.arena[idx];
-        kf.update(&mut t.kf, &det.xyah());
-        t.frame_id = frame_id;
-        t.state = State::Tracked;
-        t.is_activated = true;
-        t.score = det.score;
-        t.class = det.class;
-        t.hits += 1;
-        t.det_index = det.index;
-    }
-
-    /// Step 5's list bookkeeping, exactly in the original's order.
-    fn update_lists(&mut self, f: &FrameLists, cost: &mut CostBuffers) {
-        // tracked = [t for t in tracked if Tracked] + activated + refind (joint: no duplicates)
-        let arena = &mut self.arena;
-        self.tracked.retain(|&i| arena[i].state == State::Tracked);
-        let s = self.next_stamp();
-        joint_into(&mut self.arena, s, &mut self.tracked, &f.activated);
-        joint_into(&mut self.arena, s, &mut self.tracked, &f.refind);
-        // lost = sub(lost, tracked) + lost_new, then sub(lost, removed) with the removed list as it was
-        // before this frame's removals are added to it.
-        let arena = &self.arena;
-        self.lost.retain(|&i| arena[i].mark != s);
-        self.lost.extend_from_slice(&f.lost_new);
-        self.lost.retain(|&i| !arena[i].in_removed);
-        for &i in &f.removed_new {
-            self.arena[i].in_removed = true;
-        }
-        self.remove_duplicates(cost);
-        // Free the tracks in neither list.
-        let s = self.next_stamp();
-        for &i in self.tracked.iter().chain(&self.lost) {
-            self.arena[i].mark = s;
-        }
-        for (slot, t) in self.arena.iter_mut().enumerate() {
-            if t.alive && t.mark != s {
-                t.alive = false;
-                self.free.push(slot);
-            }
-        }
-    }
-
-    /// `remove_duplicate_stracks(tracked, lost)`: of a tracked and a lost track overlapping with IoU
-    /// distance < 0.15, the one tracked for fewer frames is dropped (the tracked one on ties, as the
-    /// original's `timep > timeq` test decides).
-    fn remove_duplicates(&mut self, cost: &mut CostBuffers) {
-        let (na, nb) = (self.tracked.len(), self.lost.len());
-        if na == 0 || nb == 0 {
-            return;
-        }
-        cost.fill(
-            &self.arena,
-            &self.tracked,
-            self.lost.iter().map(|&i| self.arena[i].tlbr()),
-        );
-        cost.matcher.iou_cost(
-            &cost.boxes_a,
-            &cost.boxes_b,
-            PixelConvention::Inclusive,
-            None,
-        );
-        cost.dup_a.clear();
-        cost.dup_a.resize(na, false);
-        cost.dup_b.clear();
-        cost.dup_b.resize(nb, false);
-        for p in 0..na {
-            let row = cost.matcher.cost.row(p);
-            for (q, &dist) in row.iter().enumerate() {
-                if dist < DUPLICATE_DIST {
-                    let tp = &self.arena[self.tracked[p]];
-                    let tq = &self.arena[self.lost[q]];
-                    let timep = tp.frame_id as i64 - tp.start_frame as i64;
-                    let timeq = tq.frame_id as i64 - tq.start_frame as i64;
-                    if timep > timeq {
-                        cost.dup_b[q] = true;
-                    } else {
-                        cost.dup_a[p] = true;
-                    }
-                }
-            }
-        }
-        let mut dup = cost.dup_a.iter();
-        self.tracked.retain(|_| !dup.next().unwrap());
-        let mut dup = cost.dup_b.iter();
-        self.lost.retain(|_| !dup.next().unwrap());
-    }
-}
-
-/// `joint_stracks(a, b)` into `a`: appends the tracks of `b` not already in `a` (membership by `stamp`).
-fn joint_into(arena: &mut [STrack], stamp: u64, a: &mut Vec<usize>, b: &[usize]) {
-    for &i in a.iter() {
-        arena[i].mark = stamp;
-    }
-    for &i in b {
-        if arena[i].mark != stamp {
-            arena[i].mark = stamp;
-            a.push(i);
-        }
-    }
+/// `STrack.update` / `STrack.re_activate` (same effect on the state we keep).
+fn update_track(tracks: &mut Tracks<ByteState>, kf: &XyahKalman, idx: usize, det: &Det) {
+    tracks.matched(idx, det.score, det.class);
+    let st = &mut tracks.arena[idx].kf;
+    kf.update(&mut st.kf, &det.xyah());
+    st.det_index = det.index;
 }
 
 /// One frame's detection bands and track lists (the locals of the original's `update`), kept between
@@ -300,10 +142,7 @@ struct FrameLists {
     /// `strack_pool`: confirmed tracked tracks, then the lost ones.
     pool: Vec<usize>,
     r_tracked: Vec<usize>,
-    activated: Vec<usize>,
-    refind: Vec<usize>,
-    lost_new: Vec<usize>,
-    removed_new: Vec<usize>,
+    changes: Changes,
 }
 
 /// The cost matrix, the assignment and the box buffers they are computed from.
@@ -313,30 +152,24 @@ struct CostBuffers {
     boxes_a: Vec<BBox>,
     boxes_b: Vec<BBox>,
     scores: Vec<f64>,
-    dup_a: Vec<bool>,
-    dup_b: Vec<bool>,
 }
 
 impl CostBuffers {
-    /// The boxes of the tracks `rows` (from the Kalman state) and the boxes `cols`.
-    fn fill(&mut self, arena: &[STrack], rows: &[usize], cols: impl Iterator<Item = BBox>) {
-        self.boxes_a.clear();
-        self.boxes_a.extend(rows.iter().map(|&i| arena[i].tlbr()));
-        self.boxes_b.clear();
-        self.boxes_b.extend(cols);
-    }
-
-    /// `1 - IoU(track, detection)` (inclusive pixels), fused with the detection scores when asked, then
-    /// `lapjv` with the cost limit `limit`.
+    /// `1 - IoU(track, detection)` (inclusive pixels, track boxes from the Kalman state), fused with the
+    /// detection scores when asked, then `lapjv` with the cost limit `limit`.
     fn associate(
         &mut self,
-        arena: &[STrack],
-        tracks: &[usize],
+        tracks: &Tracks<ByteState>,
+        rows: &[usize],
         dets: &[Det],
         fuse: bool,
         limit: f64,
     ) -> &Assignment {
-        self.fill(arena, tracks, dets.iter().map(Det::tlbr));
+        self.boxes_a.clear();
+        self.boxes_a
+            .extend(rows.iter().map(|&i| tracks.arena[i].kf.tlbr()));
+        self.boxes_b.clear();
+        self.boxes_b.extend(dets.iter().map(Det::tlbr));
         self.scores.clear();
         self.scores.extend(dets.iter().map(|d| d.score));
         let scores = fuse.then_some(self.scores.as_slice());
@@ -357,7 +190,7 @@ pub struct ByteTrack {
     kf: XyahKalman,
     det_thresh: f64,
     max_time_lost: u32,
-    tracks: Tracks,
+    tracks: Tracks<ByteState>,
     #[serde(skip)]
     frame: FrameLists,
     #[serde(skip)]
@@ -402,7 +235,7 @@ impl ByteTrack {
 
     /// Number of tracks currently held (tracked, unconfirmed and lost).
     pub fn live_tracks(&self) -> usize {
-        self.tracks.tracked.len() + self.tracks.lost.len()
+        self.tracks.live()
     }
 
     fn write_output(&mut self) {
@@ -414,7 +247,7 @@ impl ByteTrack {
             if !t.is_activated {
                 continue;
             }
-            let [x, y, w, h] = t.kf.tlwh();
+            let [x, y, w, h] = t.kf.kf.tlwh();
             // ByteTrack's MOT17 output filter.
             let vertical = w / h > p.aspect_ratio_thresh;
             let big_enough = w * h > p.min_box_area;
@@ -431,7 +264,7 @@ impl ByteTrack {
                 hits: t.hits,
                 time_since_update: 0,
                 // Every reported track was matched or started in this frame.
-                det_index: (t.frame_id == tracks.frame_id).then_some(t.det_index),
+                det_index: (t.frame_id == tracks.frame_id).then_some(t.kf.det_index),
             });
         }
     }
@@ -452,14 +285,7 @@ impl Tracker for ByteTrack {
             output: _,
         } = self;
         tracks.frame_id += 1;
-        for v in [
-            &mut f.activated,
-            &mut f.refind,
-            &mut f.lost_new,
-            &mut f.removed_new,
-        ] {
-            v.clear();
-        }
+        f.changes.clear();
 
         // Step 1: split the detections by score: high (> track_thresh) and low (0.1 < score < track_thresh).
         let thr = p.track_thresh;
@@ -484,25 +310,26 @@ impl Tracker for ByteTrack {
             }
         }
 
-        // Step 2: first association, tracked + lost tracks with the high-score detections.
-        let s = tracks.next_stamp();
-        joint_into(&mut tracks.arena, s, &mut f.pool, &tracks.lost);
+        // Step 2: first association, tracked + lost tracks with the high-score detections (the two lists
+        // never share a track, so `joint_stracks` is their concatenation).
+        f.pool.extend_from_slice(&tracks.lost);
         for &i in &f.pool {
             let t = &mut tracks.arena[i];
             if t.state != State::Tracked {
-                t.kf.mean[7] = 0.0;
+                t.kf.kf.mean[7] = 0.0;
             }
-            kf.predict(&mut t.kf);
+            kf.predict(&mut t.kf.kf);
         }
-        let result = cost.associate(&tracks.arena, &f.pool, &f.high, !p.mot20, p.match_thresh);
+        let ch = &mut f.changes;
+        let result = cost.associate(tracks, &f.pool, &f.high, !p.mot20, p.match_thresh);
         for &(it, id) in &result.matches {
             let idx = f.pool[it];
             let was_tracked = tracks.arena[idx].state == State::Tracked;
-            tracks.update(kf, idx, &f.high[id]);
+            update_track(tracks, kf, idx, &f.high[id]);
             if was_tracked {
-                f.activated.push(idx);
+                ch.activated.push(idx);
             } else {
-                f.refind.push(idx);
+                ch.refind.push(idx);
             }
         }
         // The still-unmatched tracked tracks go on to step 3, the unmatched detections to step 3b.
@@ -517,21 +344,15 @@ impl Tracker for ByteTrack {
             .extend(result.unmatched_cols.iter().map(|&i| f.high[i]));
 
         // Step 3: second association, those tracks with the low-score detections (IoU only).
-        let result = cost.associate(
-            &tracks.arena,
-            &f.r_tracked,
-            &f.low,
-            false,
-            SECOND_MATCH_THRESH,
-        );
+        let result = cost.associate(tracks, &f.r_tracked, &f.low, false, SECOND_MATCH_THRESH);
         for &(it, id) in &result.matches {
             let idx = f.r_tracked[it];
             let was_tracked = tracks.arena[idx].state == State::Tracked;
-            tracks.update(kf, idx, &f.low[id]);
+            update_track(tracks, kf, idx, &f.low[id]);
             if was_tracked {
-                f.activated.push(idx);
+                ch.activated.push(idx);
             } else {
-                f.refind.push(idx);
+                ch.refind.push(idx);
             }
         }
         // Tracks unmatched twice are lost.
@@ -539,13 +360,13 @@ impl Tracker for ByteTrack {
             let idx = f.r_tracked[it];
             if tracks.arena[idx].state != State::Lost {
                 tracks.arena[idx].state = State::Lost;
-                f.lost_new.push(idx);
+                ch.lost_new.push(idx);
             }
         }
 
         // Step 3b: unconfirmed tracks with the high-score detections left over from step 2.
         let result = cost.associate(
-            &tracks.arena,
+            tracks,
             &f.unconfirmed,
             &f.remaining,
             !p.mot20,
@@ -553,13 +374,13 @@ impl Tracker for ByteTrack {
         );
         for &(it, id) in &result.matches {
             let idx = f.unconfirmed[it];
-            tracks.update(kf, idx, &f.remaining[id]);
-            f.activated.push(idx);
+            update_track(tracks, kf, idx, &f.remaining[id]);
+            ch.activated.push(idx);
         }
         for &it in &result.unmatched_rows {
             let idx = f.unconfirmed[it];
             tracks.arena[idx].state = State::Removed;
-            f.removed_new.push(idx);
+            ch.removed_new.push(idx);
         }
 
         // Step 4: start new tracks from the remaining detections scoring above track_thresh + 0.1.
@@ -568,31 +389,20 @@ impl Tracker for ByteTrack {
             if det.score < *det_thresh {
                 continue;
             }
-            let idx = tracks.start(kf, &det);
-            f.activated.push(idx);
+            let idx = start_track(tracks, kf, &det);
+            ch.activated.push(idx);
         }
 
         // Step 5: remove tracks lost for longer than the buffer, then update the track lists.
-        for &i in &tracks.lost {
-            let t = &mut tracks.arena[i];
-            if tracks.frame_id - t.frame_id > *max_time_lost {
-                t.state = State::Removed;
-                f.removed_new.push(i);
-            }
-        }
-        tracks.update_lists(f, cost);
+        tracks.remove_expired(*max_time_lost, ch);
+        tracks.update_lists(ch);
 
         self.write_output();
         &self.output
     }
 
     fn reset(&mut self) {
-        self.tracks.frame_id = 0;
-        self.tracks.ids.reset();
-        self.tracks.arena.clear();
-        self.tracks.free.clear();
-        self.tracks.tracked.clear();
-        self.tracks.lost.clear();
+        self.tracks.reset();
         self.output.clear();
         self.configure();
     }
