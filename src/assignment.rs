@@ -19,8 +19,8 @@
 //!
 //! In a crowd the extended matrix is large (`R + C` square) and almost all one value (`1 - 0` for boxes that
 //! do not overlap, the padding constants), and the dense loops spend nearly all their time reading rows of
-//! it. From 48 rows and columns on, when at most a quarter of the real block differs from its largest value,
-//! the same steps run on the few entries that differ and on max-trees of the column duals instead
+//! it. With a cost limit, from 48 rows and columns on, when at most a quarter of the real block differs from
+//! its largest value, the same steps run on the few entries that differ and on max-trees of the column duals instead
 //! (`assignment::sparse`): the same comparisons on the same floating-point values, so the same assignment,
 //! ties included ([`LapPath`] picks the loops; `tests/trackers/assignment_bruteforce.rs` compares them on
 //! 20,000 tie-heavy matrices and both against `lap` itself).
@@ -214,7 +214,8 @@ pub struct LapSolver {
 /// tests compare them); they differ in speed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum LapPath {
-    /// The sparse loops where the matrix is large and mostly one value (IoU costs in a crowd), else dense.
+    /// The sparse loops where the matrix is extended under a cost limit, large and mostly one value (IoU costs
+    /// in a crowd), else dense.
     #[default]
     Auto,
     /// Always the dense loops, which read whole rows as `lap` does.
@@ -266,14 +267,24 @@ impl LapSolver {
         }
         let limited = cost_limit < f64::INFINITY;
         let n = if limited { nr + nc } else { nr.max(nc) };
+        // The sparse loops gain on the extended matrix of a crowd (a cost limit, many rows); without a limit
+        // the matrix is only padded to a square and they gain nothing.
+        let try_sparse = match self.path {
+            LapPath::Dense => false,
+            LapPath::Auto => limited && n >= sparse::SPARSE_MIN_N,
+            LapPath::Sparse => true,
+        };
         // One pass for both: whether some pair is forbidden, and the largest cost (the sparse loops' common
         // value when the matrix is used as it is).
-        let (any_forbidden, largest) = cost
-            .as_slice()
-            .iter()
-            .fold((false, f64::NEG_INFINITY), |(bad, m), &c| {
-                (bad | !c.is_finite(), if c > m { c } else { m })
-            });
+        let (any_forbidden, largest) = if try_sparse {
+            cost.as_slice()
+                .iter()
+                .fold((false, f64::NEG_INFINITY), |(bad, m), &c| {
+                    (bad | !c.is_finite(), if c > m { c } else { m })
+                })
+        } else {
+            (cost.as_slice().iter().any(|c| !c.is_finite()), f64::NAN)
+        };
         let data: &[f64] = if any_forbidden {
             self.sanitize(cost, cost_limit, limited, n);
             &self.sanitized
@@ -291,11 +302,8 @@ impl LapSolver {
             pad_dr: half,
             pad_dd: 0.0,
         };
-        let sparse = match self.path {
-            LapPath::Dense => false,
-            LapPath::Auto => self.sparse.prepare(&costs, false, largest, any_forbidden),
-            LapPath::Sparse => self.sparse.prepare(&costs, true, largest, any_forbidden),
-        };
+        let always = self.path == LapPath::Sparse;
+        let sparse = try_sparse && self.sparse.prepare(&costs, always, largest, any_forbidden);
         if sparse {
             self.st.run_sparse(&costs, &mut self.sparse);
         } else {
