@@ -19,7 +19,7 @@
 //!
 //! In a crowd the extended matrix is large (`R + C` square) and almost all one value (`1 - 0` for boxes that
 //! do not overlap, the padding constants), and the dense loops spend nearly all their time reading rows of
-//! it. With a cost limit, from 48 rows and columns on, when at most a quarter of the real block differs from
+//! it. With a cost limit, from 128 rows and columns on, when at most a quarter of the real block differs from
 //! its largest value, the same steps run on the few entries that differ and on max-trees of the column duals instead
 //! (`assignment::sparse`): the same comparisons on the same floating-point values, so the same assignment,
 //! ties included ([`LapPath`] picks the loops; `tests/trackers/assignment_bruteforce.rs` compares them on

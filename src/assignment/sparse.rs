@@ -153,8 +153,10 @@ pub(super) struct Sparse {
     first_common: Vec<usize>,
 }
 
-/// Below this size of the extended matrix the dense loops are faster.
-pub(super) const SPARSE_MIN_N: usize = 48;
+/// Below this size of the extended matrix the dense loops are faster in wall time, though not in
+/// instructions: from 48 on the sparse loops run fewer, but their tree descents branch more per instruction,
+/// and on MOT17 val-half sequences (extended matrices of 50 to 100) they took 7-33 % longer.
+pub(super) const SPARSE_MIN_N: usize = 128;
 
 impl Sparse {
     /// Indexes the real block of `costs`; false (use the dense loops) when it is too small or too dense to
