@@ -45,7 +45,7 @@
 //! ```
 
 use super::Tracker;
-use super::appearance::{Gallery, Precision, ema_update, normalized, normalized_f64};
+use super::appearance::{Gallery, Precision, Query, ema_update, normalized_f64, normalized_query};
 use super::params::{DeepSortParams, StrongSortParams};
 use crate::BBox;
 use crate::assignment::lsap::Lsap;
@@ -244,7 +244,7 @@ struct DsTrack {
     state: State,
     /// `track.features`: unit features not yet handed to the gallery (DeepSORT), or the one smoothed
     /// feature (EMA).
-    features: Vec<Vec<f64>>,
+    features: Vec<Query>,
     /// The metric's samples of this target (held only while confirmed).
     gallery: Gallery,
     score: f64,
@@ -269,7 +269,7 @@ struct Det {
     xyah: [f64; 4],
     score: f64,
     /// The unit feature (`None` without an embedding: such a detection is never matched by appearance).
-    feature: Option<Vec<f64>>,
+    feature: Option<Query>,
     /// Position in the frame's input.
     index: u32,
 }
@@ -383,10 +383,11 @@ impl DeepSort {
             cos.clear();
             cos.resize(inside.len(), 0.0);
             let dets = &self.dets;
-            let feature = |col: &usize| dets[det_idx[*col]].feature.as_deref().unwrap_or(&[]);
+            // `inside` holds only detections with a feature: one query per entry of `cos`.
+            let feature = |col: &usize| dets[det_idx[*col]].feature.as_ref();
             track
                 .gallery
-                .nearest_each(inside.iter().map(feature), self.s.precision, cos);
+                .nearest_each(inside.iter().filter_map(feature), self.s.precision, cos);
             let mut next = inside.iter().zip(cos.iter()).peekable();
             for (col, &maha) in maha.iter().enumerate() {
                 let cos = match next.peek() {
@@ -585,7 +586,7 @@ impl Tracker for DeepSort {
                 feature: d
                     .embedding
                     .as_deref()
-                    .map(|e| normalized(e, self.s.precision)),
+                    .map(|e| normalized_query(e, self.s.precision)),
                 index: i as u32,
             });
         }
@@ -612,7 +613,11 @@ impl Tracker for DeepSort {
             if let Some(f) = &det.feature {
                 match self.s.ema_alpha {
                     Some(alpha) => match t.features.last_mut() {
-                        Some(smooth) => ema_update(smooth, f, alpha),
+                        Some(smooth) => {
+                            let mut v = smooth.values().to_vec();
+                            ema_update(&mut v, f.values(), alpha);
+                            *smooth = Query::new(v);
+                        }
                         None => t.features.push(f.clone()),
                     },
                     None => t.features.push(f.clone()),
@@ -659,11 +664,11 @@ impl Tracker for DeepSort {
             if self.s.ema_alpha.is_some() {
                 // `_cosine_distance` normalises the samples again before comparing.
                 for f in &t.features {
-                    t.gallery.push(normalized_f64(f));
+                    t.gallery.push(normalized_f64(f.values()));
                 }
             } else {
                 for f in t.features.drain(..) {
-                    t.gallery.push(f);
+                    t.gallery.push_query(f);
                 }
             }
         }
