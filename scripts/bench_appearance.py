@@ -24,6 +24,19 @@ Inputs: vtest795 (`reference/vtest_features/vtest795_yolox_osnet.npy`, real OSNe
 val-half sequence whose det.txt gets seeded random unit features (`--seed`, `--dim`), written once to a
 temporary .npy that all three read.
 
+What trackforge's DEEPSORT computes (trackforge 0.4.0; its Rust source, src/trackers/deepsort/): the same
+settings as kestrel's (nn_budget 100, max_cosine_distance 0.2, max_iou_distance 0.7, n_init 3, max_age 30,
+given here), features kept in f32, the gate applied after the appearance cost, but greedy matching instead
+of the Hungarian one, and its tracker never calls the metric's `partial_fit`: the galleries stay empty, every
+appearance cost is f32::MAX, nothing is matched by appearance and no feature is ever compared. Its tracks are
+the same boxes whether it is given the OSNet features, random ones or constant ones (checked on vtest795).
+So its DEEPSORT does by construction none of the gallery search that is most of kestrel's (and the
+original's) work, whatever the settings: the k/tf column compares kestrel's full DeepSORT with a Kalman and
+IoU tracker. For a comparison at equal work the script also runs every input with a constant 1-wide
+feature (rows marked "1-d const"; `--no-equal-work` skips them): then kestrel's gallery search is as cheap
+as it can be (kestrel then matches by appearance wherever the gate allows, so its tracks differ) and
+trackforge converts 1 instead of 512 floats per detection (part of its timed `update`).
+
     python scripts/bench_appearance.py --kestrel target/release/kestrel --deep-sort /path/to/deep_sort \\
         [--tracker deepsort|botsort|both] [--data ../shared/data] [--seq MOT17-04-FRCNN] [--seed 0] \\
         [--dim 512] [--repeat 3]
@@ -165,6 +178,8 @@ def main():
     ap.add_argument("--dim", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each; the fastest counts")
     ap.add_argument("--skip-original", action="store_true")
+    ap.add_argument("--no-equal-work", dest="equal_work", action="store_false",
+                    help="skip the rows with a constant 1-wide feature (deepsort only)")
     args = ap.parse_args()
     pin_one_core()
     tmp = tempfile.mkdtemp(prefix="bench_appearance_")
@@ -173,11 +188,17 @@ def main():
         (f"{args.seq} val-half (random {args.dim}-d, seed {args.seed})",
          mot17_npy(args.data, args.seq, args.seed, args.dim, os.path.join(tmp, f"{args.seq}.npy"))),
     ]
+    if args.equal_work and args.tracker != "botsort":
+        for name, npy in list(inputs):
+            arr = np.load(npy)
+            one = os.path.join(tmp, os.path.basename(npy).replace(".npy", "_1d.npy"))
+            np.save(one, np.c_[arr[:, :10], np.ones(len(arr))].astype(np.float32), allow_pickle=False)
+            inputs.append((name.split(" (")[0] + " (1-d const)", one))
     trackers = ["deepsort", "botsort"] if args.tracker == "both" else [args.tracker]
     if "deepsort" in trackers and not args.skip_original and not args.deep_sort:
         ap.error("--deep-sort DIR is needed for the original DeepSORT (or give --skip-original)")
     print(f"{'tracker':9} {'input':44} {'frames':>6} {'kestrel fps':>12} {'trackforge fps':>15} "
-          f"{'original fps':>13} {'k/tf':>7} {'k/orig':>8}")
+          f"{'original fps':>13} {'k/tf':>7} {'k/orig':>8}  goals")
     best = lambda f: min((f() for _ in range(args.repeat)), key=lambda r: r[1])
     for tracker in trackers:
         for name, npy in inputs:
@@ -187,13 +208,18 @@ def main():
                 tf, ts = best(lambda: run_trackforge(arr))
             else:
                 tf, ts = best(lambda: run_trackforge_botsort(arr))
-            if tracker == "botsort" or args.skip_original:
+            if tracker == "botsort" and "1-d" in name:
+                continue
+            if tracker == "botsort" or args.skip_original or "1-d" in name:
                 of, os_ = 0, float("nan")
             else:
                 of, os_ = run_original(args.deep_sort, npy)
             k, t, o = kf / ks, tf / ts, of / os_
-            print(f"{tracker:9} {name:44} {kf:6d} {k:12.0f} {t:15.0f} {o:13.1f} {k / t:7.2f} {k / o:8.1f}",
-                  flush=True)
+            goals = f"{'2x tf ' + ('met' if k / t >= 2 else 'NOT met'):14}"
+            if o == o:
+                goals += f" 50x orig {'met' if k / o >= 50 else 'NOT met'}"
+            print(f"{tracker:9} {name:44} {kf:6d} {k:12.0f} {t:15.0f} {o:13.1f} {k / t:7.2f} {k / o:8.1f}  "
+                  f"{goals}", flush=True)
     shutil.rmtree(tmp, ignore_errors=True)
 
 
