@@ -77,19 +77,9 @@ pub fn normalized_query(v: &[f32], precision: Precision) -> Query {
 /// NumPy's float32 `v / np.linalg.norm(v)`: squares rounded to f32, NumPy's pairwise sum in f32, the square
 /// root and the division in f32; a zero vector stays zero.
 fn normalized_f32(v: &[f32]) -> Vec<f32> {
-    // The squares on the stack for the usual feature widths.
-    let mut stack = [0.0f32; 1024];
-    let mut heap = Vec::new();
-    let squares: &mut [f32] = if v.len() <= stack.len() {
-        &mut stack[..v.len()]
-    } else {
-        heap.resize(v.len(), 0.0);
-        &mut heap
-    };
-    for (s, &x) in squares.iter_mut().zip(v) {
-        *s = x * x;
-    }
-    let norm = crate::numeric::pairwise_sum(squares).sqrt();
+    // (A zeroed stack buffer for the squares costs more than this allocation.)
+    let squares: Vec<f32> = v.iter().map(|&x| x * x).collect();
+    let norm = crate::numeric::pairwise_sum(&squares).sqrt();
     if norm > 0.0 {
         v.iter().map(|&x| x / norm).collect()
     } else {
@@ -650,6 +640,8 @@ impl Gallery {
             let uniform = group.iter().all(|q| q.values.len() == n);
             let fast_ok = uniform && n <= FAST_MAX_DIM;
             let (factor, slack) = fast_error_bound(n.min(FAST_MAX_DIM));
+            // The bound of sample s and query k is `scale[k] * |s| + slack`.
+            let scale = group.map(|q| factor * q.norm);
             let narrow = group.map(|q| q.narrow.as_slice());
             let wide = group.map(|q| q.values.as_slice());
             let mut lower = [f64::NEG_INFINITY; 4];
@@ -667,7 +659,7 @@ impl Gallery {
                     for k in 0..used {
                         let v = f64::from(f[k]);
                         if v.is_finite() {
-                            lower[k] = lower[k].max(v - (factor * norm * group[k].norm + slack));
+                            lower[k] = lower[k].max(v - (scale[k] * norm + slack));
                         }
                     }
                 }
@@ -676,7 +668,7 @@ impl Gallery {
                         Sample::Narrow { values, norm } if fast_ok && values.len() == n => {
                             for k in 0..used {
                                 let v = f64::from(f[k]);
-                                let e = factor * norm * group[k].norm + slack;
+                                let e = scale[k] * norm + slack;
                                 if !v.is_finite() || v + e >= lower[k] {
                                     let d = exact1(values, wide[k]);
                                     best[k] = best[k].min(distance_of_dot(d, precision));
@@ -965,8 +957,7 @@ mod tests {
         let u = normalized(&[3.0, 4.0], Precision::F32);
         assert_eq!(u, [0.6f32 as f64, 0.8f32 as f64]);
         assert_eq!(normalized(&[0.0, 0.0], Precision::F32), [0.0, 0.0]);
-        // The query of an f32 normalisation is the query of its values, whatever the width (the squares on
-        // the stack or not).
+        // The query of an f32 normalisation is the query of its values, whatever the width.
         let mut rng = crate::scene::SplitMix64::new(2);
         for n in [0, 3, 512, 1024, 1025, 3000] {
             let v: Vec<f32> = (0..n).map(|_| rng.range(-2.0, 2.0) as f32).collect();
