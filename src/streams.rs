@@ -165,12 +165,14 @@ impl TrackerStream {
 }
 
 /// One camera's look-back loop with a detector on a fixed stride: frame `k` is handed to the detector when
-/// `k` is a multiple of `skip + 1`, and that frame's answer is applied at frame `k + skip + 1` (the virtual
+/// `k` is a multiple of `skip + 1` (shifted by [`LookbackStream::with_phase`]), and that frame's answer is
+/// applied at frame `k + skip + 1` (the virtual
 /// clock's steady state at this skip: the detector takes `skip + 1` frame intervals and is handed the
 /// newest frame as soon as it is free).
 pub struct LookbackStream {
     live: LiveTracker,
     stride: usize,
+    phase: usize,
     out: Vec<Track>,
 }
 
@@ -186,8 +188,17 @@ impl LookbackStream {
         Ok(LookbackStream {
             live: LiveTracker::new(mode, params, frame_rate, skip + 1)?,
             stride: skip + 1,
+            phase: 0,
             out: Vec::new(),
         })
+    }
+
+    /// The same loop with its key frames shifted by `phase` frames (frame `k` handed to the detector when
+    /// `k + phase` is a multiple of `skip + 1`): many cameras sharing one detector are served in turn,
+    /// not all at the same frame.
+    pub fn with_phase(mut self, phase: usize) -> LookbackStream {
+        self.phase = phase % self.stride;
+        self
     }
 
     /// Reads the next frame; `answer(j)` is the detector's boxes for frame `j` (asked only for a frame
@@ -198,10 +209,11 @@ impl LookbackStream {
         answer: impl Fn(usize) -> &'a [Detection],
     ) -> Result<()> {
         let k = self.live.frames_read();
-        let offered = k % self.stride == 0;
+        let key = |f: usize| (f + self.phase) % self.stride == 0;
+        let offered = key(k);
         let due = k
             .checked_sub(self.stride)
-            .filter(|j| j % self.stride == 0)
+            .filter(|&j| key(j))
             .map(|j| (j, answer(j)));
         let tracks = self.live.step(frame, offered, due)?;
         self.out.clear();
@@ -378,6 +390,19 @@ mod tests {
         }
         // Skip 2: frames 0, 3, 6 looked at, each answered three frames later.
         assert_eq!(*asked.lock().unwrap(), [(0, 3), (3, 6), (6, 9)]);
+        // Phase 1: frames 2, 5, 8 instead.
+        let mut p = LookbackStream::new(Mode::MotionOff, LookbackParams::default(), 30.0, 2)
+            .unwrap()
+            .with_phase(1);
+        let late = std::sync::Mutex::new(Vec::new());
+        for k in 0..12 {
+            p.step(&frame, |j| {
+                late.lock().unwrap().push((j, k));
+                &boxes[j]
+            })
+            .unwrap();
+        }
+        assert_eq!(*late.lock().unwrap(), [(2, 5), (5, 8), (8, 11)]);
         let e = s
             .step(&GrayImage::filled(32, 48, 9), |j| &boxes[j])
             .unwrap_err();

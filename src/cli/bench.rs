@@ -376,7 +376,8 @@ pub struct StreamsArgs {
     /// one synthetic crowd per stream up to 16, then reused; look-back: 4 rendered scenes, reused.
     #[arg(long, value_parser = crate::cli::at_least_one)]
     objects: Option<usize>,
-    /// Look-back modes: the detector looks at every (skip + 1)-th frame and answers skip + 1 frames later.
+    /// Look-back modes: the detector looks at every (skip + 1)-th frame and answers skip + 1 frames later
+    /// (stream i's key frames shifted by i frames, as one detector serving the cameras in turn).
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=63))]
     skip: u32,
     /// Look-back modes: the frame size, WxH.
@@ -423,14 +424,17 @@ impl StreamInput {
                 })
             }
             StreamInput::Scenes(mode, scenes) => {
+                // Key frames staggered over the streams, as one detector serving the cameras in turn
+                // would hand them out (with all in step, every answer would land at the same frame).
                 let streams = (0..n)
-                    .map(|_| {
+                    .map(|i| {
                         LookbackStream::new(
                             *mode,
                             kestrel::lookback::LookbackParams::default(),
                             a.fps,
                             a.skip as usize,
                         )
+                        .map(|s| s.with_phase(i))
                     })
                     .collect::<kestrel::Result<Vec<_>>>()?;
                 let mut pool = StreamPool::new(streams, a.threads)?;
