@@ -146,6 +146,8 @@ pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloa
     let (mut m, mut count, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
     for &c in digits {
         match c {
+            // 15 digits keep m below 10^15 < 2^53; a longer mantissa is the standard parser's.
+            b'0'..=b'9' if count == 15 => return s.parse(),
             b'0'..=b'9' => {
                 m = m * 10 + u64::from(c - b'0');
                 count += 1;
@@ -155,8 +157,8 @@ pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloa
             _ => return s.parse(),
         }
     }
-    // "", "-", "." and "-." are not numbers; 15 digits keep m below 10^15 < 2^53.
-    if count == 0 || count > 15 {
+    // "", "-", "." and "-." are not numbers.
+    if count == 0 {
         return s.parse();
     }
     let v = m as f64 / POW10[frac];
