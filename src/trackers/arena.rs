@@ -155,6 +155,23 @@ impl<K: Default + TrackBox> Tracks<K> {
         t.hits += 1;
     }
 
+    /// Step 2's lists: `pool` = the activated tracked tracks, then the lost ones (`joint_stracks(tracked,
+    /// lost)`: the two lists never share a track, so it is their concatenation); `unconfirmed` = the tracked
+    /// tracks not activated yet (one detection so far), which wait for the last association. Both are
+    /// cleared first.
+    pub fn split_pool(&self, pool: &mut Vec<usize>, unconfirmed: &mut Vec<usize>) {
+        pool.clear();
+        unconfirmed.clear();
+        for &i in &self.tracked {
+            if self.arena[i].is_activated {
+                pool.push(i);
+            } else {
+                unconfirmed.push(i);
+            }
+        }
+        pool.extend_from_slice(&self.lost);
+    }
+
     /// Step 5: lost tracks unmatched for more than `max_time_lost` frames are removed.
     pub fn remove_expired(&mut self, max_time_lost: u32, changes: &mut Changes) {
         for &i in &self.lost {

@@ -531,16 +531,7 @@ pub(crate) fn predict_pool(
     f: &mut Frame,
     warp: &Transform,
 ) {
-    f.unconfirmed.clear();
-    f.pool.clear();
-    for &i in &tracks.tracked {
-        if tracks.arena[i].is_activated {
-            f.pool.push(i);
-        } else {
-            f.unconfirmed.push(i);
-        }
-    }
-    f.pool.extend_from_slice(&tracks.lost);
+    tracks.split_pool(&mut f.pool, &mut f.unconfirmed);
     for &i in &f.pool {
         let t = &mut tracks.arena[i];
         if t.state != State::Tracked {

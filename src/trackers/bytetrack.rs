@@ -299,20 +299,9 @@ impl Tracker for ByteTrack {
             }
         }
 
-        // Confirmed tracks go to the pool; unconfirmed ones (one detection so far) wait for step 3b.
-        f.unconfirmed.clear();
-        f.pool.clear();
-        for &i in &tracks.tracked {
-            if tracks.arena[i].is_activated {
-                f.pool.push(i);
-            } else {
-                f.unconfirmed.push(i);
-            }
-        }
-
-        // Step 2: first association, tracked + lost tracks with the high-score detections (the two lists
-        // never share a track, so `joint_stracks` is their concatenation).
-        f.pool.extend_from_slice(&tracks.lost);
+        // Step 2: first association, confirmed tracked + lost tracks with the high-score detections;
+        // unconfirmed ones (one detection so far) wait for step 3b.
+        tracks.split_pool(&mut f.pool, &mut f.unconfirmed);
         for &i in &f.pool {
             let t = &mut tracks.arena[i];
             if t.state != State::Tracked {
