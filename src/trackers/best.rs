@@ -4,8 +4,9 @@
 //! The parts: BoT-SORT's x, y, w, h Kalman filter and camera-motion compensation (`--gmc-dir`, or
 //! `cmc=flow` on the frames); the height-modulated IoU of Hybrid-SORT; ByteTrack's second association of
 //! low-score detections; OC-SORT's observation-centric re-update (ORU); BoT-SORT's appearance rule where
-//! detections carry embeddings. OC-SORT's recovery (OCR) and momentum (OCM), StrongSORT's NSA update and
-//! the buffered IoU are options, off by default: measured, they did not help on both benchmarks. One update:
+//! detections carry embeddings; StrongSORT's noise-scale-adaptive update (NSA) with a floor on its scale.
+//! OC-SORT's recovery (OCR) and momentum (OCM) and the buffered IoU are options, off by default: measured,
+//! they did not help on both benchmarks. One update:
 //!
 //! 1. **Bands.** Detections above `track_high_thresh` are high (with their features), those strictly
 //!    between `track_low_thresh` and it low.
@@ -33,8 +34,13 @@
 //! between the last observation and the new one (the new one itself at the end). The error the filter built
 //! up while coasting is so replaced by a constant-velocity bridge, as in OC-SORT.
 //!
-//! Reported: the tracked tracks (with `report_unconfirmed`, also those not yet confirmed, as BoT-SORT
-//! does) with `w * h > min_box_area` and not `w / h > aspect_ratio_thresh`, box from the Kalman state,
+//! **NSA.** Every Kalman update scales the measurement noise by `max(1 - nsa * score, nsa_floor)`: a
+//! confident detection is trusted more, as in StrongSORT, but never more than the floor allows, so a
+//! detector whose scores all sit near 1 (SORT's Faster R-CNN on MOT15) does not take the filter's
+//! measurement noise away and leave it following every jittery box.
+//!
+//! Reported: the confirmed tracked tracks (with `report_unconfirmed`, also those not yet confirmed, as
+//! BoT-SORT does) with `w * h > min_box_area` and not `w / h > aspect_ratio_thresh`, box from the Kalman state,
 //! score of the last matched detection.
 //!
 //! ```
@@ -90,8 +96,11 @@ tracker_params! {
         /// Cost limit of the association of unconfirmed tracks.
         unconfirmed_match_thresh: f64 = 0.7 in 0.0..=1.0,
         /// NSA (StrongSORT's noise-scale-adaptive update): the Kalman update's measurement noise scaled by
-        /// 1 - nsa * the detection's score; 0 is the plain update, 1 StrongSORT's.
-        nsa: f64 = 0.0 in 0.0..=1.0,
+        /// max(1 - nsa * the detection's score, nsa_floor); 0 is the plain update, 1 StrongSORT's.
+        nsa: f64 = 0.9 in 0.0..=1.0,
+        /// The smallest NSA scale: a detection scoring near 1 still keeps this share of the measurement
+        /// noise (0: StrongSORT's unbounded NSA).
+        nsa_floor: f64 = 0.25 in 0.0..=1.0,
         /// OCM's weight: the direction-consistency term taken off the first association's costs (0: off).
         inertia: f64 = 0.0 in 0.0..=10.0,
         /// OCM: frames between the two observations that give a track's direction of motion.
@@ -111,7 +120,7 @@ tracker_params! {
         /// Camera-motion compensation: none, file (BoT-SORT's GMC files, --gmc-dir) or flow.
         cmc: CmcMethod = "none",
         /// Also report tracks born on a later frame than the first and not yet matched again.
-        report_unconfirmed: bool = true,
+        report_unconfirmed: bool = false,
         /// Output filter: tracks with w * h <= min_box_area are not reported.
         min_box_area: f64 = 10.0,
         /// Output filter: tracks with w / h > aspect_ratio_thresh are not reported (MOT17 pedestrians).
@@ -463,9 +472,7 @@ fn matched(
         );
     }
     let was_tracked = tracks.arena[idx].state == State::Tracked;
-    // NSA: a confident detection is trusted more.
-    let scale = 1.0 - p.nsa * det.score;
-    update_track_scaled(tracks, kf, idx, det, f, scale);
+    update_track_scaled(tracks, kf, idx, det, f, nsa_scale(p, det.score));
     remember(
         &mut memory[idx],
         &tracks.arena[idx].kf.kf,
@@ -479,6 +486,11 @@ fn matched(
     } else {
         f.changes.refind.push(idx);
     }
+}
+
+/// NSA's factor on the measurement noise for a detection of this score (see the module documentation).
+fn nsa_scale(p: &BestParams, score: f64) -> f64 {
+    (1.0 - p.nsa * score).max(p.nsa_floor)
 }
 
 /// ORU: the filter back at `memory.after_update`, then predict / update along the linear bridge from the
@@ -535,8 +547,8 @@ mod tests {
         Detection::new(BBox::from_tlwh(x, y, 40.0, 100.0), score)
     }
 
-    /// With ORU, OCR and the height modulation off and BoT-SORT's match_thresh, `best` is BoT-SORT: the
-    /// same tracks every frame on a scene of crossing, vanishing and low-score detections.
+    /// With ORU, OCR, NSA and the height modulation off, BoT-SORT's match_thresh and its reporting of
+    /// unconfirmed tracks, `best` is BoT-SORT: the same tracks every frame on a scene of crossing, vanishing and low-score detections.
     #[test]
     fn botsort_settings_give_botsort() {
         let mut best = Best::new(BestParams {
@@ -544,6 +556,8 @@ mod tests {
             ocr_thresh: 0.0,
             height_modulated: false,
             match_thresh: 0.8,
+            nsa: 0.0,
+            report_unconfirmed: true,
             ..Default::default()
         });
         let mut bot = BotSort::new(BotSortParams::default());
@@ -579,8 +593,10 @@ mod tests {
     fn oru_is_the_filter_run_over_the_bridge() {
         let x_at = |f: u32| 100.0 + 5.0 * f as f64;
         let run = |oru: bool| {
+            // Plain Kalman updates (no NSA), so that the bridge below can be computed by hand.
             let mut t = Best::new(BestParams {
                 oru,
+                nsa: 0.0,
                 ..Default::default()
             });
             for f in 1..=5 {
@@ -616,8 +632,10 @@ mod tests {
     #[test]
     fn ocr_matches_by_the_last_observation() {
         let run = |ocr_thresh: f64| {
+            // A track born this frame is reported, so that a new id shows.
             let mut t = Best::new(BestParams {
                 ocr_thresh,
+                report_unconfirmed: true,
                 ..Default::default()
             });
             for f in 0..10 {
@@ -633,6 +651,32 @@ mod tests {
         assert_eq!(run(0.0), 2);
     }
 
+    /// NSA's scale by hand: 1 - 0.9 * score down to the floor of 0.25, which a score of 5/6 reaches.
+    #[test]
+    fn nsa_scale_is_floored() {
+        let p = BestParams::default();
+        for (score, want) in [
+            (0.0, 1.0),
+            (0.5, 0.55),
+            (0.8, 0.28),
+            (0.9, 0.25),
+            (1.0, 0.25),
+        ] {
+            assert!((nsa_scale(&p, score) - want).abs() < 1e-12, "score {score}");
+        }
+        let strong = BestParams {
+            nsa_floor: 0.0,
+            nsa: 1.0,
+            ..Default::default()
+        };
+        assert_eq!(nsa_scale(&strong, 1.0), 0.0);
+        let off = BestParams {
+            nsa: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(nsa_scale(&off, 0.99), 1.0);
+    }
+
     #[test]
     fn params_and_checks() {
         let p = BestParams::default();
@@ -640,9 +684,10 @@ mod tests {
             (p.match_thresh, p.height_modulated, p.oru),
             (0.75, true, true)
         );
+        assert_eq!((p.ocr_thresh, p.inertia, p.iou_buffer), (0.0, 0.0, 0.0));
         assert_eq!(
-            (p.ocr_thresh, p.nsa, p.inertia, p.iou_buffer),
-            (0.0, 0.0, 0.0, 0.0)
+            (p.nsa, p.nsa_floor, p.report_unconfirmed),
+            (0.9, 0.25, false)
         );
         let mut q = p.clone();
         q.set("cmc", "file").unwrap();
