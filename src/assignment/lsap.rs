@@ -28,8 +28,10 @@ pub struct Lsap {
     path: Vec<usize>,
     col4row: Vec<usize>,
     row4col: Vec<usize>,
-    sr: Vec<bool>,
-    sc: Vec<bool>,
+    /// The rows and columns an augmenting path scanned (scipy's `SR` and `SC` as lists: the dual update
+    /// touches only them, and nothing has to be cleared for the next path).
+    visited_rows: Vec<usize>,
+    visited_cols: Vec<usize>,
     remaining: Vec<usize>,
     order: Vec<usize>,
     out: Vec<(usize, usize)>,
@@ -90,24 +92,19 @@ impl Lsap {
         self.col4row.resize(nr, NONE);
         self.row4col.clear();
         self.row4col.resize(nc, NONE);
-        self.sr.clear();
-        self.sr.resize(nr, false);
-        self.sc.clear();
-        self.sc.resize(nc, false);
 
         for cur_row in 0..nr {
             let (sink, min_val) = self.augmenting_path(nc, cur_row)?;
-            // Dual update, in scipy's order of operations.
+            // Dual update, scipy's operations on each entry (each entry is updated once, so the order of
+            // the entries does not matter).
             self.u[cur_row] += min_val;
-            for i in 0..nr {
-                if self.sr[i] && i != cur_row {
+            for &i in &self.visited_rows {
+                if i != cur_row {
                     self.u[i] += min_val - self.shortest[self.col4row[i]];
                 }
             }
-            for j in 0..nc {
-                if self.sc[j] {
-                    self.v[j] -= min_val - self.shortest[j];
-                }
+            for &j in &self.visited_cols {
+                self.v[j] -= min_val - self.shortest[j];
             }
             // Augment along the path.
             let mut j = sink;
@@ -188,14 +185,18 @@ impl Lsap {
         // Filled in reverse so that a constant matrix gives the identity (scipy #11602).
         self.remaining.clear();
         self.remaining.extend((0..nc).rev());
-        self.sr.fill(false);
-        self.sc.fill(false);
-        self.shortest.fill(f64::INFINITY);
+        self.visited_rows.clear();
+        self.visited_cols.clear();
         let mut i = start_row;
+        // Every column is remaining in the first scan, which therefore stores each column's distance
+        // outright: what the minimum with scipy's initial infinity would store, without resetting first.
+        let mut first = true;
         loop {
             let mut index = NONE;
             let mut lowest = f64::INFINITY;
-            self.sr[i] = true;
+            // A row is scanned at most once per path: the start row is unassigned, the others are the
+            // distinct rows of distinct assigned columns.
+            self.visited_rows.push(i);
             let row = &self.cost[i * nc..(i + 1) * nc];
             let ui = self.u[i];
             let (v, shortest, path, row4col) = (
@@ -204,19 +205,40 @@ impl Lsap {
                 &mut self.path[..nc],
                 &self.row4col[..nc],
             );
-            for (it, &j) in self.remaining.iter().enumerate() {
-                // SAFETY: `remaining` only ever holds column indices `< nc`, and every slice here has length nc.
-                unsafe {
-                    let r = min_val + *row.get_unchecked(j) - ui - *v.get_unchecked(j);
-                    let sp = shortest.get_unchecked_mut(j);
-                    if r < *sp {
-                        *path.get_unchecked_mut(j) = i;
-                        *sp = r;
+            if first {
+                first = false;
+                for (it, &j) in self.remaining.iter().enumerate() {
+                    // SAFETY: as below.
+                    unsafe {
+                        let r = min_val + *row.get_unchecked(j) - ui - *v.get_unchecked(j);
+                        let s = if r < f64::INFINITY {
+                            *path.get_unchecked_mut(j) = i;
+                            r
+                        } else {
+                            f64::INFINITY
+                        };
+                        *shortest.get_unchecked_mut(j) = s;
+                        if s < lowest || (s == lowest && *row4col.get_unchecked(j) == NONE) {
+                            lowest = s;
+                            index = it;
+                        }
                     }
-                    let s = *sp;
-                    if s < lowest || (s == lowest && *row4col.get_unchecked(j) == NONE) {
-                        lowest = s;
-                        index = it;
+                }
+            } else {
+                for (it, &j) in self.remaining.iter().enumerate() {
+                    // SAFETY: `remaining` only ever holds column indices `< nc`, and every slice here has length nc.
+                    unsafe {
+                        let r = min_val + *row.get_unchecked(j) - ui - *v.get_unchecked(j);
+                        let sp = shortest.get_unchecked_mut(j);
+                        if r < *sp {
+                            *path.get_unchecked_mut(j) = i;
+                            *sp = r;
+                        }
+                        let s = *sp;
+                        if s < lowest || (s == lowest && *row4col.get_unchecked(j) == NONE) {
+                            lowest = s;
+                            index = it;
+                        }
                     }
                 }
             }
@@ -225,7 +247,7 @@ impl Lsap {
                 return None;
             }
             let j = self.remaining[index];
-            self.sc[j] = true;
+            self.visited_cols.push(j);
             self.remaining.swap_remove(index);
             if self.row4col[j] == NONE {
                 return Some((j, min_val));

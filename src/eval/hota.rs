@@ -226,7 +226,12 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
 
     // Pass 2: per-frame matching and the per-alpha counts.
     let alphas = alphas();
-    let mut matches = vec![0.0f64; N_ALPHAS * ng * nt];
+    // Match counts per threshold of the id pairs matched at least once. A pair matched at some threshold
+    // is matched at the lowest, so these are all the pairs with a non-zero count; the other `ng * nt`
+    // pairs are zeros that the association sums below need not visit.
+    let mut slot_of = vec![u32::MAX; ng * nt];
+    let mut pair_key: Vec<usize> = Vec::new();
+    let mut pair_counts: Vec<[f64; N_ALPHAS]> = Vec::new();
     let mut lsap = Lsap::new();
     let mut cost = Vec::new();
     let mut loc_sum = [0.0f64; N_ALPHAS];
@@ -268,13 +273,22 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
         let mut frame_tp = [0usize; N_ALPHAS];
         for &(r, c) in pairs {
             let s = sim[r * m + c];
-            let (g, t) = (f.gt_ids[r] as usize, f.tracker_ids[c] as usize);
+            if s < alphas[0] - EPS {
+                continue;
+            }
+            let key = f.gt_ids[r] as usize * nt + f.tracker_ids[c] as usize;
+            if slot_of[key] == u32::MAX {
+                slot_of[key] = pair_key.len() as u32;
+                pair_key.push(key);
+                pair_counts.push(Z);
+            }
+            let counts = &mut pair_counts[slot_of[key] as usize];
             for a in 0..N_ALPHAS {
                 if s >= alphas[a] - EPS {
                     frame_tp[a] += 1;
                     // Python's sum() over the matched IoUs of the frame, in row order.
                     frame_loc[a] += s;
-                    matches[(a * ng + g) * nt + t] += 1.0;
+                    counts[a] += 1.0;
                 } else {
                     // Thresholds increase: no higher alpha can match this pair.
                     break;
@@ -293,34 +307,41 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
     }
 
     // Association scores: per id pair, then averaged over the TPs (np.sum = pairwise over the matrix).
+    // A pair with no match adds `0 * (0 / d) = 0` (d >= 1), so the matrices are zero but at the pairs
+    // matched at this threshold: those are written, summed in numpy's order with the zero blocks skipped
+    // ([`sparse_np_sum`]), and cleared again.
+    let mut order: Vec<usize> = (0..pair_key.len()).collect();
+    order.sort_unstable_by_key(|&p| pair_key[p]);
     let mut buf_a = vec![0.0f64; ng * nt];
     let mut buf_re = vec![0.0f64; ng * nt];
     let mut buf_pr = vec![0.0f64; ng * nt];
+    let mut nonzero = Vec::with_capacity(order.len());
     for a in 0..N_ALPHAS {
-        let mc = &matches[a * ng * nt..(a + 1) * ng * nt];
-        for g in 0..ng {
-            for t in 0..nt {
-                let k = g * nt + t;
-                let x = mc[k];
-                if x == 0.0 {
-                    // 0 * (0 / d) with d >= 1: exactly what numpy gets, without the divisions.
-                    buf_a[k] = 0.0;
-                    buf_re[k] = 0.0;
-                    buf_pr[k] = 0.0;
-                    continue;
-                }
-                let ass_a = x / (gt_count[g] + tr_count[t] - x).max(1.0);
-                let ass_re = x / gt_count[g].max(1.0);
-                let ass_pr = x / tr_count[t].max(1.0);
-                buf_a[k] = x * ass_a;
-                buf_re[k] = x * ass_re;
-                buf_pr[k] = x * ass_pr;
+        nonzero.clear();
+        for &p in &order {
+            let x = pair_counts[p][a];
+            if x == 0.0 {
+                continue;
             }
+            let k = pair_key[p];
+            let (g, t) = (k / nt, k % nt);
+            let ass_a = x / (gt_count[g] + tr_count[t] - x).max(1.0);
+            let ass_re = x / gt_count[g].max(1.0);
+            let ass_pr = x / tr_count[t].max(1.0);
+            buf_a[k] = x * ass_a;
+            buf_re[k] = x * ass_re;
+            buf_pr[k] = x * ass_pr;
+            nonzero.push(k);
         }
         let w = res.tp[a].max(1.0);
-        res.ass_a[a] = np_sum(&buf_a) / w;
-        res.ass_re[a] = np_sum(&buf_re) / w;
-        res.ass_pr[a] = np_sum(&buf_pr) / w;
+        res.ass_a[a] = sparse_np_sum(&buf_a, &nonzero, 0) / w;
+        res.ass_re[a] = sparse_np_sum(&buf_re, &nonzero, 0) / w;
+        res.ass_pr[a] = sparse_np_sum(&buf_pr, &nonzero, 0) / w;
+        for &k in &nonzero {
+            buf_a[k] = 0.0;
+            buf_re[k] = 0.0;
+            buf_pr[k] = 0.0;
+        }
     }
     for a in 0..N_ALPHAS {
         res.loc_a[a] = loc_sum[a].max(1e-10) / res.tp[a].max(1e-10);
@@ -329,9 +350,53 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
     res
 }
 
+/// `np_sum(a)` for `a >= +0.0` that is zero outside the sorted positions `nonzero` (indices of the
+/// whole array, `a` starting at `offset`). numpy's pairwise tree is followed; a part holding no non-zero
+/// value sums to +0.0 and `x + 0.0 = x` for every `x >= +0.0`, so skipping such parts changes no bit. Parts
+/// of up to 128 values (numpy's blocks) that hold one are summed as numpy does.
+fn sparse_np_sum(a: &[f64], nonzero: &[usize], offset: usize) -> f64 {
+    if nonzero.is_empty() {
+        return 0.0;
+    }
+    let n = a.len();
+    if n <= 128 {
+        return np_sum(a);
+    }
+    // numpy's split: half, rounded down to a multiple of 8.
+    let mut n2 = n / 2;
+    n2 -= n2 % 8;
+    let split = nonzero.partition_point(|&k| k < offset + n2);
+    sparse_np_sum(&a[..n2], &nonzero[..split], offset)
+        + sparse_np_sum(&a[n2..], &nonzero[split..], offset + n2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sparse_sum_is_numpys_sum() {
+        let mut rng = crate::rng::SplitMix64::new(17);
+        for len in [0usize, 1, 7, 8, 127, 128, 129, 300, 1000, 4099, 11_550] {
+            for density in [0u64, 1, 5, 50, 100] {
+                let mut a = vec![0.0f64; len];
+                let mut nonzero = Vec::new();
+                for (k, x) in a.iter_mut().enumerate() {
+                    if rng.below(100) < density {
+                        // Values spread over many magnitudes, so that the order of the additions shows.
+                        *x = (1 + rng.below(1000)) as f64 * 10f64.powi(rng.below(30) as i32 - 15);
+                        nonzero.push(k);
+                    }
+                }
+                let want = np_sum(&a);
+                assert_eq!(
+                    sparse_np_sum(&a, &nonzero, 0).to_bits(),
+                    want.to_bits(),
+                    "{len} {density}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn alphas_as_numpy_arange() {

@@ -126,16 +126,20 @@ fn trim(s: &str) -> &str {
     }
 }
 
-/// Parses a decimal number as `str::parse::<f64>` does, bit for bit. The common form of these files,
-/// `[-+]digits[.digits]` with at most 15 digits in all, takes Clinger's fast path: the digits as an
-/// integer `m < 2^53` and `10^k` for `k <= 22` fractional digits are both exact doubles, so the one
-/// correctly rounded division `m / 10^k` is the correctly rounded value of the text, which is what the
-/// standard parser returns. Anything else (exponents, long mantissas, `nan`, `inf`, junk) goes to the
-/// standard parser.
+/// Parses a decimal number as `str::parse::<f64>` does, bit for bit. The form of these files,
+/// `[-+]digits[.digits]` with at most 19 digits in all, is read here; anything else (exponents, longer
+/// mantissas, `nan`, `inf`, junk) goes to the standard parser.
+///
+/// - Up to 2^53 with at most 22 fractional digits, Clinger's fast path: the digits as an integer `m` and
+///   `10^k` are both exact doubles, so the one correctly rounded division `m / 10^k` is the correctly
+///   rounded value of the text, which is what the standard parser returns.
+/// - Longer mantissas (the 17 significant digits of results written from `float32` boxes, most of what the
+///   evaluation reads), [`div_pow10`]: the quotient in integers, rounded once.
 #[inline]
 pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloatError> {
-    const POW10: [f64; 16] = [
-        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+    const POW10: [f64; 20] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19,
     ];
     let b = s.as_bytes();
     let (neg, digits) = match b.first() {
@@ -146,8 +150,8 @@ pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloa
     let (mut m, mut count, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
     for &c in digits {
         match c {
-            // 15 digits keep m below 10^15 < 2^53; a longer mantissa is the standard parser's.
-            b'0'..=b'9' if count == 15 => return s.parse(),
+            // 19 digits keep m below 10^19 < 2^64; a longer mantissa is the standard parser's.
+            b'0'..=b'9' if count == 19 => return s.parse(),
             b'0'..=b'9' => {
                 m = m * 10 + u64::from(c - b'0');
                 count += 1;
@@ -161,8 +165,42 @@ pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloa
     if count == 0 {
         return s.parse();
     }
-    let v = m as f64 / POW10[frac];
+    // frac <= count <= 19, and 10^19 is an exact double.
+    let v = if m <= 1 << 53 {
+        m as f64 / POW10[frac]
+    } else {
+        div_pow10(m, frac)
+    };
     Ok(if neg { -v } else { v })
+}
+
+/// `m / 10^k` correctly rounded to the nearest double, ties to even, for `m > 0` and `k <= 19`.
+///
+/// `m * 2^s` with `s` chosen so that the integer quotient `q = floor(m * 2^s / 10^k)` has at least 55 bits
+/// (`m * 2^s >= 2^(bits(m) - 1 + s)` and `10^k < 2^bits(10^k)` give `q >= 2^54`) and fits a `u128`
+/// (`m * 2^s < 2^(55 + bits(10^k)) <= 2^119`). Then `m / 10^k = (q + r / 10^k) * 2^-s`: the top 53 bits of
+/// `q` are the truncated significand, the next bit is the half, and the bits below it together with the
+/// remainder `r` say whether the value lies above the half. The rounded significand (at most 2^53) and the
+/// power of two (between 2^-117 and 2^11) are exact doubles and so is their product: the result is the
+/// correctly rounded value, the standard parser's.
+fn div_pow10(m: u64, k: usize) -> f64 {
+    debug_assert!(m > 0 && k <= 19);
+    let p = 10u64.pow(k as u32);
+    let bm = 64 - m.leading_zeros();
+    let bp = 64 - p.leading_zeros();
+    let s = (55 + bp).saturating_sub(bm);
+    let num = u128::from(m) << s;
+    let q = num / u128::from(p);
+    let above_q = num != q * u128::from(p);
+    let drop = (128 - q.leading_zeros()) - 53;
+    let mut sig = (q >> drop) as u64;
+    let half = 1u128 << (drop - 1);
+    let low = q & ((half << 1) - 1);
+    if low > half || (low == half && (above_q || sig & 1 == 1)) {
+        sig += 1;
+    }
+    let e = drop as i32 - s as i32;
+    sig as f64 * f64::from_bits(((1023 + e) as u64) << 52)
 }
 
 /// Whether a line holds nothing but white space (such lines are skipped by every reader).
@@ -336,6 +374,58 @@ mod tests {
             "0x10",
         ] {
             check(t);
+        }
+        for t in [
+            "9007199254740992",
+            "9007199254740994",
+            "9007199254740995",
+            "18014398509481986",
+            "18014398509481990",
+            "9999999999999999999",
+            "99999999999999999999",
+            "1000000000000000000",
+            "0000000000000000001.5",
+            "00000000000000000001",
+            "447.4200134277344",
+            "104.32998657226562",
+            "-1.0000000000000002",
+            "0.9999999999999999999",
+            "0.0000000000000000001",
+            "1844674407370955161.5",
+            "4503599627370497.5",
+            "4503599627370496.5",
+            "-4503599627370497.5",
+        ] {
+            check(t);
+        }
+        // Long mantissas: 16 to 20 digits with the point anywhere, exact ties between doubles (odd
+        // multiples of half an ulp above 2^53), and the shortest text of float32 values as the result
+        // files hold them.
+        for _ in 0..300_000 {
+            let digits = 16 + rng.below(5) as usize;
+            let mut t: String = (0..digits)
+                .map(|_| char::from(b'0' + rng.below(10) as u8))
+                .collect();
+            let point = rng.below(digits as u64 + 1) as usize;
+            if point < digits {
+                t.insert(point, '.');
+            }
+            check(&t);
+            check(&format!("-{t}"));
+            let e = 53 + rng.below(11) as u32;
+            let tie = (1u64 << e) + (rng.below(1 << 20) << (e - 52)) + (1 << (e - 53));
+            check(&tie.to_string());
+            let point = rng.below(20) as usize;
+            let mut u = tie.to_string();
+            if point < u.len() {
+                u.insert(u.len() - point, '.');
+            }
+            check(&u);
+            let x = f32::from_bits(rng.below(0x7f80_0000) as u32);
+            check(&format!("{}", x as f64));
+            check(&format!("{}", f64::from(x) * 1000.0));
+            let y = rng.below(2_000_000_000) as f32 / 1e6;
+            check(&format!("{}", f64::from(y)));
         }
         for _ in 0..200_000 {
             let width = rng.below(10) as u32 + 1;
