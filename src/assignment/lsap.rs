@@ -64,12 +64,15 @@ impl Lsap {
         };
         self.cost.clear();
         if transpose {
-            self.cost.resize(nr * nc, 0.0);
-            for i in 0..rows {
-                for j in 0..cols {
-                    self.cost[j * rows + i] = cost[i * cols + j];
+            self.cost.reserve(nr * nc);
+            let t = &mut self.cost.spare_capacity_mut()[..nr * nc];
+            for (i, row) in cost.chunks_exact(cols).enumerate() {
+                for (j, &c) in row.iter().enumerate() {
+                    t[j * rows + i].write(c);
                 }
             }
+            // SAFETY: the loops wrote every one of the nr * nc = rows * cols entries (each (i, j) once).
+            unsafe { self.cost.set_len(nr * nc) };
         } else {
             self.cost.extend_from_slice(cost);
         }
@@ -93,7 +96,32 @@ impl Lsap {
         self.row4col.clear();
         self.row4col.resize(nc, NONE);
 
+        // The smallest unassigned column (columns, once assigned, stay assigned).
+        let mut first_free = 0;
         for cur_row in 0..nr {
+            // A row of zeros, while no column's dual is positive, is solved without the search: what the
+            // search would do, step by step. The row is unprocessed, so u = 0, and its first scan gives
+            // every column `((0 + 0) - 0) - v = -v >= 0`. An unassigned column has never been on a path
+            // (only the last column of a path is unassigned, and it is assigned at once), so its v is
+            // still 0: the minimum is 0, reached by every unassigned column, and the scan (columns in
+            // decreasing order, an equal distance taking over only at an unassigned column) ends at the
+            // smallest unassigned column, which ends the path with min_val = 0. The dual update then adds
+            // 0 to u of this row and subtracts 0 - 0 from v of that column: no value changes, and the
+            // augmentation assigns the column to the row. What the search leaves in `shortest` and `path`
+            // is never read by a later path (its first scan overwrites `shortest`, and `path` is read
+            // only at columns a path reached, where it was written).
+            if self.cost[cur_row * nc..(cur_row + 1) * nc]
+                .iter()
+                .all(|&c| c == 0.0)
+                && self.v.iter().all(|&v| v <= 0.0)
+            {
+                while self.row4col[first_free] != NONE {
+                    first_free += 1;
+                }
+                self.row4col[first_free] = cur_row;
+                self.col4row[cur_row] = first_free;
+                continue;
+            }
             let (sink, min_val) = self.augmenting_path(nc, cur_row)?;
             // Dual update, scipy's operations on each entry (each entry is updated once, so the order of
             // the entries does not matter).

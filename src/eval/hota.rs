@@ -204,6 +204,10 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
             let prow = &mut potential[g * nt..(g + 1) * nt];
             for j in 0..m {
                 let s = sim[i * m + j];
+                // A zero IoU adds (+/-)0 / denom: nothing (the potentials start at +0.0).
+                if s == 0.0 {
+                    continue;
+                }
                 let denom = col_sum[j] + row_sum[i] - s;
                 let v = if denom > EPS { s / denom } else { 0.0 };
                 prow[f.tracker_ids[j] as usize] += v;
@@ -258,6 +262,12 @@ pub fn eval_sequence(data: &EvalSeq) -> Hota {
             let arow = &align[f.gt_ids[i] as usize * nt..];
             for j in 0..m {
                 let s = sim[i * m + j];
+                if s == 0.0 {
+                    // The alignment is finite and >= +0 (the ids of the frame have counts >= 1), so its
+                    // product with a zero IoU is that zero, sign included.
+                    cost.push(-s);
+                    continue;
+                }
                 let score = arow[f.tracker_ids[j] as usize] * s;
                 zero_score_overlap |= score == 0.0 && s > 0.0;
                 cost.push(-score);

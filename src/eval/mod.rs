@@ -221,11 +221,22 @@ pub(crate) fn np_sum(a: &[f64]) -> f64 {
 /// zeroed when either area or the union is not above `eps`, and such a union counts as 1.
 #[inline]
 pub fn box_iou(a: &BBox, b: &BBox) -> f64 {
+    iou_with_areas(a, b, box_area(a), box_area(b))
+}
+
+/// The area as TrackEval's IoU computes it.
+#[inline]
+pub(crate) fn box_area(b: &BBox) -> f64 {
+    (b.x2 - b.x1) * (b.y2 - b.y1)
+}
+
+/// [`box_iou`] with the two areas given ([`box_area`] of each box: the evaluation computes the tracker
+/// boxes' areas once per frame instead of once per pair, the same values).
+#[inline]
+pub(crate) fn iou_with_areas(a: &BBox, b: &BBox, area1: f64, area2: f64) -> f64 {
     let iw = a.x2.min(b.x2) - a.x1.max(b.x1);
     let ih = a.y2.min(b.y2) - a.y1.max(b.y1);
     let mut inter = iw.max(0.0) * ih.max(0.0);
-    let area1 = (a.x2 - a.x1) * (a.y2 - a.y1);
-    let area2 = (b.x2 - b.x1) * (b.y2 - b.y1);
     let mut union = area1 + area2 - inter;
     if area1 <= EPS || area2 <= EPS || union <= EPS {
         inter = 0.0;

@@ -17,7 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::lsap::Lsap;
-use super::{Benchmark, EPS, EvalSeq, MetricSet, MotMetrics, box_iou};
+use super::{Benchmark, EPS, EvalSeq, MetricSet, MotMetrics, box_area, iou_with_areas};
 use crate::error::{Error, Location, Result};
 use crate::io::mot::MotRow;
 use std::path::{Path, PathBuf};
@@ -257,6 +257,7 @@ pub fn preprocess(
     let mut lsap = Lsap::new();
     let mut sim = Vec::new();
     let mut tboxes: Vec<crate::BBox> = Vec::new();
+    let mut tareas: Vec<f64> = Vec::new();
     let mut cost = Vec::new();
     let mut kept: Vec<f64> = Vec::new();
     let mut remove = Vec::new();
@@ -284,6 +285,8 @@ pub fn preprocess(
         let (ng, nt) = (grows.len(), trows.len());
         tboxes.clear();
         tboxes.extend(trows.iter().map(|&r| tr[r as usize].bbox));
+        tareas.clear();
+        tareas.extend(tboxes.iter().map(box_area));
         keep_gt.clear();
         keep_gt.extend(grows.iter().map(|&g| {
             let row = &gt[g as usize];
@@ -296,8 +299,13 @@ pub fn preprocess(
         sim.resize(ng * nt, f64::NAN);
         let fill_row = |sim: &mut [f64], i: usize| {
             let gb = &gt[grows[i] as usize].bbox;
-            for (s, b) in sim[i * nt..(i + 1) * nt].iter_mut().zip(&tboxes) {
-                *s = box_iou(gb, b);
+            let ga = box_area(gb);
+            for ((s, b), &ta) in sim[i * nt..(i + 1) * nt]
+                .iter_mut()
+                .zip(&tboxes)
+                .zip(&tareas)
+            {
+                *s = iou_with_areas(gb, b, ga, ta);
             }
         };
         for i in 0..ng {

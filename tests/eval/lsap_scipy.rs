@@ -1,5 +1,6 @@
 //! `eval::lsap` returns exactly scipy's `linear_sum_assignment` answer (not just an optimal one) on
-//! tie-heavy matrices: integer costs, many zeros, repeated values, wide and tall. scipy is run in the test
+//! tie-heavy matrices: integer costs, many zeros, repeated values, wide and tall, and larger mostly-zero
+//! matrices with rows of zeros (the solver's shortcut for those rows is checked here). scipy is run in the test
 //! through `$KESTREL_PYTHON` (skipped politely when unset).
 
 use crate::common;
@@ -34,11 +35,25 @@ fn same_assignment_as_scipy() {
         (seed >> 33) as f64 / (1u64 << 31) as f64
     };
     let mut cases = Vec::new();
-    for k in 0..1500 {
-        let rows = 1 + (next() * 9.0) as usize;
-        let cols = 1 + (next() * 9.0) as usize;
+    for k in 0..2500 {
+        // The last thousand: larger and mostly zero, as the evaluation's frames are, so that many rows
+        // (and transposed columns) hold no score at all, with scores from a few values (ties).
+        let big = k >= 1500;
+        let side = if big { 30.0 } else { 9.0 };
+        let rows = 1 + (next() * side) as usize;
+        let cols = 1 + (next() * side) as usize;
+        let density = 0.02 + 0.2 * next();
         let cost: Vec<f64> = (0..rows * cols)
             .map(|_| match k % 3 {
+                _ if big => {
+                    if next() < density {
+                        -((1.0 + (next() * 4.0).floor()) / 4.0)
+                    } else if k % 2 == 0 {
+                        -0.0
+                    } else {
+                        0.0
+                    }
+                }
                 0 => -((next() * 3.0).floor()), // integers with many ties
                 1 => {
                     if next() < 0.5 {
