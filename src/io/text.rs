@@ -133,8 +133,8 @@ fn trim(s: &str) -> &str {
 /// - Up to 2^53 with at most 22 fractional digits, Clinger's fast path: the digits as an integer `m` and
 ///   `10^k` are both exact doubles, so the one correctly rounded division `m / 10^k` is the correctly
 ///   rounded value of the text, which is what the standard parser returns.
-/// - Longer mantissas (the 17 significant digits of results written from `float32` boxes, most of what the
-///   evaluation reads), [`div_pow10`]: the quotient in integers, rounded once.
+/// - Past 2^53 (17 or more significant digits, which a good part of the coordinates in results written
+///   from `float32` boxes have), [`div_pow10`]: the quotient in integers, rounded once.
 #[inline]
 pub(crate) fn parse_f64(s: &str) -> std::result::Result<f64, std::num::ParseFloatError> {
     const POW10: [f64; 20] = [
