@@ -22,7 +22,7 @@ use super::core::{Arrival, AssocParams, Core};
 use super::frames::PyramidHistory;
 use super::mode::Mode;
 use super::params::LookbackParams;
-use super::plus::{self, Pace};
+use super::plus::{self, Camera, Pace};
 use super::published;
 use super::track::Phase;
 use crate::flow::Pyramid;
@@ -31,8 +31,9 @@ use crate::types::{Detection, Track};
 /// What only one mode keeps.
 enum ModeState {
     Lookback,
-    /// The detector's pace, for keep-alive in answers.
-    LookbackPlus(Pace),
+    /// The detector's pace, for keep-alive in answers, and the camera's motion (for the velocity tests
+    /// relative to it).
+    LookbackPlus(Pace, Box<Camera>),
     MotionOff,
     RoiEveryFrame,
     /// The point pairs of recent frames.
@@ -46,7 +47,7 @@ impl ModeState {
     fn new(mode: Mode) -> Self {
         match mode {
             Mode::Lookback => ModeState::Lookback,
-            Mode::LookbackPlus => ModeState::LookbackPlus(Pace::default()),
+            Mode::LookbackPlus => ModeState::LookbackPlus(Pace::default(), Box::default()),
             Mode::MotionOff => ModeState::MotionOff,
             Mode::RoiEveryFrame => ModeState::RoiEveryFrame,
             Mode::FullFrameFlow => ModeState::FullFrameFlow(FlowFields::default()),
@@ -58,7 +59,7 @@ impl ModeState {
     fn mode(&self) -> Mode {
         match self {
             ModeState::Lookback => Mode::Lookback,
-            ModeState::LookbackPlus(_) => Mode::LookbackPlus,
+            ModeState::LookbackPlus(..) => Mode::LookbackPlus,
             ModeState::MotionOff => Mode::MotionOff,
             ModeState::RoiEveryFrame => Mode::RoiEveryFrame,
             ModeState::FullFrameFlow(_) => Mode::FullFrameFlow,
@@ -86,7 +87,12 @@ impl Engine {
     /// Forgets every track and frame, as a new engine would, but keeps the buffers (a new sequence).
     pub fn reset(&mut self) {
         self.core.reset();
-        self.state = ModeState::new(self.mode());
+        if let ModeState::LookbackPlus(pace, cam) = &mut self.state {
+            *pace = Pace::default();
+            cam.clear();
+        } else {
+            self.state = ModeState::new(self.mode());
+        }
     }
 
     /// The mode this engine runs.
@@ -130,7 +136,7 @@ impl Engine {
         let (mut ctx, tracks) = self.core.split();
         match &mut self.state {
             ModeState::Lookback => published::step(&mut ctx, tracks, prev, next),
-            ModeState::LookbackPlus(_) => plus::step(&mut ctx, tracks, prev, next),
+            ModeState::LookbackPlus(_, cam) => plus::step(&mut ctx, cam, tracks, prev, next),
             ModeState::RoiEveryFrame | ModeState::InterpDelayed(_) => {
                 baselines::roi_step(&mut ctx, tracks, prev, next)
             }
@@ -146,7 +152,7 @@ impl Engine {
         self.core.offer(k);
         match &mut self.state {
             ModeState::Lookback => self.core.snapshot_tracks(k, false),
-            ModeState::LookbackPlus(_) => self.core.snapshot_tracks(k, true),
+            ModeState::LookbackPlus(..) => self.core.snapshot_tracks(k, true),
             ModeState::InterpDelayed(f) => f.sent.push_back(k),
             _ => {}
         }
@@ -174,14 +180,17 @@ impl Engine {
         let t_now = self.core.now.unwrap_or(j);
         let at = Arrival { j, t: t_now, hist };
         let mut first_answer = false;
-        if let ModeState::LookbackPlus(pace) = &mut self.state {
+        if let ModeState::LookbackPlus(pace, _) = &mut self.state {
             first_answer = pace.first();
             pace.answer(j, t_now);
         }
         // The baselines associate as published, by IoU alone; lookback-plus in ByteTrack's two stages,
         // with its birth score and confirmation.
-        let look_back = matches!(self.state, ModeState::Lookback | ModeState::LookbackPlus(_));
-        let plus = matches!(self.state, ModeState::LookbackPlus(_));
+        let look_back = matches!(
+            self.state,
+            ModeState::Lookback | ModeState::LookbackPlus(..)
+        );
+        let plus = matches!(self.state, ModeState::LookbackPlus(..));
         let p = &self.core.p;
         let (assoc, birth_score, confirm, confirm_score) = if plus {
             let pp = &p.plus;
@@ -236,7 +245,7 @@ impl Engine {
         // started hold points of this frame that the snapshot missed; without one, the next answer
         // could not select against its fresh box.
         if look_back && self.core.offers.back() == Some(&t_now) {
-            let all = matches!(self.state, ModeState::LookbackPlus(_));
+            let all = matches!(self.state, ModeState::LookbackPlus(..));
             self.core.snapshot_tracks(t_now, all);
         }
     }
@@ -248,8 +257,8 @@ impl Engine {
             ModeState::Lookback => {
                 return published::matched(&mut ctx, &mut tracks[ti], det.bbox, at);
             }
-            ModeState::LookbackPlus(_) => {
-                return plus::matched(&mut ctx, tracks, ti, det.bbox, at);
+            ModeState::LookbackPlus(_, cam) => {
+                return plus::matched(&mut ctx, cam, tracks, ti, det.bbox, at);
             }
             ModeState::MotionOff | ModeState::EveryFrame | ModeState::InterpDelayed(_) => det.bbox,
             ModeState::RoiEveryFrame => baselines::march_through_cache(&mut ctx, det.bbox, at),
@@ -268,7 +277,7 @@ impl Engine {
         let (mut ctx, _) = self.core.split();
         match &self.state {
             ModeState::Lookback => published::birth(&mut ctx, &mut tr, det.bbox, at),
-            ModeState::LookbackPlus(_) => plus::birth(&mut ctx, &mut tr, det.bbox, at),
+            ModeState::LookbackPlus(_, cam) => plus::birth(&mut ctx, cam, &mut tr, det.bbox, at),
             ModeState::MotionOff | ModeState::EveryFrame | ModeState::InterpDelayed(_) => {
                 tr.phase = Phase::Tracking
             }
@@ -301,7 +310,7 @@ impl Engine {
 
     fn finish_frame(&mut self, k: usize) {
         let (keep, lost) = match &self.state {
-            ModeState::LookbackPlus(pace) => (pace.keep(&self.core.p), pace.lost(&self.core.p)),
+            ModeState::LookbackPlus(pace, _) => (pace.keep(&self.core.p), pace.lost(&self.core.p)),
             _ => (self.core.p.keep_alive as usize, 0),
         };
         self.core.finish_frame(k, keep, lost);

@@ -158,9 +158,25 @@ pub struct PlusParams {
     /// When an answer re-locks a track whose box overlaps another track's, and the points' motion from
     /// the answer's frame differs from the velocity of the track's fresh boxes by more than this fraction
     /// of its shorter side per frame (and comes nearer to the other track's), the fresh box is marched
-    /// with that velocity instead: the points followed the occluder (0: off; measured in
-    /// `docs/lookback-identity.md`, not a default: it costs BlurCar2 accuracy).
+    /// with that velocity instead: the points followed the occluder (0: off). Measured in
+    /// `docs/lookback-identity.md`: with image velocities it cost BlurCar2 accuracy (the camera shakes);
+    /// relative to the camera ([`PlusParams::camera_relative`]) and over at least
+    /// [`PlusParams::velocity_span`] frames it keeps BlurCar2 as it was and is on by default.
     pub velocity_gate: f64,
+    /// The velocity tests (`velocity_gate`, `transfer_test`) measure the fresh boxes' velocity and the
+    /// points' motion relative to the camera: each frame's camera translation (the flow module's
+    /// [`estimate_camera_motion`](crate::flow::estimate_camera_motion) on corners outside every track's
+    /// box) is taken off both, so that a shaking camera moves neither.
+    pub camera_relative: bool,
+    /// The fresh boxes' velocity is measured between boxes at least this many frames apart (1: between
+    /// consecutive answers); at a low skip, answers a frame or two apart divide the detector's box noise
+    /// by little.
+    pub velocity_span: usize,
+    /// At a re-lock, march the fresh box by the fresh boxes' velocity where most of the points that carry
+    /// it lay inside another track's box at the answer's frame and moved with that track (their median
+    /// motion within this fraction of the box's shorter side of the other track's own): the points are on
+    /// the other object (0: off).
+    pub transfer_test: f64,
 }
 
 impl Default for PlusParams {
@@ -187,7 +203,10 @@ impl Default for PlusParams {
             confirm_score: 1.0,
             lost_answers: 2,
             centre_association: true,
-            velocity_gate: 0.0,
+            velocity_gate: 0.03,
+            camera_relative: true,
+            velocity_span: 3,
+            transfer_test: 0.0,
         }
     }
 }
@@ -293,6 +312,12 @@ lookback_keys! {
         "lookback-plus: match what IoU left by centre in the search region";
     "plus.velocity_gate" => plus.velocity_gate: f64,
         "lookback-plus: re-lock marches by fresh-box velocity past this x side/frame";
+    "plus.camera_relative" => plus.camera_relative: bool,
+        "lookback-plus: velocity tests relative to the camera's motion";
+    "plus.velocity_span" => plus.velocity_span: usize,
+        "lookback-plus: fresh-box velocity over at least this many frames";
+    "plus.transfer_test" => plus.transfer_test: f64,
+        "lookback-plus: re-lock marches by velocity where points moved with another track";
     "key_frames.max_skip" => key_frames.max_skip: u32,
         "adaptive key frames: longest skip (<= --skip: fixed)";
     "key_frames.drift" => key_frames.drift: f64,
@@ -383,6 +408,16 @@ impl LookbackParams {
                 "look-back parameter `plus.fb_threshold` must be >= 0, found {}",
                 self.plus.fb_threshold.unwrap_or_default()
             )));
+        }
+        for (name, v) in [
+            ("plus.velocity_gate", self.plus.velocity_gate),
+            ("plus.transfer_test", self.plus.transfer_test),
+        ] {
+            if v.is_nan() || v < 0.0 {
+                return Err(Error::config(format!(
+                    "look-back parameter `{name}` must be >= 0, found {v}"
+                )));
+            }
         }
         if self.lk.max_level > 8 {
             return Err(Error::config(format!(

@@ -48,8 +48,12 @@
 use super::core::{Arrival, Ctx, roi_corners};
 use super::params::{LookbackParams, PlusParams};
 use super::track::{LbTrack, Phase};
-use crate::flow::{CornerParams, LkParams, Point2, Pyramid, track_points};
+use crate::flow::{
+    CmcParams, CmcWorkspace, CornerParams, LkParams, MotionModel, Point2, Pyramid, RansacParams,
+    estimate_camera_motion, track_points,
+};
 use crate::geometry::BBox;
+use std::collections::VecDeque;
 
 /// The detector's pace, which keep-alive in answers counts in ([`PlusParams::keep_alive_answers`]).
 #[derive(Debug, Clone, Copy, Default)]
@@ -92,6 +96,108 @@ impl Pace {
     }
 }
 
+/// The camera's translation summed frame by frame, for the velocity tests relative to the camera
+/// ([`PlusParams::camera_relative`]): each frame's is the flow module's camera-motion estimate
+/// ([`estimate_camera_motion`]) on corners outside every track's box, taken at the image centre.
+#[derive(Debug, Default)]
+pub(crate) struct Camera {
+    ws: CmcWorkspace,
+    /// The tracks' boxes, kept out of the estimate (they move on their own).
+    exclude: Vec<BBox>,
+    /// `(frame, summed translation up to it)`, newest last, at most `history` entries.
+    log: VecDeque<(usize, (f64, f64))>,
+    /// The summed translation before the log's oldest frame.
+    floor: (f64, f64),
+}
+
+impl Camera {
+    /// Forgets every frame (a new sequence), keeping the buffers.
+    pub fn clear(&mut self) {
+        self.log.clear();
+        self.floor = (0.0, 0.0);
+    }
+
+    /// The camera's translation from `prev` to `next` (frame `k`), added to the log; boxes of `tracks`
+    /// (at the previous frame) are kept out.
+    fn step(
+        &mut self,
+        p: &LookbackParams,
+        tracks: &[LbTrack],
+        prev: &Pyramid,
+        next: &Pyramid,
+        k: usize,
+    ) {
+        self.exclude.clear();
+        self.exclude.extend(tracks.iter().map(|t| t.bbox));
+        // A translation is all the tests need; a few hundred spread corners fit it (BoT-SORT's GMC takes
+        // up to 1000 on a half-size frame).
+        let params = CmcParams {
+            corners: CornerParams {
+                max_corners: 300,
+                min_distance: 8.0,
+                ..p.corners.clone()
+            },
+            lk: LkParams {
+                fb_threshold: None,
+                ..p.lk.clone()
+            },
+            model: MotionModel::Translation,
+            ransac: RansacParams {
+                threshold: 1.0,
+                max_iters: 200,
+                ..RansacParams::default()
+            },
+            border_fraction: 0.02,
+        };
+        let d = estimate_camera_motion(prev, next, &self.exclude, &params, &mut self.ws).map_or(
+            (0.0, 0.0),
+            |m| {
+                let img = prev.base();
+                let (cx, cy) = (img.width as f64 / 2.0, img.height as f64 / 2.0);
+                let (x, y) = m.apply(cx, cy);
+                (x - cx, y - cy)
+            },
+        );
+        let history = p.history.max(2);
+        // Room for the whole log at the first frame, so that no later frame allocates for it.
+        self.log.reserve(history.saturating_sub(self.log.len()));
+        let base = self.log.back().map_or(self.floor, |e| e.1);
+        if self.log.len() >= history {
+            self.floor = self.log.pop_front().expect("non-empty").1;
+        }
+        self.log.push_back((k, (base.0 + d.0, base.1 + d.1)));
+    }
+
+    /// The summed translation at frame `f` (that of the newest logged frame at or before it).
+    fn at(&self, f: usize) -> (f64, f64) {
+        self.log
+            .iter()
+            .rev()
+            .find(|e| e.0 <= f)
+            .map_or(self.floor, |e| e.1)
+    }
+
+    /// The camera's translation from frame `a` to frame `b`.
+    fn between(&self, a: usize, b: usize) -> (f64, f64) {
+        let (x, y) = (self.at(a), self.at(b));
+        (y.0 - x.0, y.1 - x.1)
+    }
+}
+
+/// Whether the tracks keep their fresh boxes' velocity (one of the tests that read it is on).
+fn keeps_velocity(pp: &PlusParams) -> bool {
+    pp.velocity_gate > 0.0 || pp.transfer_test > 0.0
+}
+
+/// The camera's summed translation at frame `f` where the velocity tests are relative to it, else 0.
+fn camera_at(cam: &Camera, pp: &PlusParams, f: usize) -> (f64, f64) {
+    if pp.camera_relative {
+        cam.at(f)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
 fn lk_params(p: &LookbackParams) -> LkParams {
     LkParams {
         fb_threshold: p.plus.fb_threshold,
@@ -119,9 +225,20 @@ fn central(v: &mut [f64], use_median: bool) -> f64 {
 }
 
 /// Per-frame motion: every track's followed points from `prev` to `next`, robust displacement.
-pub(crate) fn step(ctx: &mut Ctx<'_>, tracks: &mut [LbTrack], prev: &Pyramid, next: &Pyramid) {
+pub(crate) fn step(
+    ctx: &mut Ctx<'_>,
+    cam: &mut Camera,
+    tracks: &mut [LbTrack],
+    prev: &Pyramid,
+    next: &Pyramid,
+) {
     let p = ctx.p;
     let (lk, pp) = (lk_params(p), &p.plus);
+    if pp.camera_relative && keeps_velocity(pp) {
+        if let Some(k) = ctx.now {
+            cam.step(p, tracks, prev, next, k);
+        }
+    }
     let s = &mut *ctx.s;
     for tr in tracks.iter_mut() {
         tr.live_points_into(&mut s.pts);
@@ -204,6 +321,7 @@ fn refill(ctx: &mut Ctx<'_>, tr: &mut LbTrack, others: &[LbTrack], pyr: &Pyramid
 /// A matched answer for frame `j` applied at frame `t` to track `ti`.
 pub(crate) fn matched(
     ctx: &mut Ctx<'_>,
+    cam: &Camera,
     tracks: &mut [LbTrack],
     ti: usize,
     det: BBox,
@@ -212,9 +330,10 @@ pub(crate) fn matched(
     let Arrival { j, t, hist } = at;
     let pp = ctx.p.plus.clone();
     let mut tr = std::mem::replace(&mut tracks[ti], LbTrack::placeholder());
-    if pp.velocity_gate > 0.0 {
+    if keeps_velocity(&pp) {
         let (cx, cy) = det.center();
-        tr.fresh_centre(cx, cy, j);
+        let o = camera_at(cam, &pp, j);
+        tr.fresh_centre(cx - o.0, cy - o.1, j, pp.velocity_span.max(1));
     }
     let c_j = tr.cum_at(j, ctx.now);
     let precalc = (tr.cum.0 - c_j.0, tr.cum.1 - c_j.1);
@@ -260,8 +379,24 @@ pub(crate) fn matched(
             }
         }
     }
+    let mut transferred = false;
     let d = if s.dx.len() >= pp.min_points {
-        (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median))
+        let d = (central(&mut s.dx, pp.median), central(&mut s.dy, pp.median));
+        if pp.transfer_test > 0.0 {
+            if let Some(snap) = tr.snaps.find(j) {
+                transferred = moved_with_other(
+                    &tr,
+                    tracks,
+                    &snap.points,
+                    &sel,
+                    d,
+                    j,
+                    ctx.now,
+                    pp.transfer_test,
+                );
+            }
+        }
+        d
     } else {
         // Too few points carried the fresh box: catch it up through the cache, else the motion log.
         if pp.birth_catch_up {
@@ -282,7 +417,8 @@ pub(crate) fn matched(
         fresh,
         d,
         t.saturating_sub(j),
-        pp.velocity_gate,
+        &pp,
+        (transferred, cam_between(cam, &pp, j, t)),
     );
     let marched = det.translated(d.0, d.1);
     tr.bbox = if tr.phase == Phase::Tracking {
@@ -310,10 +446,63 @@ pub(crate) fn matched(
     ctx.s.sel = sel;
 }
 
+/// The camera's translation from frame `a` to `b` where the velocity tests are relative to it, else 0.
+fn cam_between(cam: &Camera, pp: &PlusParams, a: usize, b: usize) -> (f64, f64) {
+    if pp.camera_relative {
+        cam.between(a, b)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Whether most of the points `sel` of `tr` that carry a fresh box (positions at frame `j` in `snap`,
+/// median motion since `d`) lay inside another track's box at `j` and moved with it: `d` within `tol`
+/// times `tr`'s shorter side of that track's own summed motion since `j` ([`PlusParams::transfer_test`]).
+/// `tr` is out of `tracks` (a placeholder, id 0, stands in for it).
+#[allow(clippy::too_many_arguments)]
+fn moved_with_other(
+    tr: &LbTrack,
+    tracks: &[LbTrack],
+    snap: &[Point2],
+    sel: &[usize],
+    d: (f64, f64),
+    j: usize,
+    now: Option<usize>,
+    tol: f64,
+) -> bool {
+    let side = tr.bbox.width().min(tr.bbox.height()).max(1.0);
+    tracks
+        .iter()
+        .filter(|o| o.id != 0 && o.id != tr.id)
+        .any(|o| {
+            let ob = o.box_at(j, now);
+            let inside = sel
+                .iter()
+                .filter(|&&i| {
+                    snap.get(i)
+                        .is_some_and(|p| ob.contains(p.x as f64, p.y as f64))
+                })
+                .count();
+            if 2 * inside <= sel.len() {
+                return false;
+            }
+            let c_j = o.cum_at(j, now);
+            let od = (o.cum.0 - c_j.0, o.cum.1 - c_j.1);
+            (d.0 - od.0).hypot(d.1 - od.1) <= tol * side
+        })
+}
+
 /// The flow motion `d` of track `tr` (box `b`) over `n` frames, or its fresh boxes' velocity times `n`
-/// ([`LbTrack::gated`]) where the flow left that velocity by more than `gate` and came nearer to the
-/// fresh boxes' velocity of a track whose box overlaps `b`: the flow followed that object's texture.
+/// ([`LbTrack::gated`]) where the points followed another object. `test` is whether the transfer test
+/// found them on another track ([`moved_with_other`]) and the camera's translation over the `n` frames
+/// (0 unless the tests are relative to the camera, [`PlusParams::camera_relative`]), which is taken off
+/// the flow before it is compared with the velocities (themselves relative to the camera then) and put
+/// back on the velocity's motion. With the transfer test on, it decides (and, with the velocity gate on as
+/// well, only where the flow also left the track's velocity by more than the gate); else with the gate on,
+/// the flow must have left the velocity by more than the gate and come nearer to the fresh boxes'
+/// velocity of a track whose box overlaps `b`, itself distinct: the flow followed that object's texture.
 /// `i` is `tr`'s index in `tracks` (a placeholder, id 0, may stand there).
+#[allow(clippy::too_many_arguments)]
 fn gate_motion_of(
     tr: &LbTrack,
     tracks: &[LbTrack],
@@ -321,17 +510,29 @@ fn gate_motion_of(
     b: BBox,
     d: (f64, f64),
     n: usize,
-    gate: f64,
+    pp: &PlusParams,
+    test: (bool, (f64, f64)),
 ) -> (f64, f64) {
-    let (Some(v), true) = (tr.det_v, gate > 0.0) else {
+    let (transferred, c) = test;
+    let gate = pp.velocity_gate;
+    let Some(v) = tr.det_v.filter(|_| keeps_velocity(pp)) else {
         return d;
     };
-    let g = tr.gated(d, n, gate);
-    if g == d {
+    let rel = (d.0 - c.0, d.1 - c.1);
+    let nf = n.max(1) as f64;
+    let by_velocity = (v.0 * nf + c.0, v.1 * nf + c.1);
+    let leaves = gate > 0.0 && tr.gated(rel, n, gate) != rel;
+    if pp.transfer_test > 0.0 {
+        return if transferred && (gate == 0.0 || leaves) {
+            by_velocity
+        } else {
+            d
+        };
+    }
+    if !leaves {
         return d;
     }
-    let n = n.max(1) as f64;
-    let own = (d.0 - v.0 * n).hypot(d.1 - v.1 * n);
+    let own = (rel.0 - v.0 * nf).hypot(rel.1 - v.1 * nf);
     let side = tr.bbox.width().min(tr.bbox.height()).max(1.0);
     let follows_other = tracks.iter().enumerate().any(|(k, o)| {
         k != i
@@ -340,11 +541,11 @@ fn gate_motion_of(
                 .intersection(&b, crate::geometry::PixelConvention::Continuous)
                 > 0.0
             && o.det_v.is_some_and(|ov| {
-                (d.0 - ov.0 * n).hypot(d.1 - ov.1 * n) < own
+                (rel.0 - ov.0 * nf).hypot(rel.1 - ov.1 * nf) < own
                     && (v.0 - ov.0).hypot(v.1 - ov.1) > gate * side
             })
     });
-    if follows_other { g } else { d }
+    if follows_other { by_velocity } else { d }
 }
 
 /// Position fusion: the marched detection `marched` and the flow-followed box `followed`, carried `n`
@@ -490,10 +691,11 @@ pub(crate) fn catch_up(
 
 /// A new track for a detection of frame `at.j` first applied at frame `at.t`: caught up through the cache
 /// when enabled and possible, else the published L phase (points in the grown stale box).
-pub(crate) fn birth(ctx: &mut Ctx<'_>, tr: &mut LbTrack, det: BBox, at: Arrival<'_>) {
-    if ctx.p.plus.velocity_gate > 0.0 {
+pub(crate) fn birth(ctx: &mut Ctx<'_>, cam: &Camera, tr: &mut LbTrack, det: BBox, at: Arrival<'_>) {
+    if keeps_velocity(&ctx.p.plus) {
         let (cx, cy) = det.center();
-        tr.fresh_centre(cx, cy, at.j);
+        let o = camera_at(cam, &ctx.p.plus, at.j);
+        tr.fresh_centre(cx - o.0, cy - o.1, at.j, ctx.p.plus.velocity_span.max(1));
     }
     if ctx.p.plus.birth_catch_up {
         if let Some(b) = catch_up(ctx, tr, det, at) {

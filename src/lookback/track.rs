@@ -287,15 +287,21 @@ impl LbTrack {
     }
 
     /// A fresh box centred at `(cx, cy)` in frame `j` was applied: updates the velocity of the fresh
-    /// boxes (half the new estimate, half the old one).
-    pub fn fresh_centre(&mut self, cx: f64, cy: f64, j: usize) {
-        if let Some((px, py, pj)) = self.det_c.filter(|c| c.2 < j) {
-            let n = (j - pj) as f64;
-            let v = ((cx - px) / n, (cy - py) / n);
-            self.det_v = Some(match self.det_v {
-                Some(o) => (0.5 * (o.0 + v.0), 0.5 * (o.1 + v.1)),
-                None => v,
-            });
+    /// boxes (half the new estimate, half the old one), measured from the centre kept at least `span`
+    /// frames before `j`; a box less than `span` frames after that centre leaves both as they are, so that
+    /// the detector's box noise is divided by at least `span` frames.
+    pub fn fresh_centre(&mut self, cx: f64, cy: f64, j: usize, span: usize) {
+        match self.det_c.filter(|c| c.2 < j) {
+            Some((px, py, pj)) if j - pj >= span => {
+                let n = (j - pj) as f64;
+                let v = ((cx - px) / n, (cy - py) / n);
+                self.det_v = Some(match self.det_v {
+                    Some(o) => (0.5 * (o.0 + v.0), 0.5 * (o.1 + v.1)),
+                    None => v,
+                });
+            }
+            Some(_) => return,
+            None => {}
         }
         self.det_c = Some((cx, cy, j));
     }
@@ -405,10 +411,10 @@ mod tests {
         t.reset(1, &det, 0);
         assert_eq!(t.gated((5.0, 0.0), 1, 0.1), (5.0, 0.0), "no velocity yet");
         // Centres 10 px apart over 5 frames: -2 px a frame; then -4: the estimate halves the two.
-        t.fresh_centre(100.0, 50.0, 0);
-        t.fresh_centre(90.0, 50.0, 5);
+        t.fresh_centre(100.0, 50.0, 0, 1);
+        t.fresh_centre(90.0, 50.0, 5, 1);
         assert_eq!(t.det_v, Some((-2.0, 0.0)));
-        t.fresh_centre(70.0, 50.0, 10);
+        t.fresh_centre(70.0, 50.0, 10, 1);
         assert_eq!(t.det_v, Some((-3.0, 0.0)));
         // Shorter side 20, gate 0.1: 2 px a frame. Over 5 frames the velocity says -15 px.
         assert_eq!(

@@ -6,8 +6,8 @@
 //!   frames decoded from the video, lookback-plus at skips 0 and 4 makes at most 1.2x ByteTrack's number of
 //!   ids and of ids output in fewer than 20 frames, ByteTrack run here on the same detections;
 //! - on the demo scene (`kestrel demo`'s, D = 30 ms), lookback-plus at skip 0 has at least every-frame's
-//!   IDF1 and HOTA; at skip 4 its IDF1 is 78.02 % (74.00 % before), 6.45 points below its skip 0's
-//!   84.47 %: the goal of 5 points is not met yet, and asserted by an ignored test.
+//!   IDF1 and HOTA, and at skip 4 an IDF1 within 5 points of its skip 0's (80.44 % against 84.76 %; 78.02
+//!   % against 84.47 % without the velocity gate, which the last test shows).
 //!
 //! docs/lookback-identity.md has the figures and the causes counted.
 
@@ -98,10 +98,14 @@ fn lookback_plus_keeps_identities_as_bytetrack_does_on_vtest() {
     }
 }
 
-/// every-frame's (HOTA, IDF1) at skip 0 and lookback-plus's at skips 0 and 4, on the demo scene.
-fn demo_scores() -> [(f64, f64); 3] {
+/// every-frame's (HOTA, IDF1) at skip 0 and lookback-plus's at skips 0 and 4, on the demo scene, with
+/// lookback-plus's parameters `set` on top of the defaults.
+fn demo_scores(set: &[(&str, &str)]) -> [(f64, f64); 3] {
     let out = common::temp_dir("lookback-identity-demo");
     let mut cfg = DemoConfig::full(&out);
+    for (k, v) in set {
+        cfg.params.set(k, v).unwrap();
+    }
     cfg.modes = vec![Mode::LookbackPlus, Mode::EveryFrame];
     cfg.skips = vec![0, 4];
     cfg.video = false;
@@ -128,17 +132,17 @@ fn demo_scores() -> [(f64, f64); 3] {
 
 #[test]
 fn lookback_plus_keeps_identities_on_the_demo_scene() {
-    let [(ef_hota, ef_idf1), (hota0, idf1_0), (hota4, idf1_4)] = demo_scores();
+    let [(ef_hota, ef_idf1), (hota0, idf1_0), (hota4, idf1_4)] = demo_scores(&[]);
     let near = |a: f64, b: f64| (a - b).abs() < 5e-5;
     // The scene and its detector are seeded and the clock virtual: every-frame's figures are the
     // report's, and lookback-plus's those measured in docs/lookback-identity.md.
     assert!(near(ef_hota, 0.7012) && near(ef_idf1, 0.7861));
     assert!(
-        near(hota0, 0.7827) && near(idf1_0, 0.8447),
+        near(hota0, 0.7883) && near(idf1_0, 0.8476),
         "{hota0} {idf1_0}"
     );
     assert!(
-        near(hota4, 0.6373) && near(idf1_4, 0.7802),
+        near(hota4, 0.6614) && near(idf1_4, 0.8044),
         "{hota4} {idf1_4}"
     );
     assert!(
@@ -154,12 +158,19 @@ fn lookback_plus_keeps_identities_on_the_demo_scene() {
 }
 
 #[test]
-#[ignore = "issue 21 item 2, not met yet: IDF1 at skip 4 is 78.02 %, 6.45 points below skip 0's \
-            84.47 % (the goal is 5); docs/lookback-identity.md says where the rest is lost"]
 fn lookback_plus_idf1_at_skip_4_within_5_points_of_skip_0() {
-    let [_, (_, idf1_0), (_, idf1_4)] = demo_scores();
+    let [_, (_, idf1_0), (_, idf1_4)] = demo_scores(&[]);
     assert!(
         idf1_4 >= idf1_0 - 0.05,
         "IDF1 at skip 4: {idf1_4}, more than 5 points below skip 0's {idf1_0}"
+    );
+    // What closes the gap is the velocity gate (docs/lookback-identity.md): without it, 78.02 % against
+    // 84.47 %, 6.45 points.
+    let [_, (_, off0), (_, off4)] = demo_scores(&[("plus.velocity_gate", "0")]);
+    let near = |a: f64, b: f64| (a - b).abs() < 5e-5;
+    assert!(near(off0, 0.8447) && near(off4, 0.7802), "{off0} {off4}");
+    assert!(
+        off4 < off0 - 0.05,
+        "without the gate: {off4} against {off0}"
     );
 }
