@@ -49,8 +49,8 @@ use super::core::{Arrival, Ctx, roi_corners};
 use super::params::{LookbackParams, PlusParams};
 use super::track::{LbTrack, Phase};
 use crate::flow::{
-    CmcParams, CmcWorkspace, CornerParams, LkParams, MotionModel, Point2, Pyramid, RansacParams,
-    estimate_camera_motion, track_points,
+    CmcParams, CmcWorkspace, CornerParams, GrayImage, LkParams, MotionModel, Point2, Pyramid,
+    RansacParams, estimate_camera_motion, track_points,
 };
 use crate::geometry::BBox;
 use std::collections::VecDeque;
@@ -98,12 +98,18 @@ impl Pace {
 
 /// The camera's translation summed frame by frame, for the velocity tests relative to the camera
 /// ([`PlusParams::camera_relative`]): each frame's is the flow module's camera-motion estimate
-/// ([`estimate_camera_motion`]) on corners outside every track's box, taken at the image centre.
+/// ([`estimate_camera_motion`]) on corners outside every track's box, made at half resolution (the
+/// frames' first pyramid level) and taken at the image centre.
 #[derive(Debug, Default)]
 pub(crate) struct Camera {
     ws: CmcWorkspace,
-    /// The tracks' boxes, kept out of the estimate (they move on their own).
+    /// The tracks' boxes at the estimate's resolution, kept out of it (they move on their own).
     exclude: Vec<BBox>,
+    /// The previous and the current frame at the estimate's resolution, and the frame the previous is.
+    prev: Pyramid,
+    next: Pyramid,
+    prev_frame: Option<usize>,
+    gray: GrayImage,
     /// `(frame, summed translation up to it)`, newest last, at most `history` entries.
     log: VecDeque<(usize, (f64, f64))>,
     /// The summed translation before the log's oldest frame.
@@ -115,6 +121,7 @@ impl Camera {
     pub fn clear(&mut self) {
         self.log.clear();
         self.floor = (0.0, 0.0);
+        self.prev_frame = None;
     }
 
     /// The camera's translation from `prev` to `next` (frame `k`), added to the log; boxes of `tracks`
@@ -127,37 +134,54 @@ impl Camera {
         next: &Pyramid,
         k: usize,
     ) {
+        // A translation is all the tests need: a hundred spread corners at half resolution, a small LK
+        // window, a short RANSAC (BoT-SORT's GMC takes up to 1000 corners on a half-size frame and fits a
+        // similarity). At full resolution with 300 corners and the trackers' 31 px window the estimate
+        // cost more than the rest of lookback-plus together.
+        let l = usize::from(prev.levels() > 1 && next.levels() > 1);
+        let scale = (1 << l) as f64;
+        let lk = LkParams {
+            win_size: 15,
+            max_level: 2,
+            fb_threshold: None,
+            ..p.lk.clone()
+        };
+        if self.prev_frame.is_none_or(|f| f + 1 != k) {
+            prev.level(l).to_gray(&mut self.gray);
+            self.prev.build(&self.gray, lk.max_level);
+        }
+        next.level(l).to_gray(&mut self.gray);
+        self.next.build(&self.gray, lk.max_level);
         self.exclude.clear();
-        self.exclude.extend(tracks.iter().map(|t| t.bbox));
-        // A translation is all the tests need; a few hundred spread corners fit it (BoT-SORT's GMC takes
-        // up to 1000 on a half-size frame).
+        self.exclude.extend(tracks.iter().map(|t| {
+            let b = t.bbox;
+            BBox::new(b.x1 / scale, b.y1 / scale, b.x2 / scale, b.y2 / scale)
+        }));
         let params = CmcParams {
             corners: CornerParams {
-                max_corners: 300,
-                min_distance: 8.0,
+                max_corners: 100,
+                min_distance: 10.0,
                 ..p.corners.clone()
             },
-            lk: LkParams {
-                fb_threshold: None,
-                ..p.lk.clone()
-            },
+            lk,
             model: MotionModel::Translation,
             ransac: RansacParams {
-                threshold: 1.0,
-                max_iters: 200,
+                threshold: 0.5,
+                max_iters: 100,
                 ..RansacParams::default()
             },
             border_fraction: 0.02,
         };
-        let d = estimate_camera_motion(prev, next, &self.exclude, &params, &mut self.ws).map_or(
-            (0.0, 0.0),
-            |m| {
-                let img = prev.base();
-                let (cx, cy) = (img.width as f64 / 2.0, img.height as f64 / 2.0);
-                let (x, y) = m.apply(cx, cy);
-                (x - cx, y - cy)
-            },
-        );
+        let est =
+            estimate_camera_motion(&self.prev, &self.next, &self.exclude, &params, &mut self.ws);
+        let d = est.map_or((0.0, 0.0), |m| {
+            let img = self.prev.base();
+            let (cx, cy) = (img.width as f64 / 2.0, img.height as f64 / 2.0);
+            let (x, y) = m.apply(cx, cy);
+            ((x - cx) * scale, (y - cy) * scale)
+        });
+        std::mem::swap(&mut self.prev, &mut self.next);
+        self.prev_frame = Some(k);
         let history = p.history.max(2);
         // Room for the whole log at the first frame, so that no later frame allocates for it.
         self.log.reserve(history.saturating_sub(self.log.len()));

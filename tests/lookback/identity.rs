@@ -6,7 +6,7 @@
 //!   frames decoded from the video, lookback-plus at skips 0 and 4 makes at most 1.2x ByteTrack's number of
 //!   ids and of ids output in fewer than 20 frames, ByteTrack run here on the same detections;
 //! - on the demo scene (`kestrel demo`'s, D = 30 ms), lookback-plus at skip 0 has at least every-frame's
-//!   IDF1 and HOTA, and at skip 4 an IDF1 within 5 points of its skip 0's (80.44 % against 84.76 %; 78.02
+//!   IDF1 and HOTA, and at skip 4 an IDF1 within 5 points of its skip 0's (80.44 % against 84.86 %; 78.02
 //!   % against 84.47 % without the velocity gate, which the last test shows).
 //!
 //! docs/lookback-identity.md has the figures and the causes counted.
@@ -99,9 +99,10 @@ fn lookback_plus_keeps_identities_as_bytetrack_does_on_vtest() {
 }
 
 /// every-frame's (HOTA, IDF1) at skip 0 and lookback-plus's at skips 0 and 4, on the demo scene, with
-/// lookback-plus's parameters `set` on top of the defaults.
-fn demo_scores(set: &[(&str, &str)]) -> [(f64, f64); 3] {
-    let out = common::temp_dir("lookback-identity-demo");
+/// lookback-plus's parameters `set` on top of the defaults; `name` is the run's own output folder (the
+/// tests run in parallel).
+fn demo_scores(name: &str, set: &[(&str, &str)]) -> [(f64, f64); 3] {
+    let out = common::temp_dir(name);
     let mut cfg = DemoConfig::full(&out);
     for (k, v) in set {
         cfg.params.set(k, v).unwrap();
@@ -132,17 +133,18 @@ fn demo_scores(set: &[(&str, &str)]) -> [(f64, f64); 3] {
 
 #[test]
 fn lookback_plus_keeps_identities_on_the_demo_scene() {
-    let [(ef_hota, ef_idf1), (hota0, idf1_0), (hota4, idf1_4)] = demo_scores(&[]);
+    let [(ef_hota, ef_idf1), (hota0, idf1_0), (hota4, idf1_4)] =
+        demo_scores("lookback-identity-demo", &[]);
     let near = |a: f64, b: f64| (a - b).abs() < 5e-5;
     // The scene and its detector are seeded and the clock virtual: every-frame's figures are the
     // report's, and lookback-plus's those measured in docs/lookback-identity.md.
     assert!(near(ef_hota, 0.7012) && near(ef_idf1, 0.7861));
     assert!(
-        near(hota0, 0.7883) && near(idf1_0, 0.8476),
+        near(hota0, 0.7880) && near(idf1_0, 0.8486),
         "{hota0} {idf1_0}"
     );
     assert!(
-        near(hota4, 0.6614) && near(idf1_4, 0.8044),
+        near(hota4, 0.6607) && near(idf1_4, 0.8044),
         "{hota4} {idf1_4}"
     );
     assert!(
@@ -159,14 +161,15 @@ fn lookback_plus_keeps_identities_on_the_demo_scene() {
 
 #[test]
 fn lookback_plus_idf1_at_skip_4_within_5_points_of_skip_0() {
-    let [_, (_, idf1_0), (_, idf1_4)] = demo_scores(&[]);
+    let [_, (_, idf1_0), (_, idf1_4)] = demo_scores("lookback-identity-gap", &[]);
     assert!(
         idf1_4 >= idf1_0 - 0.05,
         "IDF1 at skip 4: {idf1_4}, more than 5 points below skip 0's {idf1_0}"
     );
     // What closes the gap is the velocity gate (docs/lookback-identity.md): without it, 78.02 % against
     // 84.47 %, 6.45 points.
-    let [_, (_, off0), (_, off4)] = demo_scores(&[("plus.velocity_gate", "0")]);
+    let [_, (_, off0), (_, off4)] =
+        demo_scores("lookback-identity-gap-off", &[("plus.velocity_gate", "0")]);
     let near = |a: f64, b: f64| (a - b).abs() < 5e-5;
     assert!(near(off0, 0.8447) && near(off4, 0.7802), "{off0} {off4}");
     assert!(
