@@ -385,9 +385,14 @@ fn lookback_on_a_file_does_not_depend_on_machine_load() {
     let (given, stderr) = run("given.txt", &["--det-ms", &det_ms]);
     assert!(stderr.contains(&format!("clock: virtual (the default on a file or a frame folder: the same tracks on every run whatever the machine's load; --realtime paces the frames like a live camera); --det-ms {det_ms}")), "{stderr}");
     assert!(plain == given, "--det-ms {det_ms} changed the tracks");
-    // A slower detector (answers 3 frames later) changes them.
-    let (slower, _) = run("slower.txt", &["--det-ms", "300"]);
-    assert!(plain != slower);
+    // A slower detector (answers 3 frames later than the measured one) changes them. Relative to the
+    // measurement: on a loaded machine the measured time itself can be 300 ms.
+    let slower_ms = format!("{}", det_ms.parse::<f64>().unwrap() + 300.0);
+    let (slower, _) = run("slower.txt", &["--det-ms", &slower_ms]);
+    assert!(
+        plain != slower,
+        "--det-ms {slower_ms} gave the tracks of {det_ms}"
+    );
     let (_, stderr) = run("real.txt", &["--realtime"]);
     assert!(stderr.contains("clock: real (asked for"), "{stderr}");
     assert!(stderr.contains("; real clock"), "{stderr}");
