@@ -200,6 +200,189 @@ fn min_of_pad_differences(pad: f64, v: &[f64], init: f64) -> f64 {
     min_by_lanes(groups, rest, init)
 }
 
+/// The least and second-least `(reduced cost, column)` of a run of columns in lexicographic order (cost,
+/// then column): what `_carr_dense`'s scan keeps, its strict `<` letting the first column reaching a value
+/// win. Columns are pushed in increasing order; `usize::MAX` (cost `+inf`) for none.
+#[derive(Debug, Clone, Copy)]
+struct Top2 {
+    v1: f64,
+    j1: usize,
+    v2: f64,
+    j2: usize,
+}
+
+impl Top2 {
+    const EMPTY: Top2 = Top2 {
+        v1: f64::INFINITY,
+        j1: usize::MAX,
+        v2: f64::INFINITY,
+        j2: usize::MAX,
+    };
+
+    #[inline(always)]
+    fn push(&mut self, c: f64, j: usize) {
+        if c < self.v2 {
+            if c < self.v1 {
+                self.v2 = self.v1;
+                self.j2 = self.j1;
+                self.v1 = c;
+                self.j1 = j;
+            } else {
+                self.v2 = c;
+                self.j2 = j;
+            }
+        }
+    }
+
+    /// The two least of `self`'s columns and `later`'s, all of `later`'s columns coming after `self`'s.
+    /// Only a run's two least can be among the union's two least; pushing them in this order is exact
+    /// (`later.v2 == later.v1` only with `later.j2 > later.j1`).
+    #[inline]
+    fn then(mut self, later: &Top2) -> Top2 {
+        if later.j1 != usize::MAX {
+            self.push(later.v1, later.j1);
+        }
+        if later.j2 != usize::MAX {
+            self.push(later.v2, later.j2);
+        }
+        self
+    }
+
+    /// Over `c[k] - v[k]`, the columns numbered from `base`.
+    #[inline]
+    fn of_differences(c: &[f64], v: &[f64], base: usize) -> Top2 {
+        let mut t = Top2::EMPTY;
+        for (k, (&c, &vk)) in c.iter().zip(v).enumerate() {
+            t.push(c - vk, base + k);
+        }
+        t
+    }
+
+    /// Over `pad - v[k]`, the columns numbered from `base`.
+    #[inline]
+    fn of_pad(pad: f64, v: &[f64], base: usize) -> Top2 {
+        let mut t = Top2::EMPTY;
+        for (k, &vk) in v.iter().enumerate() {
+            t.push(pad - vk, base + k);
+        }
+        t
+    }
+}
+
+/// The augmenting row reduction's [`Top2`] of the constant runs of the extended matrix (the padding rows'
+/// left and right parts, the real rows' right part), each kept until a dual in it changes.
+#[derive(Debug, Default)]
+struct RunTops {
+    left_dr: Option<Top2>,
+    right_dd: Option<Top2>,
+    right_rd: Option<Top2>,
+}
+
+impl RunTops {
+    /// Column `j`'s dual changed.
+    #[inline]
+    fn changed(&mut self, j: usize, nc: usize) {
+        if j < nc {
+            self.left_dr = None;
+        } else {
+            self.right_dd = None;
+            self.right_rd = None;
+        }
+    }
+}
+
+/// `find_umins` of `_carr_dense` on row `i` of the extended matrix: the least reduced cost `v1` and the first
+/// column `j1` reaching it, the second least `v2` (over the other columns, at most `LARGE`) and the first
+/// other column `j2` reaching it (`-1` when none is below `LARGE`).
+///
+/// lap scans the whole row from `(row[0] - v[0], 0)` and `(LARGE, -1)`; when `row[0] - v[0] < LARGE` (every
+/// cost a tracker makes) that scan keeps exactly the lexicographic two least of the row, the second only
+/// below `LARGE`, which are taken here from the real costs and the runs' [`Top2`] without materialising the
+/// row. Otherwise the row is materialised in `row` and scanned as lap does.
+#[inline]
+fn row_umins(
+    costs: &Costs,
+    i: usize,
+    v: &[f64],
+    runs: &mut RunTops,
+    row: &mut [f64],
+) -> (f64, usize, f64, isize) {
+    let (nr, nc) = (costs.nr, costs.nc);
+    let first = if i < nr {
+        costs.c[i * nc]
+    } else {
+        costs.pad_dr
+    } - v[0];
+    if first >= LARGE || first.is_nan() {
+        costs.fill_row(i, row);
+        return scan_umins(row, v);
+    }
+    let t = if i < nr {
+        let right = runs
+            .right_rd
+            .get_or_insert_with(|| Top2::of_pad(costs.pad_rd, &v[nc..], nc));
+        Top2::of_differences(&costs.c[i * nc..(i + 1) * nc], &v[..nc], 0).then(right)
+    } else {
+        let left = *runs
+            .left_dr
+            .get_or_insert_with(|| Top2::of_pad(costs.pad_dr, &v[..nc], 0));
+        let right = runs
+            .right_dd
+            .get_or_insert_with(|| Top2::of_pad(costs.pad_dd, &v[nc..], nc));
+        left.then(right)
+    };
+    if t.v2 < LARGE {
+        (t.v1, t.j1, t.v2, t.j2 as isize)
+    } else {
+        (t.v1, t.j1, LARGE, -1)
+    }
+}
+
+/// lap's own scan of a materialised row for [`row_umins`].
+fn scan_umins(row: &[f64], v: &[f64]) -> (f64, usize, f64, isize) {
+    let mut j1 = 0usize;
+    let mut v1 = row[0] - v[0];
+    let mut j2: isize = -1;
+    let mut v2 = LARGE;
+    for (j, (&r, &vj)) in row.iter().zip(v.iter()).enumerate().skip(1) {
+        let c = r - vj;
+        if c < v2 {
+            if c >= v1 {
+                v2 = c;
+                j2 = j as isize;
+            } else {
+                v2 = v1;
+                v1 = c;
+                j2 = j1 as isize;
+                j1 = j;
+            }
+        }
+    }
+    (v1, j1, v2, j2)
+}
+
+/// The augmentation's least reduced costs over the constant runs (`+inf` for an empty run), kept while no
+/// dual changes, and for the padding rows (all the same row) the columns from `pad_row_above` up, known not
+/// to be free at their least.
+#[derive(Debug)]
+struct RunMins {
+    left_dr: Option<f64>,
+    right_dd: Option<f64>,
+    right_rd: Option<f64>,
+    pad_row_above: usize,
+}
+
+impl RunMins {
+    fn new(n: usize) -> Self {
+        RunMins {
+            left_dr: None,
+            right_dd: None,
+            right_rd: None,
+            pad_row_above: n,
+        }
+    }
+}
+
 /// Jonker-Volgenant solver with reusable buffers (no allocation once warmed up to the largest size seen).
 #[derive(Debug, Clone, Default)]
 pub struct LapSolver {
@@ -386,8 +569,11 @@ impl State {
         self.init(costs.n);
         let mut n_free = self.column_reduction(costs);
         let mut rounds = 0;
+        // The padding runs' least reduced costs, kept from row to row and round to round until a dual in
+        // them changes.
+        let mut runs = RunTops::default();
         while n_free > 0 && rounds < 2 {
-            n_free = self.augmenting_row_reduction(costs, n_free);
+            n_free = self.augmenting_row_reduction(costs, n_free, &mut runs);
             rounds += 1;
         }
         if n_free > 0 {
@@ -490,7 +676,12 @@ impl State {
     }
 
     /// `_carr_dense`.
-    fn augmenting_row_reduction(&mut self, costs: &Costs, n_free: usize) -> usize {
+    fn augmenting_row_reduction(
+        &mut self,
+        costs: &Costs,
+        n_free: usize,
+        runs: &mut RunTops,
+    ) -> usize {
         let n = costs.n;
         let (x, y, v) = (&mut self.x[..n], &mut self.y[..n], &mut self.v[..n]);
         let (free_rows, row) = (&mut self.free_rows[..n], &mut self.row[..n]);
@@ -501,31 +692,15 @@ impl State {
             rr_cnt += 1;
             let free_i = free_rows[current];
             current += 1;
-            costs.fill_row(free_i, row);
-            let mut j1 = 0usize;
-            let mut v1 = row[0] - v[0];
-            let mut j2: isize = -1;
-            let mut v2 = LARGE;
-            for (j, (&r, &vj)) in row.iter().zip(v.iter()).enumerate().skip(1) {
-                let c = r - vj;
-                if c < v2 {
-                    if c >= v1 {
-                        v2 = c;
-                        j2 = j as isize;
-                    } else {
-                        v2 = v1;
-                        v1 = c;
-                        j2 = j1 as isize;
-                        j1 = j;
-                    }
-                }
-            }
+            let (v1, j1_found, v2, j2) = row_umins(costs, free_i, v, runs, row);
+            let mut j1 = j1_found;
             let mut i0 = y[j1];
             let v1_new = v[j1] - (v2 - v1);
             let v1_lowers = v1_new < v[j1];
             if rr_cnt < current * n {
                 if v1_lowers {
                     v[j1] = v1_new;
+                    runs.changed(j1, costs.nc);
                 } else if i0 >= 0 && j2 >= 0 {
                     j1 = j2 as usize;
                     i0 = y[j1];
@@ -550,13 +725,84 @@ impl State {
     }
 
     /// `_ca_dense`: for each free row, find the shortest augmenting path and flip it.
+    ///
+    /// A search whose first step finds a free column at the row's least reduced cost ends there, at the last
+    /// such column (the dense search lists the columns at the minimum in increasing order from its identity
+    /// start and takes the last free one), without changing a dual; that step is taken from the padding runs'
+    /// minima, kept while no dual changes, and any other search runs `find_path`.
     fn augment(&mut self, costs: &Costs, n_free: usize) {
         self.augment_buffers(costs.n);
+        let mut mins = RunMins::new(costs.n);
         for f in 0..n_free {
             let free_i = self.free_rows[f];
-            let (j, _) = self.find_path(costs, free_i);
+            let j = match self.first_step_free(costs, free_i, &mut mins) {
+                Some(j) => {
+                    self.pred[j] = free_i;
+                    j
+                }
+                None => {
+                    let (j, n_ready) = self.find_path(costs, free_i);
+                    if n_ready > 0 {
+                        // Duals changed.
+                        mins = RunMins::new(costs.n);
+                    }
+                    j
+                }
+            };
             self.flip_path(free_i, j);
         }
+    }
+
+    /// The free column `find_path` from row `i` ends at when its first step finds one: the last free column
+    /// whose reduced cost equals the row's least; `None` when no free column is at the least.
+    fn first_step_free(&self, costs: &Costs, i: usize, mins: &mut RunMins) -> Option<usize> {
+        let Costs { n, nr, nc, .. } = *costs;
+        let (y, v) = (&self.y[..n], &self.v[..n]);
+        if i >= nr {
+            // Every padding row is the same row: its least reduced cost and, searching down from the top,
+            // the columns known not to be free at it (none becomes free, and it holds until a dual changes).
+            let m_left = *mins.left_dr.get_or_insert_with(|| {
+                min_of_pad_differences(costs.pad_dr, &v[..nc], f64::INFINITY)
+            });
+            let m_right = *mins.right_dd.get_or_insert_with(|| {
+                min_of_pad_differences(costs.pad_dd, &v[nc..], f64::INFINITY)
+            });
+            let mind = if m_right < m_left { m_right } else { m_left };
+            let mut k = mins.pad_row_above;
+            while k > 0 {
+                let j = k - 1;
+                let pad = if j < nc { costs.pad_dr } else { costs.pad_dd };
+                if y[j] < 0 && pad - v[j] == mind {
+                    // j is taken by this row's flip: nothing from j up is free at the least any more.
+                    mins.pad_row_above = j;
+                    return Some(j);
+                }
+                k = j;
+            }
+            mins.pad_row_above = 0;
+            return None;
+        }
+        let real = &costs.c[i * nc..(i + 1) * nc];
+        let m_real = min_of_differences(real, &v[..nc], f64::INFINITY);
+        let m_right = *mins
+            .right_rd
+            .get_or_insert_with(|| min_of_pad_differences(costs.pad_rd, &v[nc..], f64::INFINITY));
+        let mind = if m_right < m_real { m_right } else { m_real };
+        if m_right == mind {
+            for j in (nc..n).rev() {
+                if y[j] < 0 && costs.pad_rd - v[j] == mind {
+                    return Some(j);
+                }
+            }
+        }
+        if m_real == mind {
+            for j in (0..nc).rev() {
+                if y[j] < 0 && real[j] - v[j] == mind {
+                    return Some(j);
+                }
+            }
+        }
+        None
     }
 
     fn augment_buffers(&mut self, n: usize) {
@@ -621,10 +867,9 @@ impl State {
                         hi += 1;
                     }
                 }
-                for &j in &cols[lo..hi] {
-                    if y[j] < 0 {
-                        final_j = Some(j);
-                    }
+                // The last free one of them (the C loop keeps overwriting its pick).
+                if let Some(&j) = cols[lo..hi].iter().rev().find(|&&j| y[j] < 0) {
+                    final_j = Some(j);
                 }
             }
             if final_j.is_none() {
