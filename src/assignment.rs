@@ -131,6 +131,16 @@ impl Costs<'_> {
         m
     }
 
+    /// [`Costs::row_min_excluding`] for a real row `i` and a real column `j`, given `init`, the minimum over
+    /// the row's padding columns (and `LARGE`).
+    #[inline]
+    fn real_min_excluding(&self, i: usize, v: &[f64], j: usize, init: f64) -> f64 {
+        let nc = self.nc;
+        let row = &self.c[i * nc..(i + 1) * nc];
+        let m = min_of_differences(&row[..j], &v[..j], init);
+        min_of_differences(&row[j + 1..], &v[j + 1..nc], m)
+    }
+
     /// Row `i` of the extended matrix written into `buf` (length `n`).
     #[inline]
     fn fill_row(&self, i: usize, buf: &mut [f64]) {
@@ -466,7 +476,7 @@ impl LapSolver {
                     (bad | !c.is_finite(), if c > m { c } else { m })
                 })
         } else {
-            (cost.as_slice().iter().any(|c| !c.is_finite()), f64::NAN)
+            (any_non_finite(cost.as_slice()), f64::NAN)
         };
         let data: &[f64] = if any_forbidden {
             self.sanitize(cost, cost_limit, limited, n);
@@ -613,13 +623,25 @@ impl State {
         Self::pad_reduction(costs, y, v);
         let n_free = self.assign_unique(n);
         // The reduction transfer, row by row in increasing order (each row sees the duals the earlier ones
-        // left).
+        // left). A real row matched to a real column takes the minimum over its padding columns from
+        // `right`, kept until one of their duals changes.
         let (x, v) = (&self.x[..n], &mut self.v[..n]);
+        let mut right: Option<f64> = None;
         for i in 0..n {
             if x[i] >= 0 && self.unique[i] {
                 let j = x[i] as usize;
-                let min = costs.row_min_excluding(i, v, j);
+                let min = if i < nr && j < nc {
+                    let r = *right.get_or_insert_with(|| {
+                        min_of_pad_differences(costs.pad_rd, &v[nc..], LARGE)
+                    });
+                    costs.real_min_excluding(i, v, j, r)
+                } else {
+                    costs.row_min_excluding(i, v, j)
+                };
                 v[j] -= min;
+                if j >= nc {
+                    right = None;
+                }
             }
         }
         n_free
@@ -913,6 +935,19 @@ impl State {
         }
         (final_j.unwrap_or(0), n_ready)
     }
+}
+
+/// Whether some entry is NaN or infinite: eight entries at a time without an early exit inside a group, so
+/// that the test is vectorised.
+fn any_non_finite(c: &[f64]) -> bool {
+    let groups = c.chunks_exact(8);
+    let rest = groups.remainder();
+    for g in groups {
+        if g.iter().fold(false, |bad, x| bad | !x.is_finite()) {
+            return true;
+        }
+    }
+    rest.iter().any(|x| !x.is_finite())
 }
 
 /// One-shot [`LapSolver::solve`] (allocates; trackers keep a solver instead).

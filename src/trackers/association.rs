@@ -235,7 +235,8 @@ impl Matcher {
         let finite = |b: &BBox| b.x1.is_finite() && b.x2.is_finite();
         let sparse = rows.len() * nc >= SPARSE_MIN_PAIRS
             && rows.iter().all(finite)
-            && cols.iter().all(finite);
+            && cols.iter().all(finite)
+            && fuse_scores.is_none_or(|s| s.iter().all(|x| x.is_finite()));
         if sparse {
             // A pair whose boxes do not overlap on x has IoU 0, cost 1 - 0 = 1 (and fused 1 - 0 * s = 1, the
             // scores being finite): fill every cost with 1, then compute, with the same formula as the dense
@@ -257,7 +258,13 @@ impl Matcher {
                 let hi = sw.x1.partition_point(|&x| x < a.x2 + e + 1.0);
                 let row = self.cost.row_mut(i);
                 for &j in &sw.order[lo..hi.max(lo)] {
-                    let v = 1.0 - iou(a, area_a, &cols[j], self.col_area[j]);
+                    let b = &cols[j];
+                    // No overlap on y: the formula's intersection is 0, the cost the 1 already there (a NaN
+                    // extent fails the test and goes through the formula).
+                    if a.y2.min(b.y2) - a.y1.max(b.y1) + e <= 0.0 {
+                        continue;
+                    }
+                    let v = 1.0 - iou(a, area_a, b, self.col_area[j]);
                     row[j] = match fuse_scores {
                         Some(scores) => 1.0 - (1.0 - v) * scores[j],
                         None => v,
