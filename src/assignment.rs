@@ -17,13 +17,15 @@
 //! Non-finite costs (NaN, ±inf) mean "never match this pair": they are replaced by a finite cost above
 //! anything that could be chosen and the pair is never reported as a match.
 //!
-//! In a crowd the extended matrix is large (`R + C` square) and almost all one value (`1 - 0` for boxes that
-//! do not overlap, the padding constants), and the dense loops spend nearly all their time reading rows of
-//! it. With a cost limit, from 128 rows and columns on, when at most a quarter of the real block differs from
-//! its largest value, the same steps run on the few entries that differ and on max-trees of the column duals instead
-//! (`assignment::sparse`): the same comparisons on the same floating-point values, so the same assignment,
-//! ties included ([`LapPath`] picks the loops; `tests/trackers/assignment_bruteforce.rs` compares them on
-//! 20,000 tie-heavy matrices and both against `lap` itself).
+//! The extended matrix is never materialised: its padding blocks are constant runs, and the dense loops take
+//! what they read from a row (its least reduced costs and the first or last column reaching them) from the
+//! real costs and from per-run values kept until a dual in the run changes, which are the values `lap`'s scan
+//! computes and compares. The sparse loops (`assignment::sparse`, [`LapPath::Sparse`]) run the same steps on
+//! the entries that differ from the matrix's largest value and on max-trees of the column duals: the same
+//! comparisons on the same floating-point values, so the same assignment, ties included; they are kept as a
+//! second implementation to check against, no longer the default, the dense loops being faster at every
+//! crowd size measured (`tests/trackers/assignment_bruteforce.rs` compares the two on 20,000 tie-heavy
+//! matrices and both against `lap` itself).
 //!
 //! ```
 //! use kestrel::assignment::{Assignment, LapSolver};
@@ -407,8 +409,9 @@ pub struct LapSolver {
 /// tests compare them); they differ in speed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum LapPath {
-    /// The sparse loops where the matrix is extended under a cost limit, large and mostly one value (IoU costs
-    /// in a crowd), else dense.
+    /// The dense loops: since they read the padding blocks as runs they run fewer instructions than the
+    /// sparse ones, and take less time, at every crowd size measured (ByteTrack on the synthetic crowd, 50
+    /// to 2,000 objects; docs/trackers.md).
     #[default]
     Auto,
     /// Always the dense loops, which read whole rows as `lap` does.
@@ -460,13 +463,7 @@ impl LapSolver {
         }
         let limited = cost_limit < f64::INFINITY;
         let n = if limited { nr + nc } else { nr.max(nc) };
-        // The sparse loops gain on the extended matrix of a crowd (a cost limit, many rows); without a limit
-        // the matrix is only padded to a square and they gain nothing.
-        let try_sparse = match self.path {
-            LapPath::Dense => false,
-            LapPath::Auto => limited && n >= sparse::SPARSE_MIN_N,
-            LapPath::Sparse => true,
-        };
+        let try_sparse = self.path == LapPath::Sparse;
         // One pass for both: whether some pair is forbidden, and the largest cost (the sparse loops' common
         // value when the matrix is used as it is).
         let (any_forbidden, largest) = if try_sparse {
@@ -495,8 +492,7 @@ impl LapSolver {
             pad_dr: half,
             pad_dd: 0.0,
         };
-        let always = self.path == LapPath::Sparse;
-        let sparse = try_sparse && self.sparse.prepare(&costs, always, largest, any_forbidden);
+        let sparse = try_sparse && self.sparse.prepare(&costs, largest, any_forbidden);
         if sparse {
             self.st.run_sparse(&costs, &mut self.sparse);
         } else {

@@ -153,24 +153,13 @@ pub(super) struct Sparse {
     first_common: Vec<usize>,
 }
 
-/// Below this size of the extended matrix the dense loops are faster in wall time, though not in
-/// instructions: from 48 on the sparse loops run fewer, but their tree descents branch more per instruction,
-/// and on MOT17 val-half sequences (extended matrices of 50 to 100) they took 7-33 % longer.
-pub(super) const SPARSE_MIN_N: usize = 128;
-
 impl Sparse {
-    /// Indexes the real block of `costs`; false (use the dense loops) when it is too small or too dense to
-    /// gain, unless `always`. `largest` is the largest entry of the caller's matrix, which is `costs`' block
-    /// unless `sanitized` (then it is found again).
-    pub(super) fn prepare(
-        &mut self,
-        costs: &Costs,
-        always: bool,
-        largest: f64,
-        sanitized: bool,
-    ) -> bool {
+    /// Indexes the real block of `costs`; false (use the dense loops) when it is empty. `largest` is the
+    /// largest entry of the caller's matrix, which is `costs`' block unless `sanitized` (then it is found
+    /// again).
+    pub(super) fn prepare(&mut self, costs: &Costs, largest: f64, sanitized: bool) -> bool {
         let (nr, nc) = (costs.nr, costs.nc);
-        if nr == 0 || nc == 0 || (!always && costs.n < SPARSE_MIN_N) {
+        if nr == 0 || nc == 0 {
             return false;
         }
         let c = &costs.c[..nr * nc];
@@ -181,7 +170,6 @@ impl Sparse {
             largest
         };
         let bits = common.to_bits();
-        let most = if always { usize::MAX } else { nr * nc / 4 };
         self.common = common;
         self.start.clear();
         self.col.clear();
@@ -193,9 +181,6 @@ impl Sparse {
                     self.col.push(k);
                     self.val.push(x);
                 }
-            }
-            if self.col.len() > most {
-                return false;
             }
             self.start.push(self.col.len());
         }
