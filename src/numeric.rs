@@ -21,18 +21,20 @@ where
         }
         res
     } else if n <= 128 {
-        let mut r = [a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]];
-        let mut i = 8;
-        while i < n - (n % 8) {
+        // Blocks of 8 after the first, then the `n % 8` left (NumPy's loop; whole chunks vectorise).
+        let (head, rest) = a.split_at(8);
+        let mut r = [
+            head[0], head[1], head[2], head[3], head[4], head[5], head[6], head[7],
+        ];
+        let (body, tail) = rest.split_at(rest.len() - rest.len() % 8);
+        for c in body.chunks_exact(8) {
             for k in 0..8 {
-                r[k] += a[i + k];
+                r[k] += c[k];
             }
-            i += 8;
         }
         let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        while i < n {
-            res += a[i];
-            i += 1;
+        for &x in tail {
+            res += x;
         }
         res
     } else {

@@ -209,12 +209,40 @@ impl XyahKalman {
             let y1 = (d1 - l10 * y0) / l11;
             return y0 * y0 + y1 * y1;
         }
-        let l = cholesky4(&cov);
+        XyahGate {
+            mean,
+            l: cholesky4(&cov),
+        }
+        .distance(z)
+    }
+
+    /// The full (4-d) [`XyahKalman::gating_distance`] of one state to many measurements: the projection
+    /// and its Cholesky factor made once (DeepSORT gates every detection against each track).
+    pub fn gate(&self, st: &XyahState) -> XyahGate {
+        let (mean, cov) = self.project(st);
+        XyahGate {
+            mean,
+            l: cholesky4(&cov),
+        }
+    }
+}
+
+/// A state's projection and the Cholesky factor of its covariance ([`XyahKalman::gate`]).
+#[derive(Debug, Clone, Copy)]
+pub struct XyahGate {
+    mean: [f64; 4],
+    l: [[f64; 4]; 4],
+}
+
+impl XyahGate {
+    /// The squared Mahalanobis distance of `z`: the same value as `gating_distance(st, z, false)`.
+    #[inline]
+    pub fn distance(&self, z: &[f64; 4]) -> f64 {
         let mut d = [0.0; 4];
         for k in 0..4 {
-            d[k] = z[k] - mean[k];
+            d[k] = z[k] - self.mean[k];
         }
-        let y = forward4(&l, &d);
+        let y = forward4(&self.l, &d);
         y.iter().map(|v| v * v).sum()
     }
 }

@@ -15,5 +15,5 @@ pub mod kalman_xyah;
 pub mod kalman_xywh;
 
 pub use kalman_sort::SortKalman;
-pub use kalman_xyah::{CHI2INV95, XyahKalman, XyahState};
+pub use kalman_xyah::{CHI2INV95, XyahGate, XyahKalman, XyahState};
 pub use kalman_xywh::{XywhKalman, XywhState};

@@ -364,15 +364,24 @@ impl DeepSort {
     /// The gated appearance cost (`gated_metric`) of `tracks x dets` into `self.cost`.
     fn appearance_cost(&mut self, track_idx: &[usize], det_idx: &[usize]) {
         let chi2 = CHI2INV95[4];
+        // Without MC every distance above `max_cosine_distance` gives the same cost (clipped to the limit
+        // in `min_cost_matching`, or infinite in eq. 5), so distances beyond it need not be exact; MC
+        // mixes the distance itself into the cost.
+        let limit = if self.s.mc_lambda.is_some() {
+            f64::INFINITY
+        } else {
+            self.s.max_cosine_distance
+        };
         self.cost.reset(track_idx.len(), det_idx.len(), 0.0);
         let (maha, inside, cos) = (&mut self.row_maha, &mut self.row_inside, &mut self.row_cos);
         for (row, &t) in track_idx.iter().enumerate() {
             let track = &self.tracks[t];
             maha.clear();
             inside.clear();
+            let gate = self.kf.gate(&track.kf);
             for (col, &d) in det_idx.iter().enumerate() {
                 let det = &self.dets[d];
-                let m = self.kf.gating_distance(&track.kf, &det.xyah, false);
+                let m = gate.distance(&det.xyah);
                 maha.push(m);
                 // The original computes every distance and then gates; a gated entry's distance is never
                 // read below, so only the detections inside the gate are compared with the gallery.
@@ -385,9 +394,12 @@ impl DeepSort {
             let dets = &self.dets;
             // `inside` holds only detections with a feature: one query per entry of `cos`.
             let feature = |col: &usize| dets[det_idx[*col]].feature.as_ref();
-            track
-                .gallery
-                .nearest_each(inside.iter().filter_map(feature), self.s.precision, cos);
+            track.gallery.nearest_each_within(
+                inside.iter().filter_map(feature),
+                self.s.precision,
+                limit,
+                cos,
+            );
             let mut next = inside.iter().zip(cos.iter()).peekable();
             for (col, &maha) in maha.iter().enumerate() {
                 let cos = match next.peek() {
