@@ -39,9 +39,10 @@ trackforge converts 1 instead of 512 floats per detection (part of its timed `up
 
     python scripts/bench_appearance.py --kestrel target/release/kestrel --deep-sort /path/to/deep_sort \\
         [--tracker deepsort|botsort|both] [--data ../shared/data] [--seq MOT17-04-FRCNN] [--seed 0] \\
-        [--dim 512] [--repeat 3]
+        [--dim 512] [--repeat 3] [--baseline OTHER_KESTREL]
 
-Prints frames/s side by side and the ratios kestrel / trackforge and kestrel / original. Wall-clock
+Prints frames/s side by side and the ratios kestrel / trackforge and kestrel / original (and, with
+--baseline, the other kestrel's frames/s, run alternately with the first, and kestrel / baseline). Wall-clock
 figures: on a machine shared with other work they are provisional.
 """
 import argparse
@@ -178,6 +179,8 @@ def main():
     ap.add_argument("--dim", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each; the fastest counts")
     ap.add_argument("--skip-original", action="store_true")
+    ap.add_argument("--baseline", help="another kestrel binary (e.g. main's) run alternately with --kestrel "
+                    "on the same inputs: adds its frames/s and the speed-up k/base")
     ap.add_argument("--no-equal-work", dest="equal_work", action="store_false",
                     help="skip the rows with a constant 1-wide feature (deepsort only)")
     args = ap.parse_args()
@@ -197,13 +200,21 @@ def main():
     trackers = ["deepsort", "botsort"] if args.tracker == "both" else [args.tracker]
     if "deepsort" in trackers and not args.skip_original and not args.deep_sort:
         ap.error("--deep-sort DIR is needed for the original DeepSORT (or give --skip-original)")
+    base_cols = f" {'baseline fps':>13} {'k/base':>7}" if args.baseline else ""
     print(f"{'tracker':9} {'input':44} {'frames':>6} {'kestrel fps':>12} {'trackforge fps':>15} "
-          f"{'original fps':>13} {'k/tf':>7} {'k/orig':>8}  goals")
+          f"{'original fps':>13} {'k/tf':>7} {'k/orig':>8}{base_cols}  goals")
     best = lambda f: min((f() for _ in range(args.repeat)), key=lambda r: r[1])
     for tracker in trackers:
         for name, npy in inputs:
             arr = np.load(npy)
-            kf, ks = best(lambda: run_kestrel(args.kestrel, npy, tmp, tracker))
+            if args.baseline:
+                # Alternated, so that both see the same load; the fastest of each counts.
+                runs = [(run_kestrel(args.kestrel, npy, tmp, tracker), run_kestrel(args.baseline, npy, tmp, tracker))
+                        for _ in range(args.repeat)]
+                kf, ks = min((r[0] for r in runs), key=lambda r: r[1])
+                bf, bs = min((r[1] for r in runs), key=lambda r: r[1])
+            else:
+                kf, ks = best(lambda: run_kestrel(args.kestrel, npy, tmp, tracker))
             if tracker == "deepsort":
                 tf, ts = best(lambda: run_trackforge(arr))
             else:
@@ -218,7 +229,8 @@ def main():
             goals = f"{'2x tf ' + ('met' if k / t >= 2 else 'NOT met'):14}"
             if o == o:
                 goals += f" 50x orig {'met' if k / o >= 50 else 'NOT met'}"
-            print(f"{tracker:9} {name:44} {kf:6d} {k:12.0f} {t:15.0f} {o:13.1f} {k / t:7.2f} {k / o:8.1f}  "
+            base = f" {bf / bs:13.0f} {k / (bf / bs):7.2f}" if args.baseline else ""
+            print(f"{tracker:9} {name:44} {kf:6d} {k:12.0f} {t:15.0f} {o:13.1f} {k / t:7.2f} {k / o:8.1f}{base}  "
                   f"{goals}", flush=True)
     shutil.rmtree(tmp, ignore_errors=True)
 
