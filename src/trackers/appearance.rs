@@ -249,7 +249,7 @@ pub fn cosine_distance_matrix(
 
 /// A unit feature prepared once for [`Gallery::nearest_each`] and [`Gallery::push_query`]: its f64 values,
 /// the values rounded to f32 (exact where every value is an f32, as DeepSORT's float32 normalisation makes
-/// them), a bound on its norm and its 16-bit [`Coded`] copy for the coarse pass, made once per detection
+/// them), a bound on its norm and its 16-bit codes for the coarse pass, made once per detection
 /// instead of once per gallery.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Query {
@@ -390,7 +390,7 @@ fn scale16(m: f64) -> Option<(f64, f64)> {
     (s > 0.0 && (256.0 * s).is_finite()).then(|| (f64::from(s), 1.0 / f64::from(s)))
 }
 
-/// `r` as the residual bound of [`Coded::of`] (`r` the sum of the squares).
+/// The residual bound of [`Coded::of`] from `sum`, the sum of the squared residuals.
 #[inline(always)]
 fn residual_bound(sum: f64) -> f64 {
     sum.sqrt() * (1.0 + 2f64.powi(-30)) + 2f64.powi(-500)
@@ -904,13 +904,15 @@ impl Gallery {
     /// * A coarse pass computes the exact integer dot products of every narrow sample's 8-bit codes with
     ///   the queries' 16-bit codes (four queries per read of the sample, AVX2 where the CPU has it), and
     ///   from each an interval `[F - E, F + E]` that holds the f64 dot the distance is made of
-    ///   ([`CoarseBound`], proved there; `E` is below 0.01 for random 512-d unit vectors).
+    ///   (`CoarseBound`, proved there; `E` is below 0.01 for random 512-d unit vectors).
     /// * The distance (`1 - dot`, rounded in `precision`) never increases with the dot, so the nearest
     ///   distance is that of the sample with the largest f64 dot `D*`. With `L` the largest lower end
     ///   seen, `L <= D*`; the best sample's interval reaches `D* >= L`. So only the samples whose upper
-    ///   end reaches `L` need the f64 dot; the smallest of their distances is the smallest of all. `L`
-    ///   only grows as samples are seen (newest first, the likeliest best), so checking each block
-    ///   against the `L` known then checks a superset.
+    ///   end reaches `L` (the candidates) can be the nearest. `L` only grows as samples are seen (newest
+    ///   first, the likeliest best), so checking each block against the `L` known then checks a superset.
+    /// * Where there are several candidates, their f32 dots (fused multiply-adds, within
+    ///   `fast_error_bound` of the f64 dot) narrow them the same way, and only the ones left get the f64
+    ///   dot; the smallest of their distances is the smallest of all.
     ///
     /// Samples held in f64 and vectors longer than `FAST_MAX_DIM` are compared in f64 directly.
     pub fn nearest_each<'q>(
