@@ -441,7 +441,20 @@ unsafe fn encode16_avx2(v: &[f64]) -> Option<Coded<i16>> {
     }
     // SAFETY: as above.
     unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), sum) };
-    let mut total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    let total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    finish16(v, codes, body, scale, inv, total)
+}
+
+/// The encoders' common end: the values from `body` on coded one by one (their squared residuals added
+/// to `total`, the body's), then the residual bound.
+fn finish16(
+    v: &[f64],
+    mut codes: Vec<i16>,
+    body: usize,
+    scale: f64,
+    inv: f64,
+    mut total: f64,
+) -> Option<Coded<i16>> {
     for (&x, c) in v[body..].iter().zip(&mut codes[body..]) {
         let (ck, rr) = code16(x, scale, inv);
         *c = ck;
@@ -482,26 +495,15 @@ fn encode16(v: &[f64]) -> Option<Coded<i16>> {
     let (scale, inv) = scale16(m)?;
     let mut codes = vec![0i16; v.len()];
     let mut sum = [0.0f64; 4];
-    let (cbody, ctail) = codes.split_at_mut(body.len());
-    for (x, c) in body.chunks_exact(4).zip(cbody.chunks_exact_mut(4)) {
+    for (x, c) in body.chunks_exact(4).zip(codes.chunks_exact_mut(4)) {
         for k in 0..4 {
             let (ck, rr) = code16(x[k], scale, inv);
             c[k] = ck;
             sum[k] += rr;
         }
     }
-    let mut total = (sum[0] + sum[1]) + (sum[2] + sum[3]);
-    for (&x, c) in tail.iter().zip(ctail) {
-        let (ck, rr) = code16(x, scale, inv);
-        *c = ck;
-        total += rr;
-    }
-    let residual = residual_bound(total);
-    residual.is_finite().then_some(Coded {
-        codes,
-        scale,
-        residual,
-    })
+    let total = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    finish16(v, codes, body.len(), scale, inv, total)
 }
 
 /// The integers summed per block of the AVX2 kernel before they are widened (see [`dot_codes_avx2`]).
