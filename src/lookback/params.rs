@@ -139,8 +139,9 @@ pub struct PlusParams {
     pub high_score: f64,
     /// The least IoU of the second association (ByteTrack's cost limit 0.5).
     pub second_iou: f64,
-    /// An unmatched detection starts a track only when it scores at least this (ByteTrack's
-    /// `track_thresh + 0.1`; 0: every detection).
+    /// An unmatched detection starts a track only when it scores at least this (0: every detection).
+    /// ByteTrack's `track_thresh + 0.1` is 0.6; an answer here is older than its frame, so a birth asks
+    /// a little more (0.65 keeps vtest795's ids within 1.2x ByteTrack's, docs/lookback-identity.md).
     pub birth_score: f64,
     /// A track started by an answer is output only once the next answer matches it, and dropped when that
     /// answer does not (ByteTrack's unconfirmed tracks); the first answer's tracks are confirmed at once.
@@ -198,7 +199,7 @@ impl Default for PlusParams {
             keep_alive_answers: 2,
             high_score: 0.5,
             second_iou: 0.5,
-            birth_score: 0.6,
+            birth_score: 0.65,
             confirm: true,
             confirm_score: 1.0,
             lost_answers: 2,
