@@ -13,6 +13,18 @@ fn kestrel(args: &[&str]) -> Output {
         .expect("running kestrel")
 }
 
+/// Runs kestrel, asserts it succeeded (its output in the message otherwise) and returns its stdout.
+fn kestrel_ok(args: &[&str]) -> String {
+    let run = kestrel(args);
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    stdout
+}
+
 fn text(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
@@ -41,7 +53,7 @@ fn blurcar2_sweep_writes_json_and_plot_with_the_library_figures() {
     };
     let out = common::temp_dir("lookback-cli-blurcar2");
     let (json, png) = (out.join("sweep.json"), out.join("sweep.png"));
-    let run = kestrel(&[
+    let stdout = kestrel_ok(&[
         "lookback",
         "--quiet",
         "--frames",
@@ -59,12 +71,6 @@ fn blurcar2_sweep_writes_json_and_plot_with_the_library_figures() {
         "--plot",
         text(&png),
     ]);
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     // The table has one row per mode and skip; the JSON the fields.
     assert_eq!(
         stdout
@@ -290,7 +296,7 @@ fn onnx_detector_as_the_source() {
     };
     let out = common::temp_dir("lookback-cli-model");
     let json = out.join("m.json");
-    let run = kestrel(&[
+    kestrel_ok(&[
         "lookback",
         "--quiet",
         "--frames",
@@ -312,11 +318,6 @@ fn onnx_detector_as_the_source() {
         "--json",
         text(&json),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     // yolox_nano finds the car in 199 of the first 200 frames (reference/yolox_blurcar2/README.md); the
     // every-frame run sees every frame's answer, so all 20 frames here are hits.
     assert_eq!(field(&runs(&json), "every-frame", 0, "iou_tp"), 1.0);
@@ -412,7 +413,7 @@ fn lookback_density_and_streams_benches_report_the_library_loop() {
     use kestrel::streams::LookbackStream;
     let out = common::temp_dir("lookback-cli-density");
     let json = out.join("d.json");
-    let run = kestrel(&[
+    kestrel_ok(&[
         "bench",
         "lookback-density",
         "--mode",
@@ -430,11 +431,6 @@ fn lookback_density_and_streams_benches_report_the_library_loop() {
         "--json",
         text(&json),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = v["rows"].as_array().unwrap();
@@ -461,7 +457,7 @@ fn lookback_density_and_streams_benches_report_the_library_loop() {
     }
 
     let json = out.join("s.json");
-    let run = kestrel(&[
+    let stdout = kestrel_ok(&[
         "bench",
         "streams",
         "--tracker",
@@ -477,12 +473,6 @@ fn lookback_density_and_streams_benches_report_the_library_loop() {
         "--json",
         text(&json),
     ]);
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     assert!(
         stdout.contains("lookback-plus frame loop on 160x120 scenes, skip 4, 3 objects/frame"),
         "{stdout}"

@@ -6,23 +6,14 @@
 use crate::common;
 
 use kestrel::BBox;
-use kestrel::scene::{
-    FrameFormat, HiddenMotion, ObjectSpec, Occluder, Pattern, Scene, SceneConfig, Turn,
-};
+use kestrel::scene::{HiddenMotion, ObjectSpec, Occluder, Pattern, Scene, SceneConfig, Turn};
 use std::process::Command;
 
+/// The scene tests' still, noise-free 160x120 camera, for `frames` frames.
 fn still(frames: u32) -> SceneConfig {
     SceneConfig {
-        width: 160,
-        height: 120,
         frames,
-        objects: 0,
-        seed: 5,
-        camera_pan: false,
-        camera_zoom: false,
-        noise: 0.0,
-        format: FrameFormat::Png,
-        ..SceneConfig::default()
+        ..super::scene::still(160, 120)
     }
 }
 

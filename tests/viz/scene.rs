@@ -20,7 +20,7 @@ fn small() -> SceneConfig {
 }
 
 /// A still camera and no sensor noise: world = image coordinates and pixels are exact.
-fn still(width: u32, height: u32) -> SceneConfig {
+pub(crate) fn still(width: u32, height: u32) -> SceneConfig {
     SceneConfig {
         width,
         height,
